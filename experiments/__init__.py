@@ -1,0 +1,1 @@
+"""Experiments: one command each, reported in the README."""

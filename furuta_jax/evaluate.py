@@ -1,0 +1,127 @@
+"""Evaluate a controller configuration on user-given cases (``furuta-jax evaluate``).
+
+GAINS.json: ``{"p1", "p2", "p3", "p4", "c1", "c2", "gamma"}`` (required for the NDO-SMC)
+and optionally ``"K"`` (4 numbers), ``"Omega"``, ``"controller"`` (``"ndo_smc"``,
+``"coupled_smc"`` or ``"lqr"``), ``"assignment"``, ``"compensation"``. The metadata keys
+``history``, ``train``, ``heldout`` and ``config`` are ignored, so a tuning result
+can be passed as is; any other key is an error.
+
+CASES.json: a list of ``{"ic": [4 numbers], "scale": {"m2": 1.5, ...}, "disturbance": bool}``;
+scale factors multiply the nominal plant parameters (missing: 1), ``disturbance``
+defaults to true.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax import paper
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.observer import ASSIGNMENTS
+from furuta_jax.params import FIELDS, FurutaParams
+from furuta_jax.simulation import SimConfig, simulate_batch
+
+__all__ = ["CONTROLLERS", "GAIN_NAMES", "controller_from_gains", "parse_cases", "evaluate_cases"]
+
+CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
+GAIN_NAMES = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
+_OPTIONAL = ("K", "Omega", "controller", "assignment", "compensation")
+_METADATA = ("history", "train", "heldout", "config")
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a number; got {value!r}")
+    return float(value)
+
+
+def _vector4(name: str, value: Any) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != 4:
+        raise ValueError(f"{name} must be a list of 4 numbers; got {value!r}")
+    out = np.array([_number(f"{name}[{i}]", v) for i, v in enumerate(value)])
+    if not np.all(np.isfinite(out)):
+        raise ValueError(f"{name} must be 4 finite numbers; got {value!r}")
+    return out
+
+
+def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None = None):
+    """Build a controller from a GAINS.json mapping (see module docstring)."""
+    if not isinstance(gains, Mapping):
+        raise ValueError("gains must be a JSON object")
+    unknown = sorted(set(gains) - set(GAIN_NAMES) - set(_OPTIONAL) - set(_METADATA))
+    if unknown:
+        raise ValueError(f"gains: unknown key(s) {unknown}; allowed: {list(GAIN_NAMES + _OPTIONAL)} (+ metadata {list(_METADATA)})")
+    kind = gains.get("controller", "ndo_smc")
+    if kind not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {list(CONTROLLERS)}; got {kind!r}")
+    K = _vector4("K", gains["K"]) if "K" in gains else None
+    if kind == "coupled_smc":
+        return CoupledSmc.paper(nominal)
+    if kind == "lqr":
+        return StateFeedback(K=jnp.asarray(K)).validate() if K is not None else StateFeedback.lqr()
+    missing = [k for k in GAIN_NAMES if k not in gains]
+    if missing:
+        raise ValueError(f"gains: missing key(s) {missing} (required for the ndo_smc controller)")
+    values = {k: _number(k, gains[k]) for k in GAIN_NAMES}
+    for key, allowed in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
+        if key in gains and gains[key] not in allowed:
+            raise ValueError(f"{key} must be one of {list(allowed)}; got {gains[key]!r}")
+    return NdoSmc.paper(
+        K=K,
+        p=[values["p1"], values["p2"], values["p3"], values["p4"]],
+        c1=values["c1"], c2=values["c2"], gamma=values["gamma"],
+        Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),
+        assignment=gains.get("assignment", "as_printed"),
+        compensation=gains.get("compensation", "consistent"),
+    )
+
+
+def parse_cases(cases: Any, nominal: FurutaParams | None = None):
+    """(params batch, z0 (N, 4), disturbance (N,)) from a CASES.json list."""
+    nominal = FurutaParams.paper() if nominal is None else nominal
+    if not isinstance(cases, list) or not cases:
+        raise ValueError("cases must be a non-empty JSON list of objects")
+    z0, scales, dist = [], {f: [] for f in FIELDS}, []
+    for i, case in enumerate(cases):
+        where = f"cases[{i}]"
+        if not isinstance(case, Mapping):
+            raise ValueError(f"{where} must be an object with keys ic, scale, disturbance")
+        unknown = sorted(set(case) - {"ic", "scale", "disturbance"})
+        if unknown:
+            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: ['ic', 'scale', 'disturbance']")
+        if "ic" not in case:
+            raise ValueError(f"{where}.ic is required: [phi1, phi1dot, phi2, phi2dot] in rad, rad/s")
+        z0.append(_vector4(f"{where}.ic", case["ic"]))
+        scale = case.get("scale", {})
+        if not isinstance(scale, Mapping):
+            raise ValueError(f"{where}.scale must be an object like {{\"m2\": 1.5}}")
+        bad = sorted(set(scale) - set(FIELDS))
+        if bad:
+            raise ValueError(f"{where}.scale: unknown field(s) {bad}; allowed: {list(FIELDS)}")
+        for f in FIELDS:
+            v = _number(f"{where}.scale.{f}", scale.get(f, 1.0))
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"{where}.scale.{f} must be finite and > 0; got {v}")
+            scales[f].append(v)
+        d = case.get("disturbance", True)
+        if not isinstance(d, bool):
+            raise ValueError(f"{where}.disturbance must be true or false; got {d!r}")
+        dist.append(1.0 if d else 0.0)
+    params = FurutaParams(**{f: getattr(nominal, f) * np.array(scales[f]) for f in FIELDS})
+    return params, np.array(z0), np.array(dist)
+
+
+def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimConfig = SimConfig(), *, dtype=jnp.float64):
+    """Run every case (one vmapped call) and return one record per case, in order.
+
+    Each record: ``{"status", "t_event", "phi1": {...}, "phi2": {...}, "max_abs_u"}``.
+    """
+    params, z0, dist = parse_cases(cases)
+    params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
+    result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))
+    from furuta_jax.metrics import result_records
+
+    return [{k: r[k] for k in ("status", "t_event", "phi1", "phi2", "max_abs_u")} for r in result_records(result)]

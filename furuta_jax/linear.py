@@ -1,0 +1,111 @@
+"""Linearization and linear-quadratic regulator design (python-control names).
+
+:func:`lqr` is written in JAX and is differentiable with respect to A, B, Q and R: the
+Riccati solution from the matrix-sign method is refined by one Newton-Kleinman step,
+whose derivative at the fixed point equals the implicit-function derivative.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from furuta_jax.dynamics import dynamics
+from furuta_jax.params import FurutaParams
+
+__all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual"]
+
+UPRIGHT = jnp.zeros(4)
+
+
+def linearize(params: FurutaParams, z0: jnp.ndarray | None = None, u0: float = 0.0):
+    """Jacobians (A, B) of :func:`dynamics` at (z0, u0), upright equilibrium by default.
+
+    Returns:
+        A: (4, 4) state matrix (1/s, 1/s^2 entries). B: (4,) input vector (1/(kg m^2)).
+    """
+    z0 = UPRIGHT if z0 is None else jnp.asarray(z0)
+    A = jax.jacfwd(dynamics, argnums=1)(params, z0, u0)
+    B = jax.jacfwd(dynamics, argnums=2)(params, z0, jnp.asarray(u0, z0.dtype))
+    return A, B
+
+
+def lyap(A: jnp.ndarray, Q: jnp.ndarray) -> jnp.ndarray:
+    """X solving A^T X + X A + Q = 0 (A Hurwitz), by a Kronecker-product solve."""
+    n = A.shape[0]
+    eye = jnp.eye(n, dtype=A.dtype)
+    # Row-major vec: vec(A^T X) = (A^T kron I) vec(X), vec(X A) = (I kron A^T) vec(X).
+    lhs = jnp.kron(A.T, eye) + jnp.kron(eye, A.T)
+    X = jnp.linalg.solve(lhs, -jnp.reshape(Q, -1)).reshape(n, n)
+    return (X + X.T) / 2.0
+
+
+def _as_2d(B: jnp.ndarray, R) -> tuple[jnp.ndarray, jnp.ndarray]:
+    B = jnp.asarray(B)
+    B = B.reshape(-1, 1) if B.ndim == 1 else B
+    R = jnp.atleast_2d(jnp.asarray(R, dtype=B.dtype))
+    return B, R
+
+
+def _care_sign(A, G, Q, iterations: int = 60):
+    # Roberts' matrix-sign method on the Hamiltonian; needs no stabilizing initial gain.
+    n = A.shape[0]
+    H = jnp.block([[A, -G], [-Q, -A.T]])
+
+    def body(_, Z):
+        c = jnp.abs(jnp.linalg.det(Z)) ** (-1.0 / (2 * n))
+        Zs = c * Z
+        return 0.5 * (Zs + jnp.linalg.inv(Zs))
+
+    W = jax.lax.fori_loop(0, iterations, body, H)
+    W11, W12, W21, W22 = W[:n, :n], W[:n, n:], W[n:, :n], W[n:, n:]
+    eye = jnp.eye(n, dtype=A.dtype)
+    lhs = jnp.concatenate([W12, W22 + eye], axis=0)
+    rhs = -jnp.concatenate([W11 + eye, W21], axis=0)
+    P = jnp.linalg.lstsq(lhs, rhs)[0]
+    return (P + P.T) / 2.0
+
+
+def lqr(A: jnp.ndarray, B: jnp.ndarray, Q: jnp.ndarray, R) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """Continuous-time LQR: minimise the integral of z^T Q z + u^T R u for z' = A z + B u.
+
+    Args:
+        A: (n, n) state matrix. B: (n,) or (n, m) input matrix.
+        Q: (n, n) symmetric positive semidefinite state weight. R: scalar or (m, m) input weight.
+
+    Returns:
+        K: gain of u = -K z, shape (n,) when B is a vector, else (m, n).
+        P: (n, n) stabilizing solution of A^T P + P A - P B R^-1 B^T P + Q = 0.
+    """
+    vector_input = jnp.ndim(B) == 1
+    A = jnp.asarray(A)
+    Q = jnp.asarray(Q, dtype=A.dtype)
+    B2, R2 = _as_2d(B, R)
+    G = B2 @ jnp.linalg.solve(R2, B2.T)
+    P0 = jax.lax.stop_gradient(_care_sign(A, G, Q))
+    # One Newton-Kleinman step: polishes P0 and carries the exact derivative.
+    K0 = jnp.linalg.solve(R2, B2.T @ P0)
+    P = lyap(A - B2 @ K0, Q + K0.T @ R2 @ K0)
+    K = jnp.linalg.solve(R2, B2.T @ P)
+    return (K[0] if vector_input else K), P
+
+
+def care_residual(A, B, Q, R, P) -> jnp.ndarray:
+    """A^T P + P A - P B R^-1 B^T P + Q; zero at a Riccati solution."""
+    B2, R2 = _as_2d(B, R)
+    return A.T @ P + P @ A - P @ B2 @ jnp.linalg.solve(R2, B2.T @ P) + Q
+
+
+def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray:
+    """Poles of the ideal sliding motion on sigma = K z = 0 (n - 1 of them).
+
+    With the equivalent control u = -(K B)^-1 K A z the closed loop is
+    (I - B K / (K B)) A, which has one zero eigenvalue (the direction off the surface)
+    and the n - 1 sliding-mode poles returned here, sorted by real part.
+    """
+    B = jnp.reshape(B, -1)
+    K = jnp.reshape(K, -1)
+    Aeq = (jnp.eye(A.shape[0]) - jnp.outer(B, K) / (K @ B)) @ A
+    eig = jnp.linalg.eigvals(Aeq)
+    eig = eig[jnp.argsort(jnp.abs(eig))][1:]
+    return eig[jnp.argsort(eig.real)]

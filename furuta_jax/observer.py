@@ -1,0 +1,95 @@
+"""Nonlinear disturbance observer (NDO) of the paper's (5)-(6).
+
+The observer runs on the linear nominal model: for channel j (j = 1: arm velocity z2,
+j = 2: pendulum velocity z4) the true motion is written z' = a_j + b_j u - d_j with
+a_j + b_j u the row of A z + B u, so the lumped disturbance d_j holds the nonlinearity,
+the parameter error and the external disturbance (NOTES.md section 5). With
+e = zhat - z the observer is
+
+    dhat'  = k_d e
+    zhat'  = a_j + b_j u - k_z e - dhat
+
+and its error dynamics have characteristic polynomial s^2 + k_z s + k_d.
+
+Gain assignment (NOTES.md section 4): ``"as_printed"`` reads (5)-(6) literally,
+(k_d, k_z) = (p1, p2) and (p3, p4); ``"swapped"`` exchanges the roles,
+(k_d, k_z) = (p2, p1) and (p4, p3).
+
+Observer state: ``[z2hat, d1hat, z4hat, d2hat]`` (rad/s, rad/s^2), shape (4,).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._linalg import dot, matvec
+
+__all__ = ["ASSIGNMENTS", "channel_gains", "observer_matrix", "observer_poles", "observer_init", "observer_rhs", "lumped_disturbance"]
+
+ASSIGNMENTS = ("as_printed", "swapped")
+Assignment = Literal["as_printed", "swapped"]
+_VELOCITY_ROWS = (1, 3)
+
+
+def channel_gains(p: jnp.ndarray, assignment: Assignment = "as_printed") -> tuple[jnp.ndarray, jnp.ndarray]:
+    """(k_d, k_z), each shape (2,), for the two channels from p = [p1, p2, p3, p4]."""
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"assignment must be one of {ASSIGNMENTS}; got {assignment!r}")
+    p = jnp.asarray(p)
+    if assignment == "as_printed":
+        return jnp.stack([p[0], p[2]]), jnp.stack([p[1], p[3]])
+    return jnp.stack([p[1], p[3]]), jnp.stack([p[0], p[2]])
+
+
+def observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
+    """The observer's linear self-coupling L (4, 4): xhat' = L xhat + (terms in z, u).
+
+    Its eigenvalues are the observer error poles; it is the stiff part of the closed loop.
+    """
+    kd, kz = channel_gains(p, assignment)
+    zero = jnp.zeros_like(kd[0])
+    blocks = [jnp.array([[-kz[j], -1.0 + zero], [kd[j], zero]]) for j in range(2)]
+    L = jnp.zeros((4, 4), dtype=blocks[0].dtype)
+    return L.at[:2, :2].set(blocks[0]).at[2:, 2:].set(blocks[1])
+
+
+def observer_poles(p, assignment: Assignment = "as_printed") -> np.ndarray:
+    """Observer error poles (rad/s) of a gain set: roots of s^2 + k_z s + k_d per channel.
+
+    Returns a complex array of shape (4,): channel 1 (arm) poles, then channel 2 (pendulum).
+    """
+    kd, kz = (np.asarray(g, dtype=float) for g in channel_gains(jnp.asarray(p, dtype=float), assignment))
+    return np.concatenate([np.roots([1.0, kz[j], kd[j]]).astype(complex) for j in range(2)])
+
+
+def observer_init(z0: jnp.ndarray) -> jnp.ndarray:
+    """Observer state at t = 0: velocity estimates equal to the measured ones, dhat = 0."""
+    zero = jnp.zeros_like(z0[1])
+    return jnp.stack([z0[1], zero, z0[3], zero])
+
+
+def observer_rhs(xhat, z, u, A, B, p, assignment: Assignment = "as_printed") -> jnp.ndarray:
+    """Time derivative of the observer state, shape (4,).
+
+    Args:
+        xhat: observer state [z2hat, d1hat, z4hat, d2hat].
+        z: measured plant state (4,). u: applied torque (N m).
+        A, B: nominal linear model (4, 4), (4,). p: gains [p1, p2, p3, p4] (> 0).
+    """
+    kd, kz = channel_gains(p, assignment)
+    out = []
+    for j, row in enumerate(_VELOCITY_ROWS):
+        what, dhat = xhat[2 * j], xhat[2 * j + 1]
+        e = what - z[row]
+        nominal = dot(A[row], z) + B[row] * u
+        out += [nominal - kz[j] * e - dhat, kd[j] * e]
+    return jnp.stack(out)
+
+
+def lumped_disturbance(zdot: jnp.ndarray, z: jnp.ndarray, u, A, B) -> jnp.ndarray:
+    """True lumped disturbances [d1, d2] = rows 2, 4 of (A z + B u - zdot), shape (2,)."""
+    residual = matvec(A, z) + B * u - zdot
+    return jnp.stack([residual[1], residual[3]])

@@ -1,0 +1,338 @@
+"""Reproduction of the paper's Section 6: Table 1, Figs. 3-6 and a claims report.
+
+``furuta-jax reproduce --out DIR`` calls :func:`reproduce`. Every number in the report
+is computed here from the simulations; nothing is copied from the paper except the
+paper's own Table 1 (``furuta_jax.paper``) shown side by side.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax import paper
+from furuta_jax.controllers import DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.dynamics import dynamics
+from furuta_jax.io import write_csv, write_json, write_text
+from furuta_jax.linear import linearize, lqr, sliding_poles
+from furuta_jax.metrics import INDEX_NAMES, metrics_dict, result_records
+from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_poles
+from furuta_jax.params import PAPER_VARIATION, FurutaParams
+from furuta_jax.simulation import DEFAULT_DT, STATUS_NAMES, SimConfig, batch_axes, simulate_batch
+
+__all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "CONTROLLER_LABELS"]
+
+CONTROLLER_LABELS = {"ndo_smc": "NDO-SMC", "coupled_smc": "coupled SMC", "lqr": "LQR"}
+IC_NAMES = ("IC1", "IC2")
+SENSITIVITY_OMEGAS = (0.01, 0.05, 0.2)
+
+
+@dataclasses.dataclass(frozen=True)
+class ReproduceOptions:
+    """Settings of a reproduction run.
+
+    Attributes:
+        t_final: horizon (s). dt: RK4 step (s). Omega: NDO-SMC boundary layer.
+        assignment, compensation: NDO-SMC interpretation choices (see README).
+        K: ``"printed"`` (the paper's K, default) or ``"lqr"`` (K_LQR of the paper's Q, R)
+            as the NDO-SMC sliding surface.
+        variations: apply the paper's parameter variations to the plant.
+        disturbance: apply the paper's external disturbances.
+        record_dt: sampling interval of the plotted trajectories (s).
+        sensitivity: also compute the interpretation-choice sensitivity table.
+    """
+
+    t_final: float = 20.0
+    dt: float = DEFAULT_DT
+    Omega: float = DEFAULT_OMEGA
+    assignment: str = "as_printed"
+    compensation: str = "consistent"
+    K: str = "printed"
+    variations: bool = True
+    disturbance: bool = True
+    record_dt: float = 0.01
+    sensitivity: bool = True
+
+    def config(self, record: bool = False) -> SimConfig:
+        save_every = max(1, int(round(self.record_dt / self.dt))) if record else None
+        return SimConfig(t_final=self.t_final, dt=self.dt, save_every=save_every).validate()
+
+    def plant(self) -> FurutaParams:
+        nominal = FurutaParams.paper()
+        return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
+
+    def sliding_surface(self) -> np.ndarray:
+        if self.K not in ("printed", "lqr"):
+            raise ValueError(f"K must be 'printed' or 'lqr'; got {self.K!r}")
+        return paper.K if self.K == "printed" else np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
+
+    def controllers(self) -> dict[str, Any]:
+        return {
+            "ndo_smc": NdoSmc.paper(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment,
+                                    compensation=self.compensation),
+            "coupled_smc": CoupledSmc.paper(),
+            "lqr": StateFeedback.lqr(),
+        }
+
+
+def _ics() -> np.ndarray:
+    return np.stack([paper.INITIAL_CONDITIONS[k] for k in IC_NAMES])
+
+
+def table1(opts: ReproduceOptions):
+    """Simulate every controller on IC-(1), IC-(2); returns (rows, results by controller)."""
+    plant, config = opts.plant(), opts.config(record=True)
+    rows, results = [], {}
+    for name, controller in opts.controllers().items():
+        result = simulate_batch(controller, plant, _ics(), config, disturbance=np.full(2, float(opts.disturbance)))
+        results[name] = result
+        for ic, rec in zip(IC_NAMES, result_records(result)):
+            published = paper.TABLE1.get((name, ic))
+            rows.append({"controller": name, "ic": ic, **rec, "paper": published})
+    return rows, results
+
+
+def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
+    """NDO-SMC Table 1 for every assignment x compensation x Omega in SENSITIVITY_OMEGAS."""
+    plant, config = opts.plant(), opts.config()
+    omegas = np.repeat(np.asarray(SENSITIVITY_OMEGAS), len(IC_NAMES))
+    z0 = np.tile(_ics(), (len(SENSITIVITY_OMEGAS), 1))
+    out = []
+    for assignment in ASSIGNMENTS:
+        for compensation in ("consistent", "as_printed"):
+            base = NdoSmc.paper(K=opts.sliding_surface(), assignment=assignment, compensation=compensation)
+            controller = dataclasses.replace(base, Omega=jnp.asarray(omegas))
+            result = simulate_batch(controller, plant, z0, config, disturbance=np.full(len(z0), float(opts.disturbance)),
+                                    controller_axes=batch_axes(controller, Omega=0))
+            for omega, ic, rec in zip(omegas, np.tile(IC_NAMES, len(SENSITIVITY_OMEGAS)), result_records(result)):
+                out.append({"assignment": assignment, "compensation": compensation, "Omega": float(omega), "ic": str(ic), **rec})
+    return out
+
+
+def _fmt(x: float | None) -> str:
+    if x is None:
+        return "-"
+    return f"{x:.4g}"
+
+
+def _table_markdown(rows) -> str:
+    head = "| controller | IC | status | " + " | ".join(f"phi1 {n}" for n in INDEX_NAMES) + " | "
+    head += " | ".join(f"phi2 {n}" for n in INDEX_NAMES) + " |"
+    lines = [head, "|" + "---|" * (3 + 2 * len(INDEX_NAMES))]
+    for r in rows:
+        label = CONTROLLER_LABELS[r["controller"]]
+        vals = [r[a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
+        lines.append(f"| {label} (ours) | {r['ic']} | {r['status']} | " + " | ".join(_fmt(v) for v in vals) + " |")
+        if r["paper"]:
+            pub = [r["paper"][a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
+            lines.append(f"| {label} (paper) | {r['ic']} | | " + " | ".join(_fmt(v) for v in pub) + " |")
+            lines.append(f"| ratio ours/paper | {r['ic']} | | " + " | ".join(_fmt(v / p) for v, p in zip(vals, pub)) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _csv_rows(rows):
+    header = ["controller", "ic", "status", "t_event_s", "max_abs_u_Nm"]
+    header += [f"{a}_{n}{suffix}" for suffix in ("", "_paper", "_ratio") for a in ("phi1", "phi2") for n in INDEX_NAMES]
+    body = []
+    for r in rows:
+        vals = [r[a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
+        pub = [r["paper"][a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES] if r["paper"] else [None] * len(vals)
+        ratio = [v / p if p else None for v, p in zip(vals, pub)]
+        body.append([r["controller"], r["ic"], r["status"], r["t_event"], r["max_abs_u"], *vals,
+                     *["" if p is None else p for p in pub], *["" if q is None else q for q in ratio]])
+    return header, body
+
+
+def _to_numpy(tree):
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def _lumped(opts: ReproduceOptions, traj, controller) -> np.ndarray:
+    """True lumped disturbances [d1, d2] along a recorded trajectory, (n, 2)."""
+    plant, dist = opts.plant(), opts.config().disturbance
+    scale = 1.0 if opts.disturbance else 0.0
+
+    def one(t, z, u):
+        zdot = dynamics(plant, z, u) + scale * dist(t)
+        return lumped_disturbance(zdot, z, u, controller.A, controller.B)
+
+    return np.asarray(jax.vmap(one)(jnp.asarray(traj.t), jnp.asarray(traj.z), jnp.asarray(traj.u)))
+
+
+def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from furuta_jax.io import atomic_path
+
+    status = {(r["controller"], r["ic"]): r for r in rows}
+    written = []
+
+    def save(fig, name):
+        with atomic_path(out / name) as tmp:
+            fig.savefig(tmp, dpi=110, format="png")
+        plt.close(fig)
+        written.append(name)
+
+    def traj(name, i):
+        tr = _to_numpy(results[name].trajectory)
+        tr = jax.tree_util.tree_map(lambda a: a[i], tr)
+        t_event = status[(name, IC_NAMES[i])]["t_event"]
+        keep = tr.t <= (t_event if t_event is not None else np.inf)
+        return jax.tree_util.tree_map(lambda a: a[keep], tr), t_event
+
+    styles = {"ndo_smc": dict(color="C0", lw=1.4), "coupled_smc": dict(color="C3", lw=0.9, alpha=0.85)}
+    for i, (fname, ic) in enumerate((("fig3_ic1.png", "IC1"), ("fig4_ic2.png", "IC2"))):
+        fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+        for name, style in styles.items():
+            tr, t_event = traj(name, i)
+            label = f"{CONTROLLER_LABELS[name]} ({status[(name, ic)]['status']})"
+            for ax, y in zip(axes, (tr.z[:, 0], tr.z[:, 2], tr.u, tr.sigma)):
+                ax.plot(tr.t, y, label=label, **style)
+            if t_event is not None:
+                for ax in axes:
+                    ax.axvline(t_event, color=style["color"], ls=":", lw=1)
+        for ax, lab in zip(axes, ("arm angle phi1 (rad)", "pendulum angle phi2 (rad)", "control u (N m)",
+                                  "sliding variable sigma")):
+            ax.set_ylabel(lab)
+            ax.grid(alpha=0.3)
+        axes[-1].set_xlabel("time t (s)")
+        axes[0].legend(loc="upper right", fontsize=8)
+        z0 = paper.INITIAL_CONDITIONS[ic]
+        fig.suptitle(f"{ic}: z(0) = [{z0[0]:.3g}, {z0[1]:.3g}, {z0[2]:.3g}, {z0[3]:.3g}], "
+                     f"{'varied' if opts.variations else 'nominal'} plant, disturbance {'on' if opts.disturbance else 'off'}")
+        fig.tight_layout()
+        save(fig, fname)
+
+    ctrl = opts.controllers()["ndo_smc"]
+    fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True)
+    for i, ic in enumerate(IC_NAMES):
+        tr, _ = traj("ndo_smc", i)
+        d = _lumped(opts, tr, ctrl)
+        panels = [
+            (tr.z[:, 1], tr.xc[:, 0], "arm rate phi1dot (rad/s)", "z2", "z2 estimate"),
+            (tr.z[:, 3], tr.xc[:, 2], "pendulum rate phi2dot (rad/s)", "z4", "z4 estimate"),
+            (d[:, 0], tr.xc[:, 1], "lumped disturbance d1 (rad/s^2)", "d1", "d1 estimate"),
+            (d[:, 1], tr.xc[:, 3], "lumped disturbance d2 (rad/s^2)", "d2", "d2 estimate"),
+        ]
+        for ax, (true, est, lab, l1, l2) in zip(axes[i], panels):
+            ax.plot(tr.t, true, color="k", lw=1.2, label=l1)
+            ax.plot(tr.t, est, color="C1", lw=1.0, ls="--", label=l2)
+            ax.set_title(f"{ic}: {lab}", fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    fig.suptitle(f"NDO-SMC: states and observer estimates (gain assignment {opts.assignment})")
+    fig.tight_layout()
+    save(fig, "fig5_estimates.png")
+
+    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    for i, ic in enumerate(IC_NAMES):
+        for name, style in styles.items():
+            tr, _ = traj(name, i)
+            for j, (a, b, xl, yl) in enumerate(((0, 1, "phi1 (rad)", "phi1dot (rad/s)"), (2, 3, "phi2 (rad)", "phi2dot (rad/s)"))):
+                ax = axes[i, j]
+                ax.plot(tr.z[:, a], tr.z[:, b], label=CONTROLLER_LABELS[name], **style)
+                ax.plot(tr.z[0, a], tr.z[0, b], "o", color=style["color"])
+                ax.set_xlabel(xl)
+                ax.set_ylabel(yl)
+                ax.set_title(f"{ic}: {'arm' if j == 0 else 'pendulum'} phase portrait", fontsize=10)
+                ax.grid(alpha=0.3)
+        axes[i, 0].legend(fontsize=8)
+    fig.tight_layout()
+    save(fig, "fig6_phase.png")
+    return written
+
+
+def _claims(rows) -> list[tuple[str, bool, str]]:
+    by = {(r["controller"], r["ic"]): r for r in rows}
+    n1, n2 = by[("ndo_smc", "IC1")], by[("ndo_smc", "IC2")]
+    c1, c2 = by[("coupled_smc", "IC1")], by[("coupled_smc", "IC2")]
+    claims = []
+    ok = n1["status"] == "stabilized" and n2["status"] == "stabilized"
+    claims.append(("NDO-SMC stabilizes IC-(1) and IC-(2) under the parameter variations and disturbances", ok,
+                   f"IC-(1): {n1['status']}, IC-(2): {n2['status']}; final |phi2| and rates inside the settle box"))
+    ev = f" at t = {c2['t_event']:.4g} s" if c2["t_event"] is not None else ""
+    claims.append(("Coupled SMC fails on IC-(2)", c2["status"] != "stabilized", f"coupled SMC on IC-(2): {c2['status']}{ev}"))
+    ratios = {n: c1["phi1"][n] / n1["phi1"][n] for n in INDEX_NAMES}
+    far = all(r >= 2.0 for r in ratios.values())
+    claims.append(("NDO-SMC's phi1 indices are far smaller than coupled SMC's on IC-(1) (here: every index at least 2x smaller)",
+                   far, "coupled/NDO ratio: " + ", ".join(f"{n} {r:.3g}x" for n, r in ratios.items())
+                   + f" (paper: " + ", ".join(f"{n} {paper.TABLE1[('coupled_smc', 'IC1')]['phi1'][n] / paper.TABLE1[('ndo_smc', 'IC1')]['phi1'][n]:.3g}x" for n in INDEX_NAMES) + ")"))
+    return claims
+
+
+def _design_section(opts: ReproduceOptions) -> str:
+    nominal = FurutaParams.paper()
+    A, B = (np.asarray(m) for m in linearize(nominal))
+    K_lqr = np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
+    lines = ["## Model and design", "",
+             f"Nominal parameters (from (32), uniform-rod closure J2 = m2 l2^2/3): " + ", ".join(f"{k} = {v:.6g}" for k, v in nominal.as_dict().items()),
+             f"(SI units). Their linearization reproduces (32): max relative difference "
+             f"{max(np.max(np.abs(A - paper.A)) / np.max(np.abs(paper.A)), np.max(np.abs(B - paper.B)) / np.max(np.abs(paper.B))):.2e}.", "",
+             "| sliding surface | K1 | K2 | K3 | K4 | sliding-mode poles (rad/s) |", "|---|---|---|---|---|---|"]
+    for name, K in (("printed K", paper.K), ("K_LQR of printed Q, R", K_lqr)):
+        poles = ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in np.asarray(sliding_poles(paper.A, paper.B, K)))
+        lines.append(f"| {name} | " + " | ".join(f"{k:.4g}" for k in K) + f" | {poles} |")
+    lines += ["", f"This run uses the {'printed K' if opts.K == 'printed' else 'K_LQR'} for the NDO-SMC and K_LQR for the LQR baseline.", "",
+              "| observer gain assignment | arm channel poles (rad/s) | pendulum channel poles (rad/s) |", "|---|---|---|"]
+    for assignment in ASSIGNMENTS:
+        poles = observer_poles(paper.P_GAINS, assignment)
+        fmt = lambda ps: ", ".join(f"{p.real:.4g}{p.imag:+.3g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in ps)  # noqa: E731
+        mark = " (this run)" if assignment == opts.assignment else ""
+        lines.append(f"| {assignment}{mark} | {fmt(poles[:2])} | {fmt(poles[2:])} |")
+    return "\n".join(lines) + "\n"
+
+
+def _sensitivity_markdown(sens) -> str:
+    lines = ["## Sensitivity to the interpretation choices (NDO-SMC)", "",
+             "| assignment | compensation | Omega | IC | status | phi1 IAE | phi1 ITSE | phi2 IAE | phi2 ITSE | max abs u (N m) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for s in sens:
+        lines.append(f"| {s['assignment']} | {s['compensation']} | {s['Omega']:g} | {s['ic']} | {s['status']} | "
+                     f"{_fmt(s['phi1']['IAE'])} | {_fmt(s['phi1']['ITSE'])} | {_fmt(s['phi2']['IAE'])} | {_fmt(s['phi2']['ITSE'])} | {_fmt(s['max_abs_u'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Write table1.{json,csv,md}, fig3-6 PNGs and report.md into ``out_dir``; returns the table."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    log(f"simulating Table 1 ({opts.t_final:g} s horizon, dt = {opts.dt:g} s) ...")
+    rows, results = table1(opts)
+    config = {**{k: v for k, v in dataclasses.asdict(opts).items()}, "plant": opts.plant().as_dict(),
+              "nominal": FurutaParams.paper().as_dict(), "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
+    table = {"config": config, "rows": [{k: r[k] for k in ("controller", "ic", "status", "t_event", "phi1", "phi2", "max_abs_u", "paper")} for r in rows]}
+    write_json(out / "table1.json", table)
+    write_csv(out / "table1.csv", *_csv_rows(rows))
+    write_text(out / "table1.md", _table_markdown(rows))
+    log("drawing figures ...")
+    _figures(out, opts, results, rows)
+    sens = []
+    if opts.sensitivity:
+        log("sensitivity table (4 interpretation combinations x 3 Omega x 2 ICs) ...")
+        sens = sensitivity(opts)
+    claims = _claims(rows)
+    report = ["# Reproduction report", "",
+              f"Horizon {opts.t_final:g} s, RK4 step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
+              f"{opts.assignment}, compensation {opts.compensation}, plant {'with the paper variations' if opts.variations else 'nominal'}, "
+              f"disturbances {'on' if opts.disturbance else 'off'}.", "", "## Claims", "",
+              "| claim | holds | evidence |", "|---|---|---|"]
+    report += [f"| {c} | {'yes' if ok else 'NO'} | {ev} |" for c, ok, ev in claims]
+    report += ["", "## Table 1", "", _table_markdown(rows), _design_section(opts)]
+    if sens:
+        report.append(_sensitivity_markdown(sens))
+    report.append(f"Wall time {time.perf_counter() - start:.1f} s.\n")
+    write_text(out / "report.md", "\n".join(report))
+    log(f"wrote {out}/ (table1.json/csv/md, fig3-6, report.md) in {time.perf_counter() - start:.1f} s")
+    return table
