@@ -6,7 +6,8 @@ vmapped and differentiated; modes are static) with
 - ``state_size``: length of its internal state (the observer; 0 for static laws);
 - ``init(z0) -> xc``: internal state at t = 0, shape (state_size,);
 - ``control(xc, z, t) -> u``: arm torque (N m);
-- ``state_rhs(xc, z, u) -> xc'``: internal dynamics (continuous time);
+- ``state_rhs(xc, z, u, zdot) -> xc'``: internal dynamics (continuous time; ``zdot`` is
+  the plant's derivative, for observers kept in error coordinates);
 - ``linear_part() -> L``: the stiff linear self-coupling of the internal state,
   (state_size, state_size), used for step-size checks and exact integration;
 - ``singularity_margin(z)``: a quantity whose magnitude falling below
@@ -28,7 +29,7 @@ from furuta_jax._linalg import dot, matvec
 from furuta_jax._pytree import check, pytree_dataclass, static_field
 from furuta_jax.dynamics import mass_matrix
 from furuta_jax.linear import lqr
-from furuta_jax.observer import ASSIGNMENTS, observer_init, observer_matrix, observer_rhs
+from furuta_jax.observer import ASSIGNMENTS, channel_gains, observer_init, observer_matrix, observer_rhs
 from furuta_jax.params import FurutaParams
 
 __all__ = ["NdoSmc", "CoupledSmc", "StateFeedback", "COMPENSATIONS", "DEFAULT_OMEGA", "safe_power", "sat"]
@@ -123,8 +124,8 @@ class NdoSmc:
     def init(self, z0):
         return observer_init(z0)
 
-    def _rhs(self, xc, z, u):
-        return observer_rhs(xc, z, u, self.A, self.B, self.p, self.assignment)
+    def _rhs(self, xc, z, u, zdot):
+        return observer_rhs(xc, z, u, zdot, self.A, self.B, self.p, self.assignment)
 
     def control(self, xc, z, t):
         KB = dot(self.K, self.B)
@@ -132,14 +133,14 @@ class NdoSmc:
         if self.compensation == "consistent":
             comp = self.K[1] * xc[1] + self.K[3] * xc[3]
         else:
-            # d(dhat)/dt does not depend on u, so evaluating the observer at u = 0 is exact.
-            dhat_rate = self._rhs(xc, z, 0.0)
-            comp = dhat_rate[1] + dhat_rate[3]
+            # The printed (15): the time derivatives dhat' = k_d e of the estimates.
+            kd, _ = channel_gains(self.p, self.assignment)
+            comp = kd[0] * xc[0] + kd[1] * xc[2]
         switching = -self.c1 * safe_power(sigma, self.gamma) * sat(sigma / self.Omega) - self.c2 * sigma
         return (-dot(self.K, matvec(self.A, z)) + comp + switching) / KB
 
-    def state_rhs(self, xc, z, u):
-        return self._rhs(xc, z, u)
+    def state_rhs(self, xc, z, u, zdot):
+        return self._rhs(xc, z, u, zdot)
 
     def linear_part(self):
         return observer_matrix(self.p, self.assignment)
@@ -207,7 +208,7 @@ class CoupledSmc:
         num = self.lam * (-f_p - self.c_p * z[1]) + (-f_c - self.c_c * z[3]) - self.k * jnp.sign(sigma)
         return num / (self.lam * g_p + g_c)
 
-    def state_rhs(self, xc, z, u):
+    def state_rhs(self, xc, z, u, zdot):
         return xc
 
     def linear_part(self):
@@ -249,7 +250,7 @@ class StateFeedback:
     def control(self, xc, z, t):
         return -dot(self.K, z)
 
-    def state_rhs(self, xc, z, u):
+    def state_rhs(self, xc, z, u, zdot):
         return xc
 
     def linear_part(self):

@@ -15,7 +15,12 @@ Gain assignment (NOTES.md section 4): ``"as_printed"`` reads (5)-(6) literally,
 (k_d, k_z) = (p1, p2) and (p3, p4); ``"swapped"`` exchanges the roles,
 (k_d, k_z) = (p2, p1) and (p4, p3).
 
-Observer state: ``[z2hat, d1hat, z4hat, d2hat]`` (rad/s, rad/s^2), shape (4,).
+Observer state, shape (4,): ``[e2, d1hat, e4, d2hat]`` with e2 = z2hat - z2 and
+e4 = z4hat - z4 (rad/s; dhat in rad/s^2). The estimate is zhat = z + e. Storing the
+error instead of zhat is a change of variables, not of the observer: it makes the
+stiff observer modes (pole -28000 rad/s with the printed gains) driven by the lumped
+disturbance, a plant-rate signal, instead of by p2 z2, which is what lets
+``solver="lawson_rk4"`` take steps set by the plant.
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import numpy as np
 
 from furuta_jax._linalg import dot, matvec
 
-__all__ = ["ASSIGNMENTS", "channel_gains", "observer_matrix", "observer_poles", "observer_init", "observer_rhs", "lumped_disturbance"]
+__all__ = ["ASSIGNMENTS", "channel_gains", "observer_matrix", "observer_poles", "observer_init", "observer_estimates", "observer_rhs", "lumped_disturbance"]
 
 ASSIGNMENTS = ("as_printed", "swapped")
 Assignment = Literal["as_printed", "swapped"]
@@ -66,26 +71,31 @@ def observer_poles(p, assignment: Assignment = "as_printed") -> np.ndarray:
 
 
 def observer_init(z0: jnp.ndarray) -> jnp.ndarray:
-    """Observer state at t = 0: velocity estimates equal to the measured ones, dhat = 0."""
-    zero = jnp.zeros_like(z0[1])
-    return jnp.stack([z0[1], zero, z0[3], zero])
+    """Observer state at t = 0: velocity estimates equal to the measured ones (e = 0), dhat = 0."""
+    return jnp.zeros(4, dtype=jnp.result_type(z0))
 
 
-def observer_rhs(xhat, z, u, A, B, p, assignment: Assignment = "as_printed") -> jnp.ndarray:
-    """Time derivative of the observer state, shape (4,).
+def observer_estimates(xhat: jnp.ndarray, z: jnp.ndarray) -> jnp.ndarray:
+    """[z2hat, d1hat, z4hat, d2hat] from the observer state and the measured state."""
+    return jnp.stack([z[1] + xhat[0], xhat[1], z[3] + xhat[2], xhat[3]], axis=-1) if xhat.ndim == 1 else \
+        jnp.stack([z[..., 1] + xhat[..., 0], xhat[..., 1], z[..., 3] + xhat[..., 2], xhat[..., 3]], axis=-1)
+
+
+def observer_rhs(xhat, z, u, zdot, A, B, p, assignment: Assignment = "as_printed") -> jnp.ndarray:
+    """Time derivative of the observer state [e2, d1hat, e4, d2hat], shape (4,).
 
     Args:
-        xhat: observer state [z2hat, d1hat, z4hat, d2hat].
-        z: measured plant state (4,). u: applied torque (N m).
+        xhat: observer state. z: measured plant state (4,). u: applied torque (N m).
+        zdot: the plant's true state derivative (4,) (only to move zhat' into error form).
         A, B: nominal linear model (4, 4), (4,). p: gains [p1, p2, p3, p4] (> 0).
     """
     kd, kz = channel_gains(p, assignment)
     out = []
     for j, row in enumerate(_VELOCITY_ROWS):
-        what, dhat = xhat[2 * j], xhat[2 * j + 1]
-        e = what - z[row]
+        e, dhat = xhat[2 * j], xhat[2 * j + 1]
         nominal = dot(A[row], z) + B[row] * u
-        out += [nominal - kz[j] * e - dhat, kd[j] * e]
+        # zhat' = nominal - kz e - dhat, so e' = zhat' - z' with z' the true derivative.
+        out += [nominal - zdot[row] - kz[j] * e - dhat, kd[j] * e]
     return jnp.stack(out)
 
 

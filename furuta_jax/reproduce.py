@@ -22,7 +22,7 @@ from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
 from furuta_jax.linear import linearize, lqr, sliding_poles
 from furuta_jax.metrics import INDEX_NAMES, metrics_dict, result_records
-from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_poles
+from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates, observer_poles
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.simulation import DEFAULT_DT, STATUS_NAMES, SimConfig, batch_axes, simulate_batch
 
@@ -217,9 +217,10 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
     for i, ic in enumerate(IC_NAMES):
         tr, _ = traj("ndo_smc", i)
         d = _lumped(opts, tr, ctrl)
+        est = observer_estimates(tr.xc, tr.z)
         panels = [
-            (tr.z[:, 1], tr.xc[:, 0], "arm rate phi1dot (rad/s)", "z2", "z2 estimate"),
-            (tr.z[:, 3], tr.xc[:, 2], "pendulum rate phi2dot (rad/s)", "z4", "z4 estimate"),
+            (tr.z[:, 1], est[:, 0], "arm rate phi1dot (rad/s)", "z2", "z2 estimate"),
+            (tr.z[:, 3], est[:, 2], "pendulum rate phi2dot (rad/s)", "z4", "z4 estimate"),
             (d[:, 0], tr.xc[:, 1], "lumped disturbance d1 (rad/s^2)", "d1", "d1 estimate"),
             (d[:, 1], tr.xc[:, 3], "lumped disturbance d2 (rad/s^2)", "d2", "d2 estimate"),
         ]
