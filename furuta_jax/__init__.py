@@ -27,6 +27,8 @@ from furuta_jax.simulation import (  # noqa: E402
     SimResult,
     StatusCriteria,
     Trajectory,
+    batch_axes,
+    rollout,
     simulate,
     simulate_batch,
 )

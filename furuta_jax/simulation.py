@@ -36,7 +36,7 @@ from furuta_jax.dynamics import dynamics
 from furuta_jax.params import FurutaParams
 
 __all__ = [
-    "Disturbance", "StatusCriteria", "SimConfig", "SimResult", "Trajectory", "simulate", "simulate_batch", "batch_axes",
+    "Disturbance", "StatusCriteria", "SimConfig", "SimResult", "Trajectory", "simulate", "simulate_batch", "batch_axes", "rollout", "validate_inputs",
     "closed_loop_rhs", "initial_state", "rk4_stable", "STATUS_NAMES", "STABILIZED", "DIVERGED",
     "SINGULAR", "NONFINITE", "DEFAULT_DT", "N_INTEGRALS",
 ]
@@ -341,6 +341,15 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
         final_z=z,
         trajectory=trajectory,
     )
+
+
+def rollout(controller, params: FurutaParams, z0, config: SimConfig = SimConfig()) -> SimResult:
+    """The pure, traceable simulation behind :func:`simulate`: no validation, no jit.
+
+    Use it inside your own ``jit``/``vmap``/``grad``/``shard_map``; call
+    ``validate_inputs`` once on concrete values first.
+    """
+    return _run(controller, params, z0, config)
 
 
 _run_jit = jax.jit(_run)
