@@ -45,7 +45,12 @@ def check(name: str, value: Any, ok: Any, allowed: str) -> None:
         return
     if not bool(np.all(np.asarray(ok))):
         shown = np.asarray(value)
-        text = np.array2string(shown, precision=6, threshold=8) if shown.ndim else f"{shown:.6g}"
+        if not np.issubdtype(shown.dtype, np.number):
+            text = repr(value)
+        elif shown.ndim:
+            text = np.array2string(shown, precision=6, threshold=8)
+        else:
+            text = f"{shown:.6g}"
         raise ValueError(f"{name} must be {allowed}; got {text}")
 
 

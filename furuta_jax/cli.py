@@ -68,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True, metavar="OUT.json", help="result file (written atomically)")
     _add_sim_flags(ev)
     ev.add_argument("--dtype", choices=("float64", "float32"), default="float64", help="floating-point precision (default: float64)")
+    _add_map_parser(sub)
     return parser
 
 
@@ -97,12 +98,66 @@ def _evaluate(args) -> None:
     print(f"wrote {len(records)} result(s) to {args.out}", file=sys.stderr)
 
 
-COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate}
+def _add_map_parser(sub) -> None:
+    from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
+    from furuta_jax.maps import AXIS_NAMES, CONTROLLER_CHOICES, DEFAULT_CHUNK
+    from furuta_jax.observer import ASSIGNMENTS
+    from furuta_jax.simulation import FAST_DT, SOLVERS
+
+    mp = sub.add_parser("map", help="stability-region map over a grid of initial conditions (batched, sharded)",
+                        description="Label a grid over two initial states with the simulator status (stabilized, diverged, "
+                                    "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png and DIR/summary.json.")
+    mp.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    mp.add_argument("--axes", default="phi1,phi2", metavar="X,Y", help=f"two of {', '.join(AXIS_NAMES)} (default: phi1,phi2)")
+    mp.add_argument("--range", action="append", metavar="NAME=LO:HI",
+                    help="axis range override, repeatable, e.g. phi2=-pi/2:pi/2 (defaults: phi1 [-pi, pi], phi2 [-pi/2, pi/2], rates [-10, 10] rad/s)")
+    mp.add_argument("--fixed", action="append", metavar="NAME=VALUE", help="value of a non-axis state (default 0), repeatable")
+    mp.add_argument("--grid", default="128", metavar="N", help="points per axis, N or NX,NY (default: 128)")
+    mp.add_argument("--ic", action="append", metavar="IC", help="evaluate this IC list instead of a grid: IC1, IC2 or phi1,phi1dot,phi2,phi2dot (repeatable)")
+    mp.add_argument("--controller", choices=CONTROLLER_CHOICES, default="ndo_smc", help="controller (default: ndo_smc)")
+    mp.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
+    mp.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off")
+    mp.add_argument("--t-final", type=_positive("--t-final"), default=10.0, metavar="S", help="horizon in seconds (default: 10)")
+    mp.add_argument("--dt", type=_positive("--dt"), default=FAST_DT, metavar="S", help=f"step in seconds (default: {FAST_DT:g})")
+    mp.add_argument("--solver", choices=SOLVERS, default="lawson_rk4", help="integrator (default: lawson_rk4; rk4 needs --dt 5e-5)")
+    mp.add_argument("--omega", type=_positive("--omega"), default=DEFAULT_OMEGA, help=f"NDO-SMC boundary layer Omega (default: {DEFAULT_OMEGA:g})")
+    mp.add_argument("--assignment", choices=ASSIGNMENTS, default="as_printed", help="observer gain assignment (default: as_printed)")
+    mp.add_argument("--compensation", choices=COMPENSATIONS, default="consistent", help="disturbance compensation (default: consistent)")
+    mp.add_argument("--K", choices=("printed", "lqr"), default="printed", help="NDO-SMC sliding surface (default: printed)")
+    mp.add_argument("--param-samples", type=int, default=None, metavar="M", help="Monte-Carlo plant draws per point (default: none)")
+    mp.add_argument("--spread", type=float, default=10.0, metavar="X", help="draws vary each of m2, l1, l2, J1, J2 uniformly by up to X %% (default: 10)")
+    mp.add_argument("--seed", type=int, default=0, help="seed of the draws (default: 0)")
+    mp.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="N", help=f"simulations per chunk (default: {DEFAULT_CHUNK})")
+    mp.add_argument("--resume", action="store_true", help="continue from the finished chunks in DIR")
+    mp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _map(args) -> None:
+    from furuta_jax import maps
+
+    spec = maps.MapSpec(
+        axes=tuple(a.strip() for a in args.axes.split(",")), ranges=maps.parse_ranges(args.range),
+        fixed=maps.parse_fixed(args.fixed), grid=maps.parse_grid(args.grid),
+        ics=tuple(maps.parse_ic(t) for t in args.ic) if args.ic else None, controller=args.controller,
+        variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=args.dt,
+        solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
+        param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.chunk_size,
+    ).validate()
+    log = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log)
+    fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
+    log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
+
+
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a usage error (2, message already printed)
+        return int(e.code or 0)
     try:
         COMMANDS[args.command](args)
     except ValueError as e:

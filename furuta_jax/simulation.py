@@ -70,6 +70,10 @@ class Disturbance:
         zero = jnp.zeros_like(d[0])
         return jnp.stack([zero, d[0], zero, d[1]])
 
+    def components(self, t):
+        """(d_c1, d_c2) as two scalars (the hot loop's form of ``self(t)[[1, 3]]``)."""
+        return tuple(self.enabled * self.amplitude[i] * jnp.sin(self.omega * t + self.phase[i]) for i in range(2))
+
 
 @pytree_dataclass
 class StatusCriteria:
@@ -180,21 +184,45 @@ def initial_state(controller, z0) -> jnp.ndarray:
     return jnp.concatenate([z0, controller.init(z0), jnp.zeros(N_INTEGRALS, z0.dtype)])
 
 
+# The integrator works on the closed-loop state unstacked: a tuple of scalars, one per
+# component. Under vmap each component is a contiguous (N,) array (structure of
+# arrays), and no slices or concatenates of a flat (N, 17) state reach XLA, so the
+# whole step compiles to a handful of loop fusions instead of dozens of small ones.
+
+
+def _unstack(v, n: int) -> tuple:
+    return tuple(v[i] for i in range(n))
+
+
+def _stack(parts, dtype) -> jnp.ndarray:
+    return jnp.stack(parts) if parts else jnp.zeros((0,), dtype)
+
+
+def _rhs(controller, params, disturbance, t, xs: tuple):
+    """:func:`closed_loop_rhs` on the unstacked state; returns (xdot tuple, u, margin)."""
+    n = controller.state_size
+    z = jnp.stack(xs[:4])
+    xc = _stack(xs[4 : 4 + n], z.dtype)
+    u = controller.control(xc, z, t)
+    f = _unstack(dynamics(params, z, u), 4)
+    d1, d2 = disturbance.components(t)
+    zdot = (f[0], f[1] + d1, f[2], f[3] + d2)
+    xcdot = _unstack(controller.state_rhs(xc, z, u, jnp.stack(zdot)), n)
+    a1, a2 = jnp.abs(xs[0]), jnp.abs(xs[2])
+    s1, s2 = xs[0] ** 2, xs[2] ** 2
+    integrands = (a1, t * a1, s1, t * s1, a2, t * a2, s2, t * s2, u**2)
+    return zdot + xcdot + integrands, u, controller.singularity_margin(z)
+
+
 def closed_loop_rhs(controller, params: FurutaParams, disturbance: Disturbance, t, x):
     """Derivative of the flat closed-loop state; returns (xdot, u, singularity margin).
 
     The controller and observer see only the measured state z; the plant uses ``params``
     (so parameter variations live in the plant only) plus the external disturbance.
     """
-    n = controller.state_size
-    z, xc = x[:4], x[4 : 4 + n]
-    u = controller.control(xc, z, t)
-    zdot = dynamics(params, z, u) + disturbance(t)
-    xcdot = controller.state_rhs(xc, z, u, zdot)
-    a1, a2 = jnp.abs(z[0]), jnp.abs(z[2])
-    s1, s2 = z[0] ** 2, z[2] ** 2
-    integrands = jnp.stack([a1, t * a1, s1, t * s1, a2, t * a2, s2, t * s2, u**2])
-    return jnp.concatenate([zdot, xcdot, integrands]), u, controller.singularity_margin(z)
+    x = jnp.asarray(x)
+    xdot, u, margin = _rhs(controller, params, disturbance, t, _unstack(x, x.shape[0]))
+    return jnp.stack(xdot), u, margin
 
 
 def rk4_stable(rates, dt: float) -> bool:
@@ -205,7 +233,7 @@ def rk4_stable(rates, dt: float) -> bool:
 
 
 class _Carry(NamedTuple):
-    x: jnp.ndarray
+    x: tuple  # the unstacked closed-loop state (see _rhs)
     alive: jnp.ndarray
     status: jnp.ndarray
     t_event: jnp.ndarray
@@ -214,13 +242,17 @@ class _Carry(NamedTuple):
     u_prev: jnp.ndarray
 
 
-def _rk4_step(controller, params, disturbance, t, x, dt):
-    f = lambda tt, xx: closed_loop_rhs(controller, params, disturbance, tt, xx)  # noqa: E731
+def _axpy(x: tuple, h, k: tuple) -> tuple:
+    return tuple(a + h * b for a, b in zip(x, k))
+
+
+def _rk4_step(controller, params, disturbance, t, x: tuple, dt):
+    f = lambda tt, xx: _rhs(controller, params, disturbance, tt, xx)  # noqa: E731
     k1, u, m1 = f(t, x)
-    k2, _, m2 = f(t + dt / 2, x + dt / 2 * k1)
-    k3, _, m3 = f(t + dt / 2, x + dt / 2 * k2)
-    k4, _, m4 = f(t + dt, x + dt * k3)
-    x_new = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    k2, _, m2 = f(t + dt / 2, _axpy(x, dt / 2, k1))
+    k3, _, m3 = f(t + dt / 2, _axpy(x, dt / 2, k2))
+    k4, _, m4 = f(t + dt, _axpy(x, dt, k3))
+    x_new = tuple(a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4))
     margin = jnp.minimum(jnp.minimum(m1, m2), jnp.minimum(m3, m4))
     return x_new, u, margin
 
@@ -232,27 +264,43 @@ def _propagators(controller, dt: float):
     return half, half @ half
 
 
-def _lawson_step(controller, params, disturbance, t, x, dt, propagators):
+def _small_matvec(M, v: tuple) -> tuple:
+    # M @ v with v unstacked, as unrolled sums in the order of _linalg.dot.
+    out = []
+    for i in range(len(v)):
+        acc = M[i, 0] * v[0]
+        for j in range(1, len(v)):
+            acc = acc + M[i, j] * v[j]
+        out.append(acc)
+    return tuple(out)
+
+
+def _lawson_step(controller, params, disturbance, t, x: tuple, dt, propagators):
     # RK4 on v = exp(-L t) x: the stiff linear observer dynamics are integrated exactly,
     # only the remaining (plant-rate) terms are sampled by the RK4 stages.
     n = controller.state_size
     half, full = propagators
+    L = controller.linear_part()
 
     def apply(M, y):
-        return jnp.concatenate([y[:4], matvec(M, y[4 : 4 + n]), y[4 + n :]])
+        return y[:4] + _small_matvec(M, y[4 : 4 + n]) + y[4 + n :]
 
     def g(tt, xx):
-        xdot, u, m = closed_loop_rhs(controller, params, disturbance, tt, xx)
-        linear = jnp.concatenate([jnp.zeros(4, xx.dtype), matvec(controller.linear_part(), xx[4 : 4 + n]),
-                                  jnp.zeros(N_INTEGRALS, xx.dtype)])
-        return xdot - linear, u, m
+        xdot, u, m = _rhs(controller, params, disturbance, tt, xx)
+        linear = _small_matvec(L, xx[4 : 4 + n])
+        return xdot[:4] + tuple(a - b for a, b in zip(xdot[4 : 4 + n], linear)) + xdot[4 + n :], u, m
+
+    def add(a, b):
+        return tuple(p + q for p, q in zip(a, b))
 
     k1, u, m1 = g(t, x)
-    k2, _, m2 = g(t + dt / 2, apply(half, x + dt / 2 * k1))
+    k2, _, m2 = g(t + dt / 2, apply(half, _axpy(x, dt / 2, k1)))
     x_half = apply(half, x)
-    k3, _, m3 = g(t + dt / 2, x_half + dt / 2 * k2)
-    k4, _, m4 = g(t + dt, apply(full, x) + dt * apply(half, k3))
-    x_new = apply(full, x) + dt / 6 * (apply(full, k1) + 2 * apply(half, k2 + k3) + k4)
+    k3, _, m3 = g(t + dt / 2, _axpy(x_half, dt / 2, k2))
+    x_full = apply(full, x)
+    k4, _, m4 = g(t + dt, _axpy(x_full, dt, apply(half, k3)))
+    k1f, k23h = apply(full, k1), apply(half, add(k2, k3))
+    x_new = tuple(a + dt / 6 * (b1 + 2 * b23 + b4) for a, b1, b23, b4 in zip(x_full, k1f, k23h, k4))
     margin = jnp.minimum(jnp.minimum(m1, m2), jnp.minimum(m3, m4))
     return x_new, u, margin
 
@@ -260,14 +308,17 @@ def _lawson_step(controller, params, disturbance, t, x, dt, propagators):
 def _step(controller, params, config: SimConfig, propagators, carry: _Carry, k) -> _Carry:
     dt = config.dt
     crit = config.criteria
-    t = jnp.asarray(k * dt, carry.x.dtype)
+    t = jnp.asarray(k * dt, carry.u_prev.dtype)
     if propagators is None:
         x_new, u, margin = _rk4_step(controller, params, config.disturbance, t, carry.x, dt)
     else:
         x_new, u, margin = _lawson_step(controller, params, config.disturbance, t, carry.x, dt, propagators)
     z = x_new[:4]
     singular = margin < 1.0
-    nonfinite = ~(jnp.all(jnp.isfinite(x_new)) & jnp.isfinite(u))
+    finite = jnp.isfinite(u)
+    for a in x_new:
+        finite = finite & jnp.isfinite(a)
+    nonfinite = ~finite
     diverged = (jnp.abs(z[2]) > crit.phi2_max) | (jnp.abs(z[0]) > crit.phi1_max)
     diverged = diverged | (jnp.maximum(jnp.abs(z[1]), jnp.abs(z[3])) > crit.rate_max)
     event_code = jnp.where(singular, SINGULAR, jnp.where(nonfinite, NONFINITE, DIVERGED))
@@ -276,7 +327,7 @@ def _step(controller, params, config: SimConfig, propagators, carry: _Carry, k) 
     u_ok = jnp.where(jnp.isfinite(u), u, carry.u_prev)
     first = k == 0
     return _Carry(
-        x=jnp.where(alive, x_new, carry.x),
+        x=tuple(jnp.where(alive, a, b) for a, b in zip(x_new, carry.x)),
         alive=alive,
         status=jnp.where(event, event_code, carry.status),
         t_event=jnp.where(event, t + dt, carry.t_event),
@@ -291,7 +342,9 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
     dtype = jnp.result_type(z0)
     controller, params, config = cast_floats((controller, params, config), dtype)
     n_steps = config.n_steps
+    n = controller.state_size
     x0 = initial_state(controller, z0)
+    x0 = _unstack(x0, x0.shape[0])
     zero = jnp.zeros((), dtype)
     carry = _Carry(x0, jnp.array(True), jnp.array(STABILIZED, jnp.int32), zero + jnp.nan, zero, zero, zero)
     chunk = config.save_every or min(config.chunk, n_steps)
@@ -305,7 +358,7 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
         return jax.lax.fori_loop(0, count, body, carry)
 
     def sample(carry, k):
-        z, xc = carry.x[:4], carry.x[4 : 4 + controller.state_size]
+        z, xc = jnp.stack(carry.x[:4]), _stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
         return Trajectory(t, z, xc, controller.control(xc, z, t), controller.sliding_variable(z))
 
@@ -324,17 +377,17 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
         first = sample(_Carry(x0, *carry[1:]), 0)
         trajectory = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, samples)
 
-    z = carry.x[:4]
+    z = jnp.stack(carry.x[:4])
     crit = config.criteria
     settled = (jnp.abs(z[0]) <= crit.settle_phi1) & (jnp.abs(z[2]) <= crit.settle_phi2)
     settled = settled & (jnp.maximum(jnp.abs(z[1]), jnp.abs(z[3])) <= crit.settle_rate)
     status = jnp.where(carry.alive & ~settled, DIVERGED, carry.status)
-    integrals = carry.x[4 + controller.state_size :]
+    integrals = carry.x[4 + n :]
     duration = jnp.where(carry.alive, config.t_final, carry.t_event)
     return SimResult(
         status=status,
         t_event=carry.t_event,
-        metrics=integrals[:8].reshape(2, 4),
+        metrics=jnp.stack(integrals[:8]).reshape(2, 4),
         effort=integrals[8],
         max_abs_u=carry.max_abs_u,
         chattering=carry.variation / duration,
@@ -418,6 +471,7 @@ def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = Sim
     params = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), (n,)), params)
     enabled = config.disturbance.enabled if disturbance is None else disturbance
     enabled = jnp.broadcast_to(jnp.asarray(enabled, z0.dtype), (n,))
+    controller, params, config = cast_floats((controller, params, config), z0.dtype)
     return _run_batch_jit(controller, params, z0, config, enabled, controller_axes=controller_axes)
 
 
@@ -436,4 +490,7 @@ def simulate(controller, params: FurutaParams, z0, config: SimConfig = SimConfig
     """
     validate_inputs(controller, params, z0, config)
     z0 = jnp.asarray(z0, dtype=jnp.result_type(z0, float))
+    # Strongly typed leaves of the simulation dtype: Python floats or weak-typed arrays
+    # would otherwise make new values look like new types and retrace.
+    controller, params, config = cast_floats((controller, params, config), z0.dtype)
     return _run_jit(controller, params, z0, config)
