@@ -40,25 +40,26 @@ _VELOCITY_ROWS = (1, 3)
 
 
 def channel_gains(p: jnp.ndarray, assignment: Assignment = "as_printed") -> tuple[jnp.ndarray, jnp.ndarray]:
-    """(k_d, k_z), each shape (2,), for the two channels from p = [p1, p2, p3, p4]."""
+    """(k_d, k_z), each shape (..., 2), for the two channels from p = [p1, p2, p3, p4] (..., 4)."""
     if assignment not in ASSIGNMENTS:
         raise ValueError(f"assignment must be one of {ASSIGNMENTS}; got {assignment!r}")
     p = jnp.asarray(p)
-    if assignment == "as_printed":
-        return jnp.stack([p[0], p[2]]), jnp.stack([p[1], p[3]])
-    return jnp.stack([p[1], p[3]]), jnp.stack([p[0], p[2]])
+    printed = (jnp.stack([p[..., 0], p[..., 2]], -1), jnp.stack([p[..., 1], p[..., 3]], -1))
+    return printed if assignment == "as_printed" else printed[::-1]
 
 
 def observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
-    """The observer's linear self-coupling L (4, 4): xhat' = L xhat + (terms in z, u).
+    """The observer's linear self-coupling L (..., 4, 4): xhat' = L xhat + (terms in z, u, z').
 
-    Its eigenvalues are the observer error poles; it is the stiff part of the closed loop.
+    Block diagonal, [[-k_z, -1], [k_d, 0]] per channel; its eigenvalues are the observer
+    error poles, and it is the stiff part of the closed loop.
     """
     kd, kz = channel_gains(p, assignment)
-    zero = jnp.zeros_like(kd[0])
-    blocks = [jnp.array([[-kz[j], -1.0 + zero], [kd[j], zero]]) for j in range(2)]
-    L = jnp.zeros((4, 4), dtype=blocks[0].dtype)
-    return L.at[:2, :2].set(blocks[0]).at[2:, 2:].set(blocks[1])
+    L = jnp.zeros(kd.shape[:-1] + (4, 4), dtype=kd.dtype)
+    for j in range(2):
+        i = 2 * j
+        L = L.at[..., i, i].set(-kz[..., j]).at[..., i, i + 1].set(-1.0).at[..., i + 1, i].set(kd[..., j])
+    return L
 
 
 def observer_poles(p, assignment: Assignment = "as_printed") -> np.ndarray:
