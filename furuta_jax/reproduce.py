@@ -285,12 +285,16 @@ def _design_section(opts: ReproduceOptions) -> str:
         poles = ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in np.asarray(sliding_poles(paper.A, paper.B, K)))
         lines.append(f"| {name} | " + " | ".join(f"{k:.4g}" for k in K) + f" | {poles} |")
     lines += ["", f"This run uses the {'printed K' if opts.K == 'printed' else 'K_LQR'} for the NDO-SMC and K_LQR for the LQR baseline.", "",
-              "| observer gain assignment | arm channel poles (rad/s) | pendulum channel poles (rad/s) |", "|---|---|---|"]
+              "| observer gain assignment | arm channel poles (rad/s) | pendulum channel poles (rad/s) | slowest time constant (s) |", "|---|---|---|---|"]
     for assignment in ASSIGNMENTS:
         poles = observer_poles(paper.P_GAINS, assignment)
         fmt = lambda ps: ", ".join(f"{p.real:.4g}{p.imag:+.3g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in ps)  # noqa: E731
         mark = " (this run)" if assignment == opts.assignment else ""
-        lines.append(f"| {assignment}{mark} | {fmt(poles[:2])} | {fmt(poles[2:])} |")
+        slowest = 1.0 / float(np.min(np.abs(poles.real)))
+        lines.append(f"| {assignment}{mark} | {fmt(poles[:2])} | {fmt(poles[2:])} | {slowest:.3g} |")
+    lines += ["", "With the as-printed assignment the disturbance estimates converge over tens of seconds, so in "
+              "fig5_estimates.png d1hat and d2hat stay far from the lumped disturbances while the velocity estimates "
+              "track (their fast poles); the swapped assignment estimates both within a fraction of a second."]
     return "\n".join(lines) + "\n"
 
 
