@@ -10,6 +10,8 @@ vmapped and differentiated; modes are static) with
   the plant's derivative, for observers kept in error coordinates);
 - ``linear_part() -> L``: the stiff linear self-coupling of the internal state,
   (state_size, state_size), used for step-size checks and exact integration;
+- optionally ``linear_blocks``: (start, stop) index ranges of the diagonal blocks of L
+  (its other entries are zero by construction); the integrator then skips the zeros;
 - ``singularity_margin(z)``: a quantity whose magnitude falling below
   ``singular_tol`` makes the law undefined (``inf`` for laws without one);
 - ``sliding_variable(z)``: the law's sliding surface value (for plots).
@@ -51,7 +53,9 @@ def safe_power(x: jnp.ndarray, gamma: jnp.ndarray) -> jnp.ndarray:
     ax = jnp.abs(x)
     nonzero = ax > 0
     safe = jnp.where(nonzero, ax, 1.0)
-    return jnp.where(nonzero, safe**gamma, 0.0)
+    # exp(gamma log|x|) rather than |x|**gamma: XLA on CPU vectorises exp and log but
+    # calls libm's pow one element at a time (the largest cost of a batched step).
+    return jnp.where(nonzero, jnp.exp(gamma * jnp.log(safe)), 0.0)
 
 
 def _no_state(z0):
@@ -88,6 +92,7 @@ class NdoSmc:
     compensation: str = static_field(default="consistent")
 
     state_size = 4
+    linear_blocks = ((0, 2), (2, 4))  # one 2 x 2 block per observer channel
 
     def __post_init__(self) -> None:
         if self.assignment not in ASSIGNMENTS:

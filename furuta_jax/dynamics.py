@@ -62,9 +62,13 @@ def dynamics(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) -> jnp.ndarra
         z: state [phi1, phi1dot, phi2, phi2dot], shape (4,), rad and rad/s.
         u: arm torque, scalar, N m.
     """
+    return _dynamics(params, z, u, jnp.sin(z[2]), jnp.cos(z[2]))
+
+
+def _dynamics(params: FurutaParams, z, u, sin, cos):
+    # dynamics() with sin(phi2), cos(phi2) given (the integrator passes vectorised ones).
     p = params
     _, w1, phi2, w2 = z
-    sin, cos = jnp.sin(phi2), jnp.cos(phi2)
     b = p.m2 * p.l1 * p.l2
     h = p.m2 * p.l2**2 * sin * cos
     d11 = p.J1 + p.m2 * (p.l1**2 + p.l2**2 * sin**2)

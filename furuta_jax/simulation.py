@@ -31,8 +31,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._pytree import cast_floats, check, is_concrete, pytree_dataclass, static_field
-from furuta_jax._linalg import matvec
-from furuta_jax.dynamics import dynamics
+from furuta_jax._linalg import matvec, sincos
+from furuta_jax.dynamics import _dynamics, dynamics
 from furuta_jax.params import FurutaParams
 
 __all__ = [
@@ -70,9 +70,14 @@ class Disturbance:
         zero = jnp.zeros_like(d[0])
         return jnp.stack([zero, d[0], zero, d[1]])
 
-    def components(self, t):
-        """(d_c1, d_c2) as two scalars (the hot loop's form of ``self(t)[[1, 3]]``)."""
-        return tuple(self.enabled * self.amplitude[i] * jnp.sin(self.omega * t + self.phase[i]) for i in range(2))
+    def waves(self, t):
+        """sin(omega t + phase) of both channels at times t (any shape), shape t.shape + (2,)."""
+        t = jnp.asarray(t)
+        return jnp.sin(self.omega * t[..., None] + jnp.asarray(self.phase))
+
+    def from_waves(self, waves) -> tuple:
+        """(d_c1, d_c2) from :meth:`waves` at one time (the hot loop's form of ``self(t)[[1, 3]]``)."""
+        return tuple(self.enabled * self.amplitude[i] * waves[..., i] for i in range(2))
 
 
 @pytree_dataclass
@@ -198,14 +203,15 @@ def _stack(parts, dtype) -> jnp.ndarray:
     return jnp.stack(parts) if parts else jnp.zeros((0,), dtype)
 
 
-def _rhs(controller, params, disturbance, t, xs: tuple):
-    """:func:`closed_loop_rhs` on the unstacked state; returns (xdot tuple, u, margin)."""
+def _rhs(controller, params, d: tuple, t, xs: tuple):
+    """:func:`closed_loop_rhs` on the unstacked state with the disturbances ``d = (d_c1, d_c2)``
+    at t given; returns (xdot tuple, u, margin)."""
     n = controller.state_size
     z = jnp.stack(xs[:4])
     xc = _stack(xs[4 : 4 + n], z.dtype)
     u = controller.control(xc, z, t)
-    f = _unstack(dynamics(params, z, u), 4)
-    d1, d2 = disturbance.components(t)
+    f = _unstack(_dynamics(params, z, u, *sincos(xs[2])), 4)
+    d1, d2 = d
     zdot = (f[0], f[1] + d1, f[2], f[3] + d2)
     xcdot = _unstack(controller.state_rhs(xc, z, u, jnp.stack(zdot)), n)
     a1, a2 = jnp.abs(xs[0]), jnp.abs(xs[2])
@@ -221,7 +227,8 @@ def closed_loop_rhs(controller, params: FurutaParams, disturbance: Disturbance, 
     (so parameter variations live in the plant only) plus the external disturbance.
     """
     x = jnp.asarray(x)
-    xdot, u, margin = _rhs(controller, params, disturbance, t, _unstack(x, x.shape[0]))
+    d = disturbance.from_waves(disturbance.waves(t))
+    xdot, u, margin = _rhs(controller, params, d, t, _unstack(x, x.shape[0]))
     return jnp.stack(xdot), u, margin
 
 
@@ -246,15 +253,61 @@ def _axpy(x: tuple, h, k: tuple) -> tuple:
     return tuple(a + h * b for a, b in zip(x, k))
 
 
-def _rk4_step(controller, params, disturbance, t, x: tuple, dt):
-    f = lambda tt, xx: _rhs(controller, params, disturbance, tt, xx)  # noqa: E731
-    k1, u, m1 = f(t, x)
-    k2, _, m2 = f(t + dt / 2, _axpy(x, dt / 2, k1))
-    k3, _, m3 = f(t + dt / 2, _axpy(x, dt / 2, k2))
-    k4, _, m4 = f(t + dt, _axpy(x, dt, k3))
-    x_new = tuple(a + dt / 6 * (b1 + 2 * b2 + 2 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4))
-    margin = jnp.minimum(jnp.minimum(m1, m2), jnp.minimum(m3, m4))
-    return x_new, u, margin
+def _stage_times(t, dt):
+    """The three distinct RK4 stage times t, t + dt/2, t + dt."""
+    return t, t + dt / 2, t + dt
+
+
+# Both integrators run their four stages as the iterations of a small loop whose body
+# evaluates the right-hand side once. XLA on CPU has no multi-output fusion: in a
+# straight-line step every stage value feeding several state components is recomputed
+# inside each component's kernel, and four inlined right-hand sides take several times
+# longer to compile; a loop iteration materialises each stage derivative once.
+# The running integrals (the last N_INTEGRALS components) are quadratures: the
+# right-hand side does not read them, so they are accumulated but left out of the
+# stage inputs.
+_RK4_B = (1.0, 2.0, 2.0, 1.0)
+_STAGE_TIME = (0, 1, 1, 2)  # index into _stage_times for each stage
+
+
+def _stage_inputs(t, dt, d):
+    ts = jnp.stack([_stage_times(t, dt)[i] for i in _STAGE_TIME])
+    ds = jnp.stack([jnp.stack(d[i]) for i in _STAGE_TIME])  # (4 stages, 2 channels)
+    return ts, ds
+
+
+def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
+    """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)``."""
+    zero = jnp.zeros_like(x[0])
+    init = (x[:n_dynamic], tuple(zero for _ in x), zero, jnp.full_like(x[0], jnp.inf))
+
+    def body(s, c):
+        y, acc, u0, m = c
+        k, u, ms = rhs(s, y)
+        acc, y = update(s, k, acc)
+        return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
+
+    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
+    return acc, u, margin
+
+
+def _rk4_step(controller, params, d, t, x: tuple, dt):
+    """Classic RK4; d: the disturbances (d_c1, d_c2) at the three stage times."""
+    dtype = x[0].dtype
+    nd = 4 + controller.state_size
+    ts, ds = _stage_inputs(t, dt, d)
+    a = jnp.asarray([dt / 2, dt / 2, dt, 0.0], dtype)  # a[s]: input of stage s + 1 is x + a[s] k_s
+    b = jnp.asarray(_RK4_B, dtype)
+
+    def rhs(s, y):
+        return _rhs(controller, params, (ds[s, 0], ds[s, 1]), ts[s], y)
+
+    def update(s, k, acc):
+        acc = tuple(jnp.where(s == 0, kk, aa + b[s] * kk) for aa, kk in zip(acc, k))
+        return acc, _axpy(x[:nd], a[s], k[:nd])
+
+    acc, u, margin = _stage_loop(rhs, x, nd, update)
+    return tuple(xx + dt / 6 * aa for xx, aa in zip(x, acc)), u, margin
 
 
 def _propagators(controller, dt: float):
@@ -264,55 +317,75 @@ def _propagators(controller, dt: float):
     return half, half @ half
 
 
-def _small_matvec(M, v: tuple) -> tuple:
-    # M @ v with v unstacked, as unrolled sums in the order of _linalg.dot.
+def _small_matvec(M, v: tuple, blocks=None) -> tuple:
+    """M @ v with v unstacked, as unrolled sums in the order of _linalg.dot.
+
+    ``blocks``: (start, stop) ranges of the diagonal blocks of M outside which M is
+    zero; those products are skipped (None: M is dense).
+    """
+    blocks = blocks or ((0, len(v)),)
     out = []
-    for i in range(len(v)):
-        acc = M[i, 0] * v[0]
-        for j in range(1, len(v)):
-            acc = acc + M[i, j] * v[j]
-        out.append(acc)
+    for lo, hi in blocks:
+        for i in range(lo, hi):
+            acc = M[..., i, lo] * v[lo]
+            for j in range(lo + 1, hi):
+                acc = acc + M[..., i, j] * v[j]
+            out.append(acc)
     return tuple(out)
 
 
-def _lawson_step(controller, params, disturbance, t, x: tuple, dt, propagators):
-    # RK4 on v = exp(-L t) x: the stiff linear observer dynamics are integrated exactly,
-    # only the remaining (plant-rate) terms are sampled by the RK4 stages.
+def _lawson_step(controller, params, d, t, x: tuple, dt, propagators):
+    """RK4 on v = exp(-L t) x (Lawson): the stiff linear observer dynamics are integrated
+    exactly, only the remaining (plant-rate) terms are sampled by the RK4 stages.
+
+    With H = exp(L dt/2), F = exp(L dt) acting on the observer part: stage inputs x,
+    H x + dt/2 H k1, H x + dt/2 k2, F x + dt H k3 and x_new = F x + dt/6 (F k1 + 2 H k2 +
+    2 H k3 + k4).
+    """
     n = controller.state_size
+    nd = 4 + n
+    blocks = getattr(controller, "linear_blocks", None)
+    dtype = x[0].dtype
     half, full = propagators
     L = controller.linear_part()
+    eye = jnp.eye(n, dtype=dtype)
+    P = jnp.stack([half, eye, half, eye])  # applied to k_s in the input of stage s + 1
+    Q = jnp.stack([full, half, half, eye])  # applied to k_s in the final combination
+    ts, ds = _stage_inputs(t, dt, d)
+    a = jnp.asarray([dt / 2, dt / 2, dt, 0.0], dtype)
+    b = jnp.asarray(_RK4_B, dtype)
 
     def apply(M, y):
-        return y[:4] + _small_matvec(M, y[4 : 4 + n]) + y[4 + n :]
+        return y[:4] + _small_matvec(M, y[4:nd], blocks) + y[nd:]
 
-    def g(tt, xx):
-        xdot, u, m = _rhs(controller, params, disturbance, tt, xx)
-        linear = _small_matvec(L, xx[4 : 4 + n])
-        return xdot[:4] + tuple(a - b for a, b in zip(xdot[4 : 4 + n], linear)) + xdot[4 + n :], u, m
+    hx, fx = apply(half, x[:nd]), apply(full, x)
 
-    def add(a, b):
-        return tuple(p + q for p, q in zip(a, b))
+    def rhs(s, y):
+        xdot, u, m = _rhs(controller, params, (ds[s, 0], ds[s, 1]), ts[s], y)
+        linear = _small_matvec(L, y[4:nd], blocks)
+        return xdot[:4] + tuple(p - q for p, q in zip(xdot[4:nd], linear)) + xdot[nd:], u, m
 
-    k1, u, m1 = g(t, x)
-    k2, _, m2 = g(t + dt / 2, apply(half, _axpy(x, dt / 2, k1)))
-    x_half = apply(half, x)
-    k3, _, m3 = g(t + dt / 2, _axpy(x_half, dt / 2, k2))
-    x_full = apply(full, x)
-    k4, _, m4 = g(t + dt, _axpy(x_full, dt, apply(half, k3)))
-    k1f, k23h = apply(full, k1), apply(half, add(k2, k3))
-    x_new = tuple(a + dt / 6 * (b1 + 2 * b23 + b4) for a, b1, b23, b4 in zip(x_full, k1f, k23h, k4))
-    margin = jnp.minimum(jnp.minimum(m1, m2), jnp.minimum(m3, m4))
-    return x_new, u, margin
+    def update(s, k, acc):
+        qk = apply(Q[s], k)
+        acc = tuple(jnp.where(s == 0, q, aa + b[s] * q) for aa, q in zip(acc, qk))
+        pk = apply(P[s], k[:nd])
+        y = tuple(jnp.where(s == 2, f, h) + a[s] * p for f, h, p in zip(fx, hx, pk))
+        return acc, y
+
+    acc, u, margin = _stage_loop(rhs, x, nd, update)
+    return tuple(f + dt / 6 * aa for f, aa in zip(fx, acc)), u, margin
 
 
-def _step(controller, params, config: SimConfig, propagators, carry: _Carry, k) -> _Carry:
+def _step(controller, params, config: SimConfig, propagators, carry: _Carry, k, waves) -> _Carry:
+    # waves: (3, 2) sinusoids of the disturbance at the stage times (see _stage_times).
     dt = config.dt
     crit = config.criteria
     t = jnp.asarray(k * dt, carry.u_prev.dtype)
+    d = tuple(config.disturbance.from_waves(waves[s]) for s in range(3))
     if propagators is None:
-        x_new, u, margin = _rk4_step(controller, params, config.disturbance, t, carry.x, dt)
+        x_new, u, margin = _rk4_step(controller, params, d, t, carry.x, dt)
     else:
-        x_new, u, margin = _lawson_step(controller, params, config.disturbance, t, carry.x, dt, propagators)
+        x_new, u, margin = _lawson_step(controller, params, d, t, carry.x, dt, propagators)
     z = x_new[:4]
     singular = margin < 1.0
     finite = jnp.isfinite(u)
@@ -354,7 +427,11 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
     propagators = _propagators(controller, config.dt) if lawson else None
 
     def steps(carry, k0, count):
-        body = lambda i, c: _step(controller, params, config, propagators, c, k0 + i)  # noqa: E731
+        # The disturbance depends on t only: its sines for all steps of the chunk are
+        # computed up front, outside the loop, so they are not re-evaluated per trajectory.
+        t = jnp.asarray((k0 + jnp.arange(count)) * config.dt, dtype)
+        waves = config.disturbance.waves(jnp.stack(_stage_times(t, config.dt), axis=-1))  # (count, 3, 2)
+        body = lambda i, c: _step(controller, params, config, propagators, c, k0 + i, waves[i])  # noqa: E731
         return jax.lax.fori_loop(0, count, body, carry)
 
     def sample(carry, k):
