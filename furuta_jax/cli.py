@@ -100,7 +100,7 @@ def _evaluate(args) -> None:
 
 def _add_map_parser(sub) -> None:
     from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
-    from furuta_jax.maps import AXIS_NAMES, CONTROLLER_CHOICES, DEFAULT_CHUNK
+    from furuta_jax.maps import AXIS_NAMES, CONTROLLER_CHOICES, DEFAULT_CHUNK, DEFAULT_CHUNK_ACCELERATOR
     from furuta_jax.observer import ASSIGNMENTS
     from furuta_jax.simulation import FAST_DT, SOLVERS
 
@@ -127,7 +127,8 @@ def _add_map_parser(sub) -> None:
     mp.add_argument("--param-samples", type=int, default=None, metavar="M", help="Monte-Carlo plant draws per point (default: none)")
     mp.add_argument("--spread", type=float, default=10.0, metavar="X", help="draws vary each of m2, l1, l2, J1, J2 uniformly by up to X %% (default: 10)")
     mp.add_argument("--seed", type=int, default=0, help="seed of the draws (default: 0)")
-    mp.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK, metavar="N", help=f"simulations per chunk (default: {DEFAULT_CHUNK})")
+    mp.add_argument("--chunk-size", type=int, default=None, metavar="N",
+                    help=f"simulations per chunk (default: {DEFAULT_CHUNK} per CPU device, {DEFAULT_CHUNK_ACCELERATOR} per GPU)")
     mp.add_argument("--resume", action="store_true", help="continue from the finished chunks in DIR")
     mp.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -146,7 +147,8 @@ def _map(args) -> None:
     log = lambda m: print(m, file=sys.stderr)  # noqa: E731
     summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log)
     fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
-    log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
+    if summary["written"]:  # several hosts: process 0 writes
+        log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
 
 
 COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map}

@@ -10,7 +10,8 @@ Python loop.
 
 Scale:
 
-- The points are processed in chunks of ``chunk_size`` simulations; each chunk is padded
+- The points are processed in chunks of ``chunk_size`` simulations (default: 512 per CPU
+  device, 8192 per GPU/TPU device, resolved once and recorded); each chunk is padded
   to a multiple of the device count and sharded over ``jax.devices()`` with
   ``shard_map`` on a one-axis ``Mesh`` (``"points"``). Every chunk has the same padded
   shape, so each controller compiles once.
@@ -18,9 +19,10 @@ Scale:
   with a fingerprint of the configuration; ``resume=True`` reuses the ones whose
   fingerprint matches, so an interrupted run continues where it stopped and gives the
   same map as an uninterrupted one.
-- Several hosts: call ``jax.distributed.initialize()`` first; every process builds the
-  same grid, feeds its addressable shards, the results are gathered with
-  ``process_allgather`` and only process 0 writes files.
+- Several hosts: call ``jax.distributed.initialize()`` before importing ``furuta_jax``
+  (docs/maps.md has a launcher); every process builds the same grid, feeds its
+  addressable shards, the results are gathered with ``process_allgather`` and only
+  process 0 writes files.
 
 Layout of ``map.npz``: ``x``, ``y`` (axis values, lengths nx, ny), ``axes`` (the two
 names), ``ics`` (nx ny, 4) with ``ics.reshape(ny, nx, 4)[i, j]`` the state at
@@ -39,7 +41,6 @@ import json
 import math
 import os
 import re
-import shutil
 import sys
 import time
 from functools import lru_cache
@@ -51,15 +52,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
 from furuta_jax.io import atomic_path, write_json
 from furuta_jax.observer import ASSIGNMENTS
-from furuta_jax.params import FIELDS, FurutaParams
+from furuta_jax.linear import lqr
+from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.simulation import FAST_DT, NONFINITE, SINGULAR, SOLVERS, STABILIZED, STATUS_NAMES, SimConfig, rollout, validate_inputs
 
 __all__ = [
     "AXIS_NAMES", "AXIS_UNITS", "DEFAULT_RANGES", "MAP_CONTROLLERS", "DRAW_FIELDS", "MapSpec", "MapResult",
-    "compute_map", "run_map", "parse_number", "parse_ranges", "parse_grid", "parse_fixed", "parse_ic", "edge_profile",
+    "DEFAULT_CHUNK", "DEFAULT_CHUNK_ACCELERATOR", "compute_map", "run_map", "parse_number", "parse_ranges", "parse_grid", "parse_fixed", "parse_ic", "edge_profile",
     "map_summary", "plot_map", "plot_maps", "load_map", "Progress",
 ]
 
@@ -76,6 +78,9 @@ DRAW_FIELDS = ("m2", "l1", "l2", "J1", "J2")
 """Fields varied by the Monte-Carlo draws (g is not a plant uncertainty)."""
 STATUS_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#404040")
 DEFAULT_CHUNK = 512
+"""Simulations per chunk and CPU device (throughput per core saturates near 256-512 on a CPU)."""
+DEFAULT_CHUNK_ACCELERATOR = 8192
+"""Simulations per chunk and GPU/TPU device."""
 _FINGERPRINT_KEYS = ("controller", "axes", "x_range", "y_range", "grid", "fixed", "ics", "variations", "disturbance",
                      "t_final", "dt", "solver", "Omega", "assignment", "compensation", "K", "param_samples",
                      "spread", "seed", "chunk_size", "plant", "draw_fields")
@@ -164,6 +169,23 @@ def parse_ic(text: str, option: str = "--ic") -> tuple[float, float, float, floa
 # ----------------------------------------------------------------------------- spec
 
 
+@lru_cache(maxsize=32)
+def _lqr_gain() -> np.ndarray:
+    return np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
+
+
+@lru_cache(maxsize=32)
+def _controller(name: str, K: str = "printed", Omega: float = DEFAULT_OMEGA, assignment: str = "as_printed",
+                compensation: str = "consistent"):
+    # Controllers are immutable; the LQR design (an eager CARE solve, ~1 s) is done once.
+    if name == "ndo_smc":
+        return NdoSmc.paper(K=paper.K if K == "printed" else _lqr_gain(), Omega=Omega, assignment=assignment,
+                            compensation=compensation)
+    if name == "coupled_smc":
+        return CoupledSmc.paper()
+    return StateFeedback(K=jnp.asarray(_lqr_gain())).validate()
+
+
 def _fail(option: str, message: str) -> None:
     raise ValueError(f"{option}: {message}")
 
@@ -186,7 +208,8 @@ class MapSpec:
         param_samples: Monte-Carlo draws M >= 1 per point (``None``: no draws, the base plant only).
         spread: maximum relative change of each field in ``DRAW_FIELDS`` (percent, in [0, 100)).
         seed: seed of the draws.
-        chunk_size: simulations (points x draws) per chunk (before padding to the device count).
+        chunk_size: simulations (points x draws) per chunk (before padding to the device count);
+            ``None``: ``DEFAULT_CHUNK`` per device (CPU) or ``DEFAULT_CHUNK_ACCELERATOR`` (GPU, TPU).
     """
 
     axes: tuple[str, str] = ("phi1", "phi2")
@@ -207,7 +230,7 @@ class MapSpec:
     param_samples: int | None = None
     spread: float = 10.0
     seed: int = 0
-    chunk_size: int = DEFAULT_CHUNK
+    chunk_size: int | None = None
 
     # -- checks
     def validate(self) -> "MapSpec":
@@ -237,9 +260,12 @@ class MapSpec:
                 _fail("--fixed", f"{name} is a map axis; its values come from --range")
             if not math.isfinite(float(value)):
                 _fail("--fixed", f"{name} must be finite; got {value!r}")
-        grid = self.grid_shape
+        try:
+            grid = self.grid_shape
+        except TypeError:
+            grid = (self.grid,)
         if self.ics is None:
-            if not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 2 for n in grid):
+            if len(grid) != 2 or not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 2 for n in grid):
                 _fail("--grid", f"needs an integer >= 2 points per axis; got {self.grid!r}")
         else:
             ics = np.asarray(self.ics, dtype=float)
@@ -271,8 +297,9 @@ class MapSpec:
             _fail("--spread", f"must be >= 0 (percent); got {self.spread:g}")
         if self.spread >= 100:
             _fail("--spread", f"must be below 100 percent (parameters must stay > 0); got {self.spread:g}")
-        if isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, (int, np.integer)) or self.chunk_size < 1:
-            _fail("--chunk-size", f"must be an integer >= 1; got {self.chunk_size!r}")
+        c = self.chunk_size
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1):
+            _fail("--chunk-size", f"must be an integer >= 1; got {c!r}")
         try:
             self.sim_config()
         except ValueError as e:
@@ -300,19 +327,18 @@ class MapSpec:
         config = SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver).validate()
         return dataclasses.replace(config, disturbance=dataclasses.replace(config.disturbance, enabled=float(self.disturbance)))
 
-    def _options(self):
-        from furuta_jax.reproduce import ReproduceOptions
-
-        return ReproduceOptions(t_final=self.t_final, dt=self.dt, Omega=self.Omega, assignment=self.assignment,
-                                compensation=self.compensation, K=self.K, variations=self.variations,
-                                disturbance=self.disturbance, sensitivity=False)
-
     def build_controller(self, name: str):
-        return self._options().controllers()[name]
+        """The controller ``name`` with this spec's settings (the same designs as ``reproduce``)."""
+        if name not in MAP_CONTROLLERS:
+            _fail("--controller", f"must be one of {list(MAP_CONTROLLERS)}; got {name!r}")
+        if name == "ndo_smc":
+            return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation)
+        return _controller(name)
 
     def plant(self) -> FurutaParams:
         """The base plant: the paper's varied plant (default) or the nominal one."""
-        return self._options().plant()
+        nominal = FurutaParams.paper()
+        return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
 
     def draws(self) -> tuple[np.ndarray, FurutaParams]:
         """(factors (M, 5), plant batch with fields of shape (M,)); M = 1 and factors 1 without draws."""
@@ -348,7 +374,18 @@ class MapSpec:
 
     def chunk_points(self) -> int:
         """Grid points per chunk (chunk_size simulations shared among M draws, at least 1)."""
+        if self.chunk_size is None:
+            raise ValueError("chunk_size is not resolved; call MapSpec.resolved(devices) first")
         return max(1, int(self.chunk_size) // self.n_draws)
+
+    def resolved(self, devices: Sequence[Any] | None = None) -> "MapSpec":
+        """A validated copy with ``chunk_size`` fixed for ``devices`` (default: all) if it was ``None``."""
+        spec = self.validate()
+        if spec.chunk_size is not None:
+            return spec
+        devices = tuple(jax.devices() if devices is None else devices)
+        per = DEFAULT_CHUNK if devices[0].platform == "cpu" else DEFAULT_CHUNK_ACCELERATOR
+        return dataclasses.replace(spec, chunk_size=per * len(devices))
 
     def to_json(self) -> dict[str, Any]:
         nx, ny = self.grid_shape
@@ -360,7 +397,7 @@ class MapSpec:
             "t_final": float(self.t_final), "dt": float(self.dt), "solver": self.solver, "Omega": float(self.Omega),
             "assignment": self.assignment, "compensation": self.compensation, "K": self.K,
             "param_samples": None if self.param_samples is None else int(self.param_samples), "spread": float(self.spread), "seed": int(self.seed),
-            "chunk_size": int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
+            "chunk_size": None if self.chunk_size is None else int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
             "status_criteria": {k: float(v) for k, v in dataclasses.asdict(SimConfig().criteria).items()},
             "dtype": "float64",
         }
@@ -576,7 +613,8 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
         progress: ``True`` (stderr), ``False`` or a text stream for the progress bar.
         on_chunk: called as ``on_chunk(i, n_chunks)`` after chunk i is finished and saved.
     """
-    spec = spec.validate()
+    devices = tuple(jax.devices() if devices is None else devices)
+    spec = spec.resolved(devices)
     if controller not in MAP_CONTROLLERS:
         _fail("--controller", f"must be one of {list(MAP_CONTROLLERS)}; got {controller!r}")
     start = time.perf_counter()
@@ -588,7 +626,6 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     if log and controller == "ndo_smc" and spec.compensation == "as_printed" and spec.solver == "lawson_rk4":
         log("warning: compensation=as_printed is not accurate with the lawson_rk4 solver; use --solver rk4 --dt 5e-5")
 
-    devices = tuple(jax.devices() if devices is None else devices)
     mesh, fn = _evaluator(devices)
     n_dev = len(devices)
     n, m = ics.shape[0], factors.shape[0]
@@ -671,9 +708,11 @@ def _finite_stat(values: np.ndarray, fn) -> float | None:
     return float(fn(v)) if v.size else None
 
 
-def edge_profile(result: MapResult) -> dict[str, Any] | None:
+def edge_profile(result: MapResult, which: str = "stabilized") -> dict[str, Any] | None:
     """Where the stabilized region around y = 0 ends, for every x column of a grid map.
 
+    ``which="balanced"`` uses :attr:`MapResult.balanced` (pendulum caught, arm anywhere)
+    instead of the ``stabilized`` status.
     For each column the stabilized interval containing the y value nearest 0 (a point
     counts as stabilized when at least half of its draws are) is followed up and down; its
     last stabilized y values are the column's edges. Returns min/median/max of the upper
@@ -687,7 +726,10 @@ def edge_profile(result: MapResult) -> dict[str, Any] | None:
     x, y = result.spec.axis_values()
     if not (y[0] <= 0 <= y[-1]) or not (x.size and y.size):
         return None
-    ok = result.fraction >= 0.5  # (ny, nx)
+    if which not in ("stabilized", "balanced"):
+        raise ValueError(f"which must be 'stabilized' or 'balanced'; got {which!r}")
+    hits = result.status == STABILIZED if which == "stabilized" else result.balanced
+    ok = np.mean(hits, axis=0).reshape(result.shape) >= 0.5  # (ny, nx)
     i0 = int(np.argmin(np.abs(y)))
     upper, lower = np.full(x.size, np.nan), np.full(x.size, np.nan)
     for j in range(x.size):
@@ -735,6 +777,7 @@ def map_summary(result: MapResult) -> dict[str, Any]:
     edge = edge_profile(result)
     if edge is not None:
         out["edge"] = edge
+        out["edge_balanced"] = edge_profile(result, "balanced")
     return out
 
 
@@ -777,6 +820,14 @@ def _draw(ax, result: MapResult, *, title: str | None = None, legend: bool = Tru
         for code, name in enumerate(STATUS_NAMES):
             count = int(np.sum(codes == code))
             handles.append(Patch(color=STATUS_COLORS[code], label=f"{name} ({100.0 * count / n:.1f} %)"))
+        balanced = result.grid(result.balanced)
+        if np.any(balanced != (codes == STABILIZED)) and balanced.any() and min(balanced.shape) >= 2:
+            # Where the arm had not settled by the horizon but the pendulum was caught.
+            from matplotlib.lines import Line2D
+
+            ax.contour(x, y, balanced.astype(float), levels=[0.5], colors="white", linestyles="--", linewidths=1.3)
+            handles.append(Line2D([], [], color="white", ls="--", lw=1.3,
+                                  label=f"pendulum balanced ({100.0 * float(np.mean(balanced)):.1f} %)"))
     for label, px, py, in_plane in _plane_markers(spec):
         inside = x[0] <= px <= x[-1] and y[0] <= py <= y[-1]
         if not inside:
@@ -829,20 +880,27 @@ def plot_maps(results: Sequence[MapResult], path: str | os.PathLike) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
     from furuta_jax.reproduce import CONTROLLER_LABELS
 
     k = len(results)
     fig, axes = plt.subplots(1, k, figsize=(5.0 * k + 0.6, 4.9), squeeze=False, sharey=True)
+    statuses, balanced = False, False
     for ax, r in zip(axes[0], results):
         handles = _draw(ax, r, legend=False,
                         title=f"{CONTROLLER_LABELS[r.controller]} ({100.0 * float(np.mean(r.status == STABILIZED)):.1f} % stabilized)")
+        statuses |= any(isinstance(h, Patch) for h in handles)
+        balanced |= any(isinstance(h, Line2D) for h in handles)
     for ax in axes[0][1:]:
         ax.set_ylabel("")
-    if handles:
-        fig.legend(handles=[type(h)(color=h.get_facecolor(), label=h.get_label().split(" (")[0]) for h in handles],
-                   loc="lower center", ncol=len(handles), fontsize=8, frameon=False)
+    legend = [Patch(color=c, label=name) for c, name in zip(STATUS_COLORS, STATUS_NAMES)] if statuses else []
+    if balanced:
+        legend.append(Line2D([], [], color="0.35", ls="--", lw=1.3, label="pendulum balanced at the horizon (arm anywhere)"))
+    if legend:
+        fig.legend(handles=legend, loc="lower center", ncol=len(legend), fontsize=8, frameon=False)
     fig.suptitle(_subtitle(results[0].spec), fontsize=9)
-    fig.tight_layout(rect=(0, 0.06 if handles else 0, 1, 0.97))
+    fig.tight_layout(rect=(0, 0.06 if legend else 0, 1, 0.97))
     return _save_fig(fig, Path(path))
 
 
@@ -888,19 +946,23 @@ def _points_records(result: MapResult) -> list[dict[str, Any]]:
 def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, devices: Sequence[Any] | None = None,
             progress: bool | TextIO = True, log: Callable[[str], None] | None = None,
             on_chunk: Callable[[int, int], None] | None = None, figures: bool = True) -> dict[str, Any]:
-    """Compute the map of every selected controller and write its files; returns summary.json's content.
+    """Compute the map of every selected controller and write its files.
+
+    Returns summary.json's content plus ``"written"`` (False on processes other than 0,
+    which compute their shards but write nothing).
 
     Writes ``DIR/<controller>/map.npz`` and ``map.png`` (``points.json`` instead for an IC
     list), ``DIR/map_all.png`` for ``controller="all"``, and ``DIR/summary.json``.
     """
-    spec = spec.validate()
+    devices = tuple(jax.devices() if devices is None else devices)
+    spec = spec.resolved(devices)
     log = log or (lambda _m: None)
     out = Path(out_dir)
     writer = jax.process_index() == 0
     start = time.perf_counter()
     results: list[MapResult] = []
     n = spec.initial_conditions().shape[0]
-    ndev = len(jax.devices() if devices is None else devices)
+    ndev = len(devices)
     for name in spec.controller_names():
         log(f"{name}: {n} points x {spec.n_draws} plant(s), {spec.t_final:g} s horizon, {spec.solver} dt = {spec.dt:g} s, "
             f"{ndev} device(s)")
@@ -927,4 +989,4 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
     }
     if writer:
         write_json(out / "summary.json", summary)
-    return summary
+    return {**summary, "written": writer}
