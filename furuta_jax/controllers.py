@@ -40,7 +40,6 @@ COMPENSATIONS = ("consistent", "as_printed")
 DEFAULT_OMEGA = 0.05
 """Default boundary layer of sat() (same unit as sigma = K z; the paper gives none)."""
 
-_EMPTY = jnp.zeros((0,))
 
 
 def sat(x: jnp.ndarray) -> jnp.ndarray:

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from furuta_jax.dynamics import dynamics
 from furuta_jax.params import FurutaParams
 
 __all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual"]
 
-UPRIGHT = jnp.zeros(4)
+UPRIGHT = np.zeros(4)  # NumPy: importing the package must not start a JAX backend
 
 
 def linearize(params: FurutaParams, z0: jnp.ndarray | None = None, u0: float = 0.0):
@@ -24,7 +25,7 @@ def linearize(params: FurutaParams, z0: jnp.ndarray | None = None, u0: float = 0
     Returns:
         A: (4, 4) state matrix (1/s, 1/s^2 entries). B: (4,) input vector (1/(kg m^2)).
     """
-    z0 = UPRIGHT if z0 is None else jnp.asarray(z0)
+    z0 = jnp.asarray(UPRIGHT if z0 is None else z0)
     A = jax.jacfwd(dynamics, argnums=1)(params, z0, u0)
     B = jax.jacfwd(dynamics, argnums=2)(params, z0, jnp.asarray(u0, z0.dtype))
     return A, B

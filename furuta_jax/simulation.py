@@ -8,7 +8,12 @@ RK4 under ``lax.scan``. The integrals are the IAE, ITAE, ISE, ITSE of phi1 and p
 Per-trajectory status (``STATUS_NAMES``):
 
 - ``stabilized``: none of the events below happened and the final state lies in the
-  settle box of :class:`StatusCriteria`;
+  settle box of :class:`StatusCriteria`: pendulum upright (|phi2| <= 0.05 rad) and both
+  rates small (<= 0.5 rad/s). The arm angle is not required to return to 0 by default:
+  phi1 is cyclic (every phi1 is an equilibrium), and under the paper's disturbance the
+  NDO-SMC arm keeps swinging by about 1 rad with a ~21 s period, so a final-|phi1| test
+  would flip with the horizon. How well the arm is regulated is what the phi1 indices
+  measure; set ``settle_phi1`` to require it;
 - ``diverged``: the state left the bounds of :class:`StatusCriteria` (the pendulum
   fell past ``phi2_max``, the arm passed ``phi1_max``, or a rate passed ``rate_max``)
   or it did not settle by the horizon;
@@ -87,14 +92,15 @@ class StatusCriteria:
     Attributes:
         phi1_max: |phi1| bound (rad). phi2_max: |phi2| bound (rad; pi/2 = horizontal).
         rate_max: bound on |phi1dot| and |phi2dot| (rad/s).
-        settle_phi1, settle_phi2: final |phi1|, |phi2| needed for ``stabilized`` (rad).
+        settle_phi1, settle_phi2: final |phi1|, |phi2| needed for ``stabilized`` (rad);
+            ``settle_phi1`` defaults to ``phi1_max`` (arm anywhere within its bound).
         settle_rate: final |phi1dot|, |phi2dot| needed for ``stabilized`` (rad/s).
     """
 
     phi1_max: Any = 50.0
     phi2_max: Any = math.pi / 2
     rate_max: Any = 200.0
-    settle_phi1: Any = 0.5
+    settle_phi1: Any = 50.0
     settle_phi2: Any = 0.05
     settle_rate: Any = 0.5
 
@@ -287,7 +293,7 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
         acc, y = update(s, k, acc)
         return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
 
-    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
+    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init, unroll=bool(__import__("os").environ.get("FJ_UNROLL")))
     return acc, u, margin
 
 
@@ -432,6 +438,9 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
         t = jnp.asarray((k0 + jnp.arange(count)) * config.dt, dtype)
         waves = config.disturbance.waves(jnp.stack(_stage_times(t, config.dt), axis=-1))  # (count, 3, 2)
         body = lambda i, c: _step(controller, params, config, propagators, c, k0 + i, waves[i])  # noqa: E731
+        import os
+        if os.environ.get("FJ_STEP_REMAT"):
+            body = jax.checkpoint(body, prevent_cse=False)
         return jax.lax.fori_loop(0, count, body, carry)
 
     def sample(carry, k):
