@@ -293,7 +293,7 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
         acc, y = update(s, k, acc)
         return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
 
-    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init, unroll=bool(__import__("os").environ.get("FJ_UNROLL")))
+    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
     return acc, u, margin
 
 
@@ -438,9 +438,6 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
         t = jnp.asarray((k0 + jnp.arange(count)) * config.dt, dtype)
         waves = config.disturbance.waves(jnp.stack(_stage_times(t, config.dt), axis=-1))  # (count, 3, 2)
         body = lambda i, c: _step(controller, params, config, propagators, c, k0 + i, waves[i])  # noqa: E731
-        import os
-        if os.environ.get("FJ_STEP_REMAT"):
-            body = jax.checkpoint(body, prevent_cse=False)
         return jax.lax.fori_loop(0, count, body, carry)
 
     def sample(carry, k):
