@@ -1,0 +1,135 @@
+"""Performance-related properties without timing: no retracing when only values change,
+the benchmark references agree with furuta_jax, the hot loop's vectorised sin/cos, and
+the structural assumptions the fast integrator makes."""
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import furuta_jax as fj
+from furuta_jax import paper, simulation
+from furuta_jax._linalg import sincos
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the benchmarks package
+
+TINY = fj.SimConfig.fast(t_final=0.05)
+
+
+def _f64(v):
+    return jnp.asarray(v, dtype=jnp.float64)
+
+
+def test_new_gains_ics_and_parameters_do_not_retrace(varied, nominal):
+    ctrl = fj.NdoSmc.paper()
+    traces = []
+
+    @jax.jit
+    def run(c, p, z0):
+        traces.append(1)
+        return fj.rollout(c, p, z0, TINY).metrics
+
+    gains = [ctrl, dataclasses.replace(ctrl, c1=_f64(12.0), c2=_f64(7.0), gamma=_f64(0.6), Omega=_f64(0.1),
+                                       p=_f64([500.0, 20000.0, 40.0, 1200.0]))]
+    for c in gains:
+        for p in (varied, nominal, nominal.scaled(m2=1.2)):
+            for z0 in (paper.IC1, paper.IC2, [0.1, 0.2, -0.3, 0.4]):
+                run(c, p, jnp.asarray(z0, dtype=jnp.float64)).block_until_ready()
+    assert len(traces) == 1
+
+    fj.simulate(ctrl, varied, paper.IC1, TINY)
+    fj.simulate_batch(ctrl, varied, np.stack([paper.IC1, paper.IC2]), TINY)
+    before = (simulation._run_jit._cache_size(), simulation._run_batch_jit._cache_size())
+    fj.simulate(gains[1], nominal, paper.IC2, TINY)
+    fj.simulate_batch(gains[1], nominal, np.stack([paper.IC2, paper.IC1]), TINY, disturbance=np.array([0.0, 1.0]))
+    assert (simulation._run_jit._cache_size(), simulation._run_batch_jit._cache_size()) == before
+
+
+REF_ICS = np.array([paper.IC1, paper.IC2, [0.3, 0.5, -1.3, 2.0], [-2.0, 0.0, 1.5, 0.0], [0.0, 0.0, 1.56, 0.0]])
+REF_DIST = np.array([1.0, 1.0, 0.0, 1.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def reference_run(varied):
+    ctrl = fj.NdoSmc.paper()
+    cfg = fj.SimConfig(t_final=0.2)
+    r = fj.simulate_batch(ctrl, varied, REF_ICS, cfg, disturbance=REF_DIST)
+    return ctrl, cfg, np.asarray(r.status), np.asarray(r.metrics)
+
+
+def test_numpy_reference_agrees_with_furuta_jax(varied, reference_run):
+    from benchmarks import numpy_ref
+
+    ctrl, cfg, status, metrics = reference_run
+    c = numpy_ref.constants(ctrl, varied, cfg)
+    st, m, _ = numpy_ref.simulate(c, REF_ICS, REF_DIST, cfg.dt, cfg.n_steps)
+    np.testing.assert_array_equal(st, status)
+    np.testing.assert_allclose(m, metrics, rtol=1e-9)
+
+
+def test_numba_reference_agrees_with_furuta_jax(varied, reference_run):
+    pytest.importorskip("numba")
+    from benchmarks import numba_ref, numpy_ref
+
+    ctrl, cfg, status, metrics = reference_run
+    c = numpy_ref.constants(ctrl, varied, cfg)
+    for early_exit in (False, True):
+        st, m, _ = numba_ref.run(c, REF_ICS, REF_DIST, cfg.dt, cfg.n_steps, early_exit=early_exit)
+        np.testing.assert_array_equal(st, status)
+        np.testing.assert_allclose(m, metrics, rtol=1e-9)
+
+
+def test_vectorised_sincos_matches_libm():
+    rng = np.random.default_rng(0)
+    x = np.concatenate([rng.uniform(-4, 4, 20000), rng.uniform(-1e5, 1e5, 20000),
+                        np.arange(-8, 9) * np.pi / 2 + 1e-9, [0.0, 1e-300, -1e-300]])
+    s, c = (np.asarray(v) for v in jax.jit(sincos)(jnp.asarray(x)))
+    for got, want in ((s, np.sin(x)), (c, np.cos(x))):
+        ulp = np.abs(got - want) / np.spacing(np.maximum(np.abs(want), np.finfo(float).tiny))
+        assert ulp.max() <= 2.0
+    s, c = sincos(jnp.asarray([np.inf, -np.inf, np.nan, 2.0**31]))
+    assert np.all(np.isnan(s)) and np.all(np.isnan(c))
+    d = jax.grad(lambda v: sincos(v)[0] + 3 * sincos(v)[1])(0.7)
+    assert float(d) == pytest.approx(np.cos(0.7) - 3 * np.sin(0.7), rel=1e-15)
+    s32, c32 = sincos(jnp.asarray([0.5], jnp.float32))
+    assert s32.dtype == jnp.float32 and c32.dtype == jnp.float32
+
+
+@pytest.mark.parametrize("assignment", ["as_printed", "swapped"])
+def test_observer_propagators_are_exactly_block_diagonal(assignment):
+    # The Lawson step skips the off-block products of exp(L dt): they must be exact zeros.
+    ctrl = fj.NdoSmc.paper(assignment=assignment)
+    for p in (ctrl.p, _f64([1.0, 3.0e4, 2.0, 10.0])):
+        c = dataclasses.replace(ctrl, p=p)
+        for dt in (1e-3, 5e-4, 2e-3):
+            half, full = (np.asarray(m) for m in simulation._propagators(c, dt))
+            for M in (half, full, np.asarray(c.linear_part())):
+                assert np.all(M[:2, 2:] == 0) and np.all(M[2:, :2] == 0)
+
+
+def test_block_skipping_equals_dense_products(varied, monkeypatch):
+    ctrl = fj.NdoSmc.paper()
+    cfg = fj.SimConfig.fast(t_final=0.5)
+    z0 = jnp.asarray(paper.IC2)
+    blocked = np.asarray(jax.jit(lambda z: fj.rollout(ctrl, varied, z, cfg).metrics)(z0))
+    monkeypatch.setattr(fj.NdoSmc, "linear_blocks", None)
+    dense = np.asarray(jax.jit(lambda z: fj.rollout(ctrl, varied, z, cfg).metrics)(z0))
+    np.testing.assert_allclose(blocked, dense, rtol=1e-13)
+
+
+def test_closed_loop_rhs_is_the_integrated_right_hand_side(varied):
+    # The public flat closed_loop_rhs and the unstacked one the integrator uses agree.
+    ctrl = fj.NdoSmc.paper()
+    dist = fj.SimConfig().disturbance
+    x = jnp.asarray(np.random.default_rng(1).normal(size=17))
+    xdot, u, _ = simulation.closed_loop_rhs(ctrl, varied, dist, 0.7, x)
+    d = dist.from_waves(dist.waves(0.7))
+    parts, u2, _ = simulation._rhs(ctrl, varied, d, jnp.asarray(0.7), tuple(x[i] for i in range(17)))
+    np.testing.assert_array_equal(np.asarray(xdot), np.asarray(jnp.stack(parts)))
+    zdot = fj.dynamics(varied, x[:4], u) + dist(0.7)
+    np.testing.assert_allclose(np.asarray(xdot[:4]), np.asarray(zdot), rtol=1e-14, atol=1e-14)
+    assert float(u) == float(u2)
