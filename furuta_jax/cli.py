@@ -69,6 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sim_flags(ev)
     ev.add_argument("--dtype", choices=("float64", "float32"), default="float64", help="floating-point precision (default: float64)")
     _add_map_parser(sub)
+    _add_tune_parser(sub)
     return parser
 
 
@@ -151,7 +152,50 @@ def _map(args) -> None:
         log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
 
 
-COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map}
+def _add_tune_parser(sub) -> None:
+    from tuning.objective import GRAD_MODES
+    from tuning.optimize import OPTIMIZERS, SCHEDULES
+    from furuta_jax.simulation import SOLVERS
+
+    tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
+                        description="Minimise the mean weighted ITSE over training cases (initial conditions x parameter draws) "
+                                    "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
+                                    "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
+                                    "comparison.md and loss.png into DIR. Settings: --config (JSON or TOML), then flags.")
+    tp.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    tp.add_argument("--config", metavar="FILE", help="settings file, JSON or TOML (keys of tuning.TuneConfig)")
+    tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json (only --steps may change)")
+    tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
+                                                    "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")
+    tp.add_argument("--K", metavar="printed|lqr", help="starting sliding surface (default: printed)")
+    tp.add_argument("--steps", type=int, metavar="N", help="optimiser steps (default: 50)")
+    tp.add_argument("--lr", "--learning-rate", dest="learning_rate", type=float, metavar="X", help="learning rate, log-gain units (default: 0.05)")
+    tp.add_argument("--optimizer", metavar="NAME", help=f"one of {', '.join(OPTIMIZERS)} (default: adam)")
+    tp.add_argument("--schedule", metavar="NAME", help=f"one of {', '.join(SCHEDULES)} (default: constant)")
+    tp.add_argument("--clip", type=float, metavar="X", help="clip_by_global_norm threshold (default: 10)")
+    tp.add_argument("--grad-mode", metavar="MODE", help=f"one of {', '.join(GRAD_MODES)} (default: reverse)")
+    tp.add_argument("--weight", action="append", metavar="NAME=X", help="objective weight: phi1, phi2 (> 0), effort, chattering (>= 0); repeatable")
+    tp.add_argument("--penalty", type=float, metavar="X", help="loss of a failed case (default: 1e4)")
+    tp.add_argument("--train-cases", type=int, metavar="N", help="training cases (default: 12, IC-(1) and IC-(2) included)")
+    tp.add_argument("--heldout-cases", type=int, metavar="N", help="held-out cases (default: 16)")
+    tp.add_argument("--seed", type=int, metavar="N", help="seed of the training cases (default: 0)")
+    tp.add_argument("--heldout-seed", type=int, metavar="N", help="seed of the held-out cases (default: 1; must differ)")
+    tp.add_argument("--t-final", type=float, metavar="S", help="horizon in seconds (default: 20)")
+    tp.add_argument("--dt", type=float, metavar="S", help="step in seconds (default: 1e-3)")
+    tp.add_argument("--solver", metavar="NAME", help=f"one of {', '.join(SOLVERS)} (default: lawson_rk4)")
+    tp.add_argument("--chunk", type=int, metavar="N", help="steps per checkpointed chunk (default: 1000)")
+    tp.add_argument("--checkpoint-every", type=int, metavar="N", help="steps between checkpoints (default: 10)")
+    tp.add_argument("--map-grid", type=int, metavar="N", help="compare the stabilized fraction of an N x N map (default: 0, off)")
+    tp.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _tune(args) -> None:
+    from tuning.optimize import run_from_args
+
+    run_from_args(args, log=lambda m: print(m, file=sys.stderr))
+
+
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

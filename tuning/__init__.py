@@ -1,1 +1,26 @@
-"""Gradient-based tuning of the NDO-SMC gains (see issue: tuning with optax). Placeholder until it lands."""
+"""Gradient-based tuning of the NDO-SMC gains with optax (``furuta-jax tune``).
+
+- :mod:`tuning.parametrization`: unconstrained coordinates (log gains, logistic gamma,
+  sign-preserving log |K|, LQR weights) and the controller they build;
+- :mod:`tuning.cases`: seeded, disjoint training and held-out cases;
+- :mod:`tuning.objective`: the penalised mean-ITSE objective, jit-compiled once per shape
+  (the submodule; its function of the same name is ``tuning.objective.objective``);
+- :mod:`tuning.optimize`: the optax loop (JSON-lines log, checkpoints, resume);
+- :mod:`tuning.report`: ``tuned.json``, ``comparison.md`` and ``loss.png``.
+"""
+
+from tuning.cases import CaseSpec, paper_cases, random_cases, training_and_heldout
+from tuning.objective import GRAD_MODES, TRACES, Aux, Cases, Problem, Weights, case_losses, make_problem, objective_value, \
+    value_and_grad
+from tuning.optimize import OPTIMIZERS, SCHEDULES, TuneConfig, TuneResult, load_config, make_optimizer, tune
+from tuning.parametrization import GAINS, GROUPS, Parametrization, build_controller, expand_names, from_unconstrained, \
+    gains_of, to_unconstrained
+
+__all__ = [
+    "CaseSpec", "paper_cases", "random_cases", "training_and_heldout",
+    "GRAD_MODES", "TRACES", "Aux", "Cases", "Problem", "Weights", "case_losses", "make_problem", "objective_value",
+    "value_and_grad",
+    "OPTIMIZERS", "SCHEDULES", "TuneConfig", "TuneResult", "load_config", "make_optimizer", "tune",
+    "GAINS", "GROUPS", "Parametrization", "build_controller", "expand_names", "from_unconstrained", "gains_of",
+    "to_unconstrained",
+]

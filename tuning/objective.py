@@ -1,0 +1,222 @@
+"""The tuning objective: a penalised mean of ITSE over a batch of cases.
+
+For case i (an initial condition, a plant-parameter draw and the disturbance switch)
+
+    J_i = w_phi1 ITSE(phi1) + w_phi2 ITSE(phi2) + w_effort int u^2 dt + w_chattering TV(u) / T
+
+and the objective is the mean over cases of
+
+    loss_i = J_i                                           if case i is ``stabilized``
+           = penalty (1 + log(1 + |z_end / z_settle|^2))   otherwise,
+
+where z_end is the state where the run stopped (the frozen state at a divergence event,
+or the final state when it did not settle) and z_settle is the settle box of
+:class:`~furuta_jax.StatusCriteria`. A failed case thus costs more than any sensible
+stabilized one, never leaks its truncated ITSE (which would reward falling early), and
+still has a finite gradient that pulls the state at the failure towards the box (the
+pendulum less fallen at the instant it fell). Every term is finite by construction
+(non-finite values are replaced before they enter, so no NaN reaches the gradient).
+
+The objective is jit-compiled once per (parametrization, gradient mode, batch shape,
+static simulation settings); weights, cases, base gains and criteria are traced leaves,
+so changing them does not recompile. :data:`TRACES` counts the traces.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax.controllers import NdoSmc
+from furuta_jax.params import FIELDS, FurutaParams
+from furuta_jax.simulation import STABILIZED, SimConfig, rollout, validate_inputs
+from tuning.parametrization import Parametrization, build_controller
+
+__all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
+           "objective_value", "value_and_grad", "memory_estimate"]
+
+GRAD_MODES = ("reverse", "forward")
+TRACES: collections.Counter = collections.Counter()
+"""Number of times each jitted objective was traced (a compile per trace)."""
+
+
+class Weights(NamedTuple):
+    """Objective weights: ITSE of phi1 and phi2 (> 0), effort and chattering (>= 0), failure penalty (> 0)."""
+
+    phi1: Any = 1.0
+    phi2: Any = 1.0
+    effort: Any = 0.0
+    chattering: Any = 0.0
+    penalty: Any = 1e4
+
+
+class Cases(NamedTuple):
+    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance switch (N,)."""
+
+    params: FurutaParams
+    z0: jnp.ndarray
+    disturbance: jnp.ndarray
+
+
+class Problem(NamedTuple):
+    """Everything the objective needs besides theta (a pytree; static parts in ``config``).
+
+    Attributes:
+        base: controller supplying untuned gains, model and modes.
+        cases: the batch. config: simulation settings. weights: :class:`Weights`.
+        Q, R: starting LQR weights (used when the LQR weights are tuned).
+    """
+
+    base: NdoSmc
+    cases: Cases
+    config: SimConfig
+    weights: Weights
+    Q: jnp.ndarray
+    R: jnp.ndarray
+
+
+class Aux(NamedTuple):
+    """Per-case outputs of one objective evaluation (leading axis N)."""
+
+    loss: jnp.ndarray
+    J: jnp.ndarray
+    status: jnp.ndarray
+    metrics: jnp.ndarray
+    max_abs_u: jnp.ndarray
+    chattering: jnp.ndarray
+
+
+def _canonical(tree):
+    # Strong float64 arrays everywhere: Python floats would be weakly typed, and a
+    # different weak/strong mix would be a different jit cache entry.
+    def cast(leaf):
+        a = jnp.asarray(leaf)
+        return a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) or jnp.issubdtype(a.dtype, jnp.integer) else a
+
+    return jax.tree_util.tree_map(cast, tree)
+
+
+def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: SimConfig, weights: Weights = Weights(),
+                 Q=None, R=None) -> Problem:
+    """Validate the inputs (concrete values) and bundle them into a :class:`Problem`.
+
+    Args:
+        base: controller (validated). params: plant parameters, fields scalars or (N,).
+        z0: initial states (N, 4) (rad, rad/s). disturbance: (N,) 0/1 switches or a scalar.
+        config: simulation settings (``SimConfig.fast(t_final=20.0, checkpoint=True)`` for tuning).
+        weights: :class:`Weights`. Q, R: starting LQR weights (default: the paper's).
+    """
+    from furuta_jax import paper
+
+    z0 = np.asarray(z0, dtype=float)
+    if z0.ndim != 2 or z0.shape[1] != 4:
+        raise ValueError(f"z0 must have shape (N, 4); got {z0.shape}")
+    n = z0.shape[0]
+    config.validate()
+    base.validate()
+    for i in range(n):
+        one = FurutaParams(**{f: np.broadcast_to(np.asarray(getattr(params, f), float), (n,))[i] for f in FIELDS})
+        validate_inputs(base, one, z0[i], config)
+    params = FurutaParams(**{f: np.broadcast_to(np.asarray(getattr(params, f), float), (n,)).copy() for f in FIELDS})
+    disturbance = np.broadcast_to(np.asarray(disturbance, float), (n,)).copy()
+    Q = paper.Q if Q is None else Q
+    R = paper.R if R is None else R
+    return _canonical(Problem(base=base, cases=Cases(params, z0, disturbance), config=config, weights=Weights(*weights),
+                              Q=np.asarray(Q, float), R=np.asarray(R, float)))
+
+
+def _finite(x, fill=0.0):
+    return jnp.where(jnp.isfinite(x), x, fill)
+
+
+def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
+    """(loss (N,), J (N,), SimResult batch) of a controller on a batch of cases (traceable)."""
+
+    def one(p, z, e):
+        cfg = dataclasses.replace(config, disturbance=dataclasses.replace(config.disturbance, enabled=e))
+        return rollout(controller, p, z, cfg)
+
+    res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance)
+    m = _finite(res.metrics)
+    J = weights.phi1 * m[:, 0, 3] + weights.phi2 * m[:, 1, 3]
+    J = J + weights.effort * _finite(res.effort) + weights.chattering * _finite(res.chattering)
+    crit = config.criteria
+    box = jnp.stack([crit.settle_phi1, crit.settle_rate, crit.settle_phi2, crit.settle_rate])
+    miss = jnp.sum((_finite(res.final_z) / box) ** 2, axis=-1)
+    failed = weights.penalty * (1.0 + jnp.log1p(miss))
+    ok = (res.status == STABILIZED) & jnp.isfinite(J)
+    loss = jnp.where(ok, _finite(J), failed)
+    return loss, J, res
+
+
+def objective(theta, problem: Problem, param: Parametrization):
+    """(mean loss, :class:`Aux`) at unconstrained gains theta (traceable, not jitted)."""
+    controller = build_controller(theta, param, problem.base, problem.Q, problem.R)
+    loss, J, res = case_losses(controller, problem.cases, problem.config, problem.weights)
+    aux = Aux(loss=loss, J=J, status=res.status, metrics=res.metrics, max_abs_u=res.max_abs_u, chattering=res.chattering)
+    return jnp.mean(loss), aux
+
+
+def _value(theta, problem, param):
+    TRACES["value"] += 1
+    return objective(theta, problem, param)
+
+
+def _value_and_grad(theta, problem, param, mode):
+    TRACES[f"value_and_grad/{mode}"] += 1
+    if mode == "reverse":
+        return jax.value_and_grad(objective, has_aux=True)(theta, problem, param)
+    if mode == "forward":
+        def with_value(t):
+            value, aux = objective(t, problem, param)
+            return value, (value, aux)
+
+        grad, (value, aux) = jax.jacfwd(with_value, has_aux=True)(theta)
+        return (value, aux), grad
+    raise ValueError(f"grad_mode must be one of {GRAD_MODES}; got {mode!r}")
+
+
+_value_jit = jax.jit(_value, static_argnames="param")
+_value_and_grad_jit = jax.jit(_value_and_grad, static_argnames=("param", "mode"))
+
+
+def objective_value(theta, problem: Problem, param: Parametrization):
+    """Jit-compiled (mean loss, Aux) at theta."""
+    return _value_jit(jnp.asarray(theta, jnp.float64), problem, param)
+
+
+def value_and_grad(theta, problem: Problem, param: Parametrization, mode: str = "reverse"):
+    """Jit-compiled ((mean loss, Aux), gradient w.r.t. theta).
+
+    ``mode="reverse"`` (default) back-propagates through the scan; with
+    ``config.checkpoint`` each chunk is rematerialised, so memory grows with the number
+    of chunks, not of steps. ``mode="forward"`` pushes one tangent per gain forward
+    (memory independent of the horizon; cost grows with the number of gains).
+    """
+    if mode not in GRAD_MODES:
+        raise ValueError(f"grad_mode must be one of {GRAD_MODES}; got {mode!r}")
+    return _value_and_grad_jit(jnp.asarray(theta, jnp.float64), problem, param, mode)
+
+
+def memory_estimate(theta, problem: Problem, param: Parametrization, mode: str = "reverse") -> dict[str, int]:
+    """Bytes XLA reserves for one ``value_and_grad`` call (compiles, does not run).
+
+    Returns ``{"temp", "argument", "output", "total"}`` from the compiled executable's
+    ``memory_analysis()`` (host memory on CPU, device memory on an accelerator): a check
+    that checkpointing bounds memory, e.g. for 64 rollouts over 20 s.
+    """
+    leaves, treedef = jax.tree_util.tree_flatten(problem)
+
+    def flat(t, leaves):
+        return _value_and_grad(t, jax.tree_util.tree_unflatten(treedef, leaves), param, mode)
+
+    compiled = jax.jit(flat).lower(jnp.asarray(theta, jnp.float64), leaves).compile()
+    m = compiled.memory_analysis()
+    out = {"temp": int(m.temp_size_in_bytes), "argument": int(m.argument_size_in_bytes), "output": int(m.output_size_in_bytes)}
+    out["total"] = sum(out.values())
+    return out
