@@ -48,9 +48,17 @@ initial states of which some diverge, disturbance on and off; numba also over th
 horizon):"""
 
 MAP = """\
-Time to map is measured from the first `jax.jit` call in a fresh process (compilation included,
-imports not) until the labels are on the host; *run* is a second run of the compiled map. The
-numba rows run a sub-grid of the same map (early exit at an event) and are scaled to 128 x 128."""
+Time to map, in a fresh process: `jax.jit(shard_map(...)).lower(...).compile()` of the whole map
+(*compile*), then one run of it until the labels are on the host (*run*); imports not counted.
+Each device runs its half of the grid in vmapped blocks of 1024 (`lax.map`). The numba rows run
+a sub-grid of the same map (every 4th / 8th point, early exit at an event) and are scaled to the
+full grid; numba's compile time is not counted in its favour."""
+
+BASELINE = """\
+`simulate_batch` of the simulator as it was before this work (`furuta_jax/simulation.py` of
+commit 7090c07: flat state vector, libm `pow`, straight-line RK4 stages) against the current one,
+same workload, one device, each in its own process. The metrics column compares the first
+trajectory's 8 metrics of the two versions."""
 
 GRAD = """\
 Objective: the mean over rollouts of ITSE(phi1) + ITSE(phi2) (fast setting), a function of the

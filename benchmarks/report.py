@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 
 def _task(results, name, devices=None):
     for t in results["tasks"]:
@@ -117,6 +119,24 @@ def render(results) -> str:
     lines += ["## Targets", "", _table(["target", "measured", "met"], [[t["target"], t["measured"], "yes" if t["met"] else "**no**"] for t in tg]), ""]
     lines += [notes.TARGET_NOTES, ""]
 
+    # Before / after
+    base = {t["variant"]: t for t in _tasks(results, "baseline")}
+    if "before" in base and "after" in base:
+        lines += ["## The hot loop before and after", "", notes.BASELINE, ""]
+        after = {(r["solver"], r["n"]): r for r in base["after"]["rows"]}
+        body = []
+        for r in base["before"]["rows"]:
+            q = after.get((r["solver"], r["n"]))
+            if not q:
+                continue
+            m0, m1 = np.asarray(r["metrics_ic0"]), np.asarray(q["metrics_ic0"])
+            rel = float(np.max(np.abs(m1 - m0) / np.abs(m0)))
+            body.append([f"{r['solver']} {r['dt']:g}", r["n"], _mmm(r["ns_per_traj_step"]), _mmm(q["ns_per_traj_step"]),
+                         f"{r['ns_per_traj_step']['median'] / q['ns_per_traj_step']['median']:.1f}x",
+                         f"{r['first_call_s']:.1f} / {q['first_call_s']:.1f}", f"{rel:.1g}"])
+        lines += [_table(["solver, dt", "N", "before: ns per traj-step", "after: ns per traj-step", "speed-up", "first call before / after (s)",
+                          "metrics rel. difference"], body), ""]
+
     # Throughput
     rows = []
     for t in _tasks(results, "throughput") + _tasks(results, "references"):
@@ -166,14 +186,15 @@ def render(results) -> str:
     if mp:
         m = mp[0]
         lines += ["## Time to map", "", notes.MAP, ""]
-        body = [[f"furuta_jax Lawson RK4 1e-3 {d}", m["devices"], m["points"], _f(m[d]["time_to_map_s"]), _f(m[d]["compile_s"]), _f(m[d]["second_run_s"]),
+        body = [[f"furuta_jax Lawson RK4 1e-3 {d}", m["devices"], m["points"], _f(m[d]["time_to_map_s"]), _f(m[d]["compile_s"]), _f(m[d]["run_s"]),
                  _f(m[d]["points_per_s"]), _f(m[d]["ns_per_traj_step"]), f"{m[d]['stabilized_fraction']:.3f}"] for d in ("float64", "float32")]
         if nbm:
             for name in ("rk4_reference", "fine"):
                 r = nbm[name]
                 body.append([f"numba RK4 {r['dt']:g} ({int(math.sqrt(r['points']))}^2 sub-grid)", nbm["threads"], r["points"], f"{_f(r['full_map_estimate_s'])} (est.)",
                              f"{_f(nbm['compile_s'])} (not counted)", _f(r["wall_s"]), _f(r["points"] / r["wall_s"]), "-", f"{r['stabilized_fraction']:.3f}"])
-        lines += [_table(["implementation", "devices / threads", "points run", "time to 128^2 map (s)", "compile (s)", "run (s)", "points/s",
+        g = m["grid"]
+        lines += [_table(["implementation", "devices / threads", "points run", f"time to {g}^2 map (s)", "compile (s)", "run (s)", "points/s",
                           "ns per traj-step", "stabilized"], body), ""]
 
     # Gradients

@@ -3,6 +3,7 @@
     python -m benchmarks.run            # the full suite (~10-15 min on a 2-core machine)
     python -m benchmarks.run --quick    # a smoke run with small sizes (numbers not representative)
     python -m benchmarks.run --only throughput,map --no-write
+    python -m benchmarks.run --render-only   # rewrite BENCHMARKS.md from benchmarks/results.json
 
 Every task runs in its own process (one XLA device, or all cores as forced host devices
 via XLA_FLAGS=--xla_force_host_platform_device_count), one after the other, so the
@@ -25,6 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results.json"
 REPORT = ROOT / "BENCHMARKS.md"
+BASELINE_COMMIT = "7090c072595f4664e7f9c4b4bd037a8efdb1f654"
+"""The simulator before the hot-loop work of issue 5 (flat state, RK4 and Lawson RK4 as in SimConfig.fast)."""
 
 
 def plan(quick: bool, n_cores: int, work: str):
@@ -35,6 +38,10 @@ def plan(quick: bool, n_cores: int, work: str):
     tp = {"sizes": sizes, "reps": reps, "target_s": target, "rk4_min_n": 64 if quick else 1024}
     return [
         ("compile", 1, {}),
+        ("baseline", 1, {"variant": "before", "commit": BASELINE_COMMIT, "sizes": [1, 64] if quick else [1, 64, 1024],
+                         "per_step_guess": 1e-6, "target_s": target, "reps": reps}),
+        ("baseline", 1, {"variant": "after", "commit": BASELINE_COMMIT, "sizes": [1, 64] if quick else [1, 64, 1024],
+                         "per_step_guess": 1e-6, "target_s": target, "reps": reps}),
         ("throughput", 1, tp),
         ("throughput", n_cores, tp),
         ("references", 1, {"sizes": sizes, "numpy_sizes": [64, 256] if quick else [64, 1024, 8192], "reps": reps,
@@ -72,11 +79,17 @@ def run_task(name: str, devices: int, args: dict, log) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes: checks the pipeline, numbers not representative")
-    ap.add_argument("--only", help="comma-separated task names (compile, throughput, references, accuracy, scipy, map, numba_map, grad)")
+    ap.add_argument("--only", help="comma-separated task names (compile, baseline, throughput, references, accuracy, scipy, map, numba_map, grad)")
     ap.add_argument("--no-write", action="store_true", help="print the results instead of writing BENCHMARKS.md / results.json")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--report", type=Path, default=REPORT)
+    ap.add_argument("--render-only", action="store_true", help="rewrite the report from an existing results file")
     opts = ap.parse_args(argv)
+    if opts.render_only:
+        from benchmarks.report import render
+
+        opts.report.write_text(render(json.loads(opts.results.read_text())))
+        return 0
     n_cores = os.cpu_count() or 1
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     only = set(opts.only.split(",")) if opts.only else None

@@ -374,19 +374,19 @@ def task_map(a):
     out = {"devices": ndev, "grid": grid, "t_final": a["t_final"], "points": n}
     for dtype in ("float64", "float32"):
         cfg = W.config(a["t_final"])
+        zz, en = jnp.asarray(z, dtype), jnp.ones(n, dtype)
         t0 = time.perf_counter()
         f = W.batched_function(ctrl, plant, cfg, ndev, block=1024)
-        st, m = f(jnp.asarray(z, dtype), jnp.ones(n, dtype))
+        compiled = f.lower(zz, en).compile()
+        t1 = time.perf_counter()
+        st, m = compiled(*f.args(zz, en))
         st = np.asarray(st)
-        t_map = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        st2, _ = W.block(f(jnp.asarray(z, dtype), jnp.ones(n, dtype)))
-        t_run = time.perf_counter() - t0
+        t2 = time.perf_counter()
         np.save(work / f"map_fast_{dtype}.npy", st.reshape(grid, grid))
-        out[dtype] = {"time_to_map_s": t_map, "second_run_s": t_run, "compile_s": t_map - t_run,
-                      "points_per_s": n / t_run, "stabilized_fraction": float(np.mean(st == 0)),
-                      "ns_per_traj_step": t_run / (n * cfg.n_steps) * 1e9,
-                      "traj_sim_s_per_s": n * a["t_final"] / t_run, "repeatable": bool(np.array_equal(st, np.asarray(st2)))}
+        out[dtype] = {"time_to_map_s": t2 - t0, "compile_s": t1 - t0, "run_s": t2 - t1,
+                      "points_per_s": n / (t2 - t1), "stabilized_fraction": float(np.mean(st == 0)),
+                      "ns_per_traj_step": (t2 - t1) / (n * cfg.n_steps) * 1e9,
+                      "traj_sim_s_per_s": n * a["t_final"] / (t2 - t1)}
     # The reference mode (RK4 at the printed gains' step) on the coarse accuracy sub-grid.
     stride = a["fine_stride"]
     zs = W.map_ics(grid, stride)
@@ -423,6 +423,62 @@ def task_numba_map(a):
         out[name] = {"stride": stride, "dt": dt, "points": len(z), "wall_s": wall,
                      "full_map_estimate_s": wall * (a["grid"] ** 2) / len(z), "stabilized_fraction": float(np.mean(st == 0))}
     return out
+
+
+# ----------------------------------------------------------------------------- before / after
+
+
+def task_baseline(a):
+    """The hot loop before this work (simulation.py of commit ``a["commit"]``, flat state,
+    libm pow) against the current one, on the same workload, one device.
+
+    ``a["variant"]``: ``"before"`` imports the old module from git and restores the old
+    ``|x|**gamma`` in ``safe_power`` (the old module calls the public ``dynamics`` with
+    ``jnp.sin``/``jnp.cos`` itself); ``"after"`` uses the installed furuta_jax.
+    """
+    import importlib.util
+    import subprocess
+    import tempfile
+
+    import jax.numpy as jnp
+
+    import furuta_jax as fj
+    from furuta_jax import controllers
+
+    if a["variant"] == "before":
+        root = Path(__file__).resolve().parents[1]
+        src = subprocess.run(["git", "show", f"{a['commit']}:furuta_jax/simulation.py"], cwd=root, capture_output=True,
+                             text=True, check=True).stdout
+        path = Path(tempfile.mkdtemp()) / "simulation_before.py"
+        path.write_text(src)
+        spec = importlib.util.spec_from_file_location("simulation_before", path)
+        sim = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = sim
+        spec.loader.exec_module(sim)
+
+        def safe_power(x, gamma):
+            ax = jnp.abs(x)
+            nonzero = ax > 0
+            return jnp.where(nonzero, jnp.where(nonzero, ax, 1.0) ** gamma, 0.0)
+
+        controllers.safe_power = safe_power
+    else:
+        from furuta_jax import simulation as sim
+    ctrl, plant = W.paper_setup()
+    rows = []
+    for solver, dt in (("rk4", W.REFERENCE_DT), ("lawson_rk4", W.FAST_DT)):
+        for n in a["sizes"]:
+            steps = _steps_for(n, a["per_step_guess"], a["target_s"], lo=20, hi=2000)
+            cfg = sim.SimConfig(t_final=steps * dt, dt=dt, solver=solver)
+            z0 = W.throughput_ics(n)
+            t0 = time.perf_counter()
+            r = sim.simulate_batch(ctrl, plant, z0, cfg)
+            r.status.block_until_ready()
+            first = time.perf_counter() - t0
+            t = W.timed(lambda: sim.simulate_batch(ctrl, plant, z0, cfg).status.block_until_ready(), a["reps"])
+            rows.append(_rate_row(f"simulate_batch ({a['variant']})", solver, dt, "float64", n, 1, steps, t, first_call_s=first,
+                                  metrics_ic0=np.asarray(r.metrics)[0].tolist()))
+    return {"variant": a["variant"], "rows": rows}
 
 
 TASKS = {name[5:]: fn for name, fn in globals().items() if name.startswith("task_")}

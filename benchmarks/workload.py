@@ -105,10 +105,20 @@ def batched_function(controller, plant, cfg, n_devices: int, block: int | None =
     from jax.sharding import NamedSharding
 
     sharded = jax.shard_map(local, mesh=mesh, in_specs=(P(), P(), P("batch"), P("batch")), out_specs=P("batch"), check_vma=False)
-    jitted = jax.jit(sharded)
+    # Controller and plant go in as flat leaves (lowering the FurutaParams dataclass itself
+    # trips its construction-time validation on abstract values).
+    (cl, ct), (pl, pt) = jax.tree_util.tree_flatten(controller), jax.tree_util.tree_flatten(plant)
+    unflat = jax.tree_util.tree_unflatten
+    jitted = jax.jit(lambda cl, pl, z0, en: sharded(unflat(ct, cl), unflat(pt, pl), z0, en))
     batch, replicated = NamedSharding(mesh, P("batch")), NamedSharding(mesh, P())
-    ctrl, prm = jax.device_put((controller, plant), replicated)
-    return lambda z0, en: jitted(ctrl, prm, jax.device_put(z0, batch), jax.device_put(en, batch))
+    ctrl, prm = jax.device_put((cl, pl), replicated)
+
+    def call(z0, en):
+        return jitted(ctrl, prm, jax.device_put(z0, batch), jax.device_put(en, batch))
+
+    call.args = lambda z0, en: (ctrl, prm, jax.device_put(z0, batch), jax.device_put(en, batch))
+    call.lower = lambda z0, en: jitted.lower(*call.args(z0, en))  # then .compile()(*call.args(z0, en))
+    return call
 
 
 def stats(samples) -> dict[str, float]:
