@@ -43,7 +43,7 @@ from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.simulation import FAST_DT, SOLVERS, STABILIZED, SimConfig
 from tuning.cases import HARD, CaseSpec, as_arrays, training_and_heldout
 from tuning.objective import GRAD_MODES, Weights, make_problem, value_and_grad
-from tuning.parametrization import LQR_NAMES, Parametrization, build_controller, expand_names, from_unconstrained, gains_of, \
+from tuning.parametrization import Parametrization, build_controller, expand_names, from_unconstrained, gains_of, \
     to_unconstrained
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "load_config", "make_optimizer", "guard_rejects", "tune", "TuneResult"]
@@ -179,7 +179,7 @@ class TuneConfig:
                 raise ValueError(f"weights.{key} must be > 0; got {v:g}")
             if v < 0:
                 raise ValueError(f"weights.{key} must be >= 0; got {v:g}")
-        for key, strict in (("penalty", True), ("learning_rate", True), ("R", True), ("Omega", True)):
+        for key in ("penalty", "learning_rate", "R", "Omega"):
             v = getattr(self, key)
             if not _is_number(v) or not v > 0:
                 raise ValueError(f"{key} must be a finite number > 0; got {v!r}")

@@ -11,7 +11,6 @@ controller loses relative to the paper's gains are listed separately.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 from typing import Any, Callable, Sequence
