@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -17,10 +18,14 @@ __all__ = ["FurutaParams", "PAPER_VARIATION", "FIELDS"]
 
 
 def _is_float_data(value) -> bool:
+    # Only real numbers are checked: JAX also rebuilds the tree from tracers, vmap axis
+    # specs (ints, None) and ShapeDtypeStructs (jit(...).lower), which must pass through.
     if isinstance(value, float):
         return True
-    dtype = getattr(value, "dtype", None)
-    return dtype is not None and np.issubdtype(dtype, np.floating) and is_concrete(value)
+    if isinstance(value, (np.ndarray, np.generic, jax.Array)) and is_concrete(value):
+        return np.issubdtype(value.dtype, np.floating)
+    return False
+
 
 FIELDS = ("m2", "l1", "l2", "J1", "J2", "g")
 
