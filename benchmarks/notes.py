@@ -71,4 +71,56 @@ COMPILE = """\
 In a fresh process: the first call of `simulate` (IC-(1), 20 s) and `simulate_batch` (64 ICs),
 and `jax.jit(...).lower().compile()` of the same programs, which separates tracing from XLA."""
 
-CLOSING = ""
+CLOSING = """\
+## What changed in the hot loop, what was tried, what is left
+
+The closed-loop step (`furuta_jax/simulation.py`, `_linalg.py`, `dynamics.py`, `NdoSmc`):
+
+- **Unstacked state.** The integrator carries the closed-loop state as a tuple of scalars; under
+  `vmap` each component is a contiguous (N,) array (structure of arrays) instead of columns of
+  an (N, 17) array built with slices, concatenates and transposes.
+- **Stage loop.** The four RK4 stages run as the iterations of a 4-trip loop whose body evaluates
+  the right-hand side once. XLA:CPU has no multi-output fusion: in a straight-line step every
+  stage value feeding several state components was recomputed inside each component's kernel
+  (about 4x redundant arithmetic), and four inlined right-hand sides compiled 3-4x slower.
+- **Disturbance table.** The disturbance sines depend on t only, but were fused into every
+  per-trajectory kernel (90 sine evaluations per trajectory-step); they are now computed for a
+  whole chunk of steps up front.
+- **Vectorised transcendentals.** XLA:CPU evaluates float64 sin, cos and pow one element at a
+  time through libm (11-25 ns each). `_linalg.sincos` is the fdlibm algorithm written in array
+  operations (at most 2 ulp from libm, exact derivatives, tested); `safe_power` uses
+  exp(gamma log|x|), whose exp is vectorised.
+- **Lawson structure.** exp(L dt/2) and exp(L dt) are block-diagonal per observer channel (exact
+  zeros, tested), so the off-block products are skipped (`NdoSmc.linear_blocks`); the running
+  integrals are quadratures, accumulated but kept out of the stage inputs.
+
+Statuses and metrics are unchanged (float64: within 1e-12 relative on a golden set of 24 initial
+states x 4 controller settings x both solvers; the test suite passes). The public API is the
+same; `Disturbance` gained `waves`/`from_waves`, `SimConfig`, `simulate`, `simulate_batch`,
+`rollout`, `closed_loop_rhs` are unchanged.
+
+Tried and dropped: `lax.optimization_barrier` to stop the re-evaluation (XLA:CPU removes it
+before fusion); packing the stage accumulators into one array (no gain); unrolling the stage loop
+(forward about the same, compile and gradient much worse); XLA flags (the old fusion emitters:
+1.7x slower; `--xla_cpu_prefer_vector_width=512`: about 10 % faster, left to the user; fast-math:
+changes results).
+
+Left, and why:
+
+- **Single trajectories are slower than before** (see the before/after table, N = 1): the
+  unstacked state and the stage loop run about 180 small XLA kernels per step, and at N = 1 each
+  costs a fixed 100-150 ns of XLA:CPU runtime; the old flat state needed about 60. From N of a few
+  dozen on, the new step is faster, and batches are the intended use (`simulate_batch`, maps,
+  tuning); a flat single-trajectory path was not added, to keep one implementation.
+- **Distance to the machine's limit.** The best batched step (RK4, float64, both cores, about
+  150 ns per trajectory-step) is about 10x the hand-vectorised C loop of the issue (13 ns): each
+  stage still materialises some 30 arrays through memory, where a C loop keeps the state in
+  registers; XLA:CPU cannot fuse a whole step into one kernel.
+- **Gradients (target 4).** `value_and_grad` costs about 6x the forward pass, not 4x; memory is
+  bounded (under 1 GB for 64 rollouts of 20 s). Chunk checkpointing re-runs the forward once, and
+  the reverse pass of a step runs about 3x as many XLA kernels as its forward (transposed
+  operations, the stage loop's residual stacks); at 64 rollouts the per-kernel runtime dominates
+  (a profile put about 40 % of the backward in XLA:CPU's thunk executor and 10 % in page faults of
+  per-call buffers). Tried: checkpointing each step instead of each chunk (about 10x), chunks of
+  200 steps (slower, less memory), an unrolled stage loop (about 14x), forward mode over the 7
+  gains with `jacfwd` (about 14x)."""
