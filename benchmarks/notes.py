@@ -19,10 +19,10 @@ TARGET_NOTES = """\
 How the targets are measured: (1) the fast setting against the fine reference, Table 1 (16
 metrics) and map labels on a 16 x 16 sub-grid (every 8th point of each axis) of the default map;
 (2) trajectory-seconds simulated per second on the default map workload, furuta-jax at its fast
-setting over all devices against numba at the reference step over all cores (both with the same
-map, numba on a 32 x 32 sub-grid, every 4th point, scaled to the full grid); (3) wall time of the
-whole map in a fresh process including compilation against the numba estimate (its compile time
-not counted), labels compared on the 32 x 32 sub-grid; (4) 64 rollouts of 20 s through
+setting over all devices against numba at the reference step over all cores (the same map,
+numba on a 32 x 32 sub-grid, every 4th point, run alternately with furuta-jax in one process);
+(3) wall time of the whole map in a fresh process including compilation against the numba
+estimate (median, its compile time not counted), labels compared on the 32 x 32 sub-grid; (4) 64 rollouts of 20 s through
 `rollout` under `jax.value_and_grad`; (5) trace + XLA compile of `simulate` and `simulate_batch`
 in a fresh process."""
 
@@ -49,10 +49,14 @@ horizon):"""
 
 MAP = """\
 Time to map, in a fresh process: `jax.jit(shard_map(...)).lower(...).compile()` of the whole map
-(*compile*), then one run of it until the labels are on the host (*run*); imports not counted.
-Each device runs its half of the grid in vmapped blocks of 1024 (`lax.map`). The numba rows run
-a sub-grid of the same map (every 4th / 8th point, early exit at an event) and are scaled to the
-full grid; numba's compile time is not counted in its favour."""
+(*compile*), then its first run until the labels are on the host; imports not counted. Each
+device runs its half of the grid in vmapped blocks of 1024 (`lax.map`), with
+`SimConfig(early_exit=True)`: a block stops at the end of a 2 s chunk once all its trajectories
+have diverged (results unchanged; numba exits per trajectory). In the same process the
+float64 map is run again, alternating with numba on a sub-grid of the same map (every 4th point,
+early exit at an event, scaled to the full grid), so that both see the same machine load: *run*
+is over those repetitions. numba's compile time is not counted in its favour. The fine reference
+(numba, RK4 at 1e-5) runs every 8th point."""
 
 BASELINE = """\
 `simulate_batch` of the simulator as it was before this work (`furuta_jax/simulation.py` of

@@ -50,7 +50,9 @@ def targets(results) -> list[dict[str, Any]]:
     labels = results.get("labels", {})
     maps = [t for t in _tasks(results, "map")]
     mp = maps[0] if maps else None
-    nbm = _task(results, "numba_map")
+    nbm = mp.get("numba") if mp else None
+    if nbm and "rk4_reference" not in nbm:
+        nbm = None
     grads = _tasks(results, "grad")
     comp = _task(results, "compile")
     out = []
@@ -66,14 +68,14 @@ def targets(results) -> list[dict[str, Any]]:
     # 2. forward throughput vs numba on the map workload
     if mp and nbm:
         jax_rate = mp["float64"]["traj_sim_s_per_s"]
-        nb_rate = nbm["grid"] ** 2 * nbm["t_final"] / nbm["rk4_reference"]["full_map_estimate_s"]
+        nb_rate = nbm["rk4_reference"]["traj_sim_s_per_s"]
         ratio = jax_rate / nb_rate
         out.append({"target": f"2. forward throughput on the default map workload >= 2x numba's (per simulated second, {mp['devices']} cores)",
                     "measured": f"{_f(jax_rate)} vs {_f(nb_rate)} trajectory-seconds/s: {ratio:.1f}x", "met": ratio >= 2})
     # 3. time-to-map
     if mp and nbm:
         t_jax = mp["float64"]["time_to_map_s"]
-        t_nb = nbm["rk4_reference"]["full_map_estimate_s"]
+        t_nb = nbm["rk4_reference"]["full_map_estimate_s"]["median"]
         lab = labels.get("fast_float64_vs_numba_rk4_5e-5", {})
         ratio = t_nb / t_jax
         ok = ratio >= 10 and lab.get("equal_fraction", 0) >= 0.995
@@ -182,17 +184,18 @@ def render(results) -> str:
 
     # Maps
     mp = _tasks(results, "map")
-    nbm = _task(results, "numba_map")
     if mp:
         m = mp[0]
+        nbm = m.get("numba") if "rk4_reference" in m.get("numba", {}) else None
         lines += ["## Time to map", "", notes.MAP, ""]
-        body = [[f"furuta_jax Lawson RK4 1e-3 {d}", m["devices"], m["points"], _f(m[d]["time_to_map_s"]), _f(m[d]["compile_s"]), _f(m[d]["run_s"]),
+        body = [[f"furuta_jax Lawson RK4 1e-3 {d}", m["devices"], m["points"], _f(m[d]["time_to_map_s"]), _f(m[d]["compile_s"]), _mmm(m[d]["run_s"]),
                  _f(m[d]["points_per_s"]), _f(m[d]["ns_per_traj_step"]), f"{m[d]['stabilized_fraction']:.3f}"] for d in ("float64", "float32")]
         if nbm:
             for name in ("rk4_reference", "fine"):
                 r = nbm[name]
-                body.append([f"numba RK4 {r['dt']:g} ({int(math.sqrt(r['points']))}^2 sub-grid)", nbm["threads"], r["points"], f"{_f(r['full_map_estimate_s'])} (est.)",
-                             f"{_f(nbm['compile_s'])} (not counted)", _f(r["wall_s"]), _f(r["points"] / r["wall_s"]), "-", f"{r['stabilized_fraction']:.3f}"])
+                body.append([f"numba RK4 {r['dt']:g} ({int(math.sqrt(r['points']))}^2 sub-grid)", nbm["threads"], r["points"],
+                             f"{_mmm(r['full_map_estimate_s'])} (est.)", f"{_f(nbm['compile_s'])} (not counted)", _mmm(r["wall_s"]),
+                             _f(r["points"] / r["wall_s"]["median"]), "-", f"{r['stabilized_fraction']:.3f}"])
         g = m["grid"]
         lines += [_table(["implementation", "devices / threads", "points run", f"time to {g}^2 map (s)", "compile (s)", "run (s)", "points/s",
                           "ns per traj-step", "stabilized"], body), ""]

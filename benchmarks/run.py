@@ -48,8 +48,8 @@ def plan(quick: bool, n_cores: int, work: str):
                            "target_s": target}),
         ("accuracy", 1, {"table_t": 2.0 if quick else 20.0, "check_t": 0.2}),
         ("scipy", 1, {"t_stiff": 0.5 if quick else 2.0, "t_explicit": 0.1 if quick else 0.5}),
-        ("map", n_cores, {"grid": grid, "t_final": 2.0 if quick else 10.0, "fine_stride": 8, "work": work}),
-        ("numba_map", 1, {"grid": grid, "t_final": 2.0 if quick else 10.0, "ref_stride": 4, "fine_stride": 8, "work": work}),
+        ("map", n_cores, {"grid": grid, "t_final": 2.0 if quick else 10.0, "ref_stride": 4, "fine_stride": 8,
+                          "rounds": 2 if quick else 3, "work": work}),
         ("grad", 1, {"checkpoint": True, "chunk": 2000, "reps": 3, "cases": [[1, 2.0], [8, 2.0]] if quick else [[1, 20.0], [64, 20.0]]}),
         ("grad", 1, {"checkpoint": True, "chunk": 200, "reps": 3, "cases": [[8, 2.0]] if quick else [[64, 20.0]]}),
         ("grad", 1, {"checkpoint": False, "reps": 3, "cases": [[1, 2.0]] if quick else [[1, 20.0], [64, 1.0]]}),
@@ -79,7 +79,7 @@ def run_task(name: str, devices: int, args: dict, log) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes: checks the pipeline, numbers not representative")
-    ap.add_argument("--only", help="comma-separated task names (compile, baseline, throughput, references, accuracy, scipy, map, numba_map, grad)")
+    ap.add_argument("--only", help="comma-separated task names (compile, baseline, throughput, references, accuracy, scipy, map, grad)")
     ap.add_argument("--no-write", action="store_true", help="print the results instead of writing BENCHMARKS.md / results.json")
     ap.add_argument("--results", type=Path, default=RESULTS)
     ap.add_argument("--report", type=Path, default=REPORT)
@@ -139,8 +139,8 @@ def _label_agreement(results: dict, work: Path) -> None:
     def agree(a, b):
         return {"points": int(a.size), "equal_fraction": float(np.mean(a.ravel() == b.ravel())), "differ": int(np.sum(a.ravel() != b.ravel()))}
     tasks = {t["task"]: t for t in results["tasks"]}
-    fine_stride = tasks.get("numba_map", {}).get("args", {}).get("fine_stride", 8)
-    ref_stride = tasks.get("numba_map", {}).get("args", {}).get("ref_stride", 4)
+    fine_stride = tasks.get("map", {}).get("args", {}).get("fine_stride", 8)
+    ref_stride = tasks.get("map", {}).get("args", {}).get("ref_stride", 4)
     if fast64 is not None:
         if fine is not None:
             out["fast_float64_vs_fine"] = agree(fast64[::fine_stride, ::fine_stride], fine)

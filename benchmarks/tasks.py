@@ -361,7 +361,14 @@ def task_compile(a):
 
 
 def task_map(a):
-    """Time-to-map of the default map (compile included) on all devices, float64 and float32."""
+    """Time-to-map of the default map (compile included) on all devices, float64 and float32,
+    interleaved with numba on a sub-grid of the same map so that both see the same machine load.
+
+    Order: furuta_jax float64 (compile + run: the time to map), numba at the reference step,
+    furuta_jax float64 again (compiled), numba again, ... (``a["rounds"]`` rounds), then
+    furuta_jax float32, the fine numba reference and furuta_jax's own RK4 reference on the
+    accuracy sub-grid.
+    """
     import jax
     import jax.numpy as jnp
 
@@ -372,21 +379,57 @@ def task_map(a):
     n = len(z)
     work = Path(a["work"])
     out = {"devices": ndev, "grid": grid, "t_final": a["t_final"], "points": n}
+    try:
+        from benchmarks import numba_ref, numpy_ref
+
+        c = numpy_ref.constants(ctrl, plant, W.config(a["t_final"]))
+        t0 = time.perf_counter()
+        numba_ref.run(c, W.throughput_ics(2), 1.0, W.REFERENCE_DT, 5)
+        out["numba"] = {"threads": numba_ref.threads(), "compile_s": time.perf_counter() - t0, "grid": grid, "t_final": a["t_final"]}
+    except ImportError as e:
+        numba_ref, out["numba"] = None, {"error": str(e)}
+
+    def numba_run(name, stride, dt):
+        zs = W.map_ics(grid, stride)
+        t0 = time.perf_counter()
+        st, _, _ = numba_ref.run(c, zs, 1.0, dt, int(round(a["t_final"] / dt)), early_exit=True)
+        wall = time.perf_counter() - t0
+        np.save(work / f"numba_{name}.npy", st)
+        return st, wall, len(zs)
+
     for dtype in ("float64", "float32"):
-        cfg = W.config(a["t_final"])
+        cfg = W.config(a["t_final"], early_exit=True)
         zz, en = jnp.asarray(z, dtype), jnp.ones(n, dtype)
         t0 = time.perf_counter()
         f = W.batched_function(ctrl, plant, cfg, ndev, block=1024)
         compiled = f.lower(zz, en).compile()
         t1 = time.perf_counter()
-        st, m = compiled(*f.args(zz, en))
-        st = np.asarray(st)
+        st = np.asarray(compiled(*f.args(zz, en))[0])
         t2 = time.perf_counter()
         np.save(work / f"map_fast_{dtype}.npy", st.reshape(grid, grid))
-        out[dtype] = {"time_to_map_s": t2 - t0, "compile_s": t1 - t0, "run_s": t2 - t1,
-                      "points_per_s": n / (t2 - t1), "stabilized_fraction": float(np.mean(st == 0)),
-                      "ns_per_traj_step": (t2 - t1) / (n * cfg.n_steps) * 1e9,
-                      "traj_sim_s_per_s": n * a["t_final"] / (t2 - t1)}
+        runs, nb_walls = [t2 - t1], []
+        if dtype == "float64" and numba_ref is not None:
+            for r in range(a["rounds"]):
+                st_nb, wall, n_nb = numba_run("rk4_reference", a["ref_stride"], W.REFERENCE_DT)
+                nb_walls.append(wall)
+                if r + 1 < a["rounds"]:
+                    t3 = time.perf_counter()
+                    W.block(compiled(*f.args(zz, en)))
+                    runs.append(time.perf_counter() - t3)
+            out["numba"]["rk4_reference"] = {
+                "stride": a["ref_stride"], "dt": W.REFERENCE_DT, "points": n_nb, "wall_s": W.stats(nb_walls),
+                "full_map_estimate_s": W.stats(np.asarray(nb_walls) * n / n_nb),
+                "traj_sim_s_per_s": n_nb * a["t_final"] / float(np.median(nb_walls)),
+                "stabilized_fraction": float(np.mean(st_nb == 0))}
+        run = W.stats(runs)
+        out[dtype] = {"time_to_map_s": t2 - t0, "compile_s": t1 - t0, "first_run_s": t2 - t1, "run_s": run,
+                      "points_per_s": n / run["median"], "stabilized_fraction": float(np.mean(st == 0)),
+                      "ns_per_traj_step": run["median"] / (n * cfg.n_steps) * 1e9,
+                      "traj_sim_s_per_s": n * a["t_final"] / run["median"]}
+    if numba_ref is not None:
+        st_f, wall, n_f = numba_run("fine", a["fine_stride"], W.FINE_DT)
+        out["numba"]["fine"] = {"stride": a["fine_stride"], "dt": W.FINE_DT, "points": n_f, "wall_s": W.stats([wall]),
+                                "full_map_estimate_s": W.stats([wall * n / n_f]), "stabilized_fraction": float(np.mean(st_f == 0))}
     # The reference mode (RK4 at the printed gains' step) on the coarse accuracy sub-grid.
     stride = a["fine_stride"]
     zs = W.map_ics(grid, stride)
@@ -399,29 +442,6 @@ def task_map(a):
     out["rk4_reference_subgrid"] = {"stride": stride, "points": len(zs), "wall_s": time.perf_counter() - t0}
     np.save(work / "map_rk4_subgrid.npy", st)
     out["peak_rss_mb"] = W.peak_rss_mb()
-    return out
-
-
-def task_numba_map(a):
-    """numba at the plain-RK4 step on a sub-grid of the same map, and the fine reference."""
-    from benchmarks import numba_ref, numpy_ref
-
-    ctrl, plant = W.paper_setup()
-    c = numpy_ref.constants(ctrl, plant, W.config(a["t_final"]))
-    work = Path(a["work"])
-    t0 = time.perf_counter()
-    numba_ref.run(c, W.throughput_ics(2), 1.0, W.REFERENCE_DT, 5)
-    compile_s = time.perf_counter() - t0
-    out = {"threads": numba_ref.threads(), "compile_s": compile_s, "grid": a["grid"], "t_final": a["t_final"]}
-    for name, stride, dt in (("rk4_reference", a["ref_stride"], W.REFERENCE_DT), ("fine", a["fine_stride"], W.FINE_DT)):
-        z = W.map_ics(a["grid"], stride)
-        n_steps = int(round(a["t_final"] / dt))
-        t0 = time.perf_counter()
-        st, m, _ = numba_ref.run(c, z, 1.0, dt, n_steps, early_exit=True)
-        wall = time.perf_counter() - t0
-        np.save(work / f"numba_{name}.npy", st)
-        out[name] = {"stride": stride, "dt": dt, "points": len(z), "wall_s": wall,
-                     "full_map_estimate_s": wall * (a["grid"] ** 2) / len(z), "stabilized_fraction": float(np.mean(st == 0))}
     return out
 
 

@@ -117,6 +117,10 @@ class SimConfig:
         solver: ``"rk4"`` (classic RK4, the reference) or ``"lawson_rk4"`` (RK4 in the
             integrating factor of the observer's stiff linear part, which is integrated
             exactly; allows steps set by the plant, ~1e-3 s, with the printed gains).
+        early_exit: stop at the end of a chunk once the trajectory (under ``vmap``: every
+            trajectory of the batch) has had its event; results are the same, batches whose
+            members all diverge early cost less. Forward only: it uses a ``while_loop``,
+            which reverse-mode differentiation does not support (ignored with ``save_every``).
         disturbance: external disturbances (:class:`Disturbance`).
         criteria: status criteria (:class:`StatusCriteria`).
     """
@@ -127,6 +131,7 @@ class SimConfig:
     chunk: int = static_field(default=2000)
     checkpoint: bool = static_field(default=False)
     solver: str = static_field(default="rk4")
+    early_exit: bool = static_field(default=False)
     disturbance: Disturbance = Disturbance()
     criteria: StatusCriteria = StatusCriteria()
 
@@ -451,7 +456,20 @@ def _run(controller, params, z0, config: SimConfig) -> SimResult:
 
     if config.checkpoint:
         chunk_body = jax.checkpoint(chunk_body)
-    carry, samples = jax.lax.scan(chunk_body, carry, jnp.arange(n_chunks) * chunk)
+    if config.early_exit and not config.save_every:
+        # Under vmap the loop runs while any member is alive; finished members are masked.
+        def more(state):
+            c, i = state
+            return c.alive & (i < n_chunks)
+
+        def advance(state):
+            c, i = state
+            return steps(c, i * chunk, chunk), i + 1
+
+        carry, _ = jax.lax.while_loop(more, advance, (carry, jnp.asarray(0)))
+        samples = None
+    else:
+        carry, samples = jax.lax.scan(chunk_body, carry, jnp.arange(n_chunks) * chunk)
     if remainder:
         carry = steps(carry, n_chunks * chunk, remainder)
 

@@ -133,3 +133,16 @@ def test_closed_loop_rhs_is_the_integrated_right_hand_side(varied):
     zdot = fj.dynamics(varied, x[:4], u) + dist(0.7)
     np.testing.assert_allclose(np.asarray(xdot[:4]), np.asarray(zdot), rtol=1e-14, atol=1e-14)
     assert float(u) == float(u2)
+
+
+def test_early_exit_gives_the_same_results(varied):
+    ctrl = fj.NdoSmc.paper()
+    z0 = np.array([paper.IC1, [0.0, 0.0, 1.5, 0.0], [2.0, 0.0, -1.4, 0.0], [0.0, 0.0, 1.56, 3.0]])
+    base = fj.simulate_batch(ctrl, varied, z0, fj.SimConfig.fast(t_final=3.0, chunk=500))
+    early = fj.simulate_batch(ctrl, varied, z0, fj.SimConfig.fast(t_final=3.0, chunk=500, early_exit=True))
+    np.testing.assert_array_equal(np.asarray(early.status), np.asarray(base.status))
+    np.testing.assert_array_equal(np.asarray(early.t_event), np.asarray(base.t_event))
+    for field in ("metrics", "effort", "max_abs_u", "chattering", "final_z"):
+        np.testing.assert_allclose(np.asarray(getattr(early, field)), np.asarray(getattr(base, field)), rtol=1e-12, atol=1e-14)
+    single = fj.simulate(ctrl, varied, z0[1], fj.SimConfig.fast(t_final=3.0, chunk=500, early_exit=True))
+    assert int(single.status) == int(base.status[1]) == fj.STATUS_NAMES.index("diverged")
