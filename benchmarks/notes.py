@@ -97,6 +97,10 @@ The closed-loop step (`furuta_jax/simulation.py`, `_linalg.py`, `dynamics.py`, `
 - **Lawson structure.** exp(L dt/2) and exp(L dt) are block-diagonal per observer channel (exact
   zeros, tested), so the off-block products are skipped (`NdoSmc.linear_blocks`); the running
   integrals are quadratures, accumulated but kept out of the stage inputs.
+- **Early exit (opt-in).** `SimConfig(early_exit=True)` runs the chunks in a `while_loop` that
+  stops once the trajectory, under `vmap` every trajectory of the batch, has had its event; in the
+  map, blocks of initial states that all diverge stop after the first chunk (forward only: reverse
+  mode needs the `scan`). `furuta-jax map` can pass it; the map figures here use it.
 
 Statuses and metrics are unchanged (float64: within 1e-12 relative on a golden set of 24 initial
 states x 4 controller settings x both solvers; the test suite passes). The public API is the
@@ -109,6 +113,15 @@ before fusion); packing the stage accumulators into one array (no gain); unrolli
 1.7x slower; `--xla_cpu_prefer_vector_width=512`: about 10 % faster, left to the user; fast-math:
 changes results).
 
+Where the factors of targets 2 and 3 come from: at the same step (plain RK4, dt = 5e-5, float64,
+both cores) furuta-jax and numba are about on par per trajectory-step (see the RK4 rows of the
+throughput table: 1.0x at N = 8192, 0.85x at N = 1024, in this run). The 10-20x of the targets is
+the step-size lever (20x fewer steps at dt = 1e-3, each about 1.2x the cost of an RK4 step),
+which keeps Table 1 within 1e-5 and every map label of the fine reference. On the same machine
+earlier in the session, under heavier load from other jobs, numba ran about 2.5x slower per step
+than in this run while furuta-jax changed less, so the ratios move with the load; they are
+measured in alternation (map) or back to back (throughput) for that reason.
+
 Left, and why:
 
 - **Single trajectories are slower than before** (see the before/after table, N = 1): the
@@ -117,11 +130,12 @@ Left, and why:
   dozen on, the new step is faster, and batches are the intended use (`simulate_batch`, maps,
   tuning); a flat single-trajectory path was not added, to keep one implementation.
 - **Distance to the machine's limit.** The best batched step (RK4, float64, both cores, about
-  150 ns per trajectory-step) is about 10x the hand-vectorised C loop of the issue (13 ns): each
+  140 ns per trajectory-step) is about 10x the hand-vectorised C loop of the issue (13 ns): each
   stage still materialises some 30 arrays through memory, where a C loop keeps the state in
   registers; XLA:CPU cannot fuse a whole step into one kernel.
-- **Gradients (target 4).** `value_and_grad` costs about 6x the forward pass, not 4x; memory is
-  bounded (under 1 GB for 64 rollouts of 20 s). Chunk checkpointing re-runs the forward once, and
+- **Gradients (target 4, missed by about 1.6x).** `value_and_grad` costs about 6x the forward
+  pass, not 4x (4x-4.4x for a single rollout); memory is bounded (under 1 GB for 64 rollouts of
+  20 s, against 2 GB allowed). Chunk checkpointing re-runs the forward once, and
   the reverse pass of a step runs about 3x as many XLA kernels as its forward (transposed
   operations, the stage loop's residual stacks); at 64 rollouts the per-kernel runtime dominates
   (a profile put about 40 % of the backward in XLA:CPU's thunk executor and 10 % in page faults of
