@@ -9,7 +9,6 @@ the other initial states 0. It is rebuilt here from ``furuta_jax`` itself (not f
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import resource
 import statistics
@@ -92,8 +91,7 @@ def batched_function(controller, plant, cfg, n_devices: int, block: int | None =
     mesh = jax.make_mesh((n_devices,), ("batch",), devices=jax.devices()[:n_devices])
 
     def one(ctrl, prm, z, e):
-        c = dataclasses.replace(cfg, disturbance=dataclasses.replace(cfg.disturbance, enabled=e))
-        r = rollout(ctrl, prm, z, c)
+        r = rollout(ctrl, prm, z, cfg, disturbance_scale=e)
         return r.status, r.metrics
 
     def local(ctrl, prm, z0, en):

@@ -1,12 +1,14 @@
-"""furuta-jax: simulate, analyse and tune robust controllers of the rotational pendulum."""
+"""furuta-jax: simulate, analyse and tune robust controllers of the rotational pendulum.
 
-import jax as _jax
+Importing the package changes no JAX or matplotlib setting. Simulations run in the
+dtype of the initial state; for float64 (recommended: the observer's stiff pole and
+20 s horizons need it) call ``jax.config.update("jax_enable_x64", True)`` first. The
+``furuta-jax`` command does so itself.
+"""
 
-# Double precision by default: the observer's fast pole and 20 s horizons need it.
-_jax.config.update("jax_enable_x64", True)
-
-from furuta_jax import paper  # noqa: E402
-from furuta_jax.dynamics import (  # noqa: E402
+from furuta_jax import paper
+from furuta_jax._pytree import pytree_dataclass, static_field
+from furuta_jax.dynamics import (
     coriolis_matrix,
     dynamics,
     dynamics_lagrangian,
@@ -16,20 +18,33 @@ from furuta_jax.dynamics import (  # noqa: E402
     lagrangian,
     mass_matrix,
 )
-from furuta_jax.linear import care_residual, linearize, lqr, lyap, sliding_poles  # noqa: E402
-from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams  # noqa: E402
-from furuta_jax.observer import observer_matrix, observer_poles  # noqa: E402
-from furuta_jax.controllers import CoupledSmc, NdoSmc, StateFeedback  # noqa: E402
-from furuta_jax.simulation import (  # noqa: E402
-    STATUS_NAMES,
-    Disturbance,
+from furuta_jax.linear import care_residual, linearize, lqr, lyap, paper_lqr_gain, sliding_poles, sliding_surface
+from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
+from furuta_jax.observer import observer_matrix, observer_poles
+from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.disturbances import Disturbance, NoDisturbance, Scaled, Sinusoids
+from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
+from furuta_jax.status import STATUS_NAMES, StatusCriteria
+from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
+from furuta_jax.simulation import (
     SimConfig,
     SimResult,
-    StatusCriteria,
     Trajectory,
     batch_axes,
+    check_step,
     rollout,
     simulate,
     simulate_batch,
 )
-from furuta_jax.metrics import batch_summary, metrics_dict, result_records  # noqa: E402
+from furuta_jax.metrics import batch_summary, metrics_dict, result_records
+
+__all__ = [
+    "paper", "pytree_dataclass", "static_field", "coriolis_matrix", "dynamics", "dynamics_lagrangian",
+    "dynamics_matrix_form", "energy", "gravity_vector", "lagrangian", "mass_matrix", "care_residual", "linearize",
+    "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
+    "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "Disturbance",
+    "NoDisturbance", "Scaled", "Sinusoids", "RK4", "LawsonRK4", "Solver", "solver_named", "STATUS_NAMES",
+    "StatusCriteria", "controller_names", "make_controller", "register_controller", "unregister_controller",
+    "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
+    "batch_summary", "metrics_dict", "result_records",
+]

@@ -7,14 +7,17 @@ whose derivative at the fixed point equals the implicit-function derivative.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax import paper
 from furuta_jax.dynamics import dynamics
 from furuta_jax.params import FurutaParams
 
-__all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual"]
+__all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual", "paper_lqr_gain", "sliding_surface", "SLIDING_SURFACES"]
 
 UPRIGHT = np.zeros(4)  # NumPy: importing the package must not start a JAX backend
 
@@ -110,3 +113,33 @@ def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray
     eig = jnp.linalg.eigvals(Aeq)
     eig = eig[jnp.argsort(jnp.abs(eig))][1:]
     return eig[jnp.argsort(eig.real)]
+
+
+@functools.lru_cache(maxsize=2)
+def _paper_lqr_gain(x64: bool) -> np.ndarray:  # keyed by precision: float32 gives a coarser K
+    K, _ = lqr(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(paper.Q), paper.R)
+    return np.asarray(K, dtype=float)
+
+
+def paper_lqr_gain(A=None, B=None, Q=None, R=None) -> np.ndarray:
+    """K_LQR (4,) of the paper's (32) with its printed Q, R, or of any of them replaced.
+
+    The one route to K_LQR in the package: the default is computed once per process
+    (it differs from the printed K, see docs/interpretation.md). Returns a NumPy array;
+    use :func:`lqr` directly to differentiate through the Riccati solution.
+    """
+    if A is None and B is None and Q is None and R is None:
+        return _paper_lqr_gain(bool(jax.config.jax_enable_x64)).copy()
+    pick = lambda v, d: jnp.asarray(d if v is None else v)  # noqa: E731
+    K, _ = lqr(pick(A, paper.A), pick(B, paper.B), pick(Q, paper.Q), paper.R if R is None else R)
+    return np.asarray(K)
+
+
+SLIDING_SURFACES = ("printed", "lqr")
+
+
+def sliding_surface(name: str) -> np.ndarray:
+    """The NDO-SMC sliding surface K (4,) by name: ``"printed"`` (the paper's) or ``"lqr"``."""
+    if name not in SLIDING_SURFACES:
+        raise ValueError(f"K must be one of {list(SLIDING_SURFACES)} or 4 numbers; got {name!r}")
+    return np.array(paper.K) if name == "printed" else paper_lqr_gain()

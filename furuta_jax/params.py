@@ -12,19 +12,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import check, is_concrete, pytree_dataclass
+from furuta_jax._pytree import as_float, check, pytree_dataclass, set_fields
 
 __all__ = ["FurutaParams", "PAPER_VARIATION", "FIELDS"]
-
-
-def _is_float_data(value) -> bool:
-    # Only real numbers are checked: JAX also rebuilds the tree from tracers, vmap axis
-    # specs (ints, None) and ShapeDtypeStructs (jit(...).lower), which must pass through.
-    if isinstance(value, float):
-        return True
-    if isinstance(value, (np.ndarray, np.generic, jax.Array)) and is_concrete(value):
-        return np.issubdtype(value.dtype, np.floating)
-    return False
 
 
 FIELDS = ("m2", "l1", "l2", "J1", "J2", "g")
@@ -53,17 +43,14 @@ class FurutaParams:
     J2: jnp.ndarray
     g: jnp.ndarray = 9.81
 
-    def __post_init__(self) -> None:
-        # Validate on construction from numbers; skip when JAX rebuilds the tree from
-        # tracers, vmap axis specs (ints, None) or other placeholders.
-        if all(_is_float_data(getattr(self, n)) for n in FIELDS):
-            self.validate()
+    def __check_init__(self) -> None:
+        set_fields(self, **{n: as_float(f"FurutaParams.{n}", getattr(self, n)) for n in FIELDS})
+        self.validate()
 
     def validate(self) -> "FurutaParams":
-        """Raise ``ValueError`` naming the first field that is not finite and > 0."""
+        """Raise ``ValueError`` naming the first field that is not finite and > 0 (traced fields are skipped)."""
         for name in FIELDS:
-            value = getattr(self, name)
-            check(f"FurutaParams.{name}", value, np.isfinite(value) & (np.asarray(value) > 0), "finite and > 0 (SI units)")
+            check(f"FurutaParams.{name}", getattr(self, name), lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (SI units)")
         return self
 
     @classmethod
@@ -120,7 +107,7 @@ class FurutaParams:
         if unknown:
             raise ValueError(f"scale: unknown field(s) {unknown}; allowed: {list(FIELDS)}")
         for name, value in merged.items():
-            check(f"scale.{name}", value, np.isfinite(value) & (np.asarray(value) > 0), "finite and > 0")
+            check(f"scale.{name}", as_float(f"scale.{name}", value), lambda v: np.isfinite(v) & (v > 0), "finite and > 0")
         return type(self)(**{n: getattr(self, n) * merged.get(n, 1.0) for n in FIELDS})
 
     def as_dict(self) -> dict[str, float]:

@@ -17,18 +17,19 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.controllers import DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
-from furuta_jax.linear import linearize, lqr, sliding_poles
+from furuta_jax.linear import linearize, paper_lqr_gain, sliding_poles, sliding_surface
 from furuta_jax.metrics import INDEX_NAMES, metrics_dict, result_records
 from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates, observer_poles
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
-from furuta_jax.simulation import DEFAULT_DT, STATUS_NAMES, SimConfig, batch_axes, simulate_batch
+from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label, make_controller
+from furuta_jax.simulation import DEFAULT_DT, SimConfig, batch_axes, simulate_batch
 
 __all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "CONTROLLER_LABELS"]
 
-CONTROLLER_LABELS = {"ndo_smc": "NDO-SMC", "coupled_smc": "coupled SMC", "lqr": "LQR"}
+CONTROLLER_LABELS = {name: controller_label(name) for name in BUILTIN_CONTROLLERS}
 IC_NAMES = ("IC1", "IC2")
 SENSITIVITY_OMEGAS = (0.01, 0.05, 0.2)
 
@@ -68,17 +69,11 @@ class ReproduceOptions:
         return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
 
     def sliding_surface(self) -> np.ndarray:
-        if self.K not in ("printed", "lqr"):
-            raise ValueError(f"K must be 'printed' or 'lqr'; got {self.K!r}")
-        return paper.K if self.K == "printed" else np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
+        return sliding_surface(self.K)
 
     def controllers(self) -> dict[str, Any]:
-        return {
-            "ndo_smc": NdoSmc.paper(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment,
-                                    compensation=self.compensation),
-            "coupled_smc": CoupledSmc.paper(),
-            "lqr": StateFeedback.lqr(),
-        }
+        ndo = dict(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
+        return {name: make_controller(name, **(ndo if name == "ndo_smc" else {})) for name in BUILTIN_CONTROLLERS}
 
 
 def _ics() -> np.ndarray:
@@ -254,14 +249,20 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
     return written
 
 
-def _claims(rows) -> list[tuple[str, bool, str]]:
+def _final_state(result, i: int) -> str:
+    z = np.asarray(result.final_z)[i]
+    return f"final |phi2| = {abs(z[2]):.3g} rad, max |rate| = {max(abs(z[1]), abs(z[3])):.3g} rad/s"
+
+
+def _claims(rows, results) -> list[tuple[str, bool, str]]:
     by = {(r["controller"], r["ic"]): r for r in rows}
     n1, n2 = by[("ndo_smc", "IC1")], by[("ndo_smc", "IC2")]
     c1, c2 = by[("coupled_smc", "IC1")], by[("coupled_smc", "IC2")]
     claims = []
     ok = n1["status"] == "stabilized" and n2["status"] == "stabilized"
     claims.append(("NDO-SMC stabilizes IC-(1) and IC-(2) under the parameter variations and disturbances", ok,
-                   f"IC-(1): {n1['status']}, IC-(2): {n2['status']}; final |phi2| and rates inside the settle box"))
+                   f"IC-(1): {n1['status']} ({_final_state(results['ndo_smc'], 0)}); "
+                   f"IC-(2): {n2['status']} ({_final_state(results['ndo_smc'], 1)})"))
     ev = f" at t = {c2['t_event']:.4g} s" if c2["t_event"] is not None else ""
     claims.append(("Coupled SMC fails on IC-(2)", c2["status"] != "stabilized", f"coupled SMC on IC-(2): {c2['status']}{ev}"))
     ratios = {n: c1["phi1"][n] / n1["phi1"][n] for n in INDEX_NAMES}
@@ -275,7 +276,7 @@ def _claims(rows) -> list[tuple[str, bool, str]]:
 def _design_section(opts: ReproduceOptions) -> str:
     nominal = FurutaParams.paper()
     A, B = (np.asarray(m) for m in linearize(nominal))
-    K_lqr = np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
+    K_lqr = paper_lqr_gain()
     lines = ["## Model and design", "",
              f"Nominal parameters (from (32), uniform-rod closure J2 = m2 l2^2/3): " + ", ".join(f"{k} = {v:.6g}" for k, v in nominal.as_dict().items()),
              f"(SI units). Their linearization reproduces (32): max relative difference "
@@ -327,7 +328,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     if opts.sensitivity:
         log("sensitivity table (4 interpretation combinations x 3 Omega x 2 ICs) ...")
         sens = sensitivity(opts)
-    claims = _claims(rows)
+    claims = _claims(rows, results)
     report = ["# Reproduction report", "",
               f"Horizon {opts.t_final:g} s, RK4 step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
               f"{opts.assignment}, compensation {opts.compensation}, plant {'with the paper variations' if opts.variations else 'nominal'}, "

@@ -43,7 +43,7 @@ def test_observer_tracks_lumped_disturbance(varied):
     res = fj.simulate(ctrl, varied, paper.IC1, cfg)
     tr = res.trajectory
     dist = cfg.disturbance
-    d = jax.vmap(lambda t, z, u: lumped_disturbance(fj.dynamics(varied, z, u) + dist(t), z, u, ctrl.A, ctrl.B))(tr.t, tr.z, tr.u)
+    d = jax.vmap(lambda t, z, u: lumped_disturbance(fj.dynamics(varied, z, u) + jnp.array([0.0, 1.0, 0.0, 0.0]) * dist(t)[0] + jnp.array([0.0, 0.0, 0.0, 1.0]) * dist(t)[1], z, u, ctrl.A, ctrl.B))(tr.t, tr.z, tr.u)
     est = observer_estimates(tr.xc, tr.z)
     late = tr.t > 0.8
     err = np.abs(np.asarray(est[late][:, [1, 3]] - d[late]))

@@ -58,9 +58,9 @@ def test_paper_statuses(varied):
 
 
 def test_nonfinite_is_labelled_and_does_not_poison_batch(varied):
-    # An absurd feedback gain overflows the state to inf within a few steps.
-    ctrl = fj.StateFeedback(K=jnp.array([0.0, 0.0, -1e300, 0.0]))
-    res = fj.simulate_batch(ctrl, varied, np.array([[0.0, 0.0, 0.1, 0.0], [0.0, 0.0, 0.0, 0.0]]), SHORT, disturbance=np.zeros(2))
+    # An absurd initial rate overflows the state to inf within a step (phi2dot^2 terms).
+    ctrl = fj.StateFeedback.lqr()
+    res = fj.simulate_batch(ctrl, varied, np.array([[0.0, 0.0, 0.1, 1e200], [0.0, 0.0, 0.0, 0.0]]), SHORT, disturbance=np.zeros(2))
     names = [fj.STATUS_NAMES[s] for s in np.asarray(res.status)]
     assert names[0] == "nonfinite"
     assert names[1] == "stabilized"  # the origin is an equilibrium without disturbance
@@ -123,6 +123,11 @@ def test_metrics_accumulate_the_index_definitions(varied):
         np.testing.assert_allclose(np.asarray(res.metrics[i]), expected, rtol=1e-5)
 
 
+def test_step_rule_rejects_absurd_gains(varied):
+    with pytest.raises(ValueError, match="dt must be at most"):
+        fj.simulate(fj.StateFeedback(K=jnp.array([0.0, 0.0, -1e9, 0.0])), varied, paper.IC1, SHORT)
+
+
 def test_float32_run_stays_float32(varied):
     res = fj.simulate(fj.NdoSmc.paper(), varied, np.asarray(paper.IC1, np.float32), SHORT)
     assert res.metrics.dtype == jnp.float32
@@ -133,17 +138,21 @@ def test_float32_run_stays_float32(varied):
 @pytest.mark.parametrize(
     "z0, config, match",
     [
-        (paper.IC1, fj.SimConfig(t_final=0.5, dt=2e-4), "dt must be below"),
+        (paper.IC1, fj.SimConfig(t_final=0.5, dt=2e-4), "dt must be at most"),
         (paper.IC1, fj.SimConfig(t_final=0.5, dt=-1e-4), "dt must be"),
         (paper.IC1, fj.SimConfig(t_final=0.5, dt=3e-5), "divisor of t_final"),
         (paper.IC1[:3], SHORT, "z0 must be of shape"),
         (np.array([np.nan, 0, 0, 0]), SHORT, "z0 must be finite"),
-        (paper.IC1, fj.SimConfig(t_final=0.5, solver="euler"), "solver"),
     ],
 )
 def test_bad_simulation_input(varied, z0, config, match):
     with pytest.raises(ValueError, match=match):
         fj.simulate(fj.NdoSmc.paper(), varied, z0, config)
+
+
+def test_unknown_solver_is_rejected_at_construction():
+    with pytest.raises(ValueError, match="solver must be one of"):
+        fj.SimConfig(t_final=0.5, solver="euler")
 
 
 def test_new_values_do_not_retrace(varied, nominal):

@@ -25,7 +25,6 @@ so changing them does not recompile. :data:`TRACES` counts the traces.
 from __future__ import annotations
 
 import collections
-import dataclasses
 from typing import Any, NamedTuple
 
 import jax
@@ -138,8 +137,7 @@ def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
     """(loss (N,), J (N,), SimResult batch) of a controller on a batch of cases (traceable)."""
 
     def one(p, z, e):
-        cfg = dataclasses.replace(config, disturbance=dataclasses.replace(config.disturbance, enabled=e))
-        return rollout(controller, p, z, cfg)
+        return rollout(controller, p, z, config, disturbance_scale=e)
 
     res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance)
     m = _finite(res.metrics)

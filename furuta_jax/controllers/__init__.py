@@ -1,0 +1,8 @@
+"""Control laws of the rotational pendulum behind one interface (:class:`Controller`)."""
+
+from furuta_jax.controllers.base import Controller, safe_power, sat
+from furuta_jax.controllers.coupled_smc import CoupledSmc
+from furuta_jax.controllers.ndo_smc import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
+from furuta_jax.controllers.state_feedback import StateFeedback
+
+__all__ = ["Controller", "NdoSmc", "CoupledSmc", "StateFeedback", "COMPENSATIONS", "DEFAULT_OMEGA", "safe_power", "sat"]

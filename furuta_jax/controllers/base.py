@@ -1,0 +1,95 @@
+"""The controller interface every law implements, and the shared switching functions.
+
+A controller is an immutable pytree dataclass (gains are leaves, so they can be vmapped
+and differentiated; modes are static fields) deriving from :class:`Controller`. The
+simulator uses only the methods below. A stateless law implements ``control`` (and
+``sliding_variable`` if it has a surface); a law with an internal state (an observer)
+also sets ``state_size`` and implements ``init``, ``state_rhs`` and ``linear_part``.
+
+Example, a PD law on the pendulum written outside the package::
+
+    @fj.pytree_dataclass
+    class PendulumPD(fj.Controller):
+        kp: float = 2.0
+        kd: float = 0.2
+
+        def control(self, xc, z, t):
+            return self.kp * z[2] + self.kd * z[3]
+"""
+
+from __future__ import annotations
+
+import abc
+
+import jax.numpy as jnp
+
+
+
+__all__ = ["Controller", "sat", "safe_power"]
+
+
+def sat(x: jnp.ndarray) -> jnp.ndarray:
+    """Unit saturation: x clipped to [-1, 1]."""
+    return jnp.clip(x, -1.0, 1.0)
+
+
+def safe_power(x: jnp.ndarray, gamma: jnp.ndarray) -> jnp.ndarray:
+    """|x|^gamma with finite derivatives in x and gamma at x = 0 (value 0 there)."""
+    ax = jnp.abs(x)
+    nonzero = ax > 0
+    safe = jnp.where(nonzero, ax, 1.0)
+    # exp(gamma log|x|) rather than |x|**gamma: XLA on CPU vectorises exp and log but
+    # calls libm's pow one element at a time (the largest cost of a batched step).
+    return jnp.where(nonzero, jnp.exp(gamma * jnp.log(safe)), 0.0)
+
+
+class Controller(abc.ABC):
+    """Base class of closed-loop control laws u(xc, z, t) for the arm torque (N m).
+
+    Class attributes:
+        state_size: length n of the internal state xc (0 for static laws).
+        linear_blocks: optional (start, stop) index ranges of the diagonal blocks of
+            ``linear_part()`` (its other entries are zero); the Lawson solver skips the zeros.
+    """
+
+    state_size: int = 0
+    linear_blocks: tuple[tuple[int, int], ...] | None = None
+
+    @abc.abstractmethod
+    def control(self, xc: jnp.ndarray, z: jnp.ndarray, t) -> jnp.ndarray:
+        """Arm torque (N m) from the internal state xc (n,), the measured state z (4,) and t (s)."""
+
+    def init(self, z0: jnp.ndarray) -> jnp.ndarray:
+        """Internal state at t = 0, shape (n,) (zeros by default)."""
+        return jnp.zeros((self.state_size,), dtype=jnp.result_type(z0))
+
+    def state_rhs(self, xc: jnp.ndarray, z: jnp.ndarray, u, zdot: jnp.ndarray) -> jnp.ndarray:
+        """Time derivative of xc (n,) given z, the applied torque u and the plant's z' (4,).
+
+        The default (no internal state) returns xc unchanged, which is empty.
+        """
+        if self.state_size:
+            raise NotImplementedError(f"{type(self).__name__} has state_size {self.state_size} but no state_rhs")
+        return xc
+
+    def linear_part(self) -> jnp.ndarray:
+        """The stiff linear self-coupling L (n, n) of xc' (= L xc + the rest).
+
+        Used by the solvers' step-size rules and integrated exactly by the Lawson solver;
+        zeros (nothing stiff) by default.
+        """
+        return jnp.zeros((self.state_size, self.state_size))
+
+    def singularity_margin(self, z: jnp.ndarray) -> jnp.ndarray:
+        """A quantity that falls below 1 where the law is undefined (``inf``: never)."""
+        return jnp.inf + 0.0 * z[0]
+
+    def sliding_variable(self, z: jnp.ndarray) -> jnp.ndarray:
+        """The law's sliding variable sigma(z) for plots (NaN if it has none)."""
+        return jnp.nan + 0.0 * z[0]
+
+    def validate(self) -> "Controller":
+        """Raise ``ValueError`` naming the first field outside its range (nothing by default)."""
+        return self
+
+

@@ -1,0 +1,125 @@
+"""NDO-based sliding mode controller of the paper's (13)-(17)."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax import paper
+from furuta_jax._linalg import dot, matvec
+from furuta_jax._pytree import as_float, check, is_concrete, pytree_dataclass, set_fields, static_field
+from furuta_jax.controllers.base import Controller, safe_power, sat
+from furuta_jax.observer import ASSIGNMENTS, channel_gains, observer_init, observer_matrix, observer_rhs
+
+__all__ = ["NdoSmc", "COMPENSATIONS", "DEFAULT_OMEGA", "GAIN_FIELDS"]
+
+COMPENSATIONS = ("consistent", "as_printed")
+DEFAULT_OMEGA = 0.05
+"""Default boundary layer of sat() (same unit as sigma = K z; the paper gives none)."""
+GAIN_FIELDS = ("K", "A", "B", "p", "c1", "c2", "gamma", "Omega")
+
+_SHAPES = {"K": (4,), "A": (4, 4), "B": (4,), "p": (4,)}
+_SHAPE_TEXT = {"K": "4 finite numbers [K1, K2, K3, K4]", "A": "a finite (4, 4) matrix", "B": "4 finite numbers",
+               "p": "4 finite numbers [p1, p2, p3, p4] > 0"}
+
+
+def _trailing(shape):
+    return lambda v: v.shape[v.ndim - len(shape):] == shape and v.ndim >= len(shape) and np.all(np.isfinite(v))
+
+
+@pytree_dataclass
+class NdoSmc(Controller):
+    """NDO-based sliding mode controller of the paper's (13)-(17).
+
+    u = (K B)^-1 (-K A z + comp - c1 |sigma|^gamma sat(sigma / Omega) - c2 sigma),
+    sigma = K z, where comp is ``K2 d1hat + K4 d2hat`` (``compensation="consistent"``,
+    from the proof of Theorem 1) or ``d1hat' + d2hat'`` (``"as_printed"``, eq. (15)).
+    Every gain may carry leading batch axes (for ``vmap``).
+
+    Attributes:
+        K: sliding surface (4,) (sigma in rad-weighted units).
+        A, B: nominal linear model (4, 4), (4,) used by the observer and u_eq.
+        p: observer gains [p1, p2, p3, p4] (> 0), shape (4,); see ``furuta_jax.observer``.
+        c1: power-rate gain (> 0). c2: proportional gain (>= 0).
+        gamma: power-rate exponent in (0, 1). Omega: boundary layer of sat() (> 0).
+        assignment: observer gain assignment, ``"as_printed"`` or ``"swapped"`` (static).
+        compensation: ``"consistent"`` or ``"as_printed"`` (static).
+    """
+
+    K: jnp.ndarray
+    A: jnp.ndarray
+    B: jnp.ndarray
+    p: jnp.ndarray
+    c1: jnp.ndarray
+    c2: jnp.ndarray
+    gamma: jnp.ndarray
+    Omega: jnp.ndarray = DEFAULT_OMEGA
+    assignment: str = static_field(default="as_printed")
+    compensation: str = static_field(default="consistent")
+
+    state_size = 4
+    linear_blocks = ((0, 2), (2, 4))  # one 2 x 2 block per observer channel
+
+    def __check_init__(self) -> None:
+        if self.assignment not in ASSIGNMENTS:
+            raise ValueError(f"assignment must be one of {list(ASSIGNMENTS)}; got {self.assignment!r}")
+        if self.compensation not in COMPENSATIONS:
+            raise ValueError(f"compensation must be one of {list(COMPENSATIONS)}; got {self.compensation!r}")
+        set_fields(self, **{n: as_float(n, getattr(self, n)) for n in GAIN_FIELDS})
+        self.validate()
+
+    def validate(self) -> "NdoSmc":
+        """Raise ``ValueError`` naming the first gain outside its allowed range (traced gains are skipped)."""
+        for name, shape in _SHAPES.items():
+            check(name, getattr(self, name), _trailing(shape), _SHAPE_TEXT[name])
+        check("p", self.p, lambda v: np.all(v > 0), _SHAPE_TEXT["p"])
+        check("c1", self.c1, lambda v: np.isfinite(v) & (v > 0), "finite and > 0")
+        check("c2", self.c2, lambda v: np.isfinite(v) & (v >= 0), "finite and >= 0")
+        check("gamma", self.gamma, lambda v: (v > 0) & (v < 1), "in the open interval (0, 1)")
+        check("Omega", self.Omega, lambda v: np.isfinite(v) & (v > 0), "finite and > 0")
+        if is_concrete(self.B):
+            B = np.asarray(self.B)
+            check("K", self.K, lambda K: np.all(np.abs(np.einsum("...i,...i", K, B)) > 1e-9),
+                  "such that K B != 0 (the law divides by K B)")
+        return self
+
+    @classmethod
+    def paper(cls, *, K=None, A=None, B=None, Omega=DEFAULT_OMEGA, assignment: str = "as_printed",
+              compensation: str = "consistent", p=None, c1=None, c2=None, gamma=None) -> "NdoSmc":
+        """The paper's design: printed K, (32), p = (600, 28000, 50, 1500), c1 = 15, c2 = 10, gamma = 0.5.
+
+        Any argument given replaces the paper's value; ``K="lqr"`` takes K_LQR of the
+        paper's Q, R (:func:`furuta_jax.linear.paper_lqr_gain`).
+        """
+        if isinstance(K, str):
+            from furuta_jax.linear import sliding_surface
+
+            K = sliding_surface(K)
+        pick = lambda v, d: d if v is None else v  # noqa: E731
+        return cls(K=pick(K, paper.K), A=pick(A, paper.A), B=pick(B, paper.B), p=pick(p, paper.P_GAINS),
+                   c1=pick(c1, paper.C1), c2=pick(c2, paper.C2), gamma=pick(gamma, paper.GAMMA), Omega=Omega,
+                   assignment=assignment, compensation=compensation)
+
+    def init(self, z0):
+        return observer_init(z0)
+
+    def control(self, xc, z, t):
+        KB = dot(self.K, self.B)
+        sigma = dot(self.K, z)
+        if self.compensation == "consistent":
+            comp = self.K[1] * xc[1] + self.K[3] * xc[3]
+        else:
+            # The printed (15): the time derivatives dhat' = k_d e of the estimates.
+            kd, _ = channel_gains(self.p, self.assignment)
+            comp = kd[0] * xc[0] + kd[1] * xc[2]
+        switching = -self.c1 * safe_power(sigma, self.gamma) * sat(sigma / self.Omega) - self.c2 * sigma
+        return (-dot(self.K, matvec(self.A, z)) + comp + switching) / KB
+
+    def state_rhs(self, xc, z, u, zdot):
+        return observer_rhs(xc, z, u, zdot, self.A, self.B, self.p, self.assignment)
+
+    def linear_part(self):
+        return observer_matrix(self.p, self.assignment)
+
+    def sliding_variable(self, z):
+        return dot(self.K, z)

@@ -1,0 +1,111 @@
+"""The one table of controllers by name, used by reproduce, evaluate, map and tune.
+
+An entry holds a factory (keyword options -> :class:`~furuta_jax.controllers.Controller`),
+a label for tables and plots, and the names of the options the factory accepts. A user
+adds a law with :func:`register_controller`; every command then accepts its name::
+
+    fj.register_controller("pendulum_pd", lambda kp=2.0, kd=0.2: PendulumPD(kp, kd),
+                           label="pendulum PD", options=("kp", "kd"))
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+__all__ = ["ControllerEntry", "register_controller", "unregister_controller", "controller_names", "controller_entry",
+           "make_controller", "controller_label", "BUILTIN_CONTROLLERS"]
+
+
+class ControllerEntry(NamedTuple):
+    """A registered controller.
+
+    Attributes:
+        name: the key (``--controller NAME``). factory: options -> controller.
+        label: human-readable name for tables and plots. options: accepted option names.
+        description: one line for ``--help``.
+    """
+
+    name: str
+    factory: Callable[..., Any]
+    label: str
+    options: tuple[str, ...]
+    description: str
+
+
+_REGISTRY: dict[str, ControllerEntry] = {}
+
+
+def register_controller(name: str, factory: Callable[..., Any], *, label: str | None = None,
+                        options: tuple[str, ...] = (), description: str = "", replace: bool = False) -> ControllerEntry:
+    """Add a controller factory under ``name`` (``replace=True`` to overwrite an entry)."""
+    if not isinstance(name, str) or not name.isidentifier():
+        raise ValueError(f"controller name must be an identifier like 'my_law'; got {name!r}")
+    if name in _REGISTRY and not replace:
+        raise ValueError(f"controller {name!r} is already registered (pass replace=True to overwrite)")
+    if not callable(factory):
+        raise ValueError(f"factory of {name!r} must be callable")
+    entry = ControllerEntry(name, factory, label or name, tuple(options), description)
+    _REGISTRY[name] = entry
+    return entry
+
+
+def unregister_controller(name: str) -> None:
+    """Remove a user-registered controller (built-ins stay)."""
+    if name in BUILTIN_CONTROLLERS:
+        raise ValueError(f"{name!r} is built in and cannot be removed")
+    _REGISTRY.pop(name, None)
+
+
+def controller_names() -> tuple[str, ...]:
+    """Registered names, built-ins first."""
+    return tuple(_REGISTRY)
+
+
+def controller_entry(name: str) -> ControllerEntry:
+    """The entry of ``name``; ``ValueError`` lists the registered names."""
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"controller must be one of {list(_REGISTRY)}; got {name!r}") from None
+
+
+def controller_label(name: str) -> str:
+    """The label of a registered controller (e.g. ``"NDO-SMC"``)."""
+    return controller_entry(name).label
+
+
+def make_controller(name: str, **options: Any):
+    """Build the controller ``name`` from its options (unknown options raise ``ValueError``)."""
+    entry = controller_entry(name)
+    unknown = sorted(set(options) - set(entry.options))
+    if unknown:
+        raise ValueError(f"controller {name!r}: unknown option(s) {unknown}; allowed: {list(entry.options)}")
+    return entry.factory(**options)
+
+
+def _ndo_smc(**options):
+    from furuta_jax.controllers import NdoSmc
+
+    return NdoSmc.paper(**options)
+
+
+def _coupled_smc(params=None):
+    from furuta_jax.controllers import CoupledSmc
+
+    return CoupledSmc.paper(params)
+
+
+def _lqr(K=None):
+    from furuta_jax.controllers import StateFeedback
+
+    return StateFeedback.lqr() if K is None else StateFeedback(K=K)
+
+
+register_controller("ndo_smc", _ndo_smc, label="NDO-SMC",
+                    options=("K", "A", "B", "p", "c1", "c2", "gamma", "Omega", "assignment", "compensation"),
+                    description="the paper's NDO-based sliding mode controller (printed gains by default)")
+register_controller("coupled_smc", _coupled_smc, label="coupled SMC", options=("params",),
+                    description="the coupled SMC of the paper's reference [23], as printed")
+register_controller("lqr", _lqr, label="LQR", options=("K",),
+                    description="state feedback u = -K z with K_LQR of the paper's Q, R by default")
+BUILTIN_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
