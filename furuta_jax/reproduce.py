@@ -21,6 +21,7 @@ from furuta_jax.controllers import DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedb
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
 from furuta_jax.linear import linearize, lqr, sliding_poles
+from furuta_jax.markdown import table as md_table
 from furuta_jax.metrics import INDEX_NAMES, metrics_dict, result_records
 from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates, observer_poles
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
@@ -122,18 +123,17 @@ def _fmt(x: float | None) -> str:
 
 
 def _table_markdown(rows) -> str:
-    head = "| controller | IC | status | " + " | ".join(f"phi1 {n}" for n in INDEX_NAMES) + " | "
-    head += " | ".join(f"phi2 {n}" for n in INDEX_NAMES) + " |"
-    lines = [head, "|" + "---|" * (3 + 2 * len(INDEX_NAMES))]
+    head = ["controller", "IC", "status"] + [f"{a} {n}" for a in ("phi1", "phi2") for n in INDEX_NAMES]
+    lines = []
     for r in rows:
         label = CONTROLLER_LABELS[r["controller"]]
         vals = [r[a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
-        lines.append(f"| {label} (ours) | {r['ic']} | {r['status']} | " + " | ".join(_fmt(v) for v in vals) + " |")
+        lines.append([f"{label} (ours)", r["ic"], r["status"], *(_fmt(v) for v in vals)])
         if r["paper"]:
             pub = [r["paper"][a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
-            lines.append(f"| {label} (paper) | {r['ic']} | | " + " | ".join(_fmt(v) for v in pub) + " |")
-            lines.append(f"| ratio ours/paper | {r['ic']} | | " + " | ".join(_fmt(v / p) for v, p in zip(vals, pub)) + " |")
-    return "\n".join(lines) + "\n"
+            lines.append([f"{label} (paper)", r["ic"], "", *(_fmt(v) for v in pub)])
+            lines.append(["ratio ours/paper", r["ic"], "", *(_fmt(v / p) for v, p in zip(vals, pub))])
+    return md_table(head, lines) + "\n"
 
 
 def _csv_rows(rows):
@@ -279,19 +279,21 @@ def _design_section(opts: ReproduceOptions) -> str:
     lines = ["## Model and design", "",
              f"Nominal parameters (from (32), uniform-rod closure J2 = m2 l2^2/3): " + ", ".join(f"{k} = {v:.6g}" for k, v in nominal.as_dict().items()),
              f"(SI units). Their linearization reproduces (32): max relative difference "
-             f"{max(np.max(np.abs(A - paper.A)) / np.max(np.abs(paper.A)), np.max(np.abs(B - paper.B)) / np.max(np.abs(paper.B))):.2e}.", "",
-             "| sliding surface | K1 | K2 | K3 | K4 | sliding-mode poles (rad/s) |", "|---|---|---|---|---|---|"]
+             f"{max(np.max(np.abs(A - paper.A)) / np.max(np.abs(paper.A)), np.max(np.abs(B - paper.B)) / np.max(np.abs(paper.B))):.2e}.", ""]
+    body = []
     for name, K in (("printed K", paper.K), ("K_LQR of printed Q, R", K_lqr)):
         poles = ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in np.asarray(sliding_poles(paper.A, paper.B, K)))
-        lines.append(f"| {name} | " + " | ".join(f"{k:.4g}" for k in K) + f" | {poles} |")
-    lines += ["", f"This run uses the {'printed K' if opts.K == 'printed' else 'K_LQR'} for the NDO-SMC and K_LQR for the LQR baseline.", "",
-              "| observer gain assignment | arm channel poles (rad/s) | pendulum channel poles (rad/s) | slowest time constant (s) |", "|---|---|---|---|"]
+        body.append([name, *(f"{k:.4g}" for k in K), poles])
+    lines += [md_table(["sliding surface", "K1", "K2", "K3", "K4", "sliding-mode poles (rad/s)"], body)]
+    lines += ["", f"This run uses the {'printed K' if opts.K == 'printed' else 'K_LQR'} for the NDO-SMC and K_LQR for the LQR baseline.", ""]
+    body = []
     for assignment in ASSIGNMENTS:
         poles = observer_poles(paper.P_GAINS, assignment)
         fmt = lambda ps: ", ".join(f"{p.real:.4g}{p.imag:+.3g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in ps)  # noqa: E731
         mark = " (this run)" if assignment == opts.assignment else ""
         slowest = 1.0 / float(np.min(np.abs(poles.real)))
-        lines.append(f"| {assignment}{mark} | {fmt(poles[:2])} | {fmt(poles[2:])} | {slowest:.3g} |")
+        body.append([f"{assignment}{mark}", fmt(poles[:2]), fmt(poles[2:]), f"{slowest:.3g}"])
+    lines += [md_table(["observer gain assignment", "arm channel poles (rad/s)", "pendulum channel poles (rad/s)", "slowest time constant (s)"], body)]
     lines += ["", "With the as-printed assignment the disturbance estimates converge over tens of seconds, so in "
               "fig5_estimates.png d1hat and d2hat stay far from the lumped disturbances while the velocity estimates "
               "track (their fast poles); the swapped assignment estimates them to within 5 % in under a second (tested)."]
@@ -299,13 +301,10 @@ def _design_section(opts: ReproduceOptions) -> str:
 
 
 def _sensitivity_markdown(sens) -> str:
-    lines = ["## Sensitivity to the interpretation choices (NDO-SMC)", "",
-             "| assignment | compensation | Omega | IC | status | phi1 IAE | phi1 ITSE | phi2 IAE | phi2 ITSE | max abs u (N m) |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for s in sens:
-        lines.append(f"| {s['assignment']} | {s['compensation']} | {s['Omega']:g} | {s['ic']} | {s['status']} | "
-                     f"{_fmt(s['phi1']['IAE'])} | {_fmt(s['phi1']['ITSE'])} | {_fmt(s['phi2']['IAE'])} | {_fmt(s['phi2']['ITSE'])} | {_fmt(s['max_abs_u'])} |")
-    return "\n".join(lines) + "\n"
+    head = ["assignment", "compensation", "Omega", "IC", "status", "phi1 IAE", "phi1 ITSE", "phi2 IAE", "phi2 ITSE", "max abs u (N m)"]
+    body = [[s["assignment"], s["compensation"], f"{s['Omega']:g}", s["ic"], s["status"], _fmt(s["phi1"]["IAE"]),
+             _fmt(s["phi1"]["ITSE"]), _fmt(s["phi2"]["IAE"]), _fmt(s["phi2"]["ITSE"]), _fmt(s["max_abs_u"])] for s in sens]
+    return "\n".join(["## Sensitivity to the interpretation choices (NDO-SMC)", "", md_table(head, body)]) + "\n"
 
 
 def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -332,8 +331,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
               f"Horizon {opts.t_final:g} s, RK4 step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
               f"{opts.assignment}, compensation {opts.compensation}, plant {'with the paper variations' if opts.variations else 'nominal'}, "
               f"disturbances {'on' if opts.disturbance else 'off'}.", "", "## Claims", "",
-              "| claim | holds | evidence |", "|---|---|---|"]
-    report += [f"| {c} | {'yes' if ok else 'NO'} | {ev} |" for c, ok, ev in claims]
+              md_table(["claim", "holds", "evidence"], [[c, "yes" if ok else "NO", ev] for c, ok, ev in claims])]
     report += ["", "## Table 1", "", _table_markdown(rows), _design_section(opts)]
     if sens:
         report.append(_sensitivity_markdown(sens))
