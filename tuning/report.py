@@ -23,6 +23,7 @@ from furuta_jax import paper
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
 from furuta_jax.io import atomic_path, write_json, write_text
 from furuta_jax.linear import sliding_poles
+from furuta_jax.markdown import table as md_table
 from furuta_jax.observer import observer_poles
 from furuta_jax.params import FurutaParams, PAPER_VARIATION
 from furuta_jax.simulation import STABILIZED, STATUS_NAMES, SimConfig, simulate_batch
@@ -237,15 +238,13 @@ def _K_section(controllers: dict[str, NdoSmc], lqr_weights) -> list[str]:
     K_lqr = lqr_gain_numpy(paper.A, paper.B, paper.Q, paper.R)
     rows = {"printed K (paper)": np.asarray(paper.K), "K_LQR (paper Q, R)": np.asarray(K_lqr)}
     rows.update({f"{k} K": np.asarray(c.K) for k, c in controllers.items() if k != "paper"})
-    lines = ["## Sliding surface K", "",
-             "| K | K1 | K2 | K3 | K4 | rel. distance to printed K | rel. distance to K_LQR | sliding-mode poles (rad/s) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines, body = ["## Sliding surface K", ""], []
     for name, K in rows.items():
         d1 = np.linalg.norm(K - paper.K) / np.linalg.norm(paper.K)
         d2 = np.linalg.norm(K - np.asarray(K_lqr)) / np.linalg.norm(K_lqr)
         poles = np.asarray(sliding_poles(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(K)))
-        lines.append(f"| {name} | " + " | ".join(f"{k:.4g}" for k in K) + f" | {d1:.3f} | {d2:.3f} | {_poles(poles)} |")
-    lines.append("")
+        body.append([name, *(f"{k:.4g}" for k in K), f"{d1:.3f}", f"{d2:.3f}", _poles(poles)])
+    lines += [md_table(["K", "K1", "K2", "K3", "K4", "rel. distance to printed K", "rel. distance to K_LQR", "sliding-mode poles (rad/s)"], body), ""]
     lines.append("Distances are ||K - K_ref|| / ||K_ref||; sliding-mode poles are those of the ideal sliding motion on "
                  "K z = 0 with the paper's (A, B) (`furuta_jax.sliding_poles`).")
     if lqr_weights:
@@ -285,15 +284,17 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
               + (f" + {cfg.hard_heldout_cases} hard ones" if cfg.hard_heldout_cases else "") + ".",
               _spec_line("cases", cfg.case_spec()) + (" " + _spec_line("hard cases", cfg.case_spec("hard_cases"))
                                                       if cfg.hard_train_cases or cfg.hard_heldout_cases else ""), ""]
-    lines += ["## Gains", "", "| gain | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    lines += ["## Gains", ""]
+    body = []
     for g in ("p1", "p2", "p3", "p4", "c1", "c2", "gamma", "Omega"):
         vals = []
         for c in controllers.values():
             v = {"c1": c.c1, "c2": c.c2, "gamma": c.gamma, "Omega": c.Omega}.get(g)
             v = c.p[int(g[1]) - 1] if g.startswith("p") else v
             vals.append(f"{float(v):.5g}")
-        lines.append(f"| {g}{' (tuned)' if g in param.names else ''} | " + " | ".join(vals) + " |")
-    lines.append("| observer poles (rad/s) | " + " | ".join(_poles(observer_poles(c.p, c.assignment)) for c in controllers.values()) + " |")
+        body.append([f"{g}{' (tuned)' if g in param.names else ''}", *vals])
+    body.append(["observer poles (rad/s)", *(_poles(observer_poles(c.p, c.assignment)) for c in controllers.values())])
+    lines.append(md_table(["gain", *names], body))
     lines.append("")
     lines += _K_section(controllers, lqr_weights)
     for set_name, title in (("train", "(a) Training cases"), ("heldout", "(b) Held-out cases")):
@@ -301,8 +302,8 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
         lines += [f"## {title}", "",
                   f"{s['n']} cases; means over the {s['common']} cases that the paper's and the tuned gains both stabilize"
                   + "".join(f" ({n}: over the {s[n]['n_mean']} of them it stabilizes)" for n in names
-                            if s[n]["n_mean"] != s["common"]) + ".", "",
-                  "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+                            if s[n]["n_mean"] != s["common"]) + ".", ""]
+        body = []
         rows = [("stabilized", "stabilized", None), ("mean ITSE phi1 (rad^2 s^2)", "mean_itse_phi1", 4),
                 ("mean ITSE phi2 (rad^2 s^2)", "mean_itse_phi2", 4), ("mean objective J", "mean_J", 4),
                 ("mean IAE phi1 (rad s)", "mean_iae_phi1", 4), ("mean IAE phi2 (rad s)", "mean_iae_phi2", 4),
@@ -312,7 +313,8 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
             vals = [s[n][key] for n in names]
             vals = [(f"{v}/{s['n']}" if key == "stabilized" else (", ".join(map(str, v)) or "none") if isinstance(v, list) else _fmt(v, d))
                     for v in vals]
-            lines.append(f"| {label} | " + " | ".join(vals) + " |")
+            body.append([label, *vals])
+        lines.append(md_table(["", *names], body))
         red = [(k, s.get(f"reduction_{k}")) for k in ("itse_phi1", "itse_phi2", "J")]
         label = {"itse_phi1": "mean ITSE phi1", "itse_phi2": "mean ITSE phi2", "J": "mean J"}
         lines += ["", "Tuned vs paper (common cases): " + "; ".join(
@@ -324,8 +326,8 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
                 lines += [f"Tuned vs {n} on the {vs['n']} cases both stabilize: mean ITSE phi1 {vs['mean_itse_phi1_tuned']:.4g} "
                           f"(tuned) vs {vs[f'mean_itse_phi1_{n}']:.4g} ({n}); mean J {vs['mean_J_tuned']:.4g} vs "
                           f"{vs[f'mean_J_{n}']:.4g}.", ""]
-        lines += ["Per case (ITSE phi1 / ITSE phi2 / status):", "",
-                  "| # | ic | scale m2 | " + " | ".join(names) + " |", "|---|---|---|" + "---|" * len(names)]
+        lines += ["Per case (ITSE phi1 / ITSE phi2 / status):", ""]
+        body = []
         for i, case in enumerate(cases[set_name]):
             cells = []
             for n in names:
@@ -334,8 +336,8 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
             ic = "[" + ", ".join(f"{v:.3g}" for v in case["ic"]) + "]"
             if i >= (cfg.train_cases if set_name == "train" else cfg.heldout_cases):
                 ic += " (hard)"
-            lines.append(f"| {i} | {ic} | {case['scale'].get('m2', 1.0):.3f} | " + " | ".join(cells) + " |")
-        lines.append("")
+            body.append([i, ic, f"{case['scale'].get('m2', 1.0):.3f}", *cells])
+        lines += [md_table(["#", "ic", "scale m2", *names], body), ""]
     lines += ["## Stability map", ""]
     if map_result:
         lines += [f"Stabilized fraction of a {map_result['grid']} x {map_result['grid']} (phi1(0), phi2(0)) map on the paper's "
@@ -345,14 +347,11 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
         lines += ["Not computed (map_grid = 0).", ""]
     if ref_check:
         lines += ["## Solver check", "", "Objective J of the first two training cases with the run's solver "
-                  f"({cfg.solver}, dt = {cfg.dt:g} s) vs the classic-RK4 reference:", "",
-                  "| controller | reference dt (s) | J (run's solver) | J (reference) | max rel. difference (stabilized cases) | status (reference) |",
-                  "|---|---|---|---|---|---|"]
-        for n, r in ref_check.items():
-            lines.append(f"| {n} | {r['dt']:.3g} | " + ", ".join(f"{v:.6g}" for v in r["J_fast"]) + " | "
-                         + ", ".join(f"{v:.6g}" for v in r["J_reference"]) + f" | {_fmt(r['max_rel_diff_J'], 3)} | "
-                         + ", ".join(r["status_reference"]) + " |")
-        lines.append("")
+                  f"({cfg.solver}, dt = {cfg.dt:g} s) vs the classic-RK4 reference:", ""]
+        body = [[n, f"{r['dt']:.3g}", ", ".join(f"{v:.6g}" for v in r["J_fast"]), ", ".join(f"{v:.6g}" for v in r["J_reference"]),
+                 _fmt(r["max_rel_diff_J"], 3), ", ".join(r["status_reference"])] for n, r in ref_check.items()]
+        lines += [md_table(["controller", "reference dt (s)", "J (run's solver)", "J (reference)",
+                            "max rel. difference (stabilized cases)", "status (reference)"], body), ""]
     return "\n".join(lines) + "\n"
 
 
