@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from furuta_jax.markdown import table as md_table
+
 
 def _task(results, name, devices=None):
     for t in results["tasks"]:
@@ -39,9 +41,7 @@ def _mmm(d, scale=1.0, digits=3):
 
 
 def _table(header, rows):
-    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
-    return "\n".join(out)
+    return md_table(header, rows)
 
 
 def targets(results) -> list[dict[str, Any]]:
