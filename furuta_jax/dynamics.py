@@ -3,7 +3,7 @@
 State z = [phi1, phi1dot, phi2, phi2dot] (rad, rad/s), phi2 = 0 upright; input u is
 the arm torque (N m). The model is the Euler-Lagrange system of the paper's (1) with
 the inertia matrix and gravity of (3) and the Coriolis matrix derived from them (the
-printed C has two misprints, NOTES.md section 2). Two independent constructions are
+printed C has two misprints, docs/interpretation.md "Coriolis matrix"). Two independent constructions are
 given: the closed form :func:`dynamics` and :func:`dynamics_lagrangian`, which obtains
 the same equations from L = T - P by automatic differentiation.
 """

@@ -3,7 +3,7 @@
 The observer runs on the linear nominal model: for channel j (j = 1: arm velocity z2,
 j = 2: pendulum velocity z4) the true motion is written z' = a_j + b_j u - d_j with
 a_j + b_j u the row of A z + B u, so the lumped disturbance d_j holds the nonlinearity,
-the parameter error and the external disturbance (NOTES.md section 5). With
+the parameter error and the external disturbance (docs/interpretation.md, "Observer model"). With
 e = zhat - z the observer is
 
     dhat'  = k_d e
@@ -11,7 +11,7 @@ e = zhat - z the observer is
 
 and its error dynamics have characteristic polynomial s^2 + k_z s + k_d.
 
-Gain assignment (NOTES.md section 4): ``"as_printed"`` reads (5)-(6) literally,
+Gain assignment (docs/interpretation.md, "Observer gain assignment"): ``"as_printed"`` reads (5)-(6) literally,
 (k_d, k_z) = (p1, p2) and (p3, p4); ``"swapped"`` exchanges the roles,
 (k_d, k_z) = (p2, p1) and (p4, p3).
 

@@ -1,7 +1,7 @@
 """Physical parameters of the rotational (Furuta) pendulum.
 
 The paper prints only the linearization (32); :meth:`FurutaParams.from_linearization`
-inverts it under a replaceable closure (NOTES.md section 1).
+inverts it under a replaceable closure (docs/interpretation.md, "Physical parameters").
 """
 
 from __future__ import annotations

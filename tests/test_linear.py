@@ -16,7 +16,7 @@ def test_lqr_matches_scipy_on_paper_design():
     K_ref = (paper.B[None, :] @ P_ref / paper.R)[0]
     np.testing.assert_allclose(P, P_ref, rtol=1e-8, atol=1e-10)
     np.testing.assert_allclose(K, K_ref, rtol=1e-8, atol=1e-10)
-    # NOTES.md section 3: K_LQR differs from the printed K.
+    # docs/interpretation.md, "Sliding surface K": K_LQR differs from the printed K.
     np.testing.assert_allclose(K, [-0.0913, -0.0825, -2.590, -0.3054], rtol=2e-3)
     assert np.max(np.abs(np.asarray(K) - paper.K)) > 0.1
 

@@ -16,7 +16,7 @@ def test_paper_parameters_reproduce_eq32(nominal):
 
 
 def test_closure_values_match_notes(nominal):
-    # NOTES.md section 1: uniform rod closure.
+    # docs/interpretation.md, "Physical parameters": uniform rod closure.
     expected = dict(m2=0.055570, l2=0.109288, J1=0.017413, J2=2.2124e-4, l1=0.21522)
     for name, value in expected.items():
         assert getattr(nominal, name) == pytest.approx(value, rel=2e-4), name
@@ -87,7 +87,7 @@ def test_energy_is_conserved_without_input(nominal):
 
 
 def test_printed_coriolis_breaks_energy_conservation(nominal):
-    # NOTES.md section 2: the printed C (sin 2phi1 in c21, h phi1dot in c22) is not physical.
+    # docs/interpretation.md, "Coriolis matrix": the printed C (sin 2phi1 in c21, h phi1dot in c22) is not physical.
     def printed(p, z, u):
         _, w1, phi2, w2 = z
         h = 0.5 * p.m2 * p.l2**2
