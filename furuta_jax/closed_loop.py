@@ -87,4 +87,5 @@ _jacobian_jit = jax.jit(_jacobian)
 def closed_loop_jacobian(controller, params: FurutaParams) -> np.ndarray:
     """Jacobian (4 + n, 4 + n) of [z', xc'] at the upright equilibrium (z = 0, xc = 0, t = 0,
     no disturbance): the rates the solvers' step-size rules are checked against."""
-    return np.asarray(_jacobian_jit(controller, params))
+    with jax.ensure_compile_time_eval():  # concrete even when called while tracing (simulate under jit)
+        return np.asarray(_jacobian_jit(controller, params))

@@ -117,8 +117,9 @@ def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray
 
 @functools.lru_cache(maxsize=2)
 def _paper_lqr_gain(x64: bool) -> np.ndarray:  # keyed by precision: float32 gives a coarser K
-    K, _ = lqr(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(paper.Q), paper.R)
-    return np.asarray(K, dtype=float)
+    with jax.ensure_compile_time_eval():  # concrete even when first asked for while tracing
+        K, _ = lqr(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(paper.Q), paper.R)
+        return np.asarray(K, dtype=float)
 
 
 def paper_lqr_gain(A=None, B=None, Q=None, R=None) -> np.ndarray:
