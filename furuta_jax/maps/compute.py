@@ -1,0 +1,245 @@
+"""Evaluating a map: the sharded, chunked simulation of every (point, draw) pair.
+
+Each chunk of points is padded to a multiple of the device count and sharded over the
+devices with ``shard_map`` on a one-axis ``Mesh`` (``"points"``); every chunk has the
+same padded shape, so each controller compiles once. Finished chunks go to a
+:class:`~furuta_jax.maps.store.ChunkStore` (atomic, fingerprinted, resumable).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+import time
+from functools import lru_cache
+from typing import Any, Callable, Sequence, TextIO
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax.maps.spec import MAP_CONTROLLERS, MapSpec, _fail
+from furuta_jax.maps.store import CHUNK_ARRAYS, ChunkStore, chunk_shapes
+from furuta_jax.progress import Progress, compile_notice
+from furuta_jax.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout, validate_inputs
+
+__all__ = ["MapResult", "Prepared", "prepare", "compute_map", "COMPILE_SECONDS"]
+
+COMPILE_SECONDS = {"ndo_smc": 20.0, "coupled_smc": 10.0, "lqr": 5.0}
+"""Rough XLA compile time (s, one CPU core) of one controller's map step, for the notice before it."""
+
+
+def _block(controller, params, z0, config):
+    """(P, 4) initial states x M plants -> status (P, M) int8, ITSE (P, M, 2), final z (P, M, 4), t_event (P, M)."""
+
+    def per_point(z):
+        def per_draw(p):
+            r = rollout(controller, p, z, config)
+            return r.status.astype(jnp.int8), r.metrics[:, 3], r.final_z, r.t_event
+
+        return jax.vmap(per_draw)(params)
+
+    return jax.vmap(per_point)(z0)
+
+
+@lru_cache(maxsize=8)
+def _evaluator(devices: tuple):
+    from jax.sharding import Mesh, PartitionSpec as P
+
+    mesh = Mesh(np.array(devices), ("points",))
+    sharded = jax.shard_map(_block, mesh=mesh, in_specs=(P(), P(), P("points"), P()), out_specs=P("points"),
+                            check_vma=False)
+    return mesh, jax.jit(sharded)
+
+
+def _replicate(tree, mesh):
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    sharding = NamedSharding(mesh, P())
+    return jax.tree_util.tree_map(lambda a: jax.device_put(np.asarray(a), sharding), tree)
+
+
+def _gather(x) -> np.ndarray:
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+    return np.asarray(x)
+
+
+def _evaluate_chunk(fn, mesh, controller, params, config, z0: np.ndarray, padded: int):
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    n = z0.shape[0]
+    zpad = np.concatenate([z0, np.repeat(z0[:1], padded - n, axis=0)]) if padded > n else z0
+    zarr = jax.make_array_from_callback(zpad.shape, NamedSharding(mesh, P("points")), lambda idx: zpad[idx])
+    return tuple(_gather(a)[:n] for a in fn(controller, params, zarr, config))
+
+
+@dataclasses.dataclass
+class MapResult:
+    """One controller's map; the arrays keep the draw axis first.
+
+    status (M, N) int8, itse (M, N, 2) [phi1, phi2], final_z (M, N, 4) (the state at the
+    horizon or at the event), t_event (M, N) (s, NaN without event).
+    """
+
+    controller: str
+    spec: MapSpec
+    ics: np.ndarray
+    status: np.ndarray
+    itse: np.ndarray
+    final_z: np.ndarray
+    t_event: np.ndarray
+    draw_factors: np.ndarray
+    wall_s: float
+    computed_points: int
+    compute_s: float
+    n_devices: int
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        if self.spec.ics is not None:
+            return (self.ics.shape[0],)
+        nx, ny = self.spec.grid_shape
+        return (ny, nx)
+
+    @property
+    def fraction(self) -> np.ndarray:
+        """Fraction of draws that stabilize per point, grid-shaped."""
+        return np.mean(self.status == STABILIZED, axis=0).reshape(self.shape)
+
+    def grid(self, a: np.ndarray) -> np.ndarray:
+        """(M, N, ...) -> (ny, nx, ...) without draws, (M, ny, nx, ...) with draws."""
+        out = a.reshape(a.shape[0], *self.shape, *a.shape[2:])
+        return out[0] if not self.spec.param_samples else out
+
+    @property
+    def balanced(self) -> np.ndarray:
+        """(M, N): no event and the pendulum inside the settle box at the horizon, whatever the arm does."""
+        crit = SimConfig().criteria
+        z = self.final_z
+        ok = ~np.isfinite(self.t_event) & (np.abs(z[..., 2]) <= crit.settle_phi2) & (np.abs(z[..., 3]) <= crit.settle_rate)
+        return ok & (self.status != SINGULAR) & (self.status != NONFINITE)
+
+    @property
+    def points_per_s(self) -> float | None:
+        return self.computed_points / self.compute_s if self.compute_s > 0 and self.computed_points else None
+
+
+
+@dataclasses.dataclass(frozen=True)
+class Prepared:
+    """A controller's validated inputs: controller, draw factors (M, 5), plant batch (fields (M,)),
+    simulation settings and initial conditions (N, 4)."""
+
+    name: str
+    controller: Any
+    factors: np.ndarray
+    params: Any
+    config: SimConfig
+    ics: np.ndarray
+
+
+def prepare(spec: MapSpec, controller: str) -> Prepared:
+    """Build and check everything ``controller``'s map needs (``ValueError`` on bad input, before any output)."""
+    if controller not in MAP_CONTROLLERS:
+        _fail("--controller", f"must be one of {list(MAP_CONTROLLERS)}; got {controller!r}")
+    ctrl = spec.build_controller(controller)
+    factors, params = spec.draws()
+    config = spec.sim_config()
+    ics = spec.initial_conditions()
+    validate_inputs(ctrl, params, ics[0], config)
+    return Prepared(controller, ctrl, factors, params, config, ics)
+
+
+def _stderr_line(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
+def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike | None = None, resume: bool = False,
+                devices: Sequence[Any] | None = None, progress: bool | TextIO = True,
+                on_chunk: Callable[[int, int], None] | None = None, log: Callable[[str], None] | None = None) -> MapResult:
+    """Evaluate one controller's map chunk by chunk over ``devices`` (default: all).
+
+    Args:
+        spec: the map (validated here).
+        controller: one of ``MAP_CONTROLLERS``.
+        chunk_dir: folder for per-chunk files (``None``: keep nothing on disk, no resume).
+        resume: reuse chunk files whose fingerprint matches ``spec`` (else they are deleted);
+            a damaged chunk is reported in one line (``log``, else stderr) and recomputed.
+        devices: devices to shard over (default ``jax.devices()``, every host's).
+        progress: ``True`` (stderr), ``False`` or a text stream for the progress bar and
+            the compile notice.
+        on_chunk: called as ``on_chunk(i, n_chunks)`` after chunk i is finished and saved.
+        log: receives one-line messages.
+    """
+    devices = tuple(jax.devices() if devices is None else devices)
+    spec = spec.resolved(devices)
+    start = time.perf_counter()
+    prep = prepare(spec, controller)
+    if log and controller == "ndo_smc" and spec.compensation == "as_printed" and spec.solver == "lawson_rk4":
+        log("warning: compensation=as_printed is not accurate with the lawson_rk4 solver; use --solver rk4 --dt 5e-5")
+
+    mesh, fn = _evaluator(devices)
+    n_dev = len(devices)
+    ics = prep.ics
+    n, m = ics.shape[0], prep.factors.shape[0]
+    per_chunk = spec.chunk_points()
+    padded = -(-per_chunk // n_dev) * n_dev if n >= per_chunk else -(-n // n_dev) * n_dev
+    bounds = [(i, min(i + per_chunk, n)) for i in range(0, n, per_chunk)]
+
+    writer = jax.process_index() == 0
+    store = None
+    if chunk_dir is not None:
+        store = ChunkStore(chunk_dir, spec.fingerprint(controller), m, log=log or _stderr_line)
+        if writer:
+            store.claim(resume, {"controller": controller, "n_points": n, "chunk_points": per_chunk,
+                                 "n_chunks": len(bounds), "config": spec.to_json()})
+    cached = store.load_all(bounds) if resume and store is not None and writer else {}
+    skip = _agree_on_skipped(cached, len(bounds))
+
+    out = {k: np.zeros(shape, np.int8 if k == "status" else float) for k, shape in chunk_shapes(n, m).items()}
+    stream = None if progress is True else (progress or None)
+    bar = Progress(n, controller, file=stream, enabled=bool(progress), per_item=(m, "sims"))
+    done = computed = 0
+    compute_s = 0.0
+    replicated = None
+    for i, (a, b) in enumerate(bounds):
+        if i not in skip:
+            if replicated is None:
+                replicated = _replicate((prep.controller, prep.params, prep.config), mesh)
+                compile_notice(("map", controller, devices, padded, m, prep.config.n_steps, spec.solver),
+                               f"the {controller} map step", COMPILE_SECONDS[controller], file=stream,
+                               enabled=bool(progress))
+            t0 = time.perf_counter()
+            arrays = _evaluate_chunk(fn, mesh, *replicated, ics[a:b], padded)
+            compute_s += time.perf_counter() - t0
+            computed += b - a
+            if store is not None and writer:
+                store.save(i, dict(zip(CHUNK_ARRAYS, arrays)), a, b)
+        else:  # resumed (on processes other than 0 the values stay 0: only process 0 writes files)
+            arrays = cached[i] if i in cached else tuple(np.zeros(sh) for sh in chunk_shapes(b - a, m).values())
+        for k, v in zip(CHUNK_ARRAYS, arrays):
+            out[k][a:b] = v
+        done += b - a
+        bar.update(done, computed, final=i == len(bounds) - 1)
+        if on_chunk is not None:
+            on_chunk(i, len(bounds))
+    draw_first = {k: np.ascontiguousarray(np.moveaxis(v, 1, 0)) for k, v in out.items()}
+    return MapResult(controller=controller, spec=spec, ics=ics, status=draw_first["status"], itse=draw_first["itse"],
+                     final_z=draw_first["final_z"], t_event=draw_first["t_event"], draw_factors=prep.factors,
+                     wall_s=time.perf_counter() - start, computed_points=computed, compute_s=compute_s, n_devices=n_dev)
+
+
+def _agree_on_skipped(cached: dict, n_chunks: int) -> set[int]:
+    """The chunks every process skips: the computation is collective, so process 0 decides."""
+    if jax.process_count() == 1:
+        return set(cached)
+    from jax.experimental import multihost_utils
+
+    mask = np.zeros(n_chunks, np.int32)
+    mask[list(cached)] = 1
+    mask = np.asarray(multihost_utils.broadcast_one_to_all(mask))
+    return {i for i in range(n_chunks) if mask[i]}

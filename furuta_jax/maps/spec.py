@@ -1,0 +1,378 @@
+"""What a map is: the :class:`MapSpec` record and the parsing of ``--range``, ``--grid``, ``--ic``, ``--fixed``.
+
+Axis values are in rad (angles) and rad/s (rates); the grid runs x fastest.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from functools import lru_cache
+from typing import Any, Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax import paper
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.linear import lqr
+from furuta_jax.observer import ASSIGNMENTS
+from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
+from furuta_jax.rundir import fingerprint as run_fingerprint
+from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
+
+__all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CONTROLLERS", "CONTROLLER_CHOICES",
+           "DRAW_FIELDS", "DEFAULT_CHUNK", "DEFAULT_CHUNK_ACCELERATOR", "MapSpec", "parse_number", "parse_ranges",
+           "parse_fixed", "parse_grid", "parse_ic"]
+
+AXIS_NAMES = ("phi1", "phi1dot", "phi2", "phi2dot")
+AXIS_UNITS = {"phi1": "rad", "phi1dot": "rad/s", "phi2": "rad", "phi2dot": "rad/s"}
+AXIS_LABELS = {"phi1": r"arm angle $\varphi_1(0)$", "phi1dot": r"arm rate $\dot\varphi_1(0)$",
+               "phi2": r"pendulum angle $\varphi_2(0)$", "phi2dot": r"pendulum rate $\dot\varphi_2(0)$"}
+DEFAULT_RANGES = {"phi1": (-math.pi, math.pi), "phi1dot": (-10.0, 10.0),
+                  "phi2": (-math.pi / 2, math.pi / 2), "phi2dot": (-10.0, 10.0)}
+"""Default axis ranges: the full arm circle, the upper half-plane of the pendulum, +-10 rad/s."""
+MAP_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
+CONTROLLER_CHOICES = MAP_CONTROLLERS + ("all",)
+DRAW_FIELDS = ("m2", "l1", "l2", "J1", "J2")
+"""Fields varied by the Monte-Carlo draws (g is not a plant uncertainty)."""
+DEFAULT_CHUNK = 512
+"""Simulations per chunk and CPU device (throughput per core saturates near 256-512 on a CPU)."""
+DEFAULT_CHUNK_ACCELERATOR = 8192
+"""Simulations per chunk and GPU/TPU device."""
+_FINGERPRINT_KEYS = ("controller", "axes", "x_range", "y_range", "grid", "fixed", "ics", "variations", "disturbance",
+                     "t_final", "dt", "solver", "Omega", "assignment", "compensation", "K", "param_samples",
+                     "spread", "seed", "chunk_size", "plant", "draw_fields")
+
+
+# ----------------------------------------------------------------------------- parsing
+
+_PI_RE = re.compile(r"^([+-]?)(\d*\.?\d*(?:e[+-]?\d+)?)\s*\*?\s*pi(?:\s*/\s*(\d*\.?\d+))?$", re.IGNORECASE)
+
+
+def parse_number(text: str, option: str) -> float:
+    """A finite float from ``text``; also accepts multiples of pi: ``pi``, ``-pi/2``, ``0.5pi``, ``2*pi/3``."""
+    s = str(text).strip()
+    try:
+        value = float(s)
+    except ValueError:
+        m = _PI_RE.match(s)
+        if not m:
+            raise ValueError(f"{option}: {text!r} is not a number (use e.g. 1.2, -pi/2, 0.5pi)") from None
+        sign, factor, div = m.groups()
+        value = (-1.0 if sign == "-" else 1.0) * (float(factor) if factor else 1.0) * math.pi
+        if div:
+            if float(div) == 0:
+                raise ValueError(f"{option}: {text!r} divides by zero")
+            value /= float(div)
+    if not math.isfinite(value):
+        raise ValueError(f"{option}: {text!r} is not finite")
+    return value
+
+
+def _split_assignment(item: str, option: str) -> tuple[str, str]:
+    if "=" not in item:
+        raise ValueError(f"{option}: expected NAME=VALUE with NAME in {list(AXIS_NAMES)}; got {item!r}")
+    name, value = (s.strip() for s in item.split("=", 1))
+    if name not in AXIS_NAMES:
+        raise ValueError(f"{option}: unknown state {name!r}; allowed: {list(AXIS_NAMES)}")
+    return name, value
+
+
+def parse_ranges(items: Sequence[str] | None, option: str = "--range") -> dict[str, tuple[float, float]]:
+    """``["phi2=-pi/2:pi/2", "phi2dot=-8:8"]`` -> ``{"phi2": (lo, hi), ...}`` (ValueError naming ``option``)."""
+    out: dict[str, tuple[float, float]] = {}
+    for item in items or ():
+        name, value = _split_assignment(item, option)
+        if value.count(":") != 1:
+            raise ValueError(f"{option}: expected {name}=LO:HI; got {item!r}")
+        lo, hi = (parse_number(v, option) for v in value.split(":"))
+        out[name] = (lo, hi)
+    return out
+
+
+def parse_fixed(items: Sequence[str] | None, option: str = "--fixed") -> dict[str, float]:
+    """``["phi1=1.1"]`` -> ``{"phi1": 1.1}``: values of the states that are not map axes."""
+    out = {}
+    for item in items or ():
+        name, value = _split_assignment(item, option)
+        out[name] = parse_number(value, option)
+    return out
+
+
+def parse_grid(text: str, option: str = "--grid") -> int | tuple[int, int]:
+    """``"128"`` -> 128, ``"64,32"`` -> (64, 32) (nx, ny); the range check is in ``MapSpec.validate``."""
+    parts = str(text).split(",")
+    try:
+        values = [int(p.strip()) for p in parts]
+    except ValueError:
+        raise ValueError(f"{option}: expected N or NX,NY (integers >= 2); got {text!r}") from None
+    if len(values) == 1:
+        return values[0]
+    if len(values) == 2:
+        return (values[0], values[1])
+    raise ValueError(f"{option}: expected N or NX,NY (integers >= 2); got {text!r}")
+
+
+def parse_ic(text: str, option: str = "--ic") -> tuple[float, float, float, float]:
+    """``"IC1"``, ``"IC2"`` (the paper's) or four comma-separated numbers phi1,phi1dot,phi2,phi2dot."""
+    key = str(text).strip().upper().replace("-", "").replace("(", "").replace(")", "")
+    if key in paper.INITIAL_CONDITIONS:
+        return tuple(float(v) for v in paper.INITIAL_CONDITIONS[key])
+    parts = [p for p in str(text).split(",")]
+    if len(parts) != 4:
+        raise ValueError(f"{option}: expected IC1, IC2 or 4 comma-separated numbers phi1,phi1dot,phi2,phi2dot; got {text!r}")
+    return tuple(parse_number(p, option) for p in parts)
+
+
+# ----------------------------------------------------------------------------- spec
+
+
+@lru_cache(maxsize=32)
+def _lqr_gain() -> np.ndarray:
+    return np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
+
+
+@lru_cache(maxsize=32)
+def _controller(name: str, K: str = "printed", Omega: float = DEFAULT_OMEGA, assignment: str = "as_printed",
+                compensation: str = "consistent"):
+    # Controllers are immutable; the LQR design (an eager CARE solve, ~1 s) is done once.
+    if name == "ndo_smc":
+        return NdoSmc.paper(K=paper.K if K == "printed" else _lqr_gain(), Omega=Omega, assignment=assignment,
+                            compensation=compensation)
+    if name == "coupled_smc":
+        return CoupledSmc.paper()
+    return StateFeedback(K=jnp.asarray(_lqr_gain())).validate()
+
+
+def _fail(option: str, message: str) -> None:
+    raise ValueError(f"{option}: {message}")
+
+
+@dataclasses.dataclass(frozen=True)
+class MapSpec:
+    """Everything that defines a map (a frozen record; :meth:`validate` checks it).
+
+    Attributes:
+        axes: the two initial states on the x and y axes (``AXIS_NAMES``).
+        ranges: ``{name: (lo, hi)}`` overriding ``DEFAULT_RANGES`` for the axes (rad, rad/s).
+        grid: points per axis, an int (square) or ``(nx, ny)``; >= 2 each.
+        fixed: values of the two non-axis states (default 0).
+        ics: an explicit list of initial conditions (K, 4) instead of the grid (``None``: grid).
+        controller: ``"ndo_smc"``, ``"coupled_smc"``, ``"lqr"`` or ``"all"``.
+        variations: simulate the plant with the paper's variations (else the nominal one).
+        disturbance: switch the paper's external disturbances on.
+        t_final, dt, solver: horizon (s), step (s) and integrator (see ``SimConfig``).
+        Omega, assignment, compensation, K: NDO-SMC settings as in ``reproduce``.
+        param_samples: Monte-Carlo draws M >= 1 per point (``None``: no draws, the base plant only).
+        spread: maximum relative change of each field in ``DRAW_FIELDS`` (percent, in [0, 100)).
+        seed: seed of the draws.
+        chunk_size: simulations (points x draws) per chunk (before padding to the device count);
+            ``None``: ``DEFAULT_CHUNK`` per device (CPU) or ``DEFAULT_CHUNK_ACCELERATOR`` (GPU, TPU).
+    """
+
+    axes: tuple[str, str] = ("phi1", "phi2")
+    ranges: Mapping[str, tuple[float, float]] = dataclasses.field(default_factory=dict)
+    grid: int | tuple[int, int] = 128
+    fixed: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    ics: tuple[tuple[float, float, float, float], ...] | None = None
+    controller: str = "ndo_smc"
+    variations: bool = True
+    disturbance: bool = True
+    t_final: float = 10.0
+    dt: float = FAST_DT
+    solver: str = "lawson_rk4"
+    Omega: float = DEFAULT_OMEGA
+    assignment: str = "as_printed"
+    compensation: str = "consistent"
+    K: str = "printed"
+    param_samples: int | None = None
+    spread: float = 10.0
+    seed: int = 0
+    chunk_size: int | None = None
+
+    # -- checks
+    def validate(self) -> "MapSpec":
+        """Raise ``ValueError`` naming the CLI option of the first bad setting."""
+        axes = tuple(self.axes) if not isinstance(self.axes, str) else tuple(a.strip() for a in self.axes.split(","))
+        if len(axes) != 2:
+            _fail("--axes", f"expected two state names separated by a comma; got {','.join(map(str, axes))!r}")
+        for a in axes:
+            if a not in AXIS_NAMES:
+                _fail("--axes", f"unknown axis {a!r}; allowed: {list(AXIS_NAMES)}")
+        if axes[0] == axes[1]:
+            _fail("--axes", f"the two axes must differ; got {axes[0]!r} twice")
+        for name, rng in dict(self.ranges).items():
+            if name not in AXIS_NAMES:
+                _fail("--range", f"unknown state {name!r}; allowed: {list(AXIS_NAMES)}")
+            if name not in axes:
+                _fail("--range", f"{name} is not one of the map axes {list(axes)} (use --fixed for the other states)")
+            if len(rng) != 2 or not all(math.isfinite(float(v)) for v in rng):
+                _fail("--range", f"{name} needs two finite numbers LO:HI; got {rng!r}")
+            lo, hi = (float(v) for v in rng)
+            if not lo < hi:
+                _fail("--range", f"{name}={lo:g}:{hi:g} is {'empty' if lo == hi else 'inverted'} (need LO < HI)")
+        for name, value in dict(self.fixed).items():
+            if name not in AXIS_NAMES:
+                _fail("--fixed", f"unknown state {name!r}; allowed: {list(AXIS_NAMES)}")
+            if name in axes and self.ics is None:
+                _fail("--fixed", f"{name} is a map axis; its values come from --range")
+            if not math.isfinite(float(value)):
+                _fail("--fixed", f"{name} must be finite; got {value!r}")
+        try:
+            grid = self.grid_shape
+        except TypeError:
+            grid = (self.grid,)
+        if self.ics is None:
+            if len(grid) != 2 or not all(isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 2 for n in grid):
+                _fail("--grid", f"needs an integer >= 2 points per axis; got {self.grid!r}")
+        else:
+            ics = np.asarray(self.ics, dtype=float)
+            if ics.ndim != 2 or ics.shape[1] != 4 or ics.shape[0] < 1:
+                _fail("--ic", f"needs one or more initial conditions of 4 numbers; got shape {ics.shape}")
+            if not np.all(np.isfinite(ics)):
+                _fail("--ic", "initial conditions must be finite")
+        if self.controller not in CONTROLLER_CHOICES:
+            _fail("--controller", f"must be one of {list(CONTROLLER_CHOICES)}; got {self.controller!r}")
+        if self.solver not in SOLVERS:
+            _fail("--solver", f"must be one of {list(SOLVERS)}; got {self.solver!r}")
+        if self.assignment not in ASSIGNMENTS:
+            _fail("--assignment", f"must be one of {list(ASSIGNMENTS)}; got {self.assignment!r}")
+        if self.compensation not in COMPENSATIONS:
+            _fail("--compensation", f"must be one of {list(COMPENSATIONS)}; got {self.compensation!r}")
+        if self.K not in ("printed", "lqr"):
+            _fail("--K", f"must be 'printed' or 'lqr'; got {self.K!r}")
+        if not (math.isfinite(self.Omega) and self.Omega > 0):
+            _fail("--omega", f"must be finite and > 0; got {self.Omega!r}")
+        for option, value in (("--t-final", self.t_final), ("--dt", self.dt)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                _fail(option, f"must be finite and > 0 (s); got {value!r}")
+        m = self.param_samples
+        if m is not None and (isinstance(m, bool) or not isinstance(m, (int, np.integer)) or m < 1):
+            _fail("--param-samples", f"M must be an integer >= 1; got {m!r}")
+        if not (isinstance(self.spread, (int, float)) and math.isfinite(self.spread)):
+            _fail("--spread", f"must be a finite number of percent; got {self.spread!r}")
+        if self.spread < 0:
+            _fail("--spread", f"must be >= 0 (percent); got {self.spread:g}")
+        if self.spread >= 100:
+            _fail("--spread", f"must be below 100 percent (parameters must stay > 0); got {self.spread:g}")
+        c = self.chunk_size
+        if c is not None and (isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1):
+            _fail("--chunk-size", f"must be an integer >= 1; got {c!r}")
+        try:
+            self.sim_config()
+        except ValueError as e:
+            _fail("--dt", str(e))
+        return dataclasses.replace(self, axes=axes)
+
+    # -- derived pieces
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        """(nx, ny): points along x and y."""
+        g = self.grid
+        return (g, g) if isinstance(g, (int, np.integer)) else tuple(g)
+
+    @property
+    def n_draws(self) -> int:
+        """M: plants simulated per point (1 without draws)."""
+        return int(self.param_samples) if self.param_samples else 1
+
+    def axis_range(self, name: str) -> tuple[float, float]:
+        """(lo, hi) of state ``name`` (rad or rad/s): ``ranges`` or ``DEFAULT_RANGES``."""
+        lo, hi = dict(self.ranges).get(name, DEFAULT_RANGES[name])
+        return float(lo), float(hi)
+
+    def controller_names(self) -> tuple[str, ...]:
+        """The controllers mapped (``MAP_CONTROLLERS`` for ``"all"``)."""
+        return MAP_CONTROLLERS if self.controller == "all" else (self.controller,)
+
+    def sim_config(self) -> SimConfig:
+        """The simulation settings (horizon, step, solver, disturbance switch)."""
+        config = SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver).validate()
+        return dataclasses.replace(config, disturbance=dataclasses.replace(config.disturbance, enabled=float(self.disturbance)))
+
+    def build_controller(self, name: str):
+        """The controller ``name`` with this spec's settings (the same designs as ``reproduce``)."""
+        if name not in MAP_CONTROLLERS:
+            _fail("--controller", f"must be one of {list(MAP_CONTROLLERS)}; got {name!r}")
+        if name == "ndo_smc":
+            return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation)
+        return _controller(name)
+
+    def plant(self) -> FurutaParams:
+        """The base plant: the paper's varied plant (default) or the nominal one."""
+        nominal = FurutaParams.paper()
+        return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
+
+    def draws(self) -> tuple[np.ndarray, FurutaParams]:
+        """(factors (M, 5), plant batch with fields of shape (M,)); M = 1 and factors 1 without draws."""
+        base = self.plant()
+        m = self.n_draws
+        if self.param_samples:
+            s = self.spread / 100.0
+            factors = np.random.default_rng(self.seed).uniform(1.0 - s, 1.0 + s, size=(m, len(DRAW_FIELDS)))
+        else:
+            factors = np.ones((1, len(DRAW_FIELDS)))
+        scale = {f: factors[:, i] for i, f in enumerate(DRAW_FIELDS)}
+        fields = {f: np.asarray(getattr(base, f), dtype=float) * scale.get(f, np.ones(m)) for f in FIELDS}
+        return factors, FurutaParams(**fields)
+
+    def axis_values(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x (nx,), y (ny,)): the grid's axis values (rad or rad/s)."""
+        nx, ny = self.grid_shape
+        (x0, x1), (y0, y1) = self.axis_range(self.axes[0]), self.axis_range(self.axes[1])
+        return np.linspace(x0, x1, nx), np.linspace(y0, y1, ny)
+
+    def initial_conditions(self) -> np.ndarray:
+        """(N, 4): the grid, x fastest (``reshape(ny, nx, 4)``), or the explicit ``ics``."""
+        if self.ics is not None:
+            return np.asarray(self.ics, dtype=float).reshape(-1, 4)
+        x, y = self.axis_values()
+        base = np.zeros(4)
+        for name, value in dict(self.fixed).items():
+            base[AXIS_NAMES.index(name)] = float(value)
+        X, Y = np.meshgrid(x, y)  # (ny, nx), x fastest
+        ics = np.tile(base, (X.size, 1))
+        ics[:, AXIS_NAMES.index(self.axes[0])] = X.ravel()
+        ics[:, AXIS_NAMES.index(self.axes[1])] = Y.ravel()
+        return ics
+
+    def chunk_points(self) -> int:
+        """Grid points per chunk (chunk_size simulations shared among M draws, at least 1)."""
+        if self.chunk_size is None:
+            raise ValueError("chunk_size is not resolved; call MapSpec.resolved(devices) first")
+        return max(1, int(self.chunk_size) // self.n_draws)
+
+    def resolved(self, devices: Sequence[Any] | None = None) -> "MapSpec":
+        """A validated copy with ``chunk_size`` fixed for ``devices`` (default: all) if it was ``None``."""
+        spec = self.validate()
+        if spec.chunk_size is not None:
+            return spec
+        devices = tuple(jax.devices() if devices is None else devices)
+        per = DEFAULT_CHUNK if devices[0].platform == "cpu" else DEFAULT_CHUNK_ACCELERATOR
+        return dataclasses.replace(spec, chunk_size=per * len(devices))
+
+    def to_json(self) -> dict[str, Any]:
+        """The spec as a JSON-ready dict (ranges resolved, the plant and status criteria included)."""
+        nx, ny = self.grid_shape
+        out = {
+            "axes": list(self.axes), "x_range": list(self.axis_range(self.axes[0])), "y_range": list(self.axis_range(self.axes[1])),
+            "grid": [int(nx), int(ny)], "fixed": {n: float(dict(self.fixed).get(n, 0.0)) for n in AXIS_NAMES if n not in self.axes},
+            "ics": None if self.ics is None else np.asarray(self.ics, dtype=float).tolist(),
+            "controller": self.controller, "variations": bool(self.variations), "disturbance": bool(self.disturbance),
+            "t_final": float(self.t_final), "dt": float(self.dt), "solver": self.solver, "Omega": float(self.Omega),
+            "assignment": self.assignment, "compensation": self.compensation, "K": self.K,
+            "param_samples": None if self.param_samples is None else int(self.param_samples), "spread": float(self.spread), "seed": int(self.seed),
+            "chunk_size": None if self.chunk_size is None else int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
+            "status_criteria": {k: float(v) for k, v in dataclasses.asdict(SimConfig().criteria).items()},
+            "dtype": "float64",
+        }
+        return out
+
+    def fingerprint(self, controller: str) -> str:
+        """16 hex digits identifying this map of ``controller`` (see ``furuta_jax.rundir.fingerprint``)."""
+        cfg = self.to_json()
+        cfg["controller"] = controller
+        return run_fingerprint({k: cfg[k] for k in _FINGERPRINT_KEYS})

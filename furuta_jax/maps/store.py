@@ -1,0 +1,101 @@
+"""Map files: resumable chunk files (on :class:`furuta_jax.rundir.RunDir`), ``map.npz`` and its loader.
+
+A chunk ``chunk_NNNNN.npz`` holds the arrays of points [start, stop) for every draw:
+``status`` (n, M) int8, ``itse`` (n, M, 2) (rad^2 s^2), ``final_z`` (n, M, 4),
+``t_event`` (n, M) (s, NaN without event), plus ``start``, ``stop`` and the fingerprint.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from furuta_jax.maps.spec import DRAW_FIELDS
+from furuta_jax.rundir import RunDir, save_npz
+from furuta_jax.simulation import STATUS_NAMES
+
+if TYPE_CHECKING:
+    from furuta_jax.maps.compute import MapResult
+
+__all__ = ["CHUNK_ARRAYS", "chunk_shapes", "ChunkStore", "write_map_npz", "load_map"]
+
+CHUNK_ARRAYS = ("status", "itse", "final_z", "t_event")
+"""The per-chunk arrays, in the order the evaluator returns them."""
+
+
+def chunk_shapes(n: int, m: int) -> dict[str, tuple[int, ...]]:
+    """Shapes of the arrays of a chunk of ``n`` points and ``m`` draws."""
+    return {"status": (n, m), "itse": (n, m, 2), "final_z": (n, m, 4), "t_event": (n, m)}
+
+
+class ChunkStore:
+    """The chunk folder of one controller's map (``DIR/<controller>/chunks``).
+
+    Args:
+        folder: the folder. fingerprint: ``MapSpec.fingerprint(controller)``.
+        n_draws: M, the draws per point. log: receives the line about a damaged chunk.
+    """
+
+    META = "meta.json"
+    PATTERN = "chunk_*.npz"
+
+    def __init__(self, folder: str | os.PathLike, fingerprint: str, n_draws: int, *,
+                 log: Callable[[str], None] | None = None):
+        self.run = RunDir(folder, fingerprint, log=log)
+        self.n_draws = int(n_draws)
+
+    @staticmethod
+    def name(i: int) -> str:
+        """File name of chunk ``i``."""
+        return f"chunk_{i:05d}.npz"
+
+    def claim(self, resume: bool, info: Mapping[str, Any]) -> None:
+        """Start (delete old chunks) or continue (``resume``; refuse another configuration's folder)."""
+        self.run.claim(self.META, resume, info, chunks=self.PATTERN)
+
+    def save(self, i: int, arrays: Mapping[str, np.ndarray], start: int, stop: int) -> None:
+        """Write chunk ``i`` (points [start, stop)) atomically."""
+        self.run.save_chunk(self.name(i), **arrays, start=start, stop=stop)
+
+    def load(self, i: int, n: int) -> tuple[np.ndarray, ...] | None:
+        """Chunk ``i`` of ``n`` points as ``CHUNK_ARRAYS``, or ``None`` if it must be computed."""
+        arrays = self.run.load_chunk(self.name(i), chunk_shapes(n, self.n_draws))
+        return None if arrays is None else tuple(arrays[k] for k in CHUNK_ARRAYS)
+
+    def load_all(self, bounds: Sequence[tuple[int, int]]) -> dict[int, tuple[np.ndarray, ...]]:
+        """``{i: arrays}`` for the chunks (``bounds[i] = (start, stop)``) that can be reused."""
+        out = {}
+        for i, (a, b) in enumerate(bounds):
+            loaded = self.load(i, b - a)
+            if loaded is not None:
+                out[i] = loaded
+        return out
+
+
+def write_map_npz(result: "MapResult", path: Path) -> Path:
+    """Write ``map.npz`` (layout in ``furuta_jax.maps``) for a grid map."""
+    spec = result.spec
+    arrays: dict[str, Any] = {
+        "ics": result.ics, "status": result.grid(result.status), "status_names": np.array(STATUS_NAMES),
+        "itse_phi1": result.grid(result.itse[..., 0]), "itse_phi2": result.grid(result.itse[..., 1]),
+        "final_z": result.grid(result.final_z), "t_event": result.grid(result.t_event),
+        "stabilized_fraction": result.fraction, "draw_factors": result.draw_factors,
+        "draw_fields": np.array(DRAW_FIELDS), "controller": np.array(result.controller),
+        "config": np.array(json.dumps({**spec.to_json(), "controller": result.controller})),
+    }
+    if spec.ics is None:
+        x, y = spec.axis_values()
+        arrays.update(x=x, y=y, axes=np.array(spec.axes))
+    return save_npz(path, **arrays)
+
+
+def load_map(path: str | os.PathLike) -> dict[str, Any]:
+    """The arrays of a ``map.npz`` as a dict (``config`` parsed from JSON)."""
+    with np.load(path, allow_pickle=False) as f:
+        out = {k: f[k] for k in f.files}
+    out["config"] = json.loads(str(out["config"]))
+    return out
