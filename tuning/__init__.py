@@ -5,7 +5,9 @@
 - :mod:`tuning.cases`: seeded, disjoint training and held-out cases;
 - :mod:`tuning.objective`: the penalised mean-ITSE objective, jit-compiled once per shape
   (the submodule; its function of the same name is ``tuning.objective.objective``);
-- :mod:`tuning.optimize`: the optax loop (JSON-lines log, checkpoints, resume);
+- :mod:`tuning.config`: :class:`TuneConfig`, settings files and flags;
+- :mod:`tuning.loop` and :mod:`tuning.checkpoint`: the optax loop (JSON-lines log,
+  checkpoints, resume); :mod:`tuning.optimize` re-exports them and runs the command;
 - :mod:`tuning.report`: ``tuned.json``, ``comparison.md`` and ``loss.png``.
 """
 

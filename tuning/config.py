@@ -1,0 +1,342 @@
+"""The configuration of a tuning run: :class:`TuneConfig`, settings files and command-line flags.
+
+Times are in seconds (``t_final``, ``dt``), gains in the paper's units; see
+:class:`TuneConfig` for every setting. :meth:`TuneConfig.fingerprint` identifies a run
+for resuming (``furuta_jax.rundir``): every setting except ``steps`` and
+``checkpoint_every``, plus the package version.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from pathlib import Path
+from typing import Any, Mapping
+
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax import paper
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
+from furuta_jax.io import read_json
+from furuta_jax.linear import lqr
+from furuta_jax.observer import ASSIGNMENTS
+from furuta_jax.rundir import fingerprint as run_fingerprint
+from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
+from tuning.cases import HARD, CaseSpec, training_and_heldout
+from tuning.objective import GRAD_MODES
+from tuning.parametrization import Parametrization, expand_names, gains_of
+
+__all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights",
+           "config_from_args"]
+
+OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")
+SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
+WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
+RESUME_MUTABLE = ("steps", "checkpoint_every")
+"""Settings that may change when a run is resumed."""
+
+
+def _is_number(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def _is_int(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, np.integer))
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneConfig:
+    """A tuning run.
+
+    Attributes:
+        tune: gain names or groups to tune (``tuning.parametrization.GAINS``, ``GROUPS``).
+        K: starting sliding surface: ``"printed"``, ``"lqr"`` (K_LQR of Q, R) or 4 numbers.
+        Q, R: starting LQR weights (diagonal of Q, 4 numbers > 0; R > 0); the paper's by default.
+        start: starting values replacing the paper's for any tunable name (e.g. ``{"c1": 20}``).
+        Omega, assignment, compensation: NDO-SMC settings (see ``furuta_jax.NdoSmc``).
+        weights: ``{"phi1", "phi2"}`` (> 0) and ``{"effort", "chattering"}`` (>= 0) of the objective.
+        penalty: loss of a failed case (> 0; see ``tuning.objective``).
+        optimizer: one of ``OPTIMIZERS``. learning_rate: > 0 (steps in log-gain units).
+        schedule: one of ``SCHEDULES`` (decays to ``final_lr_ratio`` of the rate over ``steps``).
+        clip: clip_by_global_norm threshold on the gradient (> 0; ``None``: no clipping).
+        steps: optimiser steps (>= 1). checkpoint_every: steps between checkpoints (>= 1).
+        grad_mode: ``"reverse"`` or ``"forward"`` (see ``tuning.objective.value_and_grad``).
+        train_cases, heldout_cases: numbers of cases; train_seed, heldout_seed: their seeds (differ).
+        include_paper_cases: put IC-(1) and IC-(2) on the paper's varied plant into the training set.
+        cases: the random-case distribution (``tuning.cases.CaseSpec`` fields).
+        hard_train_cases, hard_heldout_cases: numbers of cases from the ``hard_cases``
+            distribution (default ``tuning.cases.HARD``, around IC-(2)) added to each set.
+        hard_cases: ``CaseSpec`` fields replacing those of ``tuning.cases.HARD``.
+        t_final, dt, solver, chunk: simulation horizon (s), step (s), integrator, steps per
+            checkpointed chunk (``chunk`` must divide t_final / dt).
+        map_grid: points per axis of a (phi1, phi2) stability map over which the stabilized
+            fraction is compared (0: no map).
+        guard: take back a step that makes a training case fail that the last accepted point
+            stabilizes and retry it with half the step (the step recovers by 1.5x per accepted step).
+        reference_check: re-simulate the first two training cases with the classic-RK4
+            reference (dt <= 5e-5 s) and report the objective's relative difference.
+    """
+
+    tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
+    K: Any = "printed"
+    Q: tuple[float, ...] = tuple(float(v) for v in np.diag(paper.Q))
+    R: float = float(paper.R)
+    start: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    Omega: float = DEFAULT_OMEGA
+    assignment: str = "as_printed"
+    compensation: str = "consistent"
+    weights: Mapping[str, float] = dataclasses.field(default_factory=lambda: {"phi1": 1.0, "phi2": 1.0, "effort": 0.0, "chattering": 0.0})
+    penalty: float = 1e4
+    optimizer: str = "adam"
+    learning_rate: float = 0.05
+    schedule: str = "constant"
+    final_lr_ratio: float = 0.1
+    clip: float | None = 10.0
+    steps: int = 50
+    checkpoint_every: int = 10
+    grad_mode: str = "reverse"
+    train_cases: int = 12
+    heldout_cases: int = 16
+    train_seed: int = 0
+    heldout_seed: int = 1
+    include_paper_cases: bool = True
+    cases: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    hard_train_cases: int = 0
+    hard_heldout_cases: int = 0
+    hard_cases: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    t_final: float = 20.0
+    dt: float = FAST_DT
+    solver: str = "lawson_rk4"
+    chunk: int = 1000
+    map_grid: int = 0
+    guard: bool = True
+    reference_check: bool = False
+
+    # -- construction
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "config") -> "TuneConfig":
+        """A validated config from a settings mapping (``ValueError`` naming ``where`` and the setting)."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{where}: must be an object/table of settings")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"{where}: unknown setting(s) {unknown}; allowed: {sorted(names)}")
+        data = dict(data)
+        if "weights" in data:
+            w = data["weights"]
+            if not isinstance(w, Mapping):
+                raise ValueError(f"{where}: weights must be an object like {{\"phi1\": 1, \"phi2\": 1}}")
+            data["weights"] = {**cls().weights, **w}
+        if isinstance(data.get("tune"), str):
+            data["tune"] = tuple(s.strip() for s in data["tune"].split(",") if s.strip())
+        for key in ("tune", "Q"):
+            if isinstance(data.get(key), list):
+                data[key] = tuple(data[key])
+        if isinstance(data.get("K"), tuple):
+            data["K"] = list(data["K"])
+        return cls(**data).validate()
+
+    def replace(self, **changes) -> "TuneConfig":
+        """A validated copy with ``changes`` (``None`` values are ignored)."""
+        return TuneConfig.from_dict({**self.as_dict(), **{k: v for k, v in changes.items() if v is not None}})
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready settings (config.json); ``from_dict`` of it gives this config back."""
+        out = {}
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
+        return out
+
+    # -- checks
+    def validate(self) -> "TuneConfig":
+        """Raise ``ValueError`` naming the first bad setting."""
+        names = expand_names(self.tune)
+        for key in sorted(self.weights):
+            if key not in WEIGHT_NAMES:
+                raise ValueError(f"weights: unknown weight {key!r}; allowed: {list(WEIGHT_NAMES)}")
+        for key in WEIGHT_NAMES:
+            v = self.weights.get(key)
+            if not _is_number(v):
+                raise ValueError(f"weights.{key} must be a finite number; got {v!r}")
+            if key in ("phi1", "phi2") and not v > 0:
+                raise ValueError(f"weights.{key} must be > 0; got {v:g}")
+            if v < 0:
+                raise ValueError(f"weights.{key} must be >= 0; got {v:g}")
+        for key in ("penalty", "learning_rate", "R", "Omega"):
+            v = getattr(self, key)
+            if not _is_number(v) or not v > 0:
+                raise ValueError(f"{key} must be a finite number > 0; got {v!r}")
+        if self.clip is not None and (not _is_number(self.clip) or not self.clip > 0):
+            raise ValueError(f"clip must be a finite number > 0 (or null: no clipping); got {self.clip!r}")
+        if not _is_number(self.final_lr_ratio) or not 0 < self.final_lr_ratio <= 1:
+            raise ValueError(f"final_lr_ratio must be in (0, 1]; got {self.final_lr_ratio!r}")
+        for key in ("steps", "checkpoint_every", "chunk"):
+            v = getattr(self, key)
+            if not _is_int(v) or v < 1:
+                raise ValueError(f"{key} must be an integer >= 1; got {v!r}")
+        if not _is_int(self.map_grid) or self.map_grid < 0 or self.map_grid == 1:
+            raise ValueError(f"map_grid must be 0 (no map) or an integer >= 2; got {self.map_grid!r}")
+        for key, allowed in (("optimizer", OPTIMIZERS), ("schedule", SCHEDULES), ("grad_mode", GRAD_MODES),
+                             ("solver", SOLVERS), ("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"{key} must be one of {list(allowed)}; got {getattr(self, key)!r}")
+        if len(self.Q) != 4 or not all(_is_number(q) and q > 0 for q in self.Q):
+            raise ValueError(f"Q must be 4 finite numbers > 0 (the diagonal); got {list(self.Q)!r}")
+        if not (self.K in ("printed", "lqr") or (isinstance(self.K, list) and len(self.K) == 4 and all(_is_number(k) for k in self.K))):
+            raise ValueError(f"K must be 'printed', 'lqr' or 4 finite numbers; got {self.K!r}")
+        for key, v in dict(self.start).items():
+            if key not in expand_names([key]) or not _is_number(v):
+                raise ValueError(f"start.{key} must be a finite number; got {v!r}")
+        for key in ("train_seed", "heldout_seed"):
+            if not _is_int(getattr(self, key)):
+                raise ValueError(f"{key} must be an integer; got {getattr(self, key)!r}")
+        for key in ("include_paper_cases", "guard", "reference_check"):
+            if not isinstance(getattr(self, key), bool):
+                raise ValueError(f"{key} must be true or false; got {getattr(self, key)!r}")
+        self.case_sets()
+        self.sim_config()
+        if self.solver == "rk4" and self.dt > 1e-4:
+            raise ValueError(f"dt must be at most 1e-4 s with solver rk4 (the observer's stiff pole); got {self.dt:g}")
+        if self.sim_config().n_steps % self.chunk:
+            raise ValueError(f"chunk ({self.chunk}) must divide the number of steps t_final / dt = {self.sim_config().n_steps}")
+        self.parametrization()
+        return dataclasses.replace(self, tune=names)
+
+    def case_spec(self, group: str = "cases") -> CaseSpec:
+        """The case distribution ``group`` (``"cases"`` or ``"hard_cases"``), validated."""
+        data = getattr(self, group)
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{group} must be an object with keys " + ", ".join(f.name for f in dataclasses.fields(CaseSpec)))
+        allowed = {f.name for f in dataclasses.fields(CaseSpec)}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ValueError(f"{group}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        base = HARD if group == "hard_cases" else CaseSpec()
+        return dataclasses.replace(base, **data).validate(group)
+
+    def case_sets(self):
+        """(training cases, held-out cases) of this run."""
+        return training_and_heldout(self.train_cases, self.heldout_cases, train_seed=self.train_seed,
+                                    heldout_seed=self.heldout_seed, include_paper=self.include_paper_cases,
+                                    spec=self.case_spec(), n_hard_train=self.hard_train_cases,
+                                    n_hard_heldout=self.hard_heldout_cases, hard=self.case_spec("hard_cases"))
+
+    def sim_config(self) -> SimConfig:
+        """The simulation settings (checkpointed scan of ``chunk`` steps, for reverse mode)."""
+        if not _is_number(self.t_final) or not self.t_final > 0:
+            raise ValueError(f"t_final must be a finite number > 0 (s); got {self.t_final!r}")
+        if not _is_number(self.dt) or not self.dt > 0:
+            raise ValueError(f"dt must be a finite number > 0 (s); got {self.dt!r}")
+        return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver, chunk=int(self.chunk),
+                         checkpoint=True).validate()
+
+    # -- derived objects
+    def start_K(self) -> np.ndarray:
+        """Starting sliding surface K (4,)."""
+        if isinstance(self.K, list):
+            return np.asarray(self.K, dtype=float)
+        if self.K == "lqr":
+            return np.array(_lqr_gain(tuple(float(q) for q in self.Q), float(self.R)))
+        return np.asarray(paper.K, dtype=float)
+
+    def paper_controller(self) -> NdoSmc:
+        """The paper's gains (printed K) with this run's Omega and modes: the reference."""
+        return NdoSmc.paper(Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
+
+    def start_controller(self) -> NdoSmc:
+        """The starting controller: the paper's gains with ``K`` and ``start`` applied."""
+        s = dict(self.start)
+        p = [s.get(f"p{i + 1}", paper.P_GAINS[i]) for i in range(4)]
+        K = self.start_K()
+        K = np.array([s.get(f"K{i + 1}", K[i]) for i in range(4)])
+        return NdoSmc.paper(K=K, p=p, c1=s.get("c1", paper.C1), c2=s.get("c2", paper.C2), gamma=s.get("gamma", paper.GAMMA),
+                            Omega=s.get("Omega", self.Omega), assignment=self.assignment, compensation=self.compensation)
+
+    def start_Q(self):
+        """Starting LQR weights (Q (4, 4) diagonal, R) with ``start`` applied."""
+        s = dict(self.start)
+        return np.diag([s.get(f"q{i + 1}", q) for i, q in enumerate(self.Q)]), float(s.get("r", self.R))
+
+    def parametrization(self) -> Parametrization:
+        """The unconstrained coordinates of the tuned gains (theta has one entry per name)."""
+        return Parametrization.create(self.tune, K_start=self.start_controller().K)
+
+    def start_values(self) -> dict[str, float]:
+        """Starting values of every gain name (the tuned ones are read from it)."""
+        Q, R = self.start_Q()
+        return gains_of(self.start_controller(), Q, R)
+
+    def fingerprint(self) -> str:
+        """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
+        return run_fingerprint({k: v for k, v in self.as_dict().items() if k not in RESUME_MUTABLE})
+
+
+@functools.lru_cache(maxsize=16)
+def _lqr_gain(Q_diag: tuple, R: float) -> tuple:
+    """K_LQR of the paper's (A, B) for diagonal Q (cached: validation asks for it often)."""
+    K, _ = lqr(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.diag(jnp.asarray(Q_diag)), R)
+    return tuple(float(k) for k in np.asarray(K))
+
+
+def _load_toml(path):
+    import tomllib
+
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except FileNotFoundError:
+        raise ValueError(f"--config: file not found: {path}") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"--config: not valid TOML ({path}: {e})") from None
+    except OSError as e:
+        raise ValueError(f"--config: cannot read {path}: {e.strerror}") from None
+
+
+def load_config(path) -> dict[str, Any]:
+    """Settings from a JSON (``.json``) or TOML (``.toml``, anything else tried as JSON) file."""
+    text_path = str(path)
+    data = _load_toml(path) if text_path.endswith(".toml") else read_json(path, "--config")
+    if not isinstance(data, Mapping):
+        raise ValueError(f"--config: {path} must hold an object/table of settings")
+    return dict(data)
+
+_FLAG_KEYS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "learning_rate", "optimizer": "optimizer",
+              "schedule": "schedule", "clip": "clip", "grad_mode": "grad_mode", "penalty": "penalty",
+              "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
+              "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver", "chunk": "chunk",
+              "checkpoint_every": "checkpoint_every", "map_grid": "map_grid"}
+
+
+def parse_weights(items) -> dict[str, float]:
+    """``["phi1=1", "effort=0.01"]`` -> ``{"phi1": 1.0, "effort": 0.01}`` (``ValueError`` on bad input)."""
+    out = {}
+    for item in items or []:
+        name, sep, value = str(item).partition("=")
+        name = name.strip()
+        if not sep or name not in WEIGHT_NAMES:
+            raise ValueError(f"--weight must be NAME=VALUE with NAME one of {list(WEIGHT_NAMES)}; got {item!r}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise ValueError(f"--weight {name} must be a number; got {value!r}") from None
+    return out
+
+
+def config_from_args(args) -> TuneConfig:
+    """The run's configuration: the --config file (or, with --resume, DIR/config.json), then the flags."""
+    data: dict[str, Any] = {}
+    if args.config:
+        data = load_config(args.config)
+    elif args.resume and (Path(args.out) / "config.json").exists():
+        data = read_json(Path(args.out) / "config.json", "--resume config")
+    base = TuneConfig.from_dict(data, where=args.config or "config")
+    flags = {key: getattr(args, attr) for attr, key in _FLAG_KEYS.items() if getattr(args, attr, None) is not None}
+    weights = parse_weights(args.weight)
+    if weights:
+        flags["weights"] = {**base.weights, **weights}
+    return TuneConfig.from_dict({**base.as_dict(), **flags}, where="flags")
+

@@ -1,0 +1,226 @@
+"""The optax loop behind ``furuta-jax tune --out DIR``: :func:`tune`.
+
+Writes into DIR:
+
+- ``config.json``: the effective configuration (written first);
+- ``log.jsonl``: one JSON object per step (loss at the step's gains, the gains, the
+  number of failed training cases, whether the guard took the step back, the step
+  scale, the gradient norm, seconds);
+- ``checkpoint.json`` (:mod:`tuning.checkpoint`): theta, the optimiser state and the
+  best iterate, every ``checkpoint_every`` steps and at the end; ``resume=True``
+  continues from it and gives the same result as an uninterrupted run;
+- ``tuned.json``, ``comparison.md``, ``loss.png`` (see :mod:`tuning.report`).
+
+The tuned gains are the best iterate (lowest training loss) over the run, not the last.
+With ``guard`` (default) a step that makes a training case fail that the last accepted
+point stabilizes is taken back and retried with half the step: the loss has a cliff where
+a case stops being stabilized, and the gradient of the stabilized cases often points
+over it (faster convergence of the arm until the pendulum falls).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax.controllers import NdoSmc
+from furuta_jax.io import read_json, write_json, write_text
+from furuta_jax.progress import Progress, compile_notice
+from furuta_jax.rundir import RunDir
+from furuta_jax.simulation import STABILIZED
+from tuning.cases import as_arrays
+from tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, save_checkpoint
+from tuning.config import RESUME_MUTABLE, TuneConfig
+from tuning.objective import Weights, make_problem, value_and_grad
+from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
+
+__all__ = ["make_optimizer", "guard_rejects", "build_problem", "tune", "TuneResult", "ALL_FAIL_WARNING",
+           "COMPILE_SECONDS"]
+
+ALL_FAIL_WARNING = ("warning: every training case fails at the start: the loss is only the failure penalty; "
+                    "lengthen --t-final or check the gains")
+"""Logged when no training case is stabilized at step 0 (the gradient then only pushes the end state)."""
+COMPILE_SECONDS = 30.0
+"""Rough XLA compile time (s, one CPU core) of the objective and its gradient, for the notice before it."""
+
+
+def make_optimizer(cfg: TuneConfig):
+    """Optimiser of the run (an ``optax.GradientTransformation``): optional clip_by_global_norm, then the
+    optimiser with its schedule."""
+    import optax
+
+    lr, n, end = cfg.learning_rate, cfg.steps, cfg.learning_rate * cfg.final_lr_ratio
+    schedule = {
+        "constant": lambda: optax.constant_schedule(lr),
+        "cosine": lambda: optax.cosine_decay_schedule(lr, n, alpha=cfg.final_lr_ratio),
+        "exponential": lambda: optax.exponential_decay(lr, transition_steps=n, decay_rate=cfg.final_lr_ratio),
+        "warmup_cosine": lambda: optax.warmup_cosine_decay_schedule(0.0, lr, max(1, n // 10), n, end_value=end),
+    }[cfg.schedule]()
+    opt = {
+        "adam": lambda: optax.adam(schedule),
+        "adamw": lambda: optax.adamw(schedule),
+        "sgd": lambda: optax.sgd(schedule, momentum=0.9),
+        "rmsprop": lambda: optax.rmsprop(schedule),
+    }[cfg.optimizer]()
+    return optax.chain(optax.clip_by_global_norm(cfg.clip), opt) if cfg.clip is not None else opt
+
+
+
+def guard_rejects(failed_cases, accepted_failed_cases) -> bool:
+    """True when a case fails that the last accepted point stabilized (the step is taken back)."""
+    return any(bool(f) and not bool(a) for f, a in zip(failed_cases, accepted_failed_cases))
+
+
+@dataclasses.dataclass
+class TuneResult:
+    """Outcome of :func:`tune`: the tuned.json mapping and the controllers compared."""
+
+    tuned: dict[str, Any]
+    controller: NdoSmc
+    out_dir: Path
+
+
+def _gain_record(theta, param: Parametrization) -> dict[str, float]:
+    """The gains (paper units) at unconstrained ``theta`` (for log.jsonl)."""
+    return {k: float(v) for k, v in from_unconstrained(jnp.asarray(theta), param).items()}
+
+
+def build_problem(cfg: TuneConfig, cases):
+    """The objective over ``cases`` with the run's starting controller, weights and simulation settings."""
+    params, z0, dist = as_arrays(cases)
+    Q, R = cfg.start_Q()
+    w = cfg.weights
+    weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty)
+    return make_problem(cfg.start_controller(), params, z0, dist, cfg.sim_config(), weights, Q=Q, R=R)
+
+
+
+def _resume_state(cfg: TuneConfig, out: Path, n_theta: int, opt_template) -> Checkpoint:
+    """The checked checkpoint of the run in ``out`` (``ValueError`` before anything is written)."""
+    ckpt_path, cfg_path = out / CHECKPOINT, out / "config.json"
+    if not ckpt_path.exists() or not cfg_path.exists():
+        raise ValueError(f"--resume: no checkpoint in {out} (expected {ckpt_path.name} and {cfg_path.name})")
+    saved = TuneConfig.from_dict(read_json(cfg_path, "--resume config"), where=str(cfg_path))
+    if cfg.fingerprint() != saved.fingerprint():
+        raise ValueError(f"--resume: the configuration differs from the one in {cfg_path} (only {list(RESUME_MUTABLE)} may change)")
+    return load_checkpoint(RunDir(out, saved.fingerprint()), n_theta, opt_template, owner=str(cfg_path))
+
+
+def _keep_log_before(log_path: Path, start: int) -> None:
+    """Drop the log lines of steps >= ``start`` (they are run again)."""
+    kept = []
+    if log_path.exists():
+        for line in log_path.read_text(encoding="utf-8").splitlines():
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if isinstance(rec, dict) and rec.get("step", math.inf) < start:
+                kept.append(line)
+    write_text(log_path, "".join(k + "\n" for k in kept))
+
+
+def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = True,
+         log: Callable[[str], None] | None = None, command: str | None = None) -> TuneResult:
+    """Run the optimiser, write results into ``out_dir`` and return them.
+
+    Args:
+        cfg: the run. out_dir: output folder (created). resume: continue from
+            ``out_dir/checkpoint.json`` (the configuration must match ``out_dir/config.json``
+            except ``steps`` and ``checkpoint_every``; a malformed checkpoint is a
+            ``ValueError`` naming it). progress: progress bar and compile notice on stderr.
+        log: receives one-line messages. command: recorded in the outputs.
+    """
+    from tuning import report
+
+    log = log or (lambda m: None)
+    out = Path(out_dir)
+    log_path, cfg_path = out / "log.jsonl", out / "config.json"
+    cfg = cfg.validate()
+    param = cfg.parametrization()
+    optimizer = make_optimizer(cfg)
+    theta = to_unconstrained(cfg.start_values(), param)
+    opt_state = optimizer.init(theta)
+    ckpt = _resume_state(cfg, out, int(np.size(theta)), opt_state) if resume else None
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(cfg_path, cfg.as_dict())
+    run = RunDir(out, cfg.fingerprint(), log=log)
+
+    train, heldout = cfg.case_sets()
+    problem = build_problem(cfg, train)
+    best = {"step": -1, "loss": None, "theta": np.asarray(theta).tolist()}
+    accepted, trust = None, 1.0
+    start = 0
+    if ckpt is not None:
+        start, theta, opt_state = ckpt.step, ckpt.theta, ckpt.opt_state
+        best, accepted, trust = ckpt.best, ckpt.accepted, ckpt.trust
+        _keep_log_before(log_path, start)
+        log(f"resuming at step {start} of {cfg.steps}")
+    elif log_path.exists():
+        log_path.unlink()
+
+    bar = Progress(cfg.steps + 1, "tune", unit="steps", enabled=progress)
+    sim = cfg.sim_config()
+    compile_notice(("tune", cfg.grad_mode, param, len(train), sim.n_steps, sim.chunk, cfg.solver),
+                   f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS, enabled=progress)
+    with open(log_path, "a", encoding="utf-8") as logf:
+        for step in range(start, cfg.steps + 1):
+            t0 = time.perf_counter()
+            (loss, aux), grad = value_and_grad(theta, problem, param, cfg.grad_mode)
+            loss = float(loss) if np.isfinite(float(loss)) else None  # finite by construction; never NaN in the log
+            grad = np.asarray(grad)
+            finite = bool(np.all(np.isfinite(grad)))
+            failed_cases = [bool(f) for f in np.asarray(aux.status) != STABILIZED]
+            failed = int(sum(failed_cases))
+            if step == 0 and failed_cases and all(failed_cases):
+                log(ALL_FAIL_WARNING)
+            # The guard: a step that makes a training case fail that the last accepted point
+            # stabilizes is taken back and retried with half the step (no optimiser update).
+            rejected = bool(cfg.guard and accepted is not None and guard_rejects(failed_cases, accepted["failed_cases"]))
+            record = {"step": step, "loss": loss, "failed": failed, "rejected": rejected, "trust": trust,
+                      "grad_norm": float(np.linalg.norm(grad)) if finite else None, "grad_finite": finite,
+                      "gains": _gain_record(theta, param), "seconds": round(time.perf_counter() - t0, 3)}
+            if loss is not None and (best["loss"] is None or loss < best["loss"]):
+                best = {"step": step, "loss": loss, "theta": np.asarray(theta).tolist()}
+            logf.write(json.dumps(record, allow_nan=False) + "\n")
+            logf.flush()
+            bar.update(step + 1, step + 1 - start, final=step == cfg.steps,
+                       tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}")
+            if step == cfg.steps:
+                break  # the final gains are evaluated, not updated
+            if rejected:
+                trust *= 0.5
+                theta = jnp.asarray(accepted["theta"]) + trust * jnp.asarray(accepted["updates"])
+            else:
+                g = jnp.asarray(grad if finite else np.zeros_like(grad))
+                updates, opt_state = optimizer.update(g, opt_state, theta)
+                if accepted is not None:
+                    trust = min(1.0, 1.5 * trust)
+                accepted = {"theta": np.asarray(theta).tolist(), "failed_cases": failed_cases,
+                            "updates": np.asarray(updates).tolist()}
+                theta = theta + trust * updates
+            if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
+                save_checkpoint(run, step + 1, theta, opt_state, best, accepted, trust)
+    history = [json.loads(line) for line in log_path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    elapsed = float(sum(h["seconds"] for h in history))  # optimiser time over all sessions of the run
+
+    if best["loss"] is None:
+        raise ValueError(f"no step gave a finite loss (see {log_path}); try other starting gains or a smaller learning rate")
+    best_theta = jnp.asarray(np.array(best["theta"], dtype=float))
+    Q, R = cfg.start_Q()
+    tuned_ctrl = jax.tree_util.tree_map(lambda a: np.asarray(a), build_controller(best_theta, param, problem.base, Q, R))
+    tuned_ctrl = NdoSmc.paper(K=tuned_ctrl.K, p=tuned_ctrl.p, c1=float(tuned_ctrl.c1), c2=float(tuned_ctrl.c2),
+                              gamma=float(tuned_ctrl.gamma), Omega=float(tuned_ctrl.Omega), assignment=cfg.assignment,
+                              compensation=cfg.compensation)
+    log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
+    tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
+                                 command=command)
+    return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)
