@@ -147,6 +147,35 @@ def test_progress_line(tmp_path):
     assert silent.getvalue() == ""
 
 
+def test_one_progress_reporter_for_steps_and_a_compile_notice_once_per_key():
+    from furuta_jax import progress
+
+    assert maps.Progress is progress.Progress  # map and tune share it
+    buf = io.StringIO()
+    bar = progress.Progress(11, "tune", unit="steps", file=buf, interval=0.0)
+    bar.update(3, 3, tail="loss 1.5 failed 0")
+    assert buf.getvalue().startswith("tune: [") and "3/11 steps" in buf.getvalue() and "steps/s" in buf.getvalue()
+    assert "ETA" in buf.getvalue() and buf.getvalue().rstrip().endswith("| loss 1.5 failed 0")
+    notes = io.StringIO()
+    key = ("test", object())
+    assert progress.compile_notice(key, "the lqr map step", 4.0, file=notes)
+    assert not progress.compile_notice(key, "the lqr map step", 4.0, file=notes)  # compiled already
+    assert notes.getvalue() == "compiling the lqr map step (first run takes ~4 s)…\n"
+    silent = io.StringIO()
+    assert not progress.compile_notice(("test", object()), "x", 1.0, file=silent, enabled=False)
+    assert silent.getvalue() == ""
+
+
+def test_fingerprint_includes_the_package_version(monkeypatch):
+    from furuta_jax import rundir
+
+    spec = LQR.validate()
+    before = spec.fingerprint("lqr")
+    assert before == spec.fingerprint("lqr") and before != spec.fingerprint("ndo_smc")
+    monkeypatch.setattr(rundir, "package_version", lambda: "999.0")
+    assert spec.fingerprint("lqr") != before
+
+
 # ----------------------------------------------------------------------------- synthetic results (no simulation)
 
 
@@ -261,6 +290,65 @@ def test_resume_equals_uninterrupted(tmp_path, lqr_map):
     # Chunks of another configuration are refused.
     with pytest.raises(ValueError, match="--resume"):
         maps.compute_map(dataclasses.replace(LQR, t_final=2.0), "lqr", chunk_dir=chunks, resume=True, progress=False)
+
+
+def _flip_a_bit_in_the_data_of(path, member="status.npy"):
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo(member)
+    raw = bytearray(path.read_bytes())
+    name_len, extra_len = int.from_bytes(raw[info.header_offset + 26:info.header_offset + 28], "little"), \
+        int.from_bytes(raw[info.header_offset + 28:info.header_offset + 30], "little")
+    at = info.header_offset + 30 + name_len + extra_len + info.compress_size // 2
+    raw[at] ^= 0x10
+    path.write_bytes(bytes(raw))
+
+
+def test_damaged_chunks_are_reported_in_one_line_and_recomputed(tmp_path, lqr_map):
+    chunks = tmp_path / "chunks"
+    maps.compute_map(LQR, "lqr", chunk_dir=chunks, progress=False)
+    c0, c1, c2 = (chunks / f"chunk_{i:05d}.npz" for i in range(3))
+    c0.write_bytes(c0.read_bytes()[: c0.stat().st_size // 2])  # truncated (killed while copying, full disk)
+    _flip_a_bit_in_the_data_of(c1)  # bit rot
+    with np.load(c2) as f:  # readable, right fingerprint, but not this map's shapes
+        saved = {k: f[k] for k in f.files}
+    np.savez(c2, **{**saved, "itse": saved["itse"][:2]})
+    lines = []
+    resumed = maps.compute_map(LQR, "lqr", chunk_dir=chunks, resume=True, progress=False, log=lines.append)
+    assert resumed.computed_points == 12  # the three damaged chunks, not the good one
+    for k in ("status", "itse", "final_z", "t_event"):
+        np.testing.assert_array_equal(getattr(resumed, k), getattr(lqr_map, k), err_msg=k)
+    assert len(lines) == 3 and all("is damaged" in line and "recomputing" in line for line in lines), lines
+    assert [str(c) in line for c, line in zip((c0, c1, c2), lines)] == [True] * 3
+    assert "wrong shape of itse" in lines[2]
+    # The recomputed chunks were saved again: a second resume computes nothing and reports nothing.
+    again = maps.compute_map(LQR, "lqr", chunk_dir=chunks, resume=True, progress=False, log=lines.append)
+    assert again.computed_points == 0 and len(lines) == 3
+
+
+def test_damaged_chunk_via_cli_is_one_stderr_line_not_a_traceback(tmp_path, capsys):
+    out = tmp_path / "m"
+    assert run_cli(["map", "--out", str(out), *LQR_ARGS]) == 0
+    capsys.readouterr()
+    chunk = out / "lqr" / "chunks" / "chunk_00003.npz"
+    chunk.write_bytes(b"PK\x03\x04 not a zip any more")
+    assert run_cli(["map", "--out", str(out), *LQR_ARGS, "--resume"]) == 0
+    err = capsys.readouterr().err
+    damaged = [line for line in err.splitlines() if "is damaged" in line]
+    assert len(damaged) == 1 and str(chunk) in damaged[0] and "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["controllers"]["lqr"]["computed_points"] == 4
+
+
+def test_resume_refuses_chunks_of_another_package_version(tmp_path, monkeypatch):
+    from furuta_jax import rundir
+
+    chunks = tmp_path / "chunks"
+    maps.compute_map(LQR, "lqr", chunk_dir=chunks, progress=False)
+    monkeypatch.setattr(rundir, "package_version", lambda: "999.0")
+    with pytest.raises(ValueError, match="--resume: .*package version"):
+        maps.compute_map(LQR, "lqr", chunk_dir=chunks, resume=True, progress=False)
 
 
 def test_cli_resume_after_interrupt_writes_the_same_map(tmp_path, lqr_map, capsys):
