@@ -10,7 +10,6 @@ fingerprint. A malformed checkpoint is a ``ValueError`` naming the file and the 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any, Callable
 
 import jax
@@ -18,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.rundir import RunDir
+from tuning.config import _is_number
 
 __all__ = ["CHECKPOINT", "Checkpoint", "save_checkpoint", "load_checkpoint"]
 
@@ -35,10 +35,6 @@ class Checkpoint:
     best: dict[str, Any]
     accepted: dict[str, Any] | None
     trust: float
-
-
-def _is_number(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
 
 
 def _vector(n: int) -> Callable[[Any], str | None]:

@@ -48,8 +48,9 @@ __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tune", "TuneResu
 ALL_FAIL_WARNING = ("warning: every training case fails at the start: the loss is only the failure penalty; "
                     "lengthen --t-final or check the gains")
 """Logged when no training case is stabilized at step 0 (the gradient then only pushes the end state)."""
-COMPILE_SECONDS = 30.0
-"""Rough XLA compile time (s, one CPU core) of the objective and its gradient, for the notice before it."""
+COMPILE_SECONDS = {"reverse": 25.0, "forward": 15.0}
+"""Rough XLA compile time (s; measured on a shared 2-core CPU) of the objective and its gradient per
+``grad_mode``, for the notice before it."""
 
 
 def make_optimizer(cfg: TuneConfig):
@@ -170,7 +171,8 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     bar = Progress(cfg.steps + 1, "tune", unit="steps", enabled=progress)
     sim = cfg.sim_config()
     compile_notice(("tune", cfg.grad_mode, param, len(train), sim.n_steps, sim.chunk, cfg.solver),
-                   f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS, enabled=progress)
+                   f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
+                   enabled=progress)
     with open(log_path, "a", encoding="utf-8") as logf:
         for step in range(start, cfg.steps + 1):
             t0 = time.perf_counter()

@@ -26,8 +26,9 @@ from furuta_jax.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, ro
 
 __all__ = ["MapResult", "Prepared", "prepare", "compute_map", "COMPILE_SECONDS"]
 
-COMPILE_SECONDS = {"ndo_smc": 20.0, "coupled_smc": 10.0, "lqr": 5.0}
-"""Rough XLA compile time (s, one CPU core) of one controller's map step, for the notice before it."""
+COMPILE_SECONDS = {"ndo_smc": 5.0, "coupled_smc": 3.0, "lqr": 3.0}
+"""Rough XLA compile time (s; measured on a shared 2-core CPU) of one controller's map step, for the
+notice before it."""
 
 
 def _block(controller, params, z0, config):
