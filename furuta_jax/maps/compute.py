@@ -101,6 +101,7 @@ class MapResult:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Map shape: (ny, nx) for a grid, (K,) for an IC list."""
         if self.spec.ics is not None:
             return (self.ics.shape[0],)
         nx, ny = self.spec.grid_shape
@@ -126,6 +127,7 @@ class MapResult:
 
     @property
     def points_per_s(self) -> float | None:
+        """Points computed per second of evaluation in this run (``None`` if everything was resumed)."""
         return self.computed_points / self.compute_s if self.compute_s > 0 and self.computed_points else None
 
 
