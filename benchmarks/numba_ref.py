@@ -14,7 +14,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from benchmarks.numpy_ref import DIVERGED, NONFINITE, disturbance_table, rhs as _rhs_py
+from benchmarks.numpy_ref import DIVERGED, NONFINITE, UNSETTLED, disturbance_table, rhs as _rhs_py
 
 _rhs = njit(inline="always")(_rhs_py)
 
@@ -78,7 +78,7 @@ def _trajectory(c, waves, z00, z01, z02, z03, en, dt, n_steps, early_exit):
     if alive:
         settled = abs(x[0]) <= c[41] and abs(x[2]) <= c[42] and max(abs(x[1]), abs(x[3])) <= c[43]
         if not settled:
-            st = DIVERGED
+            st = UNSETTLED
     return st, q, x
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-STABILIZED, DIVERGED, SINGULAR, NONFINITE = range(4)
+STABILIZED, DIVERGED, SINGULAR, NONFINITE, UNSETTLED = range(5)
 
 # Layout of the constants vector c.
 _NAMES = (
@@ -145,6 +145,6 @@ def _simulate(c, z0, enabled, dt, n_steps):
         alive &= ~event
         x = [np.where(alive, a, b) for a, b in zip(x_new, x)]
     settled = (np.abs(x[0]) <= c[41]) & (np.abs(x[2]) <= c[42]) & (np.maximum(np.abs(x[1]), np.abs(x[3])) <= c[43])
-    status = np.where(alive & ~settled, DIVERGED, status)
+    status = np.where(alive & ~settled, UNSETTLED, status)
     metrics = np.stack(x[8:16], axis=-1).reshape(n, 2, 4)
     return status, metrics, np.stack(x[:4], axis=-1)

@@ -130,17 +130,14 @@ def full_map_all_cores(grid: int, log) -> dict:
 
 
 def figure(result: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from furuta_jax._figure import subplots
 
     from furuta_jax.io import atomic_path
 
     sweep, devices = result.get("chunk_sweep"), result.get("device_runs")
     fulls = [r for r in (result.get("full_map"), result.get("full_map_all_cores")) if r]
     panels = bool(fulls) + bool(sweep) + bool(devices)
-    fig, axes = plt.subplots(1, panels, figsize=(4.8 * panels, 3.9), squeeze=False)
+    fig, axes = subplots(1, panels, figsize=(4.8 * panels, 3.9), squeeze=False)
     axes = list(axes[0])
     if fulls:
         ax = axes.pop(0)
@@ -181,7 +178,6 @@ def figure(result: dict, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
 
 
 def main(argv=None) -> int:

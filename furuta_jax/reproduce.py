@@ -161,11 +161,7 @@ def _lumped(opts: ReproduceOptions, traj, controller) -> np.ndarray:
 
 
 def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    from furuta_jax._figure import subplots
     from furuta_jax.io import atomic_path
 
     status = {(r["controller"], r["ic"]): r for r in rows}
@@ -174,7 +170,6 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
     def save(fig, name):
         with atomic_path(out / name) as tmp:
             fig.savefig(tmp, dpi=110, format="png")
-        plt.close(fig)
         written.append(name)
 
     def traj(name, i):
@@ -186,7 +181,7 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
 
     styles = {"ndo_smc": dict(color="C0", lw=1.4), "coupled_smc": dict(color="C3", lw=0.9, alpha=0.85)}
     for i, (fname, ic) in enumerate((("fig3_ic1.png", "IC1"), ("fig4_ic2.png", "IC2"))):
-        fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+        fig, axes = subplots(4, 1, figsize=(8, 9), sharex=True)
         for name, style in styles.items():
             tr, t_event = traj(name, i)
             label = f"{CONTROLLER_LABELS[name]} ({status[(name, ic)]['status']})"
@@ -208,7 +203,7 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
         save(fig, fname)
 
     ctrl = opts.controllers()["ndo_smc"]
-    fig, axes = plt.subplots(2, 4, figsize=(14, 6), sharex=True)
+    fig, axes = subplots(2, 4, figsize=(14, 6), sharex=True)
     for i, ic in enumerate(IC_NAMES):
         tr, _ = traj("ndo_smc", i)
         d = _lumped(opts, tr, ctrl)
@@ -231,7 +226,7 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
     fig.tight_layout()
     save(fig, "fig5_estimates.png")
 
-    fig, axes = plt.subplots(2, 2, figsize=(10, 8))
+    fig, axes = subplots(2, 2, figsize=(10, 8))
     for i, ic in enumerate(IC_NAMES):
         for name, style in styles.items():
             tr, _ = traj(name, i)

@@ -224,7 +224,7 @@ def test_summary_never_nan():
     itse[0, 5, 0] = np.inf
     s = maps.map_summary(_synthetic(status, itse))
     json.dumps(s, allow_nan=False)
-    assert s["counts"] == {"stabilized": 3, "diverged": 6, "singular": 3, "nonfinite": 3}
+    assert s["counts"] == {"stabilized": 3, "diverged": 6, "singular": 3, "nonfinite": 3, "unsettled": 0}
     assert s["stabilized_fraction"] == pytest.approx(0.2)
     assert s["itse_median_stabilized"]["phi1"] == 1.0  # only the stabilized, finite values
     none = maps.map_summary(_synthetic(np.full(15, 3), np.full((1, 15, 2), np.nan)))
@@ -424,6 +424,7 @@ def test_default_ndo_smc_map_via_cli(tmp_path, capsys):
 _SUBPROCESS = r"""
 import json, sys
 import jax
+jax.config.update("jax_enable_x64", True)
 import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec as P
 from furuta_jax import maps

@@ -106,7 +106,7 @@ def test_observer_propagators_are_exactly_block_diagonal(assignment):
     for p in (ctrl.p, _f64([1.0, 3.0e4, 2.0, 10.0])):
         c = dataclasses.replace(ctrl, p=p)
         for dt in (1e-3, 5e-4, 2e-3):
-            half, full = (np.asarray(m) for m in simulation._propagators(c, dt))
+            half, full = (np.asarray(m) for m in fj.LawsonRK4(dt).prepare(c))
             for M in (half, full, np.asarray(c.linear_part())):
                 assert np.all(M[:2, 2:] == 0) and np.all(M[2:, :2] == 0)
 
@@ -122,15 +122,17 @@ def test_block_skipping_equals_dense_products(varied, monkeypatch):
 
 
 def test_closed_loop_rhs_is_the_integrated_right_hand_side(varied):
+    from furuta_jax import closed_loop
+
     # The public flat closed_loop_rhs and the unstacked one the integrator uses agree.
     ctrl = fj.NdoSmc.paper()
     dist = fj.SimConfig().disturbance
     x = jnp.asarray(np.random.default_rng(1).normal(size=17))
     xdot, u, _ = simulation.closed_loop_rhs(ctrl, varied, dist, 0.7, x)
-    d = dist.from_waves(dist.waves(0.7))
-    parts, u2, _ = simulation._rhs(ctrl, varied, d, jnp.asarray(0.7), tuple(x[i] for i in range(17)))
+    d = dist(0.7)
+    parts, u2, _ = closed_loop.rhs(ctrl, varied, jnp.asarray(0.7), (d[0], d[1]), tuple(x[i] for i in range(17)))
     np.testing.assert_array_equal(np.asarray(xdot), np.asarray(jnp.stack(parts)))
-    zdot = fj.dynamics(varied, x[:4], u) + dist(0.7)
+    zdot = fj.dynamics(varied, x[:4], u) + jnp.array([0.0, d[0], 0.0, d[1]])
     np.testing.assert_allclose(np.asarray(xdot[:4]), np.asarray(zdot), rtol=1e-14, atol=1e-14)
     assert float(u) == float(u2)
 

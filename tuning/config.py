@@ -20,7 +20,7 @@ import numpy as np
 from furuta_jax import paper
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
 from furuta_jax.io import read_json
-from furuta_jax.linear import lqr
+from furuta_jax.linear import paper_lqr_gain
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.rundir import fingerprint as run_fingerprint
 from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
@@ -278,8 +278,7 @@ class TuneConfig:
 @functools.lru_cache(maxsize=16)
 def _lqr_gain(Q_diag: tuple, R: float) -> tuple:
     """K_LQR of the paper's (A, B) for diagonal Q (cached: validation asks for it often)."""
-    K, _ = lqr(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.diag(jnp.asarray(Q_diag)), R)
-    return tuple(float(k) for k in np.asarray(K))
+    return tuple(float(k) for k in paper_lqr_gain(Q=np.diag(Q_diag), R=R))
 
 
 def _load_toml(path):

@@ -21,6 +21,7 @@ import numpy as np
 
 from furuta_jax import paper
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
+from furuta_jax.linear import paper_lqr_gain
 from furuta_jax.io import atomic_path, write_json, write_text
 from furuta_jax.linear import sliding_poles
 from furuta_jax.markdown import table as md_table
@@ -169,16 +170,13 @@ def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, we
 
 def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path) -> Path:
     """loss.png: the loss over the steps (failed steps marked) and each gain relative to its start."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from furuta_jax._figure import subplots
 
     steps = np.array([h["step"] for h in history])
     loss = np.array([np.nan if h["loss"] is None else h["loss"] for h in history], dtype=float)
     failed = np.array([h["failed"] for h in history])
     rejected = np.array([bool(h.get("rejected", False)) for h in history])
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(7, 6.5), sharex=True)
     ax1.semilogy(steps[~rejected], loss[~rejected], "-", color="C0", label="training loss (accepted steps)")
     if np.any(failed > 0):
         ax1.semilogy(steps[failed > 0], loss[failed > 0], "x", color="C3", label="some case failed")
@@ -197,7 +195,6 @@ def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path) 
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=90, format="png")
-    plt.close(fig)
     return Path(path)
 
 
@@ -217,25 +214,8 @@ def _poles(values) -> str:
                      for p in values)
 
 
-def lqr_gain_numpy(A, B, Q, R) -> np.ndarray:
-    """K = R^-1 B^T P from the stable invariant subspace of the Hamiltonian (numpy; for reports).
-
-    Same K as ``furuta_jax.lqr`` (which is the differentiable one used for tuning) without
-    compiling it.
-    """
-    A, Q = np.asarray(A, float), np.asarray(Q, float)
-    B = np.asarray(B, float).reshape(A.shape[0], -1)
-    R = np.atleast_2d(np.asarray(R, float))
-    n = A.shape[0]
-    H = np.block([[A, -B @ np.linalg.solve(R, B.T)], [-Q, -A.T]])
-    w, V = np.linalg.eig(H)
-    stable = V[:, w.real < 0]
-    P = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
-    return np.linalg.solve(R, B.T @ (P + P.T) / 2).reshape(-1)
-
-
 def _K_section(controllers: dict[str, NdoSmc], lqr_weights) -> list[str]:
-    K_lqr = lqr_gain_numpy(paper.A, paper.B, paper.Q, paper.R)
+    K_lqr = paper_lqr_gain()
     rows = {"printed K (paper)": np.asarray(paper.K), "K_LQR (paper Q, R)": np.asarray(K_lqr)}
     rows.update({f"{k} K": np.asarray(c.K) for k, c in controllers.items() if k != "paper"})
     lines, body = ["## Sliding surface K", ""], []

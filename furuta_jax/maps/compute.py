@@ -147,8 +147,6 @@ class Prepared:
 
 def prepare(spec: MapSpec, controller: str) -> Prepared:
     """Build and check everything ``controller``'s map needs (``ValueError`` on bad input, before any output)."""
-    if controller not in MAP_CONTROLLERS:
-        _fail("--controller", f"must be one of {list(MAP_CONTROLLERS)}; got {controller!r}")
     ctrl = spec.build_controller(controller)
     factors, params = spec.draws()
     config = spec.sim_config()

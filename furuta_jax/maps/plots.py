@@ -11,6 +11,7 @@ import numpy as np
 from furuta_jax import paper
 from furuta_jax.io import atomic_path
 from furuta_jax.maps.spec import AXIS_LABELS, AXIS_NAMES, AXIS_UNITS, MapSpec
+from furuta_jax.registry import controller_label
 from furuta_jax.simulation import STABILIZED, STATUS_NAMES
 
 if TYPE_CHECKING:
@@ -18,7 +19,8 @@ if TYPE_CHECKING:
 
 __all__ = ["STATUS_COLORS", "plot_map", "plot_maps"]
 
-STATUS_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#404040")
+STATUS_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#404040", "#e6ab02")
+"""One colour per status of ``STATUS_NAMES``."""
 
 
 def _label(name: str) -> str:
@@ -40,7 +42,6 @@ def _plane_markers(spec: MapSpec):
 def _draw(ax, result: "MapResult", *, title: str | None = None, legend: bool = True):
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
-    from furuta_jax.reproduce import CONTROLLER_LABELS
 
     spec = result.spec
     x, y = spec.axis_values()
@@ -74,7 +75,7 @@ def _draw(ax, result: "MapResult", *, title: str | None = None, legend: bool = T
                     fontsize=8, color="black", bbox=dict(boxstyle="round,pad=0.15", fc="white", alpha=0.75, lw=0))
     ax.set_xlabel(_label(spec.axes[0]))
     ax.set_ylabel(_label(spec.axes[1]))
-    ax.set_title(title or CONTROLLER_LABELS[result.controller], fontsize=10)
+    ax.set_title(title or controller_label(result.controller), fontsize=10)
     if legend and handles:
         ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85, title="status", title_fontsize=7)
     return handles
@@ -88,24 +89,17 @@ def _subtitle(spec: MapSpec) -> str:
 
 
 def _save_fig(fig, path: Path, dpi: int = 120) -> Path:
-    import matplotlib.pyplot as plt
-
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")
-    plt.close(fig)
     return path
 
 
 def plot_map(result: "MapResult", path: str | os.PathLike) -> Path:
     """A labelled heatmap of one controller's map (statuses, or the stabilized fraction with draws)."""
-    import matplotlib
+    from furuta_jax._figure import subplots
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from furuta_jax.reproduce import CONTROLLER_LABELS
-
-    fig, ax = plt.subplots(figsize=(7.2, 5.6))
-    _draw(ax, result, title=f"{CONTROLLER_LABELS[result.controller]}: stability region")
+    fig, ax = subplots(figsize=(7.2, 5.6))
+    _draw(ax, result, title=f"{controller_label(result.controller)}: stability region")
     fig.suptitle(_subtitle(result.spec), fontsize=8, y=0.995)
     fig.tight_layout()
     return _save_fig(fig, Path(path))
@@ -113,20 +107,16 @@ def plot_map(result: "MapResult", path: str | os.PathLike) -> Path:
 
 def plot_maps(results: Sequence["MapResult"], path: str | os.PathLike) -> Path:
     """The controllers' maps side by side, one status legend."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from furuta_jax._figure import subplots
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
-    from furuta_jax.reproduce import CONTROLLER_LABELS
 
     k = len(results)
-    fig, axes = plt.subplots(1, k, figsize=(5.0 * k + 0.6, 4.9), squeeze=False, sharey=True)
+    fig, axes = subplots(1, k, figsize=(5.0 * k + 0.6, 4.9), squeeze=False, sharey=True)
     statuses, balanced = False, False
     for ax, r in zip(axes[0], results):
         handles = _draw(ax, r, legend=False,
-                        title=f"{CONTROLLER_LABELS[r.controller]} ({100.0 * float(np.mean(r.status == STABILIZED)):.1f} % stabilized)")
+                        title=f"{controller_label(r.controller)} ({100.0 * float(np.mean(r.status == STABILIZED)):.1f} % stabilized)")
         statuses |= any(isinstance(h, Patch) for h in handles)
         balanced |= any(isinstance(h, Line2D) for h in handles)
     for ax in axes[0][1:]:

@@ -16,8 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
-from furuta_jax.linear import lqr
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
+from furuta_jax.disturbances import NoDisturbance, Sinusoids
+from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names, make_controller
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.rundir import fingerprint as run_fingerprint
@@ -34,7 +35,8 @@ AXIS_LABELS = {"phi1": r"arm angle $\varphi_1(0)$", "phi1dot": r"arm rate $\dot\
 DEFAULT_RANGES = {"phi1": (-math.pi, math.pi), "phi1dot": (-10.0, 10.0),
                   "phi2": (-math.pi / 2, math.pi / 2), "phi2dot": (-10.0, 10.0)}
 """Default axis ranges: the full arm circle, the upper half-plane of the pendulum, +-10 rad/s."""
-MAP_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
+MAP_CONTROLLERS = BUILTIN_CONTROLLERS
+"""The controllers of ``--controller all``; any registered name maps on its own."""
 CONTROLLER_CHOICES = MAP_CONTROLLERS + ("all",)
 DRAW_FIELDS = ("m2", "l1", "l2", "J1", "J2")
 """Fields varied by the Monte-Carlo draws (g is not a plant uncertainty)."""
@@ -131,20 +133,12 @@ def parse_ic(text: str, option: str = "--ic") -> tuple[float, float, float, floa
 
 
 @lru_cache(maxsize=32)
-def _lqr_gain() -> np.ndarray:
-    return np.asarray(lqr(paper.A, paper.B, paper.Q, paper.R)[0])
-
-
-@lru_cache(maxsize=32)
 def _controller(name: str, K: str = "printed", Omega: float = DEFAULT_OMEGA, assignment: str = "as_printed",
                 compensation: str = "consistent"):
-    # Controllers are immutable; the LQR design (an eager CARE solve, ~1 s) is done once.
+    # Controllers are immutable: one object per setting keeps the jit caches warm.
     if name == "ndo_smc":
-        return NdoSmc.paper(K=paper.K if K == "printed" else _lqr_gain(), Omega=Omega, assignment=assignment,
-                            compensation=compensation)
-    if name == "coupled_smc":
-        return CoupledSmc.paper()
-    return StateFeedback(K=jnp.asarray(_lqr_gain())).validate()
+        return make_controller(name, K=K, Omega=Omega, assignment=assignment, compensation=compensation)
+    return make_controller(name)
 
 
 def _fail(option: str, message: str) -> None:
@@ -234,8 +228,8 @@ class MapSpec:
                 _fail("--ic", f"needs one or more initial conditions of 4 numbers; got shape {ics.shape}")
             if not np.all(np.isfinite(ics)):
                 _fail("--ic", "initial conditions must be finite")
-        if self.controller not in CONTROLLER_CHOICES:
-            _fail("--controller", f"must be one of {list(CONTROLLER_CHOICES)}; got {self.controller!r}")
+        if self.controller not in controller_names() + ("all",):
+            _fail("--controller", f"must be one of {list(controller_names() + ('all',))}; got {self.controller!r}")
         if self.solver not in SOLVERS:
             _fail("--solver", f"must be one of {list(SOLVERS)}; got {self.solver!r}")
         if self.assignment not in ASSIGNMENTS:
@@ -290,13 +284,13 @@ class MapSpec:
 
     def sim_config(self) -> SimConfig:
         """The simulation settings (horizon, step, solver, disturbance switch)."""
-        config = SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver).validate()
-        return dataclasses.replace(config, disturbance=dataclasses.replace(config.disturbance, enabled=float(self.disturbance)))
+        return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver,
+                         disturbance=Sinusoids() if self.disturbance else NoDisturbance()).validate()
 
     def build_controller(self, name: str):
         """The controller ``name`` with this spec's settings (the same designs as ``reproduce``)."""
-        if name not in MAP_CONTROLLERS:
-            _fail("--controller", f"must be one of {list(MAP_CONTROLLERS)}; got {name!r}")
+        if name not in controller_names():
+            _fail("--controller", f"must be one of {list(controller_names())}; got {name!r}")
         if name == "ndo_smc":
             return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation)
         return _controller(name)
