@@ -1,10 +1,13 @@
 """Evaluate a controller configuration on user-given cases (``furuta-jax evaluate``).
 
-GAINS.json: ``{"p1", "p2", "p3", "p4", "c1", "c2", "gamma"}`` (required for the NDO-SMC)
-and optionally ``"K"`` (4 numbers), ``"Omega"``, ``"controller"`` (``"ndo_smc"``,
-``"coupled_smc"`` or ``"lqr"``), ``"assignment"``, ``"compensation"``. The metadata keys
-``history``, ``train``, ``heldout`` and ``config`` are ignored, so a tuning result
-can be passed as is; any other key is an error.
+GAINS.json: ``"controller"`` (``"ndo_smc"``, the default, ``"coupled_smc"`` or ``"lqr"``)
+and the keys that apply to it (``KEYS_BY_CONTROLLER``): for the NDO-SMC
+``{"p1", "p2", "p3", "p4", "c1", "c2", "gamma"}`` (required) and optionally ``"K"``
+(4 numbers), ``"Omega"``, ``"assignment"``, ``"compensation"``; for the LQR optionally
+``"K"``; the coupled SMC takes none (the paper's design). The metadata keys ``history``,
+``train``, ``heldout``, ``config``, ``schema_version`` and ``furuta_jax_version`` are
+ignored, so a tuning result can be passed as is; any other key, or one that does not
+apply to the chosen controller, is an error naming it.
 
 CASES.json: a list of ``{"ic": [4 numbers], "scale": {"m2": 1.5, ...}, "disturbance": bool}``;
 scale factors multiply the nominal plant parameters (missing: 1), ``disturbance``
@@ -13,6 +16,7 @@ defaults to true.
 
 from __future__ import annotations
 
+import reprlib
 from typing import Any, Mapping, Sequence
 
 import jax.numpy as jnp
@@ -24,26 +28,40 @@ from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import SimConfig, simulate_batch
 
-__all__ = ["CONTROLLERS", "GAIN_NAMES", "controller_from_gains", "parse_cases", "evaluate_cases"]
+__all__ = ["CONTROLLERS", "GAIN_NAMES", "KEYS_BY_CONTROLLER", "MAX_CASES", "controller_from_gains", "parse_cases",
+           "evaluate_cases"]
 
 CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
 GAIN_NAMES = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
 _OPTIONAL = ("K", "Omega", "controller", "assignment", "compensation")
-_METADATA = ("history", "train", "heldout", "config")
+_METADATA = ("history", "train", "heldout", "config", "schema_version", "furuta_jax_version")
+KEYS_BY_CONTROLLER = {
+    "ndo_smc": GAIN_NAMES + ("K", "Omega", "assignment", "compensation"),
+    "coupled_smc": (),
+    "lqr": ("K",),
+}
+"""Gains-file keys (besides ``controller`` and the metadata) that apply to each controller."""
+MAX_CASES = 1_000_000
+"""Most cases one ``evaluate`` run takes."""
+
+
+def _show(value: Any) -> str:
+    """A short repr of ``value`` for messages (deep or long values are abbreviated)."""
+    return reprlib.repr(value)
 
 
 def _number(name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a number; got {value!r}")
+        raise ValueError(f"{name} must be a number; got {_show(value)}")
     return float(value)
 
 
 def _vector4(name: str, value: Any) -> np.ndarray:
     if not isinstance(value, (list, tuple)) or len(value) != 4:
-        raise ValueError(f"{name} must be a list of 4 numbers; got {value!r}")
+        raise ValueError(f"{name} must be a list of 4 numbers; got {_show(value)}")
     out = np.array([_number(f"{name}[{i}]", v) for i, v in enumerate(value)])
     if not np.all(np.isfinite(out)):
-        raise ValueError(f"{name} must be 4 finite numbers; got {value!r}")
+        raise ValueError(f"{name} must be 4 finite numbers; got {_show(value)}")
     return out
 
 
@@ -51,12 +69,17 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
     """Build a controller from a GAINS.json mapping (see module docstring)."""
     if not isinstance(gains, Mapping):
         raise ValueError("gains must be a JSON object")
-    unknown = sorted(set(gains) - set(GAIN_NAMES) - set(_OPTIONAL) - set(_METADATA))
-    if unknown:
-        raise ValueError(f"gains: unknown key(s) {unknown}; allowed: {list(GAIN_NAMES + _OPTIONAL)} (+ metadata {list(_METADATA)})")
     kind = gains.get("controller", "ndo_smc")
-    if kind not in CONTROLLERS:
-        raise ValueError(f"controller must be one of {list(CONTROLLERS)}; got {kind!r}")
+    if not isinstance(kind, str) or kind not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {list(CONTROLLERS)}; got {_show(kind)}")
+    allowed = KEYS_BY_CONTROLLER[kind]
+    unknown = sorted(str(k) for k in set(gains) - set(GAIN_NAMES) - set(_OPTIONAL) - set(_METADATA))
+    if unknown:
+        raise ValueError(f"unknown key(s) {unknown}; allowed: {list(GAIN_NAMES + _OPTIONAL)} (+ metadata {list(_METADATA)})")
+    foreign = sorted(k for k in gains if k not in allowed and k != "controller" and k not in _METADATA)
+    if foreign:
+        raise ValueError(f"key(s) {foreign} do not apply to the {kind} controller; it takes "
+                         f"{list(allowed) if allowed else 'no gains (the paper design)'}")
     K = _vector4("K", gains["K"]) if "K" in gains else None
     if kind == "coupled_smc":
         return CoupledSmc.paper(nominal)
@@ -64,11 +87,11 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
         return StateFeedback(K=jnp.asarray(K)).validate() if K is not None else StateFeedback.lqr()
     missing = [k for k in GAIN_NAMES if k not in gains]
     if missing:
-        raise ValueError(f"gains: missing key(s) {missing} (required for the ndo_smc controller)")
+        raise ValueError(f"missing key(s) {missing} (required for the ndo_smc controller)")
     values = {k: _number(k, gains[k]) for k in GAIN_NAMES}
     for key, allowed in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
         if key in gains and gains[key] not in allowed:
-            raise ValueError(f"{key} must be one of {list(allowed)}; got {gains[key]!r}")
+            raise ValueError(f"{key} must be one of {list(allowed)}; got {_show(gains[key])}")
     return NdoSmc.paper(
         K=K,
         p=[values["p1"], values["p2"], values["p3"], values["p4"]],
@@ -84,12 +107,14 @@ def parse_cases(cases: Any, nominal: FurutaParams | None = None):
     nominal = FurutaParams.paper() if nominal is None else nominal
     if not isinstance(cases, list) or not cases:
         raise ValueError("cases must be a non-empty JSON list of objects")
+    if len(cases) > MAX_CASES:
+        raise ValueError(f"at most {MAX_CASES} cases per run; got {len(cases)}")
     z0, scales, dist = [], {f: [] for f in FIELDS}, []
     for i, case in enumerate(cases):
         where = f"cases[{i}]"
         if not isinstance(case, Mapping):
             raise ValueError(f"{where} must be an object with keys ic, scale, disturbance")
-        unknown = sorted(set(case) - {"ic", "scale", "disturbance"})
+        unknown = sorted(str(k) for k in set(case) - {"ic", "scale", "disturbance"})
         if unknown:
             raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: ['ic', 'scale', 'disturbance']")
         if "ic" not in case:
@@ -98,7 +123,7 @@ def parse_cases(cases: Any, nominal: FurutaParams | None = None):
         scale = case.get("scale", {})
         if not isinstance(scale, Mapping):
             raise ValueError(f"{where}.scale must be an object like {{\"m2\": 1.5}}")
-        bad = sorted(set(scale) - set(FIELDS))
+        bad = sorted(str(k) for k in set(scale) - set(FIELDS))
         if bad:
             raise ValueError(f"{where}.scale: unknown field(s) {bad}; allowed: {list(FIELDS)}")
         for f in FIELDS:
@@ -108,20 +133,25 @@ def parse_cases(cases: Any, nominal: FurutaParams | None = None):
             scales[f].append(v)
         d = case.get("disturbance", True)
         if not isinstance(d, bool):
-            raise ValueError(f"{where}.disturbance must be true or false; got {d!r}")
+            raise ValueError(f"{where}.disturbance must be true or false; got {_show(d)}")
         dist.append(1.0 if d else 0.0)
     params = FurutaParams(**{f: getattr(nominal, f) * np.array(scales[f]) for f in FIELDS})
     return params, np.array(z0), np.array(dist)
 
 
+RECORD_KEYS = ("status", "t_event", "phi1", "phi2", "max_abs_u", "effort", "chattering")
+"""Keys of one result record (see :func:`furuta_jax.metrics.result_records`)."""
+
+
 def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimConfig = SimConfig(), *, dtype=jnp.float64):
     """Run every case (one vmapped call) and return one record per case, in order.
 
-    Each record: ``{"status", "t_event", "phi1": {...}, "phi2": {...}, "max_abs_u"}``.
+    Each record: ``status``, ``t_event`` (s or None), ``phi1`` and ``phi2`` (IAE, ITAE, ISE,
+    ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s).
     """
     params, z0, dist = parse_cases(cases)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
     result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))
     from furuta_jax.metrics import result_records
 
-    return [{k: r[k] for k in ("status", "t_event", "phi1", "phi2", "max_abs_u")} for r in result_records(result)]
+    return [{k: r[k] for k in RECORD_KEYS} for r in result_records(result)]
