@@ -468,14 +468,18 @@ def option_names(message: str, command: str) -> str:
 
     Messages that already start with an option (``--gains: ...``) are returned unchanged. A field
     is replaced where it is the subject (at the start or after ``: `` / ``; ``); ``t_final`` and
-    ``dt`` also within formulas such as ``t_final / dt``.
+    ``dt`` and names with an underscore (``train_seed``) anywhere; ``weights.phi1`` becomes ``--weight phi1``.
     """
     if message.startswith("-"):
         return message
     names = {**_FIELD_OPTIONS, **_COMMAND_FIELDS.get(command, {})}
     alt = "|".join(sorted(map(re.escape, names), key=len, reverse=True))
     message = re.sub(rf"(^|: |; )({alt})(?![\w\-\[.(])", lambda m: m.group(1) + names[m.group(2)], message)
-    message = re.sub(r"(?<![\w\-.])(t_final|dt)(?![\w\-\[(])", lambda m: names[m.group(1)], message)
+    anywhere = "|".join(sorted((re.escape(k) for k in names if "_" in k or k == "dt"), key=len, reverse=True))
+    message = re.sub(rf"(?<![\w\-.])({anywhere})(?![\w\-\[(])", lambda m: names[m.group(1)], message)
+    message = re.sub(r"(?<![\w\-.])weights\.(phi1|phi2|effort|chattering)\b", r"--weight \1", message)
+    if command == "tune" and message.startswith("unknown gain name"):
+        message = "--tune: " + message
     return message
 
 
@@ -704,7 +708,9 @@ def _run(argv: list[str], interrupts: _Interrupts) -> int:
     interrupts.command = command
     try:
         full, settings, _path = _with_config(parser, argv)
-        args = parser.parse_args(full)
+        args, extras = parser.parse_known_args(full)
+        if extras:  # reported by the sub-command's parser: "furuta-jax map: error: ..."
+            _subparser(parser, args.command).error(f"unrecognized arguments: {' '.join(extras)}")
     except SystemExit as e:  # --help / --version (0) or a usage error (2, message already printed)
         return int(e.code or 0) if not isinstance(e.code, str) else 2
     args.settings = settings
