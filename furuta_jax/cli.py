@@ -80,11 +80,21 @@ def _integer(option: str, lo: int | None = None, hi: int | None = None) -> Calla
         except ValueError:
             raise argparse.ArgumentTypeError(f"{option} must be an integer; got {text!r}") from None
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            span = f">= {lo}" if hi is None else (f"<= {hi}" if lo is None else f"in [{lo}, {hi}]")
+            span = f">= {lo}" if hi is None else (f"<= {hi}" if lo is None else f">= {lo} and <= {hi}")
             raise argparse.ArgumentTypeError(f"{option} must be an integer {span}; got {value}")
         return value
 
     parse.__name__ = "integer"
+    return parse
+
+
+def _choice(option: str, allowed: Sequence[str]) -> Callable[[str], str]:
+    def parse(text: str) -> str:
+        if text not in allowed:
+            raise argparse.ArgumentTypeError(f"{option} must be one of {list(allowed)}; got {text!r}")
+        return text
+
+    parse.__name__ = "choice"
     return parse
 
 
@@ -196,7 +206,7 @@ def _add_map_parser(sub) -> None:
     mp.add_argument("--fixed", action="append", metavar="NAME=VALUE", help="value of a non-axis state in rad or rad/s (default 0), repeatable")
     mp.add_argument("--grid", default="128", metavar="N", help=f"points per axis, N or NX,NY, 2 to {MAX_GRID} each (default: 128)")
     mp.add_argument("--ic", action="append", metavar="IC",
-                    help="evaluate this IC list instead of a grid: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (repeatable)")
+                    help="evaluate this IC list instead of a grid: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (repeatable; default: the grid)")
     mp.add_argument("--controller", choices=CONTROLLER_CHOICES, default="ndo_smc", help="controller (default: ndo_smc)")
     mp.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     mp.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
@@ -212,7 +222,7 @@ def _add_map_parser(sub) -> None:
     mp.add_argument("--batch-size", "--chunk-size", dest="batch_size", type=_integer("--batch-size", 1), default=None, metavar="N",
                     help=f"simulations (points x draws) per batch, the unit of --resume (default: {DEFAULT_CHUNK} per CPU "
                          f"device, {DEFAULT_CHUNK_ACCELERATOR} per GPU; --chunk-size is an alias)")
-    mp.add_argument("--resume", action="store_true", help="continue from the finished batches in DIR")
+    mp.add_argument("--resume", action="store_true", help="continue from the finished batches in DIR (default: start afresh)")
 
 
 def _add_tune_parser(sub) -> None:
@@ -225,17 +235,17 @@ def _add_tune_parser(sub) -> None:
                                     "comparison.md and loss.png into DIR. Settings: --config (TOML or JSON; option names "
                                     "or tuning.TuneConfig keys), then flags.")
     _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
-    tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json (only --steps may change)")
+    tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json; only --steps and --checkpoint-every may change (default: start afresh)")
     tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
                                                     "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")
     tp.add_argument("--K", choices=("printed", "lqr"), help="starting sliding surface (default: printed)")
     tp.add_argument("--steps", type=_integer("--steps", 1, MAX_TUNE_STEPS), metavar="N", help="optimiser steps (default: 50)")
     tp.add_argument("--learning-rate", "--lr", dest="learning_rate", type=_number("--learning-rate"), metavar="X",
                     help="learning rate in log-gain units per step, > 0 (default: 0.05; --lr is an alias)")
-    tp.add_argument("--optimizer", choices=OPTIMIZERS, help="optimiser (default: adam)")
-    tp.add_argument("--schedule", choices=SCHEDULES, help="learning-rate schedule (default: constant)")
+    tp.add_argument("--optimizer", type=_choice("--optimizer", OPTIMIZERS), metavar="NAME", help=f"optimiser: one of {', '.join(OPTIMIZERS)} (default: adam)")
+    tp.add_argument("--schedule", type=_choice("--schedule", SCHEDULES), metavar="NAME", help=f"learning-rate schedule: one of {', '.join(SCHEDULES)} (default: constant)")
     tp.add_argument("--clip", type=_number("--clip"), metavar="X", help="clip_by_global_norm threshold, > 0 (default: 10)")
-    tp.add_argument("--grad-mode", choices=GRAD_MODES, help="differentiation mode (default: reverse)")
+    tp.add_argument("--grad-mode", type=_choice("--grad-mode", GRAD_MODES), metavar="NAME", help=f"differentiation mode: one of {', '.join(GRAD_MODES)} (default: reverse)")
     tp.add_argument("--weight", action="append", metavar="NAME=X",
                     help="objective weight: phi1, phi2 (> 0), effort, chattering (>= 0); repeatable (default: phi1=1, phi2=1)")
     tp.add_argument("--penalty", type=_number("--penalty"), metavar="X", help="loss of a failed case, > 0 (default: 1e4)")
@@ -324,7 +334,8 @@ def _config_tokens(command: str, sub: argparse.ArgumentParser, settings: Mapping
             continue
         action = actions.get(key)
         if action is None:
-            allowed = sorted({a.option_strings[0][2:] for a in actions.values()} | fields)
+            options = {a.option_strings[0][2:] for a in actions.values()}
+            allowed = sorted(options | (fields - {o.replace("-", "_") for o in options}))
             raise CliError(f"--config: unknown setting(s) [{str(raw)!r}] in {path}; allowed: {allowed}")
         option = action.option_strings[0]
         if isinstance(action, (argparse._StoreTrueAction, argparse._VersionAction)):
@@ -422,7 +433,7 @@ def check_horizon(t_final: float, dt: float) -> int:
     n = t_final / dt
     if not math.isfinite(n) or n > MAX_STEPS:
         raise CliError(f"--t-final: {t_final:g} s at --dt {dt:g} s is {n:.3g} steps; at most {MAX_STEPS} steps "
-                       f"(t_final / dt) are allowed: shorten --t-final or raise --dt")
+                       f"(--t-final / --dt) are allowed: shorten --t-final or raise --dt")
     return int(round(n))
 
 
@@ -654,8 +665,18 @@ class _Interrupts:
             self.seen = True
             raise KeyboardInterrupt
 
+        previous_hook = sys.unraisablehook
+
+        def unraisable(info):
+            # A Ctrl-C that lands in a callback whose exceptions Python ignores (e.g. JAX's gc
+            # callback) would be printed as "Exception ignored" and lost: end the process instead.
+            if info.exc_type is not None and issubclass(info.exc_type, KeyboardInterrupt):
+                _hard_exit(130, _interrupted_message(self.command))
+            previous_hook(info)
+
         try:
             signal.signal(signal.SIGINT, handler)
+            sys.unraisablehook = unraisable
             r, w = socket.socketpair()
             w.setblocking(False)
             signal.set_wakeup_fd(w.fileno(), warn_on_full_buffer=False)
