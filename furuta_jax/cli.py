@@ -574,11 +574,31 @@ def _map(args) -> None:
                        f"simulations; at most {MAX_SIMULATIONS}")
     _precheck([spec.build_controller(name) for name in spec.controller_names()], config)
     check_out(args.out, kind="dir")
+    if args.resume:
+        _check_map_resume(spec, Path(args.out))
     log = _log(args)
     summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log)
     fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
     if summary["written"]:  # several hosts: process 0 writes
         log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
+
+
+def _check_map_resume(spec, out: Path) -> None:
+    """Refuse ``--resume`` onto batches of another configuration now, before any progress line."""
+    import json
+
+    resolved = spec.resolved()
+    for name in spec.controller_names():
+        meta = out / name / "chunks" / "meta.json"
+        if not meta.is_file():
+            continue
+        try:
+            old = json.loads(meta.read_text(encoding="utf-8")).get("fingerprint")
+        except (OSError, ValueError, AttributeError):
+            continue  # unreadable: the map's own check decides
+        if old != resolved.fingerprint(name):
+            raise CliError(f"--resume: the batches in {meta.parent} were computed with another configuration; "
+                           f"rerun without --resume or with the same options")
 
 
 _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "learning_rate", "optimizer": "optimizer",

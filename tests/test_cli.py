@@ -309,3 +309,7 @@ def test_map_writes_stamped_summary(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["schema_version"] == 1 and "furuta_jax_version" in summary
     assert (out / "summary.json").stat().st_mode & 0o777 == 0o666 & ~_umask()
+    # --resume onto batches of another configuration: one line, before any progress line
+    code = main(["map", "--out", str(out), "--controller", "lqr", "--grid", "2", "--t-final", "0.1", "--resume"])
+    err = _one_line_error(capsys, code, "--resume: the batches in")
+    assert err.startswith("furuta-jax map: error: ")
