@@ -17,8 +17,9 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-__all__ = ["main", "build_parser", "sim_config", "load_settings", "check_out", "MAX_STEPS", "MAX_GRID",
-           "MAX_SIMULATIONS", "MAX_TUNE_CASES"]
+__all__ = ["main", "build_parser", "sim_config", "check_horizon", "check_out", "load_settings", "option_names",
+           "CliError", "COMMANDS", "MAX_STEPS", "MAX_GRID", "MAX_SIMULATIONS", "MAX_TUNE_CASES", "MAX_TUNE_STEPS",
+           "MAX_PARAM_SAMPLES"]
 
 PROG = "furuta-jax"
 
@@ -645,7 +646,14 @@ def _tune_config(args):
     weights = _weights(args.weight)
     if weights:
         flags["weights"] = {**base.weights, **weights}
-    return TuneConfig.from_dict({**base.as_dict(), **flags}, where="flags")
+    cfg = TuneConfig.from_dict({**base.as_dict(), **flags}, where="flags")
+    for option, value, cap in (("--steps", cfg.steps, MAX_TUNE_STEPS), ("--train-cases", cfg.train_cases, MAX_TUNE_CASES),
+                               ("--heldout-cases", cfg.heldout_cases, MAX_TUNE_CASES), ("--map-grid", cfg.map_grid, MAX_GRID),
+                               ("--train-cases", cfg.hard_train_cases, MAX_TUNE_CASES),
+                               ("--heldout-cases", cfg.hard_heldout_cases, MAX_TUNE_CASES)):
+        if value > cap:  # the same caps as the flags, for values from --config or --resume
+            raise CliError(f"{option} must be at most {cap}; got {value}")
+    return cfg
 
 
 def _tune(args) -> None:
@@ -661,6 +669,7 @@ def _tune(args) -> None:
 
 
 COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune}
+"""Command name -> function running it on the parsed arguments."""
 
 
 # ----------------------------------------------------------------------------- Ctrl-C
@@ -777,6 +786,10 @@ def _run(argv: list[str], interrupts: _Interrupts) -> int:
     except RecursionError:
         print(f"{sub.prog}: error: input nested too deeply", file=sys.stderr, flush=True)
         return 2
+    except Exception as e:  # a Ctrl-C that a library turned into another exception is still an interrupt
+        if interrupts.seen:
+            raise KeyboardInterrupt from e
+        raise
     if interrupts.seen:  # a Ctrl-C that some library swallowed (e.g. inside a gc callback) still ends with 130
         raise KeyboardInterrupt
     return 0

@@ -28,8 +28,8 @@ from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import SimConfig, simulate_batch
 
-__all__ = ["CONTROLLERS", "GAIN_NAMES", "KEYS_BY_CONTROLLER", "MAX_CASES", "controller_from_gains", "parse_cases",
-           "evaluate_cases"]
+__all__ = ["CONTROLLERS", "GAIN_NAMES", "KEYS_BY_CONTROLLER", "MAX_CASES", "RECORD_KEYS", "controller_from_gains",
+           "parse_cases", "evaluate_cases", "json_safe"]
 
 CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
 GAIN_NAMES = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -147,11 +147,23 @@ def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimCo
     """Run every case (one vmapped call) and return one record per case, in order.
 
     Each record: ``status``, ``t_event`` (s or None), ``phi1`` and ``phi2`` (IAE, ITAE, ISE,
-    ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s).
+    ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s); values that
+    are not finite (a ``nonfinite`` run) are ``None``.
     """
     params, z0, dist = parse_cases(cases)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
     result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))
     from furuta_jax.metrics import result_records
 
-    return [{k: r[k] for k in RECORD_KEYS} for r in result_records(result)]
+    return [json_safe({k: r[k] for k in RECORD_KEYS}) for r in result_records(result)]
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every non-finite float (NaN, inf of a non-finite run) replaced by ``None``."""
+    if isinstance(value, float):
+        return value if np.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    return value

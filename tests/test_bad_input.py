@@ -42,6 +42,8 @@ FILES = {  # name -> file content (str: UTF-8 text, bytes: raw)
     "weights.toml": "[weights]\nphi1 = 0\n",
     "stepz.toml": "stepz = 3\n",
     "chunk.toml": "chunk = 7\nt_final = 1\n",
+    "steps.toml": "steps = 100000000\n",
+    "stepsstr.toml": 'steps = "many"\n',
     "gains_list.json": json.dumps([GAINS]),
     "gains_kappa.json": json.dumps(dict(GAINS, kappa=1)),
     "gains_gamma.json": json.dumps(dict(GAINS, gamma=1.5)),
@@ -286,6 +288,8 @@ TABLE = [
     (T + ["--config", "{chunk.toml}"], "--chunk-steps"),
     (T + ["--config", "{tfinalbig.toml}"], "--t-final"),
     (T + ["--config", "{deep.json}"], "--config"),
+    (T + ["--config", "{steps.toml}"], "--steps"),
+    (T + ["--config", "{stepsstr.toml}"], "--steps"),
 ]
 
 

@@ -313,3 +313,11 @@ def test_map_writes_stamped_summary(tmp_path, capsys):
     code = main(["map", "--out", str(out), "--controller", "lqr", "--grid", "2", "--t-final", "0.1", "--resume"])
     err = _one_line_error(capsys, code, "--resume: the batches in")
     assert err.startswith("furuta-jax map: error: ")
+
+
+def test_nonfinite_metrics_become_null():
+    from furuta_jax.evaluate import json_safe
+
+    rec = {"status": "nonfinite", "t_event": 0.1, "phi1": {"IAE": float("nan")}, "max_abs_u": float("inf"), "x": [1.0, float("-inf")]}
+    assert json_safe(rec) == {"status": "nonfinite", "t_event": 0.1, "phi1": {"IAE": None}, "max_abs_u": None, "x": [1.0, None]}
+    json.dumps(json_safe(rec), allow_nan=False)
