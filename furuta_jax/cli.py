@@ -4,7 +4,9 @@ Every command takes the same simulation options where they apply (``--t-final``,
 ``--solver``, ``--dtype``, ``--seed``, ``--config``, ``--no-progress``), with the same
 meanings and defaults. Bad input ends with one line on stderr,
 ``furuta-jax <command>: error: <message naming the option>``, and exit status 2, before
-any simulation runs; Ctrl-C ends with exit status 130.
+any simulation runs; an output that cannot be written ends with 1; Ctrl-C (also during an
+XLA compilation) ends with 130. Every JSON object written carries ``schema_version`` and
+``furuta_jax_version`` (:func:`furuta_jax.io.stamped`).
 """
 
 from __future__ import annotations
