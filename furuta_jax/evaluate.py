@@ -22,9 +22,9 @@ from typing import Any, Mapping, Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax import paper
-from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.observer import ASSIGNMENTS
+from furuta_jax.registry import controller_names, make_controller
 from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import SimConfig, simulate_batch
 
@@ -70,8 +70,11 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
     if not isinstance(gains, Mapping):
         raise ValueError("gains must be a JSON object")
     kind = gains.get("controller", "ndo_smc")
-    if not isinstance(kind, str) or kind not in CONTROLLERS:
-        raise ValueError(f"controller must be one of {list(CONTROLLERS)}; got {_show(kind)}")
+    if not isinstance(kind, str) or kind not in controller_names():
+        raise ValueError(f"controller must be one of {list(controller_names())}; got {_show(kind)}")
+    if kind not in KEYS_BY_CONTROLLER:  # registered by the user: the gains file holds its options
+        options = {k: v for k, v in gains.items() if k != "controller" and k not in _METADATA}
+        return make_controller(kind, **options)
     allowed = KEYS_BY_CONTROLLER[kind]
     unknown = sorted(str(k) for k in set(gains) - set(GAIN_NAMES) - set(_OPTIONAL) - set(_METADATA))
     if unknown:
@@ -82,9 +85,9 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
                          f"{list(allowed) if allowed else 'no gains (the paper design)'}")
     K = _vector4("K", gains["K"]) if "K" in gains else None
     if kind == "coupled_smc":
-        return CoupledSmc.paper(nominal)
+        return make_controller(kind, params=nominal)
     if kind == "lqr":
-        return StateFeedback(K=jnp.asarray(K)).validate() if K is not None else StateFeedback.lqr()
+        return make_controller(kind, K=K)
     missing = [k for k in GAIN_NAMES if k not in gains]
     if missing:
         raise ValueError(f"missing key(s) {missing} (required for the ndo_smc controller)")
@@ -92,8 +95,8 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
     for key, allowed in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
         if key in gains and gains[key] not in allowed:
             raise ValueError(f"{key} must be one of {list(allowed)}; got {_show(gains[key])}")
-    return NdoSmc.paper(
-        K=K,
+    return make_controller(
+        kind, K=K,
         p=[values["p1"], values["p2"], values["p3"], values["p4"]],
         c1=values["c1"], c2=values["c2"], gamma=values["gamma"],
         Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),

@@ -48,6 +48,8 @@ class ReproduceOptions:
         disturbance: apply the paper's external disturbances.
         record_dt: sampling interval of the plotted trajectories (s).
         sensitivity: also compute the interpretation-choice sensitivity table.
+        extra_controllers: further registered controller names (``furuta_jax.registry``)
+            simulated on the same cases and added to Table 1 (built with their defaults).
     """
 
     t_final: float = 20.0
@@ -60,6 +62,7 @@ class ReproduceOptions:
     disturbance: bool = True
     record_dt: float = 0.01
     sensitivity: bool = True
+    extra_controllers: tuple[str, ...] = ()
 
     def config(self, record: bool = False) -> SimConfig:
         save_every = max(1, int(round(self.record_dt / self.dt))) if record else None
@@ -74,7 +77,8 @@ class ReproduceOptions:
 
     def controllers(self) -> dict[str, Any]:
         ndo = dict(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
-        return {name: make_controller(name, **(ndo if name == "ndo_smc" else {})) for name in BUILTIN_CONTROLLERS}
+        names = BUILTIN_CONTROLLERS + tuple(n for n in self.extra_controllers if n not in BUILTIN_CONTROLLERS)
+        return {name: make_controller(name, **(ndo if name == "ndo_smc" else {})) for name in names}
 
 
 def _ics() -> np.ndarray:
@@ -121,7 +125,7 @@ def _table_markdown(rows) -> str:
     head = ["controller", "IC", "status"] + [f"{a} {n}" for a in ("phi1", "phi2") for n in INDEX_NAMES]
     lines = []
     for r in rows:
-        label = CONTROLLER_LABELS[r["controller"]]
+        label = controller_label(r["controller"])
         vals = [r[a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
         lines.append([f"{label} (ours)", r["ic"], r["status"], *(_fmt(v) for v in vals)])
         if r["paper"]:
@@ -154,7 +158,8 @@ def _lumped(opts: ReproduceOptions, traj, controller) -> np.ndarray:
     scale = 1.0 if opts.disturbance else 0.0
 
     def one(t, z, u):
-        zdot = dynamics(plant, z, u) + scale * dist(t)
+        d = scale * dist(t)
+        zdot = dynamics(plant, z, u) + jnp.stack([0.0 * d[0], d[0], 0.0 * d[0], d[1]])
         return lumped_disturbance(zdot, z, u, controller.A, controller.B)
 
     return np.asarray(jax.vmap(one)(jnp.asarray(traj.t), jnp.asarray(traj.z), jnp.asarray(traj.u)))
@@ -184,7 +189,7 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
         fig, axes = subplots(4, 1, figsize=(8, 9), sharex=True)
         for name, style in styles.items():
             tr, t_event = traj(name, i)
-            label = f"{CONTROLLER_LABELS[name]} ({status[(name, ic)]['status']})"
+            label = f"{controller_label(name)} ({status[(name, ic)]['status']})"
             for ax, y in zip(axes, (tr.z[:, 0], tr.z[:, 2], tr.u, tr.sigma)):
                 ax.plot(tr.t, y, label=label, **style)
             if t_event is not None:
@@ -232,7 +237,7 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
             tr, _ = traj(name, i)
             for j, (a, b, xl, yl) in enumerate(((0, 1, "phi1 (rad)", "phi1dot (rad/s)"), (2, 3, "phi2 (rad)", "phi2dot (rad/s)"))):
                 ax = axes[i, j]
-                ax.plot(tr.z[:, a], tr.z[:, b], label=CONTROLLER_LABELS[name], **style)
+                ax.plot(tr.z[:, a], tr.z[:, b], label=controller_label(name), **style)
                 ax.plot(tr.z[0, a], tr.z[0, b], "o", color=style["color"])
                 ax.set_xlabel(xl)
                 ax.set_ylabel(yl)

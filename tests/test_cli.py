@@ -129,7 +129,7 @@ def test_cli_bad_flags_and_files(tmp_path, capsys):
     c = _write(tmp_path, "c.json", [{"ic": [0, 0, 0, 0]}])
     _one_line_error(capsys, main(["evaluate", "--gains", g, "--cases", c, "--out", "o.json", "--dt", "0"]), "--dt must be finite and > 0")
     _one_line_error(capsys, main(["evaluate", "--gains", g, "--cases", c, "--out", "o.json", "--solver", "rk4", "--dt", "1e-3"]),
-                    "--dt must be below about")
+                    "--dt must be at most")
     _one_line_error(capsys, main(["evaluate", "--gains", str(tmp_path / "none.json"), "--cases", c, "--out", "o.json"]), "file not found")
     (tmp_path / "bad.json").write_text("{not json")
     _one_line_error(capsys, main(["evaluate", "--gains", str(tmp_path / "bad.json"), "--cases", c, "--out", "o.json"]), "not valid JSON")
@@ -177,7 +177,8 @@ def test_version(capsys):
 
 
 def test_every_command_has_the_shared_options():
-    from furuta_jax.cli import _subparser, build_parser
+    from furuta_jax.cli import build_parser
+    from furuta_jax.cli.options import _subparser
 
     parser = build_parser()
     shared = {"--out", "--config", "--t-final", "--dt", "--no-progress"}
@@ -201,7 +202,8 @@ def test_every_command_has_the_shared_options():
 
 
 def _parse(argv):
-    from furuta_jax.cli import _with_config, build_parser
+    from furuta_jax.cli import build_parser
+    from furuta_jax.cli.options import _with_config
 
     parser = build_parser()
     full, settings, _ = _with_config(parser, argv)
@@ -221,7 +223,7 @@ def test_config_keys_are_option_names_and_flags_override(tmp_path):
 
 
 def test_tune_config_mixes_option_names_and_tune_config_keys(tmp_path):
-    from furuta_jax.cli import _tune_config
+    from furuta_jax.cli.commands import _tune_config
 
     cfg = tmp_path / "tune.toml"
     cfg.write_text('seed = 5\nsteps = 3\nchunk-steps = 500\nt_final = 1.0\nfinal_lr_ratio = 0.5\n[weights]\neffort = 0.1\n')

@@ -69,3 +69,52 @@ def test_registry_rejects_unknown_names_and_options():
         fj.make_controller("pid")
     with pytest.raises(ValueError, match="unknown option"):
         fj.make_controller("pendulum_pd", ki=1.0)
+
+
+def test_evaluate_path_takes_a_registered_controller(tmp_path, capsys):
+    from furuta_jax import cli
+    from furuta_jax.evaluate import controller_from_gains, evaluate_cases
+
+    ctrl = controller_from_gains({"controller": "pendulum_pd", "kp": 2.5})
+    assert ctrl == PendulumPD(kp=2.5)
+    cases = [{"ic": [0.0, 0.0, 0.05, 0.0]}, {"ic": [0.0, 0.0, -0.05, 0.0], "scale": {"m2": 1.2}}]
+    records = evaluate_cases(ctrl, cases, CFG)
+    assert [r["status"] for r in records] and all(np.isfinite(r["phi2"]["ITSE"]) for r in records)
+    (tmp_path / "g.json").write_text('{"controller": "pendulum_pd", "kd": 0.3}')
+    (tmp_path / "c.json").write_text('[{"ic": [0, 0, 0.05, 0]}]')
+    rc = cli.main(["evaluate", "--gains", str(tmp_path / "g.json"), "--cases", str(tmp_path / "c.json"),
+                   "--out", str(tmp_path / "out.json"), "--t-final", "0.2", "--no-progress"])
+    assert rc == 0, capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown option"):
+        controller_from_gains({"controller": "pendulum_pd", "p1": 5.0})
+
+
+def test_map_path_takes_a_registered_controller_and_a_disturbance():
+    from furuta_jax import maps
+
+    spec = maps.MapSpec(axes=("phi2", "phi2dot"), grid=2, t_final=0.2, controller="pendulum_pd")
+    with_step = maps.compute_map(spec, "pendulum_pd", progress=False, disturbance=Step(size=3.0))
+    without = maps.compute_map(spec, "pendulum_pd", progress=False, disturbance=fj.NoDisturbance())
+    assert with_step.status.size == 4
+    assert not np.allclose(with_step.itse, without.itse)
+
+
+def test_tune_objective_takes_a_user_controller_and_disturbance(nominal):
+    from tuning.objective import Cases, Weights, case_losses
+
+    z0 = jnp.array([[0.0, 0.0, 0.05, 0.0], [0.0, 0.0, -0.03, 0.0]])
+    params = jax.tree_util.tree_map(lambda a: jnp.full((2,), a), nominal)
+    cases = Cases(params, z0, jnp.ones(2))
+    loss, J, res = jax.jit(lambda c: case_losses(c, cases, CFG, Weights()))(PendulumPD())
+    off = case_losses(PendulumPD(), cases._replace(disturbance=jnp.zeros(2)), CFG, Weights())[1]
+    assert loss.shape == (2,) and np.all(np.asarray(J) != np.asarray(off))
+    g = jax.grad(lambda c: jnp.mean(case_losses(c, cases, CFG, Weights())[1]))(PendulumPD())
+    assert np.isfinite(float(g.kd))
+
+
+def test_reproduce_table_takes_a_registered_controller():
+    from furuta_jax.reproduce import ReproduceOptions, table1
+
+    rows, results = table1(ReproduceOptions(t_final=0.2, extra_controllers=("pendulum_pd",), sensitivity=False))
+    mine = [r for r in rows if r["controller"] == "pendulum_pd"]
+    assert [r["ic"] for r in mine] == ["IC1", "IC2"] and "pendulum_pd" in results

@@ -239,15 +239,15 @@ def _run(args, capsys):
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--weight", "phi1=0"], "weights.phi1 must be > 0"),
-    (["--weight", "phi2=-1"], "weights.phi2 must be > 0"),
-    (["--weight", "effort=-0.5"], "weights.effort must be >= 0"),
+    (["--weight", "phi1=0"], "--weight phi1 must be > 0"),
+    (["--weight", "phi2=-1"], "--weight phi2 must be > 0"),
+    (["--weight", "effort=-0.5"], "--weight effort must be >= 0"),
     (["--weight", "speed=1"], "--weight must be NAME=VALUE"),
     (["--penalty", "0"], "penalty must be"),
     (["--steps", "0"], "steps must be an integer >= 1"),
     (["--steps", "-3"], "steps must be an integer >= 1"),
-    (["--lr", "0"], "learning_rate must be a finite number > 0"),
-    (["--lr", "-0.1"], "learning_rate must be a finite number > 0"),
+    (["--lr", "0"], "--learning-rate must be finite and > 0"),
+    (["--lr", "-0.1"], "--learning-rate must be finite and > 0"),
     (["--tune", "p1,c3"], "unknown gain name 'c3'"),
     (["--config", "/nonexistent/tune.json"], "file not found"),
     (["--config", "/nonexistent/tune.toml"], "file not found"),
@@ -266,10 +266,10 @@ def test_tune_cli_bad_input(tmp_path, capsys, extra, message):
     ("bad.toml", "steps = = 3", "not valid TOML"),
     ("list.json", "[1, 2]", "must hold an object"),
     ("keys.toml", "stepz = 3", "unknown setting(s) ['stepz']"),
-    ("lr.toml", "learning_rate = -1.0", "learning_rate must be"),
+    ("lr.toml", "learning_rate = -1.0", "--learning-rate must be"),
     ("hard.json", '{"hard_cases": {"phi3_max": 1}}', "hard_cases: unknown key(s) ['phi3_max']"),
     ("tune.json", '{"tune": ["p1", "K9"]}', "unknown gain name 'K9'"),
-    ("weights.json", '{"weights": {"phi1": 0}}', "weights.phi1 must be > 0"),
+    ("weights.json", '{"weights": {"phi1": 0}}', "--weight phi1 must be > 0"),
 ])
 def test_tune_cli_bad_config_file(tmp_path, capsys, name, text, message):
     path = tmp_path / name

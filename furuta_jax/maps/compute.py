@@ -19,7 +19,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax.maps.spec import MAP_CONTROLLERS, MapSpec, _fail
+from furuta_jax.disturbances import Disturbance
+from furuta_jax.rundir import fingerprint
+from furuta_jax.maps.spec import MapSpec
 from furuta_jax.maps.store import CHUNK_ARRAYS, ChunkStore, chunk_shapes
 from furuta_jax.progress import Progress, compile_notice
 from furuta_jax.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout, validate_inputs
@@ -145,11 +147,17 @@ class Prepared:
     ics: np.ndarray
 
 
-def prepare(spec: MapSpec, controller: str) -> Prepared:
-    """Build and check everything ``controller``'s map needs (``ValueError`` on bad input, before any output)."""
+def prepare(spec: MapSpec, controller: str, disturbance: Disturbance | None = None) -> Prepared:
+    """Build and check everything ``controller``'s map needs (``ValueError`` on bad input, before any output).
+
+    ``disturbance`` replaces the spec's (the paper's sinusoids or none) with any
+    :class:`~furuta_jax.disturbances.Disturbance`.
+    """
     ctrl = spec.build_controller(controller)
     factors, params = spec.draws()
     config = spec.sim_config()
+    if disturbance is not None:
+        config = dataclasses.replace(config, disturbance=disturbance)
     ics = spec.initial_conditions()
     validate_inputs(ctrl, params, ics[0], config)
     return Prepared(controller, ctrl, factors, params, config, ics)
@@ -161,12 +169,13 @@ def _stderr_line(message: str) -> None:
 
 def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike | None = None, resume: bool = False,
                 devices: Sequence[Any] | None = None, progress: bool | TextIO = True,
-                on_chunk: Callable[[int, int], None] | None = None, log: Callable[[str], None] | None = None) -> MapResult:
+                on_chunk: Callable[[int, int], None] | None = None, log: Callable[[str], None] | None = None,
+                disturbance: Disturbance | None = None) -> MapResult:
     """Evaluate one controller's map chunk by chunk over ``devices`` (default: all).
 
     Args:
         spec: the map (validated here).
-        controller: one of ``MAP_CONTROLLERS``.
+        controller: a registered controller name (``furuta_jax.registry``).
         chunk_dir: folder for per-chunk files (``None``: keep nothing on disk, no resume).
         resume: reuse chunk files whose fingerprint matches ``spec`` (else they are deleted);
             a damaged chunk is reported in one line (``log``, else stderr) and recomputed.
@@ -179,7 +188,7 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     devices = tuple(jax.devices() if devices is None else devices)
     spec = spec.resolved(devices)
     start = time.perf_counter()
-    prep = prepare(spec, controller)
+    prep = prepare(spec, controller, disturbance)
     if log and controller == "ndo_smc" and spec.compensation == "as_printed" and spec.solver == "lawson_rk4":
         log("warning: compensation=as_printed is not accurate with the lawson_rk4 solver; use --solver rk4 --dt 5e-5")
 
@@ -194,7 +203,11 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     writer = jax.process_index() == 0
     store = None
     if chunk_dir is not None:
-        store = ChunkStore(chunk_dir, spec.fingerprint(controller), m, log=log or _stderr_line)
+        # A custom disturbance is not in the spec: its repr joins the fingerprint.
+        key = spec.fingerprint(controller)
+        if disturbance is not None:
+            key = fingerprint({"map": key, "disturbance": repr(disturbance)})
+        store = ChunkStore(chunk_dir, key, m, log=log or _stderr_line)
         if writer:
             store.claim(resume, {"controller": controller, "n_points": n, "chunk_points": per_chunk,
                                  "n_chunks": len(bounds), "config": spec.to_json()})
@@ -212,7 +225,7 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
             if replicated is None:
                 replicated = _replicate((prep.controller, prep.params, prep.config), mesh)
                 compile_notice(("map", controller, devices, padded, m, prep.config.n_steps, spec.solver),
-                               f"the {controller} map step", COMPILE_SECONDS[controller], file=stream,
+                               f"the {controller} map step", COMPILE_SECONDS.get(controller, 5.0), file=stream,
                                enabled=bool(progress))
             t0 = time.perf_counter()
             arrays = _evaluate_chunk(fn, mesh, *replicated, ics[a:b], padded)

@@ -1,0 +1,176 @@
+"""The four commands: reproduce, evaluate, map, tune (parsed arguments -> files)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
+from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
+
+def _reproduce(args) -> None:
+    from furuta_jax.reproduce import ReproduceOptions, reproduce
+
+    dt = args.dt if args.dt is not None else _default_dt("rk4")
+    sim_config(t_final=args.t_final, dt=dt, solver="rk4")
+    opts = ReproduceOptions(t_final=args.t_final, dt=dt, Omega=args.omega, assignment=args.assignment,
+                            compensation=args.compensation, K=args.K, variations=not args.nominal,
+                            disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity)
+    config = opts.config()  # validate dt / horizon before any work
+    _precheck(opts.controllers().values(), config)
+    check_out(args.out, kind="dir")
+    reproduce(args.out, opts, log=_log(args))
+
+
+def _evaluate(args) -> None:
+    import jax.numpy as jnp
+
+    from furuta_jax.evaluate import controller_from_gains, evaluate_cases, parse_cases
+    from furuta_jax.io import package_version, read_json, write_json, SCHEMA_VERSION
+
+    dt = args.dt if args.dt is not None else _default_dt(args.solver)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver)
+    gains = read_json(args.gains, "--gains")
+    cases = read_json(args.cases, "--cases")
+    try:
+        controller = controller_from_gains(gains)
+    except ValueError as e:
+        raise CliError(f"--gains: {e}") from None
+    try:
+        parse_cases(cases)
+    except ValueError as e:
+        raise CliError(f"--cases: {e}") from None
+    _precheck([controller], config)
+    check_out(args.out, kind="file")
+    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype))
+    document = {
+        "schema_version": SCHEMA_VERSION,
+        "furuta_jax_version": package_version(),
+        "inputs": {"gains_file": str(args.gains), "gains": gains, "cases_file": str(args.cases), "cases": cases},
+        "config": {"t_final": args.t_final, "dt": dt, "solver": args.solver, "dtype": args.dtype,
+                   "n_steps": config.n_steps},
+        "results": records,
+    }
+    write_json(args.out, document)
+    _log(args)(f"wrote {len(records)} result(s) to {args.out}")
+
+
+def _map(args) -> None:
+    from furuta_jax import maps
+
+    dt = args.dt if args.dt is not None else _default_dt(args.solver)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver)
+    grid = maps.parse_grid(args.grid)
+    for n in (grid if isinstance(grid, tuple) else (grid,)):
+        if n > MAX_GRID:
+            raise CliError(f"--grid: at most {MAX_GRID} points per axis; got {n}")
+    spec = maps.MapSpec(
+        axes=tuple(a.strip() for a in args.axes.split(",")), ranges=maps.parse_ranges(args.range),
+        fixed=maps.parse_fixed(args.fixed), grid=grid,
+        ics=tuple(maps.parse_ic(t) for t in args.ic) if args.ic else None, controller=args.controller,
+        variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=dt,
+        solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
+        param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
+    ).validate()
+    n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
+    if n_points * spec.n_draws > MAX_SIMULATIONS:
+        option = "--param-samples" if spec.n_draws > 1 else "--grid"
+        raise CliError(f"{option}: {n_points} points x {spec.n_draws} plant draws is {n_points * spec.n_draws} "
+                       f"simulations; at most {MAX_SIMULATIONS}")
+    _precheck([spec.build_controller(name) for name in spec.controller_names()], config)
+    check_out(args.out, kind="dir")
+    if args.resume:
+        _check_map_resume(spec, Path(args.out))
+    log = _log(args)
+    summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log)
+    fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
+    if summary["written"]:  # several hosts: process 0 writes
+        log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
+
+
+def _check_map_resume(spec, out: Path) -> None:
+    """Refuse ``--resume`` onto batches of another configuration now, before any progress line."""
+    import json
+
+    resolved = spec.resolved()
+    for name in spec.controller_names():
+        meta = out / name / "chunks" / "meta.json"
+        if not meta.is_file():
+            continue
+        try:
+            old = json.loads(meta.read_text(encoding="utf-8")).get("fingerprint")
+        except (OSError, ValueError, AttributeError):
+            continue  # unreadable: the map's own check decides
+        if old != resolved.fingerprint(name):
+            raise CliError(f"--resume: the batches in {meta.parent} were computed with another configuration; "
+                           f"rerun without --resume or with the same options")
+
+
+_TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "learning_rate", "optimizer": "optimizer",
+               "schedule": "schedule", "clip": "clip", "grad_mode": "grad_mode", "penalty": "penalty",
+               "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
+               "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
+               "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid"}
+"""tune option dests -> ``tuning.TuneConfig`` fields."""
+
+
+def _weights(items) -> dict[str, float]:
+    out = {}
+    for item in items or []:
+        name, sep, value = str(item).partition("=")
+        name = name.strip()
+        if not sep or name not in ("phi1", "phi2", "effort", "chattering"):
+            raise CliError(f"--weight must be NAME=VALUE with NAME in phi1, phi2, effort, chattering; got {item!r}")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise CliError(f"--weight {name} must be a number; got {value!r}") from None
+        if not math.isfinite(out[name]):
+            raise CliError(f"--weight {name} must be finite; got {value!r}")
+    return out
+
+
+def _tune_config(args):
+    """The run's ``TuneConfig``: the --config file (or, with --resume, DIR/config.json), then the flags."""
+    from furuta_jax.io import read_json
+    from tuning import TuneConfig
+
+    data: dict[str, Any] = dict(args.settings)
+    if args.config is None and args.resume and (Path(args.out) / "config.json").is_file():
+        data = read_json(Path(args.out) / "config.json", "--resume config")
+    if "dt" not in data and args.dt is None and "solver" in data:
+        data["dt"] = _default_dt(data["solver"])
+    flags = {key: getattr(args, attr) for attr, key in _TUNE_FLAGS.items() if getattr(args, attr, None) is not None}
+    if args.solver is not None and args.dt is None and "dt" not in data:
+        flags["dt"] = _default_dt(args.solver)
+    merged = {"t_final": TuneConfig.t_final, "dt": TuneConfig.dt, **data, **flags}
+    if all(isinstance(merged[k], (int, float)) and not isinstance(merged[k], bool) and merged[k] > 0 for k in ("t_final", "dt")):
+        check_horizon(float(merged["t_final"]), float(merged["dt"]))  # before TuneConfig counts the steps
+    base = TuneConfig.from_dict(data, where=args.config or "config")
+    weights = _weights(args.weight)
+    if weights:
+        flags["weights"] = {**base.weights, **weights}
+    cfg = TuneConfig.from_dict({**base.as_dict(), **flags}, where="flags")
+    for option, value, cap in (("--steps", cfg.steps, MAX_TUNE_STEPS), ("--train-cases", cfg.train_cases, MAX_TUNE_CASES),
+                               ("--heldout-cases", cfg.heldout_cases, MAX_TUNE_CASES), ("--map-grid", cfg.map_grid, MAX_GRID),
+                               ("--train-cases", cfg.hard_train_cases, MAX_TUNE_CASES),
+                               ("--heldout-cases", cfg.hard_heldout_cases, MAX_TUNE_CASES)):
+        if value > cap:  # the same caps as the flags, for values from --config or --resume
+            raise CliError(f"{option} must be at most {cap}; got {value}")
+    return cfg
+
+
+def _tune(args) -> None:
+    from tuning import tune
+
+    cfg = _tune_config(args)
+    sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk), checkpoint=True)
+    check_out(args.out, kind="dir")
+    log = _log(args)
+    command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None
+    tune(cfg, args.out, resume=args.resume, progress=not args.no_progress, log=log, command=command)
+    log(f"wrote {Path(args.out) / 'tuned.json'}, comparison.md, loss.png")
+
+
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune}

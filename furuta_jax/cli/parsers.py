@@ -1,0 +1,124 @@
+"""The argument parser: one sub-command per command, shared options from :mod:`.options`."""
+
+from __future__ import annotations
+
+import argparse
+
+from furuta_jax.cli.options import MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser, _T_FINAL, _add_common, _choice, _integer, _number, _text
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``furuta-jax`` argument parser (four sub-commands)."""
+    from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
+    from furuta_jax.io import package_version
+    from furuta_jax.observer import ASSIGNMENTS
+
+    parser = _Parser(prog=PROG, description="Simulate, analyse and tune robust controllers of the rotational (Furuta) pendulum.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {package_version()}",
+                        help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+
+    rep = sub.add_parser("reproduce", help="reproduce the paper's Table 1 and Figs. 3-6 with a claims report",
+                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) with the RK4 reference and "
+                                     "write table1.{json,csv,md}, fig3_ic1.png, fig4_ic2.png, fig5_estimates.png, "
+                                     "fig6_phase.png and report.md.")
+    _add_common(rep, out="DIR", t_final=_T_FINAL, solver=False)
+    rep.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
+                     help=f"NDO-SMC boundary layer Omega of sat(), dimensionless (default: {DEFAULT_OMEGA:g})")
+    rep.add_argument("--assignment", choices=ASSIGNMENTS, default="as_printed", help="observer gain assignment (default: as_printed)")
+    rep.add_argument("--compensation", choices=COMPENSATIONS, default="consistent", help="disturbance compensation in u_eq (default: consistent)")
+    rep.add_argument("--K", choices=("printed", "lqr"), default="printed", help="NDO-SMC sliding surface: the printed K or K_LQR of the printed Q, R (default: printed)")
+    rep.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
+    rep.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
+    rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice sensitivity table (faster; default: computed)")
+
+    ev = sub.add_parser("evaluate", help="evaluate a gain set on user-given cases (batched)",
+                        description="Evaluate a controller configuration (GAINS.json) on cases (CASES.json) in one vmapped run "
+                                    "and write one JSON object to OUT.json: schema_version, furuta_jax_version, inputs, "
+                                    "config and results (one record per case with every metric).")
+    ev.add_argument("--gains", required=True, type=_text("--gains"), metavar="GAINS.json",
+                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr"} and the keys that apply to it: '
+                         'ndo_smc "p1","p2","p3","p4","c1","c2","gamma" (required), "K", "Omega", "assignment", '
+                         '"compensation"; lqr "K"; coupled_smc none')
+    ev.add_argument("--cases", required=True, type=_text("--cases"), metavar="CASES.json",
+                    help='list of {"ic": [phi1, phi1dot, phi2, phi2dot] (rad, rad/s), "scale": {"m2": 1.5, ...} '
+                         '(factors of the nominal plant; default 1), "disturbance": true (default)}')
+    _add_common(ev, out="OUT.json", t_final=_T_FINAL, dtype=True)
+    _add_map_parser(sub)
+    _add_tune_parser(sub)
+    return parser
+
+
+def _add_map_parser(sub) -> None:
+    from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
+    from furuta_jax.maps import AXIS_NAMES, CONTROLLER_CHOICES, DEFAULT_CHUNK, DEFAULT_CHUNK_ACCELERATOR
+    from furuta_jax.observer import ASSIGNMENTS
+
+    mp = sub.add_parser("map", help="stability-region map over a grid of initial conditions (batched, sharded)",
+                        description="Label a grid over two initial states with the simulator status (stabilized, diverged, "
+                                    "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png and DIR/summary.json.")
+    _add_common(mp, out="DIR", t_final=_MAP_T_FINAL, seed="seed of the plant draws of --param-samples")
+    mp.add_argument("--axes", default="phi1,phi2", metavar="X,Y", help=f"two of {', '.join(AXIS_NAMES)} (default: phi1,phi2)")
+    mp.add_argument("--range", action="append", metavar="NAME=LO:HI",
+                    help="axis range override in rad or rad/s, repeatable, e.g. phi2=-pi/2:pi/2 "
+                         "(defaults: phi1 [-pi, pi], phi2 [-pi/2, pi/2], rates [-10, 10] rad/s)")
+    mp.add_argument("--fixed", action="append", metavar="NAME=VALUE", help="value of a non-axis state in rad or rad/s (default 0), repeatable")
+    mp.add_argument("--grid", default="128", metavar="N", help=f"points per axis, N or NX,NY, 2 to {MAX_GRID} each (default: 128)")
+    mp.add_argument("--ic", action="append", metavar="IC",
+                    help="evaluate this IC list instead of a grid: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (repeatable; default: the grid)")
+    mp.add_argument("--controller", choices=CONTROLLER_CHOICES, default="ndo_smc", help="controller (default: ndo_smc)")
+    mp.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
+    mp.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
+    mp.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
+                    help=f"NDO-SMC boundary layer Omega, dimensionless (default: {DEFAULT_OMEGA:g})")
+    mp.add_argument("--assignment", choices=ASSIGNMENTS, default="as_printed", help="observer gain assignment (default: as_printed)")
+    mp.add_argument("--compensation", choices=COMPENSATIONS, default="consistent", help="disturbance compensation (default: consistent)")
+    mp.add_argument("--K", choices=("printed", "lqr"), default="printed", help="NDO-SMC sliding surface (default: printed)")
+    mp.add_argument("--param-samples", type=_integer("--param-samples", 1, MAX_PARAM_SAMPLES), default=None, metavar="M",
+                    help="Monte-Carlo plant draws per point (default: none, the base plant only)")
+    mp.add_argument("--spread", type=_number("--spread", positive=False), default=10.0, metavar="PCT",
+                    help="draws vary each of m2, l1, l2, J1, J2 uniformly by up to PCT percent, in [0, 100) (default: 10)")
+    mp.add_argument("--batch-size", "--chunk-size", dest="batch_size", type=_integer("--batch-size", 1), default=None, metavar="N",
+                    help=f"simulations (points x draws) per batch, the unit of --resume (default: {DEFAULT_CHUNK} per CPU "
+                         f"device, {DEFAULT_CHUNK_ACCELERATOR} per GPU; --chunk-size is an alias)")
+    mp.add_argument("--resume", action="store_true", help="continue from the finished batches in DIR (default: start afresh)")
+
+
+def _add_tune_parser(sub) -> None:
+    from tuning import GRAD_MODES, OPTIMIZERS, SCHEDULES
+
+    tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
+                        description="Minimise the mean weighted ITSE over training cases (initial conditions x parameter draws) "
+                                    "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
+                                    "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
+                                    "comparison.md and loss.png into DIR. Settings: --config (TOML or JSON; option names "
+                                    "or tuning.TuneConfig keys), then flags.")
+    _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
+    tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json; only --steps and --checkpoint-every may change (default: start afresh)")
+    tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
+                                                    "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")
+    tp.add_argument("--K", choices=("printed", "lqr"), help="starting sliding surface (default: printed)")
+    tp.add_argument("--steps", type=_integer("--steps", 1, MAX_TUNE_STEPS), metavar="N", help="optimiser steps (default: 50)")
+    tp.add_argument("--learning-rate", "--lr", dest="learning_rate", type=_number("--learning-rate"), metavar="X",
+                    help="learning rate in log-gain units per step, > 0 (default: 0.05; --lr is an alias)")
+    tp.add_argument("--optimizer", type=_choice("--optimizer", OPTIMIZERS), metavar="NAME", help=f"optimiser: one of {', '.join(OPTIMIZERS)} (default: adam)")
+    tp.add_argument("--schedule", type=_choice("--schedule", SCHEDULES), metavar="NAME", help=f"learning-rate schedule: one of {', '.join(SCHEDULES)} (default: constant)")
+    tp.add_argument("--clip", type=_number("--clip"), metavar="X", help="clip_by_global_norm threshold, > 0 (default: 10)")
+    tp.add_argument("--grad-mode", type=_choice("--grad-mode", GRAD_MODES), metavar="NAME", help=f"differentiation mode: one of {', '.join(GRAD_MODES)} (default: reverse)")
+    tp.add_argument("--weight", action="append", metavar="NAME=X",
+                    help="objective weight: phi1, phi2 (> 0), effort, chattering (>= 0); repeatable (default: phi1=1, phi2=1)")
+    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X", help="loss of a failed case, > 0 (default: 1e4)")
+    tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
+                    help="training cases (default: 12, IC-(1) and IC-(2) included)")
+    tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")
+    tp.add_argument("--heldout-seed", type=_integer("--heldout-seed", 0, 2**32 - 1), metavar="N",
+                    help="seed of the held-out cases (default: 1; must differ from --seed)")
+    tp.add_argument("--chunk-steps", "--chunk", dest="chunk_steps", type=_integer("--chunk-steps", 1), metavar="N",
+                    help="time steps per checkpointed chunk of a simulation; must divide t_final / dt "
+                         "(default: 1000; --chunk is an alias)")
+    tp.add_argument("--checkpoint-every", type=_integer("--checkpoint-every", 1), metavar="N",
+                    help="optimiser steps between checkpoints (default: 10)")
+    tp.add_argument("--map-grid", type=_integer("--map-grid", 0, MAX_GRID), metavar="N",
+                    help="compare the stabilized fraction of an N x N map, 0 or >= 2 (default: 0, off)")
+
+
+# ----------------------------------------------------------------------------- --config
