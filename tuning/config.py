@@ -14,13 +14,13 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
-import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
 from furuta_jax.io import read_json
 from furuta_jax.linear import paper_lqr_gain
+from furuta_jax.registry import make_controller
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.rundir import fingerprint as run_fingerprint
 from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
@@ -245,7 +245,7 @@ class TuneConfig:
 
     def paper_controller(self) -> NdoSmc:
         """The paper's gains (printed K) with this run's Omega and modes: the reference."""
-        return NdoSmc.paper(Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
+        return make_controller("ndo_smc", Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
 
     def start_controller(self) -> NdoSmc:
         """The starting controller: the paper's gains with ``K`` and ``start`` applied."""
@@ -253,8 +253,9 @@ class TuneConfig:
         p = [s.get(f"p{i + 1}", paper.P_GAINS[i]) for i in range(4)]
         K = self.start_K()
         K = np.array([s.get(f"K{i + 1}", K[i]) for i in range(4)])
-        return NdoSmc.paper(K=K, p=p, c1=s.get("c1", paper.C1), c2=s.get("c2", paper.C2), gamma=s.get("gamma", paper.GAMMA),
-                            Omega=s.get("Omega", self.Omega), assignment=self.assignment, compensation=self.compensation)
+        return make_controller("ndo_smc", K=K, p=p, c1=s.get("c1", paper.C1), c2=s.get("c2", paper.C2),
+                               gamma=s.get("gamma", paper.GAMMA), Omega=s.get("Omega", self.Omega),
+                               assignment=self.assignment, compensation=self.compensation)
 
     def start_Q(self):
         """Starting LQR weights (Q (4, 4) diagonal, R) with ``start`` applied."""

@@ -43,6 +43,10 @@ def _evaluate(args) -> None:
         raise CliError(f"--cases: {e}") from None
     _precheck([controller], config)
     check_out(args.out, kind="file")
+    from furuta_jax.progress import compile_notice
+
+    compile_notice(("evaluate", type(controller).__name__), f"the simulation of {len(cases)} case(s)", 5.0,
+                   enabled=not args.no_progress)
     records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype))
     document = {
         "schema_version": SCHEMA_VERSION,
