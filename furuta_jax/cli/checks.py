@@ -76,18 +76,15 @@ def sim_config(*, t_final: float, dt: float, solver: str = "rk4", **extra):
     return SimConfig(t_final=t_final, dt=dt, solver=solver, **extra).validate()
 
 
-def _precheck(controllers, config) -> None:
-    """Raise the simulator's input errors (e.g. an unstable RK4 step) now, before any progress line."""
+def _precheck(controllers, config, plant) -> None:
+    """Raise the simulator's input errors (e.g. a step the solver's rule rejects for this
+    controller on this plant) now, before any progress line."""
     import numpy as np
 
-    from furuta_jax import simulation
-    from furuta_jax.params import FurutaParams
+    from furuta_jax.simulation import validate_inputs
 
-    validate = getattr(simulation, "validate_inputs", None)
-    if validate is None:
-        return
     for controller in controllers:
-        validate(controller, FurutaParams.paper(), np.zeros(4), config)
+        validate_inputs(controller, plant, np.zeros(4), config)
 
 
 _FIELD_OPTIONS = {  # API field names -> option names in CLI messages

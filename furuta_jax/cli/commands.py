@@ -18,7 +18,7 @@ def _reproduce(args) -> None:
                             compensation=args.compensation, K=args.K, variations=not args.nominal,
                             disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity)
     config = opts.config()  # validate dt / horizon before any work
-    _precheck(opts.controllers().values(), config)
+    _precheck(opts.controllers().values(), config, opts.plant())
     check_out(args.out, kind="dir")
     reproduce(args.out, opts, log=_log(args))
 
@@ -38,10 +38,10 @@ def _evaluate(args) -> None:
     except ValueError as e:
         raise CliError(f"--gains: {e}") from None
     try:
-        parse_cases(cases)
+        plants, _, _ = parse_cases(cases)
     except ValueError as e:
         raise CliError(f"--cases: {e}") from None
-    _precheck([controller], config)
+    _precheck([controller], config, plants)
     check_out(args.out, kind="file")
     from furuta_jax.progress import compile_notice
 
@@ -82,7 +82,7 @@ def _map(args) -> None:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"
         raise CliError(f"{option}: {n_points} points x {spec.n_draws} plant draws is {n_points * spec.n_draws} "
                        f"simulations; at most {MAX_SIMULATIONS}")
-    _precheck([spec.build_controller(name) for name in spec.controller_names()], config)
+    _precheck([spec.build_controller(name) for name in spec.controller_names()], config, spec.plant())
     check_out(args.out, kind="dir")
     if args.resume:
         _check_map_resume(spec, Path(args.out))
