@@ -40,7 +40,9 @@ class ReproduceOptions:
     """Settings of a reproduction run.
 
     Attributes:
-        t_final: horizon (s). dt: RK4 step (s). Omega: NDO-SMC boundary layer.
+        t_final: horizon (s). dt: step (s). solver: ``"rk4"`` (the reference, default) or
+            ``"lawson_rk4"`` (fast; not accurate for the ``as_printed`` compensation rows).
+        Omega: NDO-SMC boundary layer.
         assignment, compensation: NDO-SMC interpretation choices (see README).
         K: ``"printed"`` (the paper's K, default) or ``"lqr"`` (K_LQR of the paper's Q, R)
             as the NDO-SMC sliding surface.
@@ -54,6 +56,7 @@ class ReproduceOptions:
 
     t_final: float = 20.0
     dt: float = DEFAULT_DT
+    solver: str = "rk4"
     Omega: float = DEFAULT_OMEGA
     assignment: str = "as_printed"
     compensation: str = "consistent"
@@ -66,7 +69,7 @@ class ReproduceOptions:
 
     def config(self, record: bool = False) -> SimConfig:
         save_every = max(1, int(round(self.record_dt / self.dt))) if record else None
-        return SimConfig(t_final=self.t_final, dt=self.dt, save_every=save_every).validate()
+        return SimConfig(t_final=self.t_final, dt=self.dt, solver=self.solver, save_every=save_every).validate()
 
     def plant(self) -> FurutaParams:
         nominal = FurutaParams.paper()
@@ -329,7 +332,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
         sens = sensitivity(opts)
     claims = _claims(rows, results)
     report = ["# Reproduction report", "",
-              f"Horizon {opts.t_final:g} s, RK4 step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
+              f"Horizon {opts.t_final:g} s, {opts.solver} step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
               f"{opts.assignment}, compensation {opts.compensation}, plant {'with the paper variations' if opts.variations else 'nominal'}, "
               f"disturbances {'on' if opts.disturbance else 'off'}.", "", "## Claims", "",
               md_table(["claim", "holds", "evidence"], [[c, "yes" if ok else "NO", ev] for c, ok, ev in claims])]

@@ -12,9 +12,9 @@ from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
 
-    dt = args.dt if args.dt is not None else _default_dt("rk4")
-    sim_config(t_final=args.t_final, dt=dt, solver="rk4")
-    opts = ReproduceOptions(t_final=args.t_final, dt=dt, Omega=args.omega, assignment=args.assignment,
+    dt = args.dt if args.dt is not None else _default_dt(args.solver)
+    sim_config(t_final=args.t_final, dt=dt, solver=args.solver)
+    opts = ReproduceOptions(t_final=args.t_final, dt=dt, solver=args.solver, Omega=args.omega, assignment=args.assignment,
                             compensation=args.compensation, K=args.K, variations=not args.nominal,
                             disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity)
     config = opts.config()  # validate dt / horizon before any work

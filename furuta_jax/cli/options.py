@@ -111,7 +111,7 @@ def _dt_help(solver_default: str | None) -> str:
 
 
 def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver: bool = True, dtype: bool = False,
-                seed: str | None = None, tune: bool = False) -> None:
+                seed: str | None = None, tune: bool = False, solver_default: str = _FAST_SOLVER) -> None:
     """The options shared by the commands (``tune``: defaults ``None``, resolved by ``TuneConfig``)."""
     from furuta_jax.simulation import SOLVERS
 
@@ -123,11 +123,11 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
                         "flags given on the command line override it (default: none)")
     p.add_argument("--t-final", type=_number("--t-final"), default=None if none else t_final, metavar="S",
                    help=f"horizon in seconds (default: {t_final:g})")
-    p.add_argument("--dt", type=_number("--dt"), default=None, metavar="S", help=_dt_help(_FAST_SOLVER if solver else None))
+    p.add_argument("--dt", type=_number("--dt"), default=None, metavar="S", help=_dt_help(solver_default if solver else None))
     if solver:
-        p.add_argument("--solver", choices=SOLVERS, default=None if none else _FAST_SOLVER,
+        p.add_argument("--solver", choices=SOLVERS, default=None if none else solver_default,
                        help=f"integrator: lawson_rk4 (observer's stiff part exact, dt ~1e-3 s) or rk4 (the reference, "
-                            f"dt <= 5e-5 s) (default: {_FAST_SOLVER})")
+                            f"dt <= 5e-5 s) (default: {solver_default})")
     if dtype:
         p.add_argument("--dtype", choices=("float64", "float32"), default="float64", help="floating-point precision (default: float64)")
     if seed:

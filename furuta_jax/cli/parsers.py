@@ -18,10 +18,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Table 1 and Figs. 3-6 with a claims report",
-                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) with the RK4 reference and "
+                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (the RK4 reference by default) and "
                                      "write table1.{json,csv,md}, fig3_ic1.png, fig4_ic2.png, fig5_estimates.png, "
                                      "fig6_phase.png and report.md.")
-    _add_common(rep, out="DIR", t_final=_T_FINAL, solver=False)
+    _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4")
     rep.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
                      help=f"NDO-SMC boundary layer Omega of sat(), dimensionless (default: {DEFAULT_OMEGA:g})")
     rep.add_argument("--assignment", choices=ASSIGNMENTS, default="as_printed", help="observer gain assignment (default: as_printed)")
