@@ -323,3 +323,22 @@ def test_nonfinite_metrics_become_null():
     rec = {"status": "nonfinite", "t_event": 0.1, "phi1": {"IAE": float("nan")}, "max_abs_u": float("inf"), "x": [1.0, float("-inf")]}
     assert json_safe(rec) == {"status": "nonfinite", "t_event": 0.1, "phi1": {"IAE": None}, "max_abs_u": None, "x": [1.0, None]}
     json.dumps(json_safe(rec), allow_nan=False)
+
+
+def test_cli_process_uses_every_core_and_a_compilation_cache(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    env = {k: v for k, v in os.environ.items() if k not in ("JAX_NUM_CPU_DEVICES", "XLA_FLAGS")}
+    env["FURUTA_JAX_CACHE_DIR"] = str(cache)
+    cmd = [sys.executable, "-m", "furuta_jax.cli", "map", "--grid", "2", "--t-final", "0.05", "--controller", "lqr"]
+    first = subprocess.run(cmd + ["--out", str(tmp_path / "a")], env=env, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    assert f"{cores} device(s)" in first.stderr
+    assert any(cache.iterdir()), "no compiled program was cached"
+    env["JAX_NUM_CPU_DEVICES"] = "1"
+    second = subprocess.run(cmd + ["--out", str(tmp_path / "b")], env=env, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0 and "1 device(s)" in second.stderr, second.stderr

@@ -11,8 +11,6 @@ from furuta_jax.cli.commands import COMMANDS
 from furuta_jax.cli.options import PROG, _subparser, _with_config
 from furuta_jax.cli.parsers import build_parser
 
-"""Command name -> function running it on the parsed arguments."""
-
 
 # ----------------------------------------------------------------------------- Ctrl-C
 
@@ -93,6 +91,37 @@ def _enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
+def _cache_dir() -> str | None:
+    """Where the CLI keeps compiled XLA programs: ``$FURUTA_JAX_CACHE_DIR`` (empty: off), else
+    ``$XDG_CACHE_HOME/furuta-jax/xla`` or ``~/.cache/furuta-jax/xla``."""
+    chosen = os.environ.get("FURUTA_JAX_CACHE_DIR")
+    if chosen is not None:
+        return chosen or None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "furuta-jax", "xla")
+
+
+def _configure_process() -> None:
+    """Settings of a ``furuta-jax`` process, made before JAX starts its backend: every CPU core as
+    a JAX device (maps shard over them; ``JAX_NUM_CPU_DEVICES`` overrides) and a persistent
+    compilation cache, so a second run of the same command skips XLA compilation."""
+    import jax
+
+    if "JAX_NUM_CPU_DEVICES" not in os.environ and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+        try:
+            jax.config.update("jax_num_cpu_devices", len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
+        except RuntimeError:  # the backend already started (an embedding process): keep its devices
+            pass
+    path = _cache_dir()
+    if path:
+        try:
+            os.makedirs(path, exist_ok=True)
+        except OSError:
+            return  # no cache rather than a failure
+        jax.config.update("jax_compilation_cache_dir", path)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+
+
 def _run(argv: list[str], interrupts: _Interrupts) -> int:
     _enable_x64()  # before any computation: float64 is the CLI's default precision
     parser = build_parser()
@@ -149,6 +178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     interrupts = _Interrupts()
     if process:
         interrupts.install()
+        _configure_process()
     try:
         return _run(argv, interrupts)
     except KeyboardInterrupt:
