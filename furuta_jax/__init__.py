@@ -22,7 +22,9 @@ from furuta_jax.linear import care_residual, linearize, lqr, lyap, paper_lqr_gai
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.observer import observer_matrix, observer_poles
 from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback
-from furuta_jax.disturbances import Disturbance, NoDisturbance, Scaled, Sinusoids
+from furuta_jax.disturbances import (
+    BandLimitedNoise, Disturbance, NoDisturbance, Scaled, Sinusoids, Step, Sum, SumOfSines, TimeFunction,
+)
 from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
 from furuta_jax.status import STATUS_NAMES, StatusCriteria
 from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
@@ -47,4 +49,5 @@ __all__ = [
     "StatusCriteria", "controller_names", "make_controller", "register_controller", "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
     "batch_summary", "metrics_dict", "result_records",
+    "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",
 ]
