@@ -9,10 +9,8 @@ concrete inputs once and call a shared compiled function.
 
 from __future__ import annotations
 
-import dataclasses
-import math
 import warnings
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -22,7 +20,7 @@ from furuta_jax._pytree import cast_floats, check, is_concrete, pytree_dataclass
 from furuta_jax.closed_loop import N_INTEGRALS, closed_loop_jacobian, closed_loop_rhs, initial_state, rhs, stack, unstack
 from furuta_jax.disturbances import Disturbance, Sinusoids
 from furuta_jax.params import FurutaParams
-from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, LawsonRK4, Solver, rk4_stable, solver_named
+from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, Solver, rk4_stable, solver_named
 from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
 
 __all__ = [

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+
 
 
 @fj.pytree_dataclass

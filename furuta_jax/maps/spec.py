@@ -12,7 +12,6 @@ from functools import lru_cache
 from typing import Any, Mapping, Sequence
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
