@@ -185,26 +185,57 @@ def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d
         return rhs(controller, params, ts, ds, y)
 
     x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux)
+    return _advance(carry, x_new, u, margin, k == 0, t + dt, config.criteria)
+
+
+def _advance(carry: _Carry, x_new: tuple, u, margin, first, t_end, criteria: StatusCriteria) -> _Carry:
+    """The carry after a step to ``x_new`` that applied torque ``u`` (ending at ``t_end``):
+    events detected and labelled, the state frozen at an event, the torque statistics updated."""
     z = x_new[:4]
     singular = margin < 1.0
     finite = jnp.isfinite(u)
     for a in x_new:
         finite = finite & jnp.isfinite(a)
     nonfinite = ~finite
-    diverged = config.criteria.diverged(z)
+    diverged = criteria.diverged(z)
     event_code = jnp.where(singular, SINGULAR, jnp.where(nonfinite, NONFINITE, DIVERGED))
     event = carry.alive & (singular | nonfinite | diverged)
     alive = carry.alive & ~event
     u_ok = jnp.where(jnp.isfinite(u), u, carry.u_prev)
-    first = k == 0
     return _Carry(
         x=tuple(jnp.where(alive, a, b) for a, b in zip(x_new, carry.x)),
         alive=alive,
         status=jnp.where(event, event_code, carry.status),
-        t_event=jnp.where(event, t + dt, carry.t_event),
+        t_event=jnp.where(event, t_end, carry.t_event),
         max_abs_u=jnp.where(carry.alive, jnp.maximum(carry.max_abs_u, jnp.abs(u_ok)), carry.max_abs_u),
         variation=jnp.where(carry.alive & ~first, carry.variation + jnp.abs(u_ok - carry.u_prev), carry.variation),
         u_prev=jnp.where(carry.alive, u_ok, carry.u_prev),
+    )
+
+
+def _start(x0) -> _Carry:
+    """The carry at t = 0 from the flat initial closed-loop state x0."""
+    zero = jnp.zeros((), x0.dtype)
+    return _Carry(unstack(x0, x0.shape[0]), jnp.array(True), jnp.array(STABILIZED, jnp.int32), zero + jnp.nan, zero,
+                  zero, zero)
+
+
+def _finish(carry: _Carry, n_state: int, config: SimConfig, trajectory) -> SimResult:
+    """The SimResult of a finished loop (``unsettled`` where no event happened and the final
+    state is outside the settle box)."""
+    z = jnp.stack(carry.x[:4])
+    status = jnp.where(carry.alive & ~config.criteria.settled(z), UNSETTLED, carry.status)
+    integrals = carry.x[4 + n_state :]
+    duration = jnp.where(carry.alive, config.t_final, carry.t_event)
+    return SimResult(
+        status=status,
+        t_event=carry.t_event,
+        metrics=jnp.stack(integrals[:8]).reshape(2, 4),
+        effort=integrals[8],
+        max_abs_u=carry.max_abs_u,
+        chattering=carry.variation / duration,
+        final_z=z,
+        trajectory=trajectory,
     )
 
 
@@ -215,10 +246,8 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     scale = jnp.asarray(scale, dtype)
     n_steps = config.n_steps
     n = controller.state_size
-    x0 = initial_state(controller, z0)
-    x0 = unstack(x0, x0.shape[0])
-    zero = jnp.zeros((), dtype)
-    carry = _Carry(x0, jnp.array(True), jnp.array(STABILIZED, jnp.int32), zero + jnp.nan, zero, zero, zero)
+    carry = _start(initial_state(controller, z0))
+    x0 = carry.x
     chunk = config.save_every or min(config.chunk, n_steps)
     n_chunks, remainder = divmod(n_steps, chunk)
     aux = config.solver.prepare(controller)
@@ -264,20 +293,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
         first = sample(_Carry(x0, *carry[1:]), 0)
         trajectory = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, samples)
 
-    z = jnp.stack(carry.x[:4])
-    status = jnp.where(carry.alive & ~config.criteria.settled(z), UNSETTLED, carry.status)
-    integrals = carry.x[4 + n :]
-    duration = jnp.where(carry.alive, config.t_final, carry.t_event)
-    return SimResult(
-        status=status,
-        t_event=carry.t_event,
-        metrics=jnp.stack(integrals[:8]).reshape(2, 4),
-        effort=integrals[8],
-        max_abs_u=carry.max_abs_u,
-        chattering=carry.variation / duration,
-        final_z=z,
-        trajectory=trajectory,
-    )
+    return _finish(carry, n, config, trajectory)
 
 
 def rollout(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), disturbance_scale=1.0) -> SimResult:
