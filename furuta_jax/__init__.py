@@ -27,6 +27,7 @@ from furuta_jax.disturbances import (
 )
 from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
 from furuta_jax.status import STATUS_NAMES, StatusCriteria
+from furuta_jax.sampled import Sampling, Sensors
 from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
 from furuta_jax.simulation import (
     SimConfig,
@@ -46,7 +47,7 @@ __all__ = [
     "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
     "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "Disturbance",
     "NoDisturbance", "Scaled", "Sinusoids", "RK4", "LawsonRK4", "Solver", "solver_named", "STATUS_NAMES",
-    "StatusCriteria", "controller_names", "make_controller", "register_controller", "unregister_controller",
+    "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller", "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
     "batch_summary", "metrics_dict", "result_records",
     "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",

@@ -10,7 +10,7 @@ concrete inputs once and call a shared compiled function.
 from __future__ import annotations
 
 import warnings
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -53,6 +53,8 @@ class SimConfig:
         disturbance: external disturbances (:class:`~furuta_jax.disturbances.Disturbance`;
             the paper's sinusoids by default).
         criteria: status criteria (:class:`~furuta_jax.status.StatusCriteria`).
+        sampling: sampled-data control (:class:`~furuta_jax.sampled.Sampling`: controller and
+            observer at Ts with a zero-order hold, sensors); ``None``: continuous control.
     """
 
     t_final: float = static_field(default=20.0)
@@ -63,10 +65,11 @@ class SimConfig:
     early_exit: bool = static_field(default=False)
     disturbance: Disturbance = Sinusoids()
     criteria: StatusCriteria = StatusCriteria()
+    sampling: Any = None
 
     def __init__(self, t_final: float = 20.0, solver: Solver | str | None = None, *, dt: float | None = None,
                  save_every: int | None = None, chunk: int = 2000, checkpoint: bool = False, early_exit: bool = False,
-                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None):
+                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None, sampling=None):
         if solver is None or isinstance(solver, str):
             solver = solver_named(solver or "rk4", dt)
         elif not isinstance(solver, Solver):
@@ -75,11 +78,15 @@ class SimConfig:
             solver = type(solver)(dt=float(dt))
         values = dict(t_final=t_final, solver=solver, save_every=save_every, chunk=chunk, checkpoint=checkpoint,
                       early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
-                      criteria=StatusCriteria() if criteria is None else criteria)
+                      criteria=StatusCriteria() if criteria is None else criteria, sampling=sampling)
         for name, value in values.items():
             object.__setattr__(self, name, value)
         if not isinstance(self.disturbance, Disturbance):
             raise ValueError(f"disturbance must be a Disturbance; got {type(self.disturbance).__name__}")
+        from furuta_jax.sampled import Sampling
+
+        if sampling is not None and not isinstance(sampling, Sampling):
+            raise ValueError(f"sampling must be a Sampling or None; got {type(sampling).__name__}")
 
     @classmethod
     def fast(cls, **kwargs) -> "SimConfig":
@@ -114,6 +121,8 @@ class SimConfig:
             check("save_every", self.save_every, isinstance(self.save_every, int) and self.save_every >= 1, "an integer >= 1 (steps)")
         check("chunk", self.chunk, isinstance(self.chunk, int) and self.chunk >= 1, "an integer >= 1 (steps)")
         self.disturbance.validate()
+        if self.sampling is not None:
+            self.sampling.validate(self.dt, self.t_final)
         return self
 
 
@@ -244,6 +253,10 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     dtype = jnp.result_type(z0)
     controller, params, config = cast_floats((controller, params, config), dtype)
     scale = jnp.asarray(scale, dtype)
+    if config.sampling is not None:
+        from furuta_jax.sampled import run_sampled
+
+        return run_sampled(controller, params, z0, config, scale)
     n_steps = config.n_steps
     n = controller.state_size
     carry = _start(initial_state(controller, z0))
@@ -323,12 +336,17 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
     if not (is_concrete(controller, params)):
         return
     plant = jax.tree_util.tree_map(lambda a: np.mean(np.asarray(a)), params)
+    solver = config.solver
+    if config.sampling is not None:  # only the plant is integrated between samples, by RK4
+        from furuta_jax.sampled import _Hold
+
+        controller, solver = _Hold(), RK4(config.dt)
     jacobian = closed_loop_jacobian(controller, plant)
     if not np.all(np.isfinite(jacobian)):
         return  # nothing to size the step by; the run labels itself nonfinite
-    limit = config.solver.max_dt(controller, jacobian)
+    limit = solver.max_dt(controller, jacobian)
     if config.dt > limit:
-        raise ValueError(f"dt must be at most {limit:.3g} s for the {config.solver.name} solver with this "
+        raise ValueError(f"dt must be at most {limit:.3g} s for the {solver.name} solver with this "
                          f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples); "
                          f"got dt = {config.dt:g} s")
 

@@ -88,6 +88,29 @@ class Controller(abc.ABC):
         """The law's sliding variable sigma(z) for plots (NaN if it has none)."""
         return jnp.nan + 0.0 * z[0]
 
+    # Sampled-data control (furuta_jax.sampled): the law runs at the samples on readings,
+    # its state advances one sample period at a time with the applied torque held.
+    def sampled_init(self, z0: jnp.ndarray):
+        """The sampled-loop state at t = 0 from the first reading z0 (4,) (``init`` by default)."""
+        return self.init(z0)
+
+    def sampled_prepare(self, Ts: float):
+        """Constants of the sample-to-sample update for period Ts (s), computed once (None)."""
+        return None
+
+    def sampled_control(self, s, z: jnp.ndarray, t) -> jnp.ndarray:
+        """Torque (N m) at a sample from the sampled state and the reading z (``control``)."""
+        return self.control(s, z, t)
+
+    def sampled_update(self, s, z: jnp.ndarray, u, aux):
+        """The sampled state one period later, the torque u held; ``aux``: :meth:`sampled_prepare`.
+
+        Stateless laws keep their (empty) state; a law with a state must implement it.
+        """
+        if self.state_size:
+            raise NotImplementedError(f"{type(self).__name__} has a state but no sampled_update (sampled-data control)")
+        return s
+
     def validate(self) -> "Controller":
         """Raise ``ValueError`` naming the first field outside its range (nothing by default)."""
         return self

@@ -123,3 +123,31 @@ class NdoSmc(Controller):
 
     def sliding_variable(self, z):
         return dot(self.K, z)
+
+    # Sampled-data form: the observer is kept in absolute coordinates s = [z2hat, d1hat,
+    # z4hat, d2hat] (the readings are samples, there is no true derivative to subtract).
+    # Per channel d/dt [zhat, dhat] = M [zhat, dhat] + w with M = [[-k_z, -1], [k_d, 0]] (the
+    # blocks of linear_part) and w = [nominal + k_z z, -k_d z] held over the period, so the
+    # exact zero-order-hold update is Phi = exp(M Ts), Gamma = M^-1 (Phi - I).
+    def sampled_init(self, z0):
+        zero = 0.0 * z0[0]
+        return jnp.stack([z0[1], zero, z0[3], zero])
+
+    def sampled_prepare(self, Ts):
+        import jax
+
+        M = self.linear_part()
+        Phi = jax.scipy.linalg.expm(M * Ts)
+        return Phi, jnp.linalg.solve(M, Phi - jnp.eye(4, dtype=M.dtype))
+
+    def sampled_control(self, s, z, t):
+        return self.control(jnp.stack([s[0] - z[1], s[1], s[2] - z[3], s[3]]), z, t)
+
+    def sampled_update(self, s, z, u, aux):
+        Phi, Gamma = aux
+        kd, kz = channel_gains(self.p, self.assignment)
+        w = []
+        for j, row in enumerate((1, 3)):
+            nominal = dot(self.A[row], z) + self.B[row] * u
+            w += [nominal + kz[j] * z[row], -kd[j] * z[row]]
+        return matvec(Phi, s) + matvec(Gamma, jnp.stack(w))

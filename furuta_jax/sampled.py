@@ -1,0 +1,198 @@
+"""Sampled-data control: the controller and its observer run at a sample period Ts on
+sensor readings, the torque is held between samples (zero-order hold), and the plant is
+integrated with RK4 at ``dt`` in between.
+
+Per sample k (t_k = k Ts):
+
+1. the sensors read the angles: Gaussian noise (``noise_std``, rad, seeded) is added and the
+   result quantized to the encoder resolution 2 pi / ``encoder_counts``; the velocities
+   come from a first-order filtered difference of the readings
+   (v_k = a v_{k-1} + (1 - a) (theta_k - theta_{k-1}) / Ts, a = exp(-2 pi f_c Ts)),
+   starting at rest, or are the exact ones (``velocity="exact"``, full-state measurement);
+2. the controller computes u_k from the reading (``Controller.sampled_control``);
+3. the torque applied over [t_k, t_k+1) is u_k, or u_{k-1} with a one-sample delay
+   (``delay=True``; 0 over the first sample);
+4. the controller's state advances one sample with the applied torque held
+   (``Controller.sampled_update``; the NDO's linear part is discretised exactly).
+
+The plant alone is integrated between samples, with classic RK4 at the solver's dt (the
+observer, the stiff part, is advanced exactly per sample). Quantization uses a straight-through derivative (value quantized, derivative 1), so
+gradients with respect to gains keep the feedback path. Status events are checked at the
+samples (``t_event`` has the resolution Ts).
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._pytree import check, pytree_dataclass, static_field
+from furuta_jax.closed_loop import rhs
+from furuta_jax.controllers.base import Controller
+from furuta_jax.solvers import RK4
+
+__all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES"]
+
+VELOCITY_SOURCES = ("filter", "exact")
+
+
+@pytree_dataclass
+class Sensors:
+    """Angle sensors of a sampled loop.
+
+    Attributes:
+        encoder_counts: counts per revolution of both encoders (static; None: no quantization).
+        noise_std: standard deviation of the Gaussian noise on each angle reading (rad).
+        seed: integer seed of the noise (a leaf: vmap over seeds for Monte Carlo).
+        velocity: ``"filter"`` (filtered difference of the readings) or ``"exact"`` (static).
+        cutoff_hz: corner frequency f_c of the velocity filter (Hz).
+    """
+
+    encoder_counts: int | None = static_field(default=None)
+    noise_std: Any = 0.0
+    seed: Any = 0
+    velocity: str = static_field(default="filter")
+    cutoff_hz: Any = 50.0
+
+    def __check_init__(self) -> None:
+        if self.encoder_counts is not None and not (isinstance(self.encoder_counts, int) and self.encoder_counts >= 4):
+            raise ValueError(f"Sensors.encoder_counts must be an integer >= 4 (counts per revolution) or None; "
+                             f"got {self.encoder_counts!r}")
+        if self.velocity not in VELOCITY_SOURCES:
+            raise ValueError(f"Sensors.velocity must be one of {list(VELOCITY_SOURCES)}; got {self.velocity!r}")
+        check("Sensors.noise_std", self.noise_std, lambda v: np.isfinite(v) & (v >= 0), "finite and >= 0 (rad)")
+        check("Sensors.cutoff_hz", self.cutoff_hz, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (Hz)")
+
+    def read(self, angles: jnp.ndarray, k) -> jnp.ndarray:
+        """The reading (2,) of the true angles (2,) (rad) at sample k."""
+        noise = jax.random.normal(jax.random.fold_in(jax.random.PRNGKey(self.seed), k), (2,), angles.dtype)
+        measured = angles + self.noise_std * noise
+        if self.encoder_counts is None:
+            return measured
+        q = 2.0 * jnp.pi / self.encoder_counts
+        return measured + jax.lax.stop_gradient(jnp.round(measured / q) * q - measured)
+
+
+@pytree_dataclass
+class Sampling:
+    """Sampled-data settings of a :class:`~furuta_jax.simulation.SimConfig`.
+
+    Attributes:
+        Ts: sample period (s), static; a multiple of the solver's dt and a divisor of t_final.
+        delay: apply each torque one sample late (static).
+        sensors: :class:`Sensors`.
+    """
+
+    Ts: float = static_field(default=1e-3)
+    delay: bool = static_field(default=False)
+    sensors: Sensors = Sensors()
+
+    def __check_init__(self) -> None:
+        check("Ts", self.Ts, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (s)")
+        if not isinstance(self.sensors, Sensors):
+            raise ValueError(f"Sampling.sensors must be a Sensors; got {type(self.sensors).__name__}")
+
+    def validate(self, dt: float, t_final: float) -> "Sampling":
+        """Raise ``ValueError`` unless Ts is a multiple of dt and a divisor of t_final."""
+        ratio, samples = self.Ts / dt, t_final / self.Ts
+        check("Ts", self.Ts, abs(ratio - round(ratio)) < 1e-9 * max(ratio, 1.0) and round(ratio) >= 1,
+              f"a multiple of dt = {dt:g} s")
+        check("Ts", self.Ts, abs(samples - round(samples)) < 1e-6 * max(samples, 1.0), f"a divisor of t_final = {t_final:g} s")
+        return self
+
+
+@pytree_dataclass
+class _Hold(Controller):
+    """The torque held between samples, as a stateless law for the plant-only RK4 steps."""
+
+    u: Any = 0.0
+
+    def control(self, xc, z, t):
+        return self.u + 0.0 * z[0]
+
+
+class _SampleCarry(NamedTuple):
+    loop: Any  # simulation._Carry over (z, integrals)
+    s: Any  # the controller's sampled state
+    previous: jnp.ndarray  # last angle reading (2,)
+    velocity: jnp.ndarray  # filtered velocity estimate (2,)
+    pending: jnp.ndarray  # the torque computed at the last sample (for the delay)
+
+
+def run_sampled(controller, params, z0, config, scale):
+    """:func:`furuta_jax.simulation.rollout` for ``config.sampling`` set (see the module docstring)."""
+    from furuta_jax.closed_loop import N_INTEGRALS
+    from furuta_jax.simulation import Trajectory, _advance, _finish, _start
+
+    sampling, sensors, dt = config.sampling, config.sampling.sensors, config.dt
+    dtype = z0.dtype
+    n_sub = int(round(sampling.Ts / dt))
+    n_samples = config.n_steps // n_sub
+    Ts = n_sub * dt
+    rk4 = RK4(dt)
+    aux = controller.sampled_prepare(Ts)
+    a = jnp.exp(-2.0 * jnp.pi * sensors.cutoff_hz * Ts)
+    angles0 = sensors.read(z0[jnp.array([0, 2])], 0)
+    # The velocity filter starts at rest: a rig's first difference needs two readings.
+    velocity0 = z0[jnp.array([1, 3])] if sensors.velocity == "exact" else jnp.zeros(2, dtype)
+    z_meas0 = jnp.stack([angles0[0], velocity0[0], angles0[1], velocity0[1]])
+    start = _SampleCarry(_start(jnp.concatenate([z0, jnp.zeros(N_INTEGRALS, dtype)])), controller.sampled_init(z_meas0),
+                         angles0, velocity0, jnp.zeros((), dtype))
+
+    def measure(c: _SampleCarry, k):
+        z = jnp.stack(c.loop.x[:4])
+        angles = jnp.where(k == 0, c.previous, sensors.read(z[jnp.array([0, 2])], k))
+        if sensors.velocity == "exact":
+            velocity = z[jnp.array([1, 3])]
+        else:
+            velocity = jnp.where(k == 0, c.velocity, a * c.velocity + (1 - a) * (angles - c.previous) / Ts)
+        return jnp.stack([angles[0], velocity[0], angles[1], velocity[1]]), angles, velocity
+
+    def sample(c: _SampleCarry, k):
+        t = jnp.asarray(k * Ts, dtype)
+        z_meas, angles, velocity = measure(c, k)
+        u_cmd = controller.sampled_control(c.s, z_meas, t)
+        u = jnp.where(k == 0, 0.0, c.pending) if sampling.delay else u_cmd
+        hold = _Hold(u)
+
+        def f(ts, ds, y):
+            return rhs(hold, params, ts, ds, y)
+
+        def substep(i, x):
+            ti = t + i * dt
+            table = scale * config.disturbance(jnp.stack([ti, ti + dt / 2, ti + dt]))
+            d = tuple((table[j, 0], table[j, 1]) for j in range(3))
+            return rk4.step(f, hold, x, ti, d, None)[0]
+
+        x_new = jax.lax.fori_loop(0, n_sub, substep, c.loop.x)
+        loop = _advance(c.loop, x_new, u, controller.singularity_margin(z_meas), k == 0, t + Ts, config.criteria)
+        s = controller.sampled_update(c.s, z_meas, u, aux)
+        keep = loop.alive
+        s = jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), s, c.s)
+        return _SampleCarry(loop, s, angles, velocity, u_cmd), Trajectory(t + Ts, jnp.stack(loop.x[:4]), s, u, controller.sliding_variable(z_meas))
+
+    def chunk(c, k0, count):
+        return jax.lax.fori_loop(0, count, lambda i, cc: sample(cc, k0 + i)[0], c)
+
+    every = max(1, (config.save_every or 0) // n_sub) if config.save_every else None
+    per_chunk = every or max(1, min(config.chunk // n_sub, n_samples))
+    n_chunks, remainder = divmod(n_samples, per_chunk)
+
+    def body(c, k0):
+        c = chunk(c, k0, per_chunk - 1) if per_chunk > 1 else c
+        c, rec = sample(c, k0 + per_chunk - 1)
+        return c, (rec if every else None)
+
+    if config.checkpoint:
+        body = jax.checkpoint(body)
+    carry, records = jax.lax.scan(body, start, jnp.arange(n_chunks) * per_chunk)
+    if remainder:
+        carry = chunk(carry, n_chunks * per_chunk, remainder)
+    trajectory = None
+    if every:
+        first = Trajectory(jnp.zeros((), dtype), z0, start.s, jnp.zeros((), dtype), controller.sliding_variable(z0))
+        trajectory = jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x[None], y]), first, records)
+    return _finish(carry.loop, 0, config, trajectory)
