@@ -65,8 +65,9 @@ def dynamics(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) -> jnp.ndarra
     return _dynamics(params, z, u, jnp.sin(z[2]), jnp.cos(z[2]))
 
 
-def _dynamics(params: FurutaParams, z, u, sin, cos):
-    # dynamics() with sin(phi2), cos(phi2) given (the integrator passes vectorised ones).
+def _dynamics(params: FurutaParams, z, u, sin, cos, u2=None):
+    # dynamics() with sin(phi2), cos(phi2) given (the integrator passes vectorised ones);
+    # u2: a generalized force at the pendulum joint (friction), None: none, not even a + 0.
     p = params
     _, w1, phi2, w2 = z
     b = p.m2 * p.l1 * p.l2
@@ -78,6 +79,8 @@ def _dynamics(params: FurutaParams, z, u, sin, cos):
     # tests check it against the matrix form and the Lagrangian.
     r1 = u - 2.0 * h * w1 * w2 + b * sin * w2**2
     r2 = h * w1**2 + p.m2 * p.g * p.l2 * sin
+    if u2 is not None:
+        r2 = r2 + u2
     det = d11 * d22 - d12**2
     return jnp.stack([w1, (d22 * r1 - d12 * r2) / det, w2, (d11 * r2 - d12 * r1) / det])
 

@@ -19,8 +19,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._pytree import cast_floats, check, is_concrete, pytree_dataclass, replace_unchecked, static_field
+from furuta_jax.actuator import Actuator
 from furuta_jax.closed_loop import N_INTEGRALS, closed_loop_jacobian, closed_loop_rhs, initial_state, rhs, stack, unstack
 from furuta_jax.disturbances import Disturbance, Sinusoids
+from furuta_jax.friction import Friction
 from furuta_jax.params import FurutaParams
 from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, LawsonRK4, Solver, rk4_stable, solver_named
 from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
@@ -55,6 +57,10 @@ class SimConfig:
         disturbance: external disturbances (:class:`~furuta_jax.disturbances.Disturbance`;
             the paper's sinusoids by default).
         criteria: status criteria (:class:`~furuta_jax.status.StatusCriteria`).
+        actuator: torque limit, slew rate and motor between controller and plant
+            (:class:`~furuta_jax.actuator.Actuator`; default: none, u applied as commanded).
+        friction: joint friction of the plant (:class:`~furuta_jax.friction.Friction`;
+            default: none).
     """
 
     t_final: float = static_field(default=20.0)
@@ -65,10 +71,13 @@ class SimConfig:
     early_exit: bool = static_field(default=False)
     disturbance: Disturbance = Sinusoids()
     criteria: StatusCriteria = StatusCriteria()
+    actuator: Actuator = Actuator()
+    friction: Friction = Friction()
 
     def __init__(self, t_final: float = 20.0, solver: Solver | str | None = None, *, dt: float | None = None,
                  save_every: int | None = None, chunk: int = 2000, checkpoint: bool = False, early_exit: bool = False,
-                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None):
+                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None,
+                 actuator: Actuator | None = None, friction: Friction | None = None):
         if solver is None or isinstance(solver, str):
             solver = solver_named(solver or "rk4", dt)
         elif not isinstance(solver, Solver):
@@ -77,11 +86,15 @@ class SimConfig:
             solver = type(solver)(dt=float(dt))
         values = dict(t_final=t_final, solver=solver, save_every=save_every, chunk=chunk, checkpoint=checkpoint,
                       early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
-                      criteria=StatusCriteria() if criteria is None else criteria)
+                      criteria=StatusCriteria() if criteria is None else criteria,
+                      actuator=Actuator() if actuator is None else actuator, friction=Friction() if friction is None else friction)
         for name, value in values.items():
             object.__setattr__(self, name, value)
         if not isinstance(self.disturbance, Disturbance):
             raise ValueError(f"disturbance must be a Disturbance; got {type(self.disturbance).__name__}")
+        for name, cls in (("actuator", Actuator), ("friction", Friction)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be a {cls.__name__}; got {type(getattr(self, name)).__name__}")
 
     @classmethod
     def fast(cls, **kwargs) -> "SimConfig":
@@ -116,11 +129,14 @@ class SimConfig:
             check("save_every", self.save_every, isinstance(self.save_every, int) and self.save_every >= 1, "an integer >= 1 (steps)")
         check("chunk", self.chunk, isinstance(self.chunk, int) and self.chunk >= 1, "an integer >= 1 (steps)")
         self.disturbance.validate()
+        self.actuator.validate()
+        self.friction.validate()
         return self
 
 
 class Trajectory(NamedTuple):
-    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size), u (N m), sigma."""
+    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size [+ 1: the
+    slew-limited drive's torque]), u (applied torque, N m), sigma."""
 
     t: jnp.ndarray
     z: jnp.ndarray
@@ -138,6 +154,7 @@ class SimResult(NamedTuple):
             read one by name with :meth:`metric`.
         effort: integral of u^2 (N^2 m^2 s). max_abs_u: max |u| at the steps (N m).
         chattering: total variation of u over the run divided by its duration (N m / s).
+            All three of the applied torque u (after ``SimConfig.actuator``).
         final_z: state at the end (or at the event), (4,).
         trajectory: :class:`Trajectory` when ``save_every`` is set, else ``None``.
     """
@@ -184,7 +201,7 @@ def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d
     d = tuple((scale * d_table[s, 0], scale * d_table[s, 1]) for s in range(3))
 
     def f(ts, ds, y):
-        return rhs(controller, params, ts, ds, y)
+        return rhs(controller, params, ts, ds, y, config.actuator, config.friction)
 
     x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux)
     z = x_new[:4]
@@ -214,6 +231,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     # The initial state's dtype is the simulation's: float32 runs stay float32 throughout.
     dtype = jnp.result_type(z0)
     controller, params, config = cast_floats((controller, params, config), dtype)
+    controller = config.actuator.extend(controller)  # a slew-limited drive's state joins the controller's
     scale = jnp.asarray(scale, dtype)
     n_steps = config.n_steps
     n = controller.state_size
@@ -236,7 +254,9 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     def sample(carry, k):
         z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
-        return Trajectory(t, z, xc, controller.control(xc, z, t), controller.sliding_variable(z))
+        m = config.actuator.state_size
+        u = config.actuator.torque(controller.control(xc, z, t), carry.x[4 + n - m : 4 + n], carry.x[1])[0]
+        return Trajectory(t, z, xc, u, controller.sliding_variable(z))
 
     def chunk_body(carry, k0):
         carry = steps(carry, k0, chunk)
@@ -309,10 +329,10 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
     if not (is_concrete(controller, params)):
         return
     plant = jax.tree_util.tree_map(lambda a: np.mean(np.asarray(a)), params)
-    jacobian = closed_loop_jacobian(controller, plant)
+    jacobian = closed_loop_jacobian(controller, plant, config.actuator, config.friction)
     if not np.all(np.isfinite(jacobian)):
         return  # nothing to size the step by; the run labels itself nonfinite
-    limit = config.solver.max_dt(controller, jacobian)
+    limit = config.solver.max_dt(config.actuator.extend(controller), jacobian)
     if config.dt > limit:
         raise ValueError(f"dt must be at most {limit:.3g} s for the {config.solver.name} solver with this "
                          f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples); "
