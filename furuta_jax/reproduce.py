@@ -17,6 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
+from furuta_jax.actuator import rig_config
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
@@ -52,6 +53,9 @@ class ReproduceOptions:
         sensitivity: also compute the interpretation-choice sensitivity table.
         extra_controllers: further registered controller names (``furuta_jax.registry``)
             simulated on the same cases and added to Table 1 (built with their defaults).
+        u_max, slew_rate, friction: the actuator's torque limit (N m) and slew-rate limit
+            (N m/s) and the plant's joint friction (b1, tau_c1, b2, tau_c2); ``None``: off
+            (see :func:`furuta_jax.actuator.rig_config`).
     """
 
     t_final: float = 20.0
@@ -66,10 +70,14 @@ class ReproduceOptions:
     record_dt: float = 0.01
     sensitivity: bool = True
     extra_controllers: tuple[str, ...] = ()
+    u_max: float | None = None
+    slew_rate: float | None = None
+    friction: tuple[float, float, float, float] | None = None
 
     def config(self, record: bool = False) -> SimConfig:
         save_every = max(1, int(round(self.record_dt / self.dt))) if record else None
-        return SimConfig(t_final=self.t_final, dt=self.dt, solver=self.solver, save_every=save_every).validate()
+        rig = rig_config(self.u_max, self.slew_rate, self.friction)
+        return SimConfig(t_final=self.t_final, dt=self.dt, solver=self.solver, save_every=save_every, **rig).validate()
 
     def plant(self) -> FurutaParams:
         nominal = FurutaParams.paper()

@@ -17,6 +17,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from furuta_jax import paper
+from furuta_jax.actuator import rig_config
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
 from furuta_jax.io import read_json
 from furuta_jax.linear import paper_lqr_gain
@@ -36,6 +37,7 @@ SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
 WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
 RESUME_MUTABLE = ("steps", "checkpoint_every")
 """Settings that may change when a run is resumed."""
+_RIG_KEYS = ("u_max", "slew_rate", "friction")
 
 
 def _is_number(v) -> bool:
@@ -77,6 +79,8 @@ class TuneConfig:
             stabilizes and retry it with half the step (the step recovers by 1.5x per accepted step).
         reference_check: re-simulate the first two training cases with the classic-RK4
             reference (dt <= 5e-5 s) and report the objective's relative difference.
+        u_max, slew_rate, friction: actuator torque limit (N m), slew-rate limit (N m/s) and
+            joint friction (b1, tau_c1, b2, tau_c2) (``None``: off; see ``furuta_jax.actuator.rig_config``).
     """
 
     tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -113,6 +117,9 @@ class TuneConfig:
     map_grid: int = 0
     guard: bool = True
     reference_check: bool = False
+    u_max: float | None = None
+    slew_rate: float | None = None
+    friction: tuple[float, float, float, float] | None = None
 
     # -- construction
     @classmethod
@@ -132,7 +139,7 @@ class TuneConfig:
             data["weights"] = {**cls().weights, **w}
         if isinstance(data.get("tune"), str):
             data["tune"] = tuple(s.strip() for s in data["tune"].split(",") if s.strip())
-        for key in ("tune", "Q"):
+        for key in ("tune", "Q", "friction"):
             if isinstance(data.get(key), list):
                 data[key] = tuple(data[key])
         if isinstance(data.get("K"), tuple):
@@ -231,8 +238,14 @@ class TuneConfig:
             raise ValueError(f"t_final must be a finite number > 0 (s); got {self.t_final!r}")
         if not _is_number(self.dt) or not self.dt > 0:
             raise ValueError(f"dt must be a finite number > 0 (s); got {self.dt!r}")
+        for key in ("u_max", "slew_rate"):
+            v = getattr(self, key)
+            if v is not None and (not _is_number(v) or not v > 0):
+                raise ValueError(f"{key} must be a finite number > 0 (or null: off); got {v!r}")
+        if self.friction is not None and (not isinstance(self.friction, (list, tuple)) or len(self.friction) != 4 or not all(_is_number(v) and v >= 0 for v in self.friction)):
+            raise ValueError(f"friction must be 4 finite numbers >= 0 (b1, tau_c1, b2, tau_c2) or null; got {self.friction!r}")
         return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver, chunk=int(self.chunk),
-                         checkpoint=True).validate()
+                         checkpoint=True, **rig_config(self.u_max, self.slew_rate, self.friction)).validate()
 
     # -- derived objects
     def start_K(self) -> np.ndarray:
@@ -273,7 +286,9 @@ class TuneConfig:
 
     def fingerprint(self) -> str:
         """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
-        return run_fingerprint({k: v for k, v in self.as_dict().items() if k not in RESUME_MUTABLE})
+        # Rig settings that are off are left out: runs made before them keep their fingerprints.
+        return run_fingerprint({k: v for k, v in self.as_dict().items()
+                                if k not in RESUME_MUTABLE and not (k in _RIG_KEYS and v is None)})
 
 
 @functools.lru_cache(maxsize=16)

@@ -64,16 +64,25 @@ def check_horizon(t_final: float, dt: float) -> int:
     return int(round(n))
 
 
-def sim_config(*, t_final: float, dt: float, solver: str = "rk4", **extra):
+def sim_config(*, t_final: float, dt: float, solver: str = "rk4", rig=None, **extra):
     """THE one place the CLI builds a :class:`furuta_jax.simulation.SimConfig` (validated).
 
-    ``solver`` is the option's name (``"rk4"`` or ``"lawson_rk4"``); ``extra`` holds further
-    SimConfig fields. The step count is capped first (:func:`check_horizon`).
+    ``solver`` is the option's name (``"rk4"`` or ``"lawson_rk4"``); ``rig``: the parsed
+    arguments whose ``--u-max``, ``--slew-rate``, ``--friction`` set the actuator and
+    friction (None: off); ``extra`` holds further SimConfig fields. The step count is
+    capped first (:func:`check_horizon`).
     """
+    from furuta_jax.actuator import rig_config
     from furuta_jax.simulation import SimConfig
 
     check_horizon(t_final, dt)
+    extra.update(rig_config(*rig_args(rig)))
     return SimConfig(t_final=t_final, dt=dt, solver=solver, **extra).validate()
+
+
+def rig_args(args) -> tuple:
+    """(u_max, slew_rate, friction) from parsed arguments (None for each one not given)."""
+    return tuple(getattr(args, name, None) for name in ("u_max", "slew_rate", "friction"))
 
 
 def _precheck(controllers, config, plant) -> None:
@@ -93,6 +102,7 @@ _FIELD_OPTIONS = {  # API field names -> option names in CLI messages
     "train_cases": "--train-cases", "heldout_cases": "--heldout-cases", "grad_mode": "--grad-mode",
     "checkpoint_every": "--checkpoint-every", "map_grid": "--map-grid", "steps": "--steps", "penalty": "--penalty",
     "clip": "--clip", "optimizer": "--optimizer", "schedule": "--schedule", "seed": "--seed", "spread": "--spread",
+    "u_max": "--u-max", "slew_max": "--slew-rate", "slew_rate": "--slew-rate", "friction": "--friction",
 }
 _COMMAND_FIELDS = {"tune": {"chunk": "--chunk-steps"}, "map": {"Omega": "--omega", "K": "--K"},
                    "reproduce": {"Omega": "--omega", "K": "--K"}}

@@ -6,17 +6,18 @@ import math
 from pathlib import Path
 from typing import Any
 
-from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
+from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, rig_args, sim_config
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
-    sim_config(t_final=args.t_final, dt=dt, solver=args.solver)
+    sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=args)
     opts = ReproduceOptions(t_final=args.t_final, dt=dt, solver=args.solver, Omega=args.omega, assignment=args.assignment,
                             compensation=args.compensation, K=args.K, variations=not args.nominal,
-                            disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity)
+                            disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity,
+                            u_max=args.u_max, slew_rate=args.slew_rate, friction=args.friction)
     config = opts.config()  # validate dt / horizon before any work
     _precheck(opts.controllers().values(), config, opts.plant())
     check_out(args.out, kind="dir")
@@ -26,11 +27,12 @@ def _reproduce(args) -> None:
 def _evaluate(args) -> None:
     import jax.numpy as jnp
 
+    from furuta_jax.actuator import rig_settings
     from furuta_jax.evaluate import controller_from_gains, evaluate_cases, parse_cases
     from furuta_jax.io import package_version, read_json, write_json, SCHEMA_VERSION
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
-    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=args)
     gains = read_json(args.gains, "--gains")
     cases = read_json(args.cases, "--cases")
     try:
@@ -53,7 +55,7 @@ def _evaluate(args) -> None:
         "furuta_jax_version": package_version(),
         "inputs": {"gains_file": str(args.gains), "gains": gains, "cases_file": str(args.cases), "cases": cases},
         "config": {"t_final": args.t_final, "dt": dt, "solver": args.solver, "dtype": args.dtype,
-                   "n_steps": config.n_steps},
+                   "n_steps": config.n_steps, **rig_settings(*rig_args(args))},
         "results": records,
     }
     write_json(args.out, document)
@@ -64,7 +66,7 @@ def _map(args) -> None:
     from furuta_jax import maps
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
-    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=args)
     grid = maps.parse_grid(args.grid)
     for n in (grid if isinstance(grid, tuple) else (grid,)):
         if n > MAX_GRID:
@@ -76,6 +78,7 @@ def _map(args) -> None:
         variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=dt,
         solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
+        u_max=args.u_max, slew_rate=args.slew_rate, friction=args.friction,
     ).validate()
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
@@ -115,7 +118,8 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "schedule": "schedule", "clip": "clip", "grad_mode": "grad_mode", "penalty": "penalty",
                "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
                "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
-               "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid"}
+               "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
+               "u_max": "u_max", "slew_rate": "slew_rate", "friction": "friction"}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 
 
@@ -169,7 +173,8 @@ def _tune(args) -> None:
     from tuning import tune
 
     cfg = _tune_config(args)
-    sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk), checkpoint=True)
+    sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk), checkpoint=True,
+               rig=cfg)
     check_out(args.out, kind="dir")
     log = _log(args)
     command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None

@@ -61,6 +61,21 @@ def _number(option: str, *, positive: bool = True) -> Callable[[str], float]:
     return parse
 
 
+def _friction(text: str) -> tuple[float, float, float, float]:
+    values = [v.strip() for v in str(text).split(",")]
+    try:
+        numbers = tuple(float(v) for v in values)
+    except ValueError:
+        numbers = ()
+    if len(numbers) != 4 or not all(math.isfinite(v) and v >= 0 for v in numbers):
+        raise argparse.ArgumentTypeError(f"--friction must be four finite numbers >= 0, B1,TC1,B2,TC2 "
+                                         f"(N m s/rad, N m, N m s/rad, N m); got {text!r}")
+    return numbers
+
+
+_friction.__name__ = "friction"
+
+
 def _integer(option: str, lo: int | None = None, hi: int | None = None) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
@@ -133,6 +148,13 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
     if seed:
         p.add_argument("--seed", type=_integer("--seed", 0, 2**32 - 1), default=None if none else 0, metavar="N",
                        help=f"{seed} (integer >= 0; default: 0)")
+    p.add_argument("--u-max", type=_number("--u-max"), default=None, metavar="N_M",
+                   help="actuator torque limit in N m, > 0: the applied torque is clipped to it (default: unlimited)")
+    p.add_argument("--slew-rate", type=_number("--slew-rate"), default=None, metavar="N_M_PER_S",
+                   help="actuator slew-rate limit in N m/s, > 0 (default: unlimited)")
+    p.add_argument("--friction", type=_friction, default=None, metavar="B1,TC1,B2,TC2",
+                   help="joint friction of the plant: viscous B1 (N m s/rad) and Coulomb TC1 (N m) at the arm, "
+                        "B2 and TC2 at the pendulum, each >= 0 (default: 0,0,0,0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines on stderr; warnings still show (default: shown)")
 
 

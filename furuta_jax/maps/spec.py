@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
+from furuta_jax.actuator import rig_config, rig_settings
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.disturbances import NoDisturbance, Sinusoids
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names, make_controller
@@ -46,7 +47,9 @@ DEFAULT_CHUNK_ACCELERATOR = 8192
 """Simulations per chunk and GPU/TPU device."""
 _FINGERPRINT_KEYS = ("controller", "axes", "x_range", "y_range", "grid", "fixed", "ics", "variations", "disturbance",
                      "t_final", "dt", "solver", "Omega", "assignment", "compensation", "K", "param_samples",
-                     "spread", "seed", "chunk_size", "plant", "draw_fields")
+                     "spread", "seed", "chunk_size", "plant", "draw_fields", "u_max", "slew_rate", "friction")
+# The rig settings (u_max, slew_rate, friction) enter only when set (rig_settings), so the
+# fingerprints of maps made before them, or without them, are unchanged.
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -165,6 +168,8 @@ class MapSpec:
         seed: seed of the draws.
         chunk_size: simulations (points x draws) per chunk (before padding to the device count);
             ``None``: ``DEFAULT_CHUNK`` per device (CPU) or ``DEFAULT_CHUNK_ACCELERATOR`` (GPU, TPU).
+        u_max, slew_rate, friction: actuator torque limit (N m), slew-rate limit (N m/s) and
+            joint friction (b1, tau_c1, b2, tau_c2) (``None``: off; see ``furuta_jax.actuator.rig_config``).
     """
 
     axes: tuple[str, str] = ("phi1", "phi2")
@@ -186,6 +191,9 @@ class MapSpec:
     spread: float = 10.0
     seed: int = 0
     chunk_size: int | None = None
+    u_max: float | None = None
+    slew_rate: float | None = None
+    friction: tuple[float, float, float, float] | None = None
 
     # -- checks
     def validate(self) -> "MapSpec":
@@ -256,6 +264,10 @@ class MapSpec:
         if c is not None and (isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1):
             _fail("--chunk-size", f"must be an integer >= 1; got {c!r}")
         try:
+            rig_config(self.u_max, self.slew_rate, self.friction)
+        except ValueError as e:
+            _fail({"u_max": "--u-max", "slew_max": "--slew-rate"}.get(str(e).split()[0], "--friction"), str(e))
+        try:
             self.sim_config()
         except ValueError as e:
             _fail("--dt", str(e))
@@ -285,7 +297,8 @@ class MapSpec:
     def sim_config(self) -> SimConfig:
         """The simulation settings (horizon, step, solver, disturbance switch)."""
         return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver,
-                         disturbance=Sinusoids() if self.disturbance else NoDisturbance()).validate()
+                         disturbance=Sinusoids() if self.disturbance else NoDisturbance(),
+                         **rig_config(self.u_max, self.slew_rate, self.friction)).validate()
 
     def build_controller(self, name: str):
         """The controller ``name`` with this spec's settings (the same designs as ``reproduce``)."""
@@ -361,7 +374,7 @@ class MapSpec:
             "param_samples": None if self.param_samples is None else int(self.param_samples), "spread": float(self.spread), "seed": int(self.seed),
             "chunk_size": None if self.chunk_size is None else int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
             "status_criteria": {k: float(v) for k, v in dataclasses.asdict(SimConfig().criteria).items()},
-            "dtype": "float64",
+            "dtype": "float64", **rig_settings(self.u_max, self.slew_rate, self.friction),
         }
         return out
 
@@ -369,4 +382,4 @@ class MapSpec:
         """16 hex digits identifying this map of ``controller`` (see ``furuta_jax.rundir.fingerprint``)."""
         cfg = self.to_json()
         cfg["controller"] = controller
-        return run_fingerprint({k: cfg[k] for k in _FINGERPRINT_KEYS})
+        return run_fingerprint({k: cfg[k] for k in _FINGERPRINT_KEYS if k in cfg})
