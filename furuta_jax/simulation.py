@@ -92,9 +92,9 @@ class SimConfig:
             object.__setattr__(self, name, value)
         if not isinstance(self.disturbance, Disturbance):
             raise ValueError(f"disturbance must be a Disturbance; got {type(self.disturbance).__name__}")
-        for name, cls in (("actuator", Actuator), ("friction", Friction)):
+        for name, cls, kind in (("actuator", Actuator, "an Actuator"), ("friction", Friction, "a Friction")):
             if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"{name} must be a {cls.__name__}; got {type(getattr(self, name)).__name__}")
+                raise ValueError(f"{name} must be {kind}; got {type(getattr(self, name)).__name__}")
 
     @classmethod
     def fast(cls, **kwargs) -> "SimConfig":

@@ -86,6 +86,12 @@ M = ["map", "--out", "{out}"]
 T = ["tune", "--out", "{out}"]
 
 TABLE = [
+    # ---------------------------------------------------------------- actuator and friction (every command)
+    *[(cmd + [opt, bad], opt) for cmd in (R, E, M, T)
+      for opt, bad in (("--u-max", "0"), ("--u-max", "-2"), ("--u-max", "abc"), ("--u-max", "inf"),
+                       ("--slew-rate", "0"), ("--slew-rate", "nan"))],
+    *[(cmd + ["--friction", bad], "--friction") for cmd in (R, E, M, T)
+      for bad in ("1,2,3", "0,0,0,-1", "a,b,c,d", "0,0,0,inf", "0,0,0,0,0")],
     # ---------------------------------------------------------------- reproduce
     (["reproduce"], "--out"),
     (R + ["--t-final", "0"], "--t-final"),
