@@ -23,6 +23,8 @@ from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.observer import observer_matrix, observer_poles
 from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback
 from furuta_jax.disturbances import Disturbance, NoDisturbance, Scaled, Sinusoids
+from furuta_jax.friction import Friction
+from furuta_jax.actuator import Actuator, DCMotor
 from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
 from furuta_jax.status import STATUS_NAMES, StatusCriteria
 from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
@@ -43,7 +45,7 @@ __all__ = [
     "dynamics_matrix_form", "energy", "gravity_vector", "lagrangian", "mass_matrix", "care_residual", "linearize",
     "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
     "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "Disturbance",
-    "NoDisturbance", "Scaled", "Sinusoids", "RK4", "LawsonRK4", "Solver", "solver_named", "STATUS_NAMES",
+    "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named", "STATUS_NAMES",
     "StatusCriteria", "controller_names", "make_controller", "register_controller", "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
     "batch_summary", "metrics_dict", "result_records",

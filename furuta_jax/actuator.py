@@ -29,9 +29,9 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import as_float, check, is_concrete, pytree_dataclass, static_field
+from furuta_jax._pytree import check, is_concrete, pytree_dataclass, static_field
 from furuta_jax.controllers.base import Controller
-from furuta_jax.friction import Friction
+from furuta_jax.friction import Friction, as_setting
 
 __all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS", "rig_config", "rig_settings"]
 
@@ -68,7 +68,7 @@ class DCMotor:
 
     def __check_init__(self) -> None:
         for n in ("R", "kt", "ke", "gear", "v_max"):
-            object.__setattr__(self, n, as_float(n, getattr(self, n)))
+            object.__setattr__(self, n, as_setting(n, getattr(self, n)))
         self.validate()
 
     def validate(self) -> "DCMotor":
@@ -117,7 +117,7 @@ class Actuator:
         if self.motor is not None and not isinstance(self.motor, DCMotor):
             raise ValueError(f"motor must be a DCMotor or None; got {type(self.motor).__name__}")
         for n in ("u_max", "slew_max", "tau"):
-            object.__setattr__(self, n, as_float(n, getattr(self, n)))
+            object.__setattr__(self, n, as_setting(n, getattr(self, n)))
         self.validate()
         slew = not is_concrete(self.slew_max) or bool(np.any(np.isfinite(np.asarray(self.slew_max))))
         object.__setattr__(self, "slew", slew)

@@ -22,13 +22,21 @@ import numpy as np
 
 from furuta_jax._pytree import as_float, check, is_concrete, pytree_dataclass, static_field
 
-__all__ = ["Friction", "COULOMB_EPS"]
+__all__ = ["Friction", "COULOMB_EPS", "as_setting"]
 
 COULOMB_EPS = 0.05
 """Default smoothing rate eps of the Coulomb term tanh(w / eps) (rad/s): the full Coulomb
 torque is reached within ~2 eps = 0.1 rad/s of rest."""
 
 _VALUES = ("b1", "tau_c1", "b2", "tau_c2", "eps")
+
+
+def as_setting(name: str, value):
+    """A Python number as a float (so a ``SimConfig`` holding it stays hashable, usable as a
+    static argument), anything else as :func:`~furuta_jax._pytree.as_float` converts it."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return as_float(name, value)
 
 
 @pytree_dataclass
@@ -53,7 +61,7 @@ class Friction:
     active: bool = static_field(default=True)
 
     def __check_init__(self) -> None:
-        values = {n: as_float(n, getattr(self, n)) for n in _VALUES}
+        values = {n: as_setting(n, getattr(self, n)) for n in _VALUES}
         for n, v in values.items():
             object.__setattr__(self, n, v)
         self.validate()
