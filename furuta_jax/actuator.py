@@ -157,6 +157,12 @@ class Actuator:
             u = jnp.clip(u, -self.u_max, self.u_max)
         return u, rates
 
+    def recorded_torque(self, controller: Controller, xc, z, t):
+        """The applied torque (N m) at a recorded sample: xc (n,) the state of
+        ``self.extend(controller)``, z (4,) the plant state, t (s)."""
+        drive = tuple(xc[xc.shape[-1] - self.state_size :]) if self.state_size else ()
+        return self.torque(controller.control(xc, z, t), drive, z[1])[0]
+
 
 @pytree_dataclass
 class _WithDriveState(Controller):

@@ -57,10 +57,8 @@ class SimConfig:
         disturbance: external disturbances (:class:`~furuta_jax.disturbances.Disturbance`;
             the paper's sinusoids by default).
         criteria: status criteria (:class:`~furuta_jax.status.StatusCriteria`).
-        actuator: torque limit, slew rate and motor between controller and plant
-            (:class:`~furuta_jax.actuator.Actuator`; default: none, u applied as commanded).
-        friction: joint friction of the plant (:class:`~furuta_jax.friction.Friction`;
-            default: none).
+        actuator: torque limit, slew rate, motor (:class:`~furuta_jax.actuator.Actuator`; default: none).
+        friction: joint friction of the plant (:class:`~furuta_jax.friction.Friction`; default: none).
     """
 
     t_final: float = static_field(default=20.0)
@@ -90,9 +88,8 @@ class SimConfig:
                       actuator=Actuator() if actuator is None else actuator, friction=Friction() if friction is None else friction)
         for name, value in values.items():
             object.__setattr__(self, name, value)
-        if not isinstance(self.disturbance, Disturbance):
-            raise ValueError(f"disturbance must be a Disturbance; got {type(self.disturbance).__name__}")
-        for name, cls, kind in (("actuator", Actuator, "an Actuator"), ("friction", Friction, "a Friction")):
+        for name, cls, kind in (("disturbance", Disturbance, "a Disturbance"), ("actuator", Actuator, "an Actuator"),
+                                ("friction", Friction, "a Friction")):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name} must be {kind}; got {type(getattr(self, name)).__name__}")
 
@@ -254,8 +251,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     def sample(carry, k):
         z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
-        m = config.actuator.state_size
-        u = config.actuator.torque(controller.control(xc, z, t), carry.x[4 + n - m : 4 + n], carry.x[1])[0]
+        u = config.actuator.recorded_torque(controller, xc, z, t)
         return Trajectory(t, z, xc, u, controller.sliding_variable(z))
 
     def chunk_body(carry, k0):
