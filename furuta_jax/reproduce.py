@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.actuator import rig_config
+from furuta_jax.actuator import rig_config, rig_settings
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
@@ -319,6 +319,12 @@ def _sensitivity_markdown(sens) -> str:
     return "\n".join(["## Sensitivity to the interpretation choices (NDO-SMC)", "", md_table(head, body)]) + "\n"
 
 
+def _rig_text(opts: ReproduceOptions) -> str:
+    """The actuator and friction settings for the report ('' when all are off, as in the paper)."""
+    units = {"u_max": "N m", "slew_rate": "N m/s", "friction": "(b1, tau_c1, b2, tau_c2)"}
+    return "".join(f", {k} {v} {units[k]}" for k, v in rig_settings(opts.u_max, opts.slew_rate, opts.friction).items())
+
+
 def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
     """Write table1.{json,csv,md}, fig3-6 PNGs and report.md into ``out_dir``; returns the table."""
     out = Path(out_dir)
@@ -342,7 +348,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     report = ["# Reproduction report", "",
               f"Horizon {opts.t_final:g} s, {opts.solver} step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
               f"{opts.assignment}, compensation {opts.compensation}, plant {'with the paper variations' if opts.variations else 'nominal'}, "
-              f"disturbances {'on' if opts.disturbance else 'off'}.", "", "## Claims", "",
+              f"disturbances {'on' if opts.disturbance else 'off'}{_rig_text(opts)}.", "", "## Claims", "",
               md_table(["claim", "holds", "evidence"], [[c, "yes" if ok else "NO", ev] for c, ok, ev in claims])]
     report += ["", "## Table 1", "", _table_markdown(rows), _design_section(opts)]
     if sens:
