@@ -25,6 +25,8 @@ from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback
 from furuta_jax.disturbances import (
     BandLimitedNoise, Disturbance, NoDisturbance, Scaled, Sinusoids, Step, Sum, SumOfSines, TimeFunction,
 )
+from furuta_jax.friction import Friction
+from furuta_jax.actuator import Actuator, DCMotor
 from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
 from furuta_jax.status import STATUS_NAMES, StatusCriteria
 from furuta_jax.sampled import Sampling, Sensors
@@ -46,8 +48,9 @@ __all__ = [
     "dynamics_matrix_form", "energy", "gravity_vector", "lagrangian", "mass_matrix", "care_residual", "linearize",
     "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
     "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "Disturbance",
-    "NoDisturbance", "Scaled", "Sinusoids", "RK4", "LawsonRK4", "Solver", "solver_named", "STATUS_NAMES",
-    "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller", "unregister_controller",
+    "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named",
+    "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
+    "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
     "batch_summary", "metrics_dict", "result_records",
     "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",

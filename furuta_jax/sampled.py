@@ -10,8 +10,9 @@ Per sample k (t_k = k Ts):
    (v_k = a v_{k-1} + (1 - a) (theta_k - theta_{k-1}) / Ts, a = exp(-2 pi f_c Ts)),
    starting at rest, or are the exact ones (``velocity="exact"``, full-state measurement);
 2. the controller computes u_k from the reading (``Controller.sampled_control``);
-3. the torque applied over [t_k, t_k+1) is u_k, or u_{k-1} with a one-sample delay
-   (``delay=True``; 0 over the first sample);
+3. the command held over [t_k, t_k+1) is u_k, or u_{k-1} with a one-sample delay
+   (``delay=True``; 0 over the first sample); the actuator (``SimConfig.actuator``: limits,
+   motor, slew rate) turns it into the applied torque, friction acts in the plant;
 4. the controller's state advances one sample with the applied torque held
    (``Controller.sampled_update``; the NDO's linear part is discretised exactly).
 
@@ -134,12 +135,14 @@ def run_sampled(controller, params, z0, config, scale):
     Ts = n_sub * dt
     rk4 = RK4(dt)
     aux = controller.sampled_prepare(Ts)
+    actuator, friction = config.actuator, config.friction
+    m = actuator.state_size  # a slew-limited drive's state rides with the plant between samples
     a = jnp.exp(-2.0 * jnp.pi * sensors.cutoff_hz * Ts)
     angles0 = sensors.read(z0[jnp.array([0, 2])], 0)
     # The velocity filter starts at rest: a rig's first difference needs two readings.
     velocity0 = z0[jnp.array([1, 3])] if sensors.velocity == "exact" else jnp.zeros(2, dtype)
     z_meas0 = jnp.stack([angles0[0], velocity0[0], angles0[1], velocity0[1]])
-    start = _SampleCarry(_start(jnp.concatenate([z0, jnp.zeros(N_INTEGRALS, dtype)])), controller.sampled_init(z_meas0),
+    start = _SampleCarry(_start(jnp.concatenate([z0, jnp.zeros(m + N_INTEGRALS, dtype)])), controller.sampled_init(z_meas0),
                          angles0, velocity0, jnp.zeros((), dtype))
 
     def measure(c: _SampleCarry, k):
@@ -155,21 +158,24 @@ def run_sampled(controller, params, z0, config, scale):
         t = jnp.asarray(k * Ts, dtype)
         z_meas, angles, velocity = measure(c, k)
         u_cmd = controller.sampled_control(c.s, z_meas, t)
-        u = jnp.where(k == 0, 0.0, c.pending) if sampling.delay else u_cmd
-        hold = _Hold(u)
+        u_held = jnp.where(k == 0, 0.0, c.pending) if sampling.delay else u_cmd
+        hold = actuator.extend(_Hold(u_held))
 
         def f(ts, ds, y):
-            return rhs(hold, params, ts, ds, y)
+            return rhs(hold, params, ts, ds, y, actuator, friction)
 
-        def substep(i, x):
+        def substep(i, state):
+            x, u_first = state
             ti = t + i * dt
             table = scale * config.disturbance(jnp.stack([ti, ti + dt / 2, ti + dt]))
             d = tuple((table[j, 0], table[j, 1]) for j in range(3))
-            return rk4.step(f, hold, x, ti, d, None)[0]
+            x, u, _ = rk4.step(f, hold, x, ti, d, None)
+            return x, jnp.where(i == 0, u, u_first)
 
-        x_new = jax.lax.fori_loop(0, n_sub, substep, c.loop.x)
+        # u: the torque the actuator applies at the sample (limits, motor and slew acting on the hold)
+        x_new, u = jax.lax.fori_loop(0, n_sub, substep, (c.loop.x, u_held))
         loop = _advance(c.loop, x_new, u, controller.singularity_margin(z_meas), k == 0, t + Ts, config.criteria)
-        s = controller.sampled_update(c.s, z_meas, u, aux)
+        s = controller.sampled_update(c.s, z_meas, u_held if actuator.observer_input == "commanded" else u, aux)
         keep = loop.alive
         s = jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), s, c.s)
         return _SampleCarry(loop, s, angles, velocity, u_cmd), Trajectory(t + Ts, jnp.stack(loop.x[:4]), s, u, controller.sliding_variable(z_meas))
@@ -195,4 +201,4 @@ def run_sampled(controller, params, z0, config, scale):
     if every:
         first = Trajectory(jnp.zeros((), dtype), z0, start.s, jnp.zeros((), dtype), controller.sliding_variable(z0))
         trajectory = jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x[None], y]), first, records)
-    return _finish(carry.loop, 0, config, trajectory)
+    return _finish(carry.loop, m, config, trajectory)

@@ -17,9 +17,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._pytree import cast_floats, check, is_concrete, pytree_dataclass, replace_unchecked, static_field
+from furuta_jax.actuator import Actuator
 from furuta_jax.closed_loop import N_INTEGRALS, closed_loop_jacobian, closed_loop_rhs, initial_state, rhs, stack, unstack
 from furuta_jax.disturbances import Disturbance, Sinusoids
+from furuta_jax.friction import Friction
 from furuta_jax.params import FurutaParams
+from furuta_jax.sampled import Sampling
 from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, Solver, rk4_stable, solver_named
 from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
 
@@ -53,6 +56,8 @@ class SimConfig:
         disturbance: external disturbances (:class:`~furuta_jax.disturbances.Disturbance`;
             the paper's sinusoids by default).
         criteria: status criteria (:class:`~furuta_jax.status.StatusCriteria`).
+        actuator: torque limit, slew rate, motor (:class:`~furuta_jax.actuator.Actuator`; default: none).
+        friction: joint friction of the plant (:class:`~furuta_jax.friction.Friction`; default: none).
         sampling: sampled-data control (:class:`~furuta_jax.sampled.Sampling`: controller and
             observer at Ts with a zero-order hold, sensors); ``None``: continuous control.
     """
@@ -65,11 +70,14 @@ class SimConfig:
     early_exit: bool = static_field(default=False)
     disturbance: Disturbance = Sinusoids()
     criteria: StatusCriteria = StatusCriteria()
-    sampling: Any = None
+    actuator: Actuator = Actuator()
+    friction: Friction = Friction()
+    sampling: Sampling | None = None
 
     def __init__(self, t_final: float = 20.0, solver: Solver | str | None = None, *, dt: float | None = None,
                  save_every: int | None = None, chunk: int = 2000, checkpoint: bool = False, early_exit: bool = False,
-                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None, sampling=None):
+                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None,
+                 actuator: Actuator | None = None, friction: Friction | None = None, sampling: Sampling | None = None):
         if solver is None or isinstance(solver, str):
             solver = solver_named(solver or "rk4", dt)
         elif not isinstance(solver, Solver):
@@ -78,15 +86,15 @@ class SimConfig:
             solver = type(solver)(dt=float(dt))
         values = dict(t_final=t_final, solver=solver, save_every=save_every, chunk=chunk, checkpoint=checkpoint,
                       early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
-                      criteria=StatusCriteria() if criteria is None else criteria, sampling=sampling)
+                      criteria=StatusCriteria() if criteria is None else criteria,
+                      actuator=Actuator() if actuator is None else actuator, friction=Friction() if friction is None else friction,
+                      sampling=sampling)
         for name, value in values.items():
             object.__setattr__(self, name, value)
-        if not isinstance(self.disturbance, Disturbance):
-            raise ValueError(f"disturbance must be a Disturbance; got {type(self.disturbance).__name__}")
-        from furuta_jax.sampled import Sampling
-
-        if sampling is not None and not isinstance(sampling, Sampling):
-            raise ValueError(f"sampling must be a Sampling or None; got {type(sampling).__name__}")
+        for name, cls, kind in (("disturbance", Disturbance, "a Disturbance"), ("actuator", Actuator, "an Actuator"),
+                                ("friction", Friction, "a Friction"), ("sampling", (Sampling, type(None)), "a Sampling or None")):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be {kind}; got {type(getattr(self, name)).__name__}")
 
     @classmethod
     def fast(cls, **kwargs) -> "SimConfig":
@@ -121,13 +129,16 @@ class SimConfig:
             check("save_every", self.save_every, isinstance(self.save_every, int) and self.save_every >= 1, "an integer >= 1 (steps)")
         check("chunk", self.chunk, isinstance(self.chunk, int) and self.chunk >= 1, "an integer >= 1 (steps)")
         self.disturbance.validate()
+        self.actuator.validate()
+        self.friction.validate()
         if self.sampling is not None:
             self.sampling.validate(self.dt, self.t_final)
         return self
 
 
 class Trajectory(NamedTuple):
-    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size), u (N m), sigma."""
+    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size [+ 1: the
+    slew-limited drive's torque]), u (applied torque, N m), sigma."""
 
     t: jnp.ndarray
     z: jnp.ndarray
@@ -145,6 +156,7 @@ class SimResult(NamedTuple):
             read one by name with :meth:`metric`.
         effort: integral of u^2 (N^2 m^2 s). max_abs_u: max |u| at the steps (N m).
         chattering: total variation of u over the run divided by its duration (N m / s).
+            All three of the applied torque u (after ``SimConfig.actuator``).
         final_z: state at the end (or at the event), (4,).
         trajectory: :class:`Trajectory` when ``save_every`` is set, else ``None``.
     """
@@ -191,7 +203,7 @@ def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d
     d = tuple((scale * d_table[s, 0], scale * d_table[s, 1]) for s in range(3))
 
     def f(ts, ds, y):
-        return rhs(controller, params, ts, ds, y)
+        return rhs(controller, params, ts, ds, y, config.actuator, config.friction)
 
     x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux)
     return _advance(carry, x_new, u, margin, k == 0, t + dt, config.criteria)
@@ -257,6 +269,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
         from furuta_jax.sampled import run_sampled
 
         return run_sampled(controller, params, z0, config, scale)
+    controller = config.actuator.extend(controller)  # a slew-limited drive's state joins the controller's
     n_steps = config.n_steps
     n = controller.state_size
     carry = _start(initial_state(controller, z0))
@@ -276,7 +289,8 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     def sample(carry, k):
         z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
-        return Trajectory(t, z, xc, controller.control(xc, z, t), controller.sliding_variable(z))
+        u = config.actuator.recorded_torque(controller, xc, z, t)
+        return Trajectory(t, z, xc, u, controller.sliding_variable(z))
 
     def chunk_body(carry, k0):
         carry = steps(carry, k0, chunk)
@@ -341,10 +355,10 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
         from furuta_jax.sampled import _Hold
 
         controller, solver = _Hold(), RK4(config.dt)
-    jacobian = closed_loop_jacobian(controller, plant)
+    jacobian = closed_loop_jacobian(controller, plant, config.actuator, config.friction)
     if not np.all(np.isfinite(jacobian)):
         return  # nothing to size the step by; the run labels itself nonfinite
-    limit = solver.max_dt(controller, jacobian)
+    limit = solver.max_dt(config.actuator.extend(controller), jacobian)
     if config.dt > limit:
         raise ValueError(f"dt must be at most {limit:.3g} s for the {solver.name} solver with this "
                          f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples); "
