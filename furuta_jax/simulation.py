@@ -10,7 +10,7 @@ concrete inputs once and call a shared compiled function.
 from __future__ import annotations
 
 import warnings
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
