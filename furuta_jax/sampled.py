@@ -31,8 +31,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._pytree import check, pytree_dataclass, static_field
-from furuta_jax.closed_loop import rhs
+from furuta_jax._loop import _advance, _finish, _start
+from furuta_jax.closed_loop import N_INTEGRALS, rhs
 from furuta_jax.controllers.base import Controller
+from furuta_jax.result import Trajectory
 from furuta_jax.solvers import RK4
 
 __all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES"]
@@ -125,8 +127,6 @@ class _SampleCarry(NamedTuple):
 
 def run_sampled(controller, params, z0, config, scale):
     """:func:`furuta_jax.simulation.rollout` for ``config.sampling`` set (see the module docstring)."""
-    from furuta_jax.closed_loop import N_INTEGRALS
-    from furuta_jax.simulation import Trajectory, _advance, _finish, _start
 
     sampling, sensors, dt = config.sampling, config.sampling.sensors, config.dt
     dtype = z0.dtype

@@ -10,7 +10,6 @@ concrete inputs once and call a shared compiled function.
 from __future__ import annotations
 
 import warnings
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -18,10 +17,12 @@ import numpy as np
 
 from furuta_jax._pytree import cast_floats, check, is_concrete, pytree_dataclass, replace_unchecked, static_field
 from furuta_jax.actuator import Actuator
-from furuta_jax.closed_loop import N_INTEGRALS, closed_loop_jacobian, closed_loop_rhs, initial_state, rhs, stack, unstack
+from furuta_jax.closed_loop import N_INTEGRALS, closed_loop_jacobian, closed_loop_rhs, initial_state, rhs, stack
 from furuta_jax.disturbances import Disturbance, Sinusoids
 from furuta_jax.friction import Friction
 from furuta_jax.params import FurutaParams
+from furuta_jax._loop import _advance, _Carry, _finish, _start
+from furuta_jax.result import SimResult, Trajectory
 from furuta_jax.sampled import Sampling
 from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, Solver, rk4_stable, solver_named
 from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
@@ -35,8 +36,6 @@ __all__ = [
 MAX_STEPS = 2**31 - 1
 """Most steps one run may take (the loop counter is a 32-bit integer)."""
 
-_INDEX = {"IAE": 0, "ITAE": 1, "ISE": 2, "ITSE": 3}
-_ANGLE = {"phi1": 0, "phi2": 1}
 
 
 @pytree_dataclass
@@ -136,66 +135,6 @@ class SimConfig:
         return self
 
 
-class Trajectory(NamedTuple):
-    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size [+ 1: the
-    slew-limited drive's torque]), u (applied torque, N m), sigma."""
-
-    t: jnp.ndarray
-    z: jnp.ndarray
-    xc: jnp.ndarray
-    u: jnp.ndarray
-    sigma: jnp.ndarray
-
-
-class SimResult(NamedTuple):
-    """Outcome of one simulation (batched results carry leading batch axes).
-
-    Attributes:
-        status: int code into ``STATUS_NAMES``. t_event: time of the event (s), NaN if none.
-        metrics: (2, 4) [phi1, phi2] x [IAE, ITAE, ISE, ITSE] up to the horizon or event;
-            read one by name with :meth:`metric`.
-        effort: integral of u^2 (N^2 m^2 s). max_abs_u: max |u| at the steps (N m).
-        chattering: total variation of u over the run divided by its duration (N m / s).
-            All three of the applied torque u (after ``SimConfig.actuator``).
-        final_z: state at the end (or at the event), (4,).
-        trajectory: :class:`Trajectory` when ``save_every`` is set, else ``None``.
-    """
-
-    status: jnp.ndarray
-    t_event: jnp.ndarray
-    metrics: jnp.ndarray
-    effort: jnp.ndarray
-    max_abs_u: jnp.ndarray
-    chattering: jnp.ndarray
-    final_z: jnp.ndarray
-    trajectory: Trajectory | None
-
-    def metric(self, angle: str, index: str) -> jnp.ndarray:
-        """One performance index by name, e.g. ``res.metric("phi2", "ITSE")`` (batch shape).
-
-        angle: ``"phi1"`` or ``"phi2"``; index: ``"IAE"``, ``"ITAE"``, ``"ISE"`` or ``"ITSE"``.
-        """
-        if angle not in _ANGLE:
-            raise ValueError(f"angle must be one of {list(_ANGLE)}; got {angle!r}")
-        if index not in _INDEX:
-            raise ValueError(f"index must be one of {list(_INDEX)}; got {index!r}")
-        return self.metrics[..., _ANGLE[angle], _INDEX[index]]
-
-    def status_names(self) -> np.ndarray:
-        """The status of each trajectory as a name (array of str, batch shape)."""
-        return np.asarray(STATUS_NAMES, dtype=object)[np.asarray(self.status)]
-
-
-class _Carry(NamedTuple):
-    x: tuple  # the unstacked closed-loop state (see closed_loop.rhs)
-    alive: jnp.ndarray
-    status: jnp.ndarray
-    t_event: jnp.ndarray
-    max_abs_u: jnp.ndarray
-    variation: jnp.ndarray
-    u_prev: jnp.ndarray
-
-
 def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d_table) -> _Carry:
     # d_table: (3, 2) disturbances at t, t + dt/2, t + dt (computed outside the loop).
     dt = config.dt
@@ -207,57 +146,6 @@ def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d
 
     x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux)
     return _advance(carry, x_new, u, margin, k == 0, t + dt, config.criteria)
-
-
-def _advance(carry: _Carry, x_new: tuple, u, margin, first, t_end, criteria: StatusCriteria) -> _Carry:
-    """The carry after a step to ``x_new`` that applied torque ``u`` (ending at ``t_end``):
-    events detected and labelled, the state frozen at an event, the torque statistics updated."""
-    z = x_new[:4]
-    singular = margin < 1.0
-    finite = jnp.isfinite(u)
-    for a in x_new:
-        finite = finite & jnp.isfinite(a)
-    nonfinite = ~finite
-    diverged = criteria.diverged(z)
-    event_code = jnp.where(singular, SINGULAR, jnp.where(nonfinite, NONFINITE, DIVERGED))
-    event = carry.alive & (singular | nonfinite | diverged)
-    alive = carry.alive & ~event
-    u_ok = jnp.where(jnp.isfinite(u), u, carry.u_prev)
-    return _Carry(
-        x=tuple(jnp.where(alive, a, b) for a, b in zip(x_new, carry.x)),
-        alive=alive,
-        status=jnp.where(event, event_code, carry.status),
-        t_event=jnp.where(event, t_end, carry.t_event),
-        max_abs_u=jnp.where(carry.alive, jnp.maximum(carry.max_abs_u, jnp.abs(u_ok)), carry.max_abs_u),
-        variation=jnp.where(carry.alive & ~first, carry.variation + jnp.abs(u_ok - carry.u_prev), carry.variation),
-        u_prev=jnp.where(carry.alive, u_ok, carry.u_prev),
-    )
-
-
-def _start(x0) -> _Carry:
-    """The carry at t = 0 from the flat initial closed-loop state x0."""
-    zero = jnp.zeros((), x0.dtype)
-    return _Carry(unstack(x0, x0.shape[0]), jnp.array(True), jnp.array(STABILIZED, jnp.int32), zero + jnp.nan, zero,
-                  zero, zero)
-
-
-def _finish(carry: _Carry, n_state: int, config: SimConfig, trajectory) -> SimResult:
-    """The SimResult of a finished loop (``unsettled`` where no event happened and the final
-    state is outside the settle box)."""
-    z = jnp.stack(carry.x[:4])
-    status = jnp.where(carry.alive & ~config.criteria.settled(z), UNSETTLED, carry.status)
-    integrals = carry.x[4 + n_state :]
-    duration = jnp.where(carry.alive, config.t_final, carry.t_event)
-    return SimResult(
-        status=status,
-        t_event=carry.t_event,
-        metrics=jnp.stack(integrals[:8]).reshape(2, 4),
-        effort=integrals[8],
-        max_abs_u=carry.max_abs_u,
-        chattering=carry.variation / duration,
-        final_z=z,
-        trajectory=trajectory,
-    )
 
 
 def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:

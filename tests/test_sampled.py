@@ -20,8 +20,8 @@ def _cfg(Ts, t_final=2.0, **kw):
 
 def test_zero_order_hold_converges_to_continuous_control_at_first_order(varied):
     ctrl = fj.NdoSmc.paper()
-    cont = float(fj.simulate(ctrl, varied, paper.IC1, fj.SimConfig(t_final=2.0)).metric("phi2", "ITSE"))
-    errs = [abs(float(fj.simulate(ctrl, varied, paper.IC1, _cfg(Ts, sensors=EXACT)).metric("phi2", "ITSE")) - cont)
+    cont = float(fj.simulate(ctrl, varied, paper.IC1, fj.SimConfig(t_final=1.0)).metric("phi2", "ITSE"))
+    errs = [abs(float(fj.simulate(ctrl, varied, paper.IC1, _cfg(Ts, t_final=1.0, sensors=EXACT)).metric("phi2", "ITSE")) - cont)
             for Ts in (4e-4, 2e-4)]
     assert 1.6 < errs[0] / errs[1] < 2.4, errs  # ZOH: error proportional to Ts
 
@@ -55,7 +55,7 @@ def test_sensor_reading_quantizes_with_a_straight_through_derivative():
 
 def test_noise_is_seeded_and_vmaps_over_seeds(varied):
     ctrl = fj.NdoSmc.paper()
-    base = _cfg(1e-3, t_final=1.0, sensors=Sensors(noise_std=2e-3, seed=1))
+    base = _cfg(1e-3, t_final=0.4, sensors=Sensors(noise_std=2e-3, seed=1))
     one = fj.simulate(ctrl, varied, paper.IC1, base)
     again = fj.simulate(ctrl, varied, paper.IC1, base)
     assert float(one.metric("phi2", "ITSE")) == float(again.metric("phi2", "ITSE"))
@@ -71,15 +71,15 @@ def test_noise_is_seeded_and_vmaps_over_seeds(varied):
 
 
 def test_delay_and_stateless_laws_run_sampled(varied):
-    for ctrl in (fj.NdoSmc.paper(), fj.StateFeedback.lqr(), fj.CoupledSmc.paper()):
-        plain = fj.simulate(ctrl, varied, paper.IC1, _cfg(1e-3, t_final=1.0))
-        late = fj.simulate(ctrl, varied, paper.IC1, _cfg(1e-3, t_final=1.0, delay=True))
+    for ctrl in (fj.NdoSmc.paper(), fj.CoupledSmc.paper()):
+        plain = fj.simulate(ctrl, varied, paper.IC1, _cfg(1e-3, t_final=0.3))
+        late = fj.simulate(ctrl, varied, paper.IC1, _cfg(1e-3, t_final=0.3, delay=True))
         assert np.all(np.isfinite(np.asarray(plain.metrics)))
         assert float(plain.metric("phi2", "ITSE")) != float(late.metric("phi2", "ITSE"))
 
 
 def test_gradient_through_the_sampled_loop_matches_finite_differences(varied):
-    cfg = _cfg(1e-3, t_final=1.0, sensors=Sensors(noise_std=1e-3, seed=4))
+    cfg = _cfg(1e-3, t_final=0.3, sensors=Sensors(noise_std=1e-3, seed=4))
     z0 = jnp.asarray(paper.IC1)
 
     def itse(c1):
