@@ -31,9 +31,9 @@ import numpy as np
 
 from furuta_jax._pytree import check, is_concrete, pytree_dataclass, static_field
 from furuta_jax.controllers.base import Controller
-from furuta_jax.friction import Friction, as_setting
+from furuta_jax.friction import as_setting
 
-__all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS", "rig_config", "rig_settings"]
+__all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS"]
 
 SLEW_TAU = 1e-3
 """Default time constant (s) with which a slew-limited drive follows the command: fast
@@ -209,22 +209,3 @@ class _WithDriveState(Controller):
         self.inner.validate()
         return self
 
-
-def rig_config(u_max=None, slew_rate=None, friction=None) -> dict:
-    """``SimConfig`` keyword arguments ``actuator`` and ``friction`` from the command-line settings.
-
-    u_max: torque limit (N m), slew_rate: slew-rate limit (N m/s), friction: four numbers
-    (b1, tau_c1, b2, tau_c2) (see :class:`~furuta_jax.friction.Friction`); ``None``: off.
-    """
-    actuator = Actuator(u_max=math.inf if u_max is None else float(u_max),
-                        slew_max=math.inf if slew_rate is None else float(slew_rate))
-    if friction is not None and (isinstance(friction, (str, bytes)) or len(friction) != 4):
-        raise ValueError(f"friction must be four numbers b1, tau_c1, b2, tau_c2 (>= 0); got {friction!r}")
-    return {"actuator": actuator, "friction": Friction() if friction is None else Friction.from_values(friction)}
-
-
-def rig_settings(u_max=None, slew_rate=None, friction=None) -> dict:
-    """The settings of :func:`rig_config` that are on, as JSON (for run records and fingerprints:
-    a run with every one off records none, so its fingerprint is that of a run made before them)."""
-    values = {"u_max": u_max, "slew_rate": slew_rate, "friction": None if friction is None else [float(v) for v in friction]}
-    return {k: (float(v) if isinstance(v, (int, float)) else v) for k, v in values.items() if v is not None}

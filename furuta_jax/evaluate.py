@@ -65,8 +65,11 @@ def _vector4(name: str, value: Any) -> np.ndarray:
     return out
 
 
-def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None = None):
-    """Build a controller from a GAINS.json mapping (see module docstring)."""
+def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None = None, *, preset: str | None = None):
+    """Build a controller from a GAINS.json mapping (see module docstring); with ``preset``
+    (a :mod:`furuta_jax.presets` name) the gains not given come from its redesign
+    (:func:`furuta_jax.presets.design_options`: A, B and K_LQR of its linearization)."""
+    from furuta_jax.presets import make_controller as design
     if not isinstance(gains, Mapping):
         raise ValueError("gains must be a JSON object")
     kind = gains.get("controller", "ndo_smc")
@@ -85,9 +88,9 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
                          f"{list(allowed) if allowed else 'no gains (the paper design)'}")
     K = _vector4("K", gains["K"]) if "K" in gains else None
     if kind == "coupled_smc":
-        return make_controller(kind, params=nominal)
+        return design(kind, preset, params=nominal)
     if kind == "lqr":
-        return make_controller(kind, K=K)
+        return design(kind, preset, K=K)
     missing = [k for k in GAIN_NAMES if k not in gains]
     if missing:
         raise ValueError(f"missing key(s) {missing} (required for the ndo_smc controller)")
@@ -95,8 +98,8 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
     for key, allowed in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
         if key in gains and gains[key] not in allowed:
             raise ValueError(f"{key} must be one of {list(allowed)}; got {_show(gains[key])}")
-    return make_controller(
-        kind, K=K,
+    return design(
+        kind, preset, K=K,
         p=[values["p1"], values["p2"], values["p3"], values["p4"]],
         c1=values["c1"], c2=values["c2"], gamma=values["gamma"],
         Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),
@@ -146,14 +149,15 @@ RECORD_KEYS = ("status", "t_event", "phi1", "phi2", "max_abs_u", "effort", "chat
 """Keys of one result record (see :func:`furuta_jax.metrics.result_records`)."""
 
 
-def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimConfig = SimConfig(), *, dtype=jnp.float64):
+def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimConfig = SimConfig(), *, dtype=jnp.float64,
+                   nominal: FurutaParams | None = None):
     """Run every case (one vmapped call) and return one record per case, in order.
 
     Each record: ``status``, ``t_event`` (s or None), ``phi1`` and ``phi2`` (IAE, ITAE, ISE,
     ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s); values that
     are not finite (a ``nonfinite`` run) are ``None``.
     """
-    params, z0, dist = parse_cases(cases)
+    params, z0, dist = parse_cases(cases, nominal)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
     result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))
     from furuta_jax.metrics import result_records

@@ -17,8 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.actuator import rig_config, rig_settings
-from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
+from furuta_jax.controllers import DEFAULT_OMEGA
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
 from furuta_jax.linear import linearize, paper_lqr_gain, sliding_poles, sliding_surface
@@ -26,7 +25,9 @@ from furuta_jax.markdown import table as md_table
 from furuta_jax.metrics import INDEX_NAMES, metrics_dict, result_records
 from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates, observer_poles
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
-from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label, make_controller
+from furuta_jax.presets import design_options, make_controller
+from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
+from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, SimConfig, batch_axes, simulate_batch
 
 __all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "CONTROLLER_LABELS"]
@@ -53,9 +54,9 @@ class ReproduceOptions:
         sensitivity: also compute the interpretation-choice sensitivity table.
         extra_controllers: further registered controller names (``furuta_jax.registry``)
             simulated on the same cases and added to Table 1 (built with their defaults).
-        u_max, slew_rate, friction: the actuator's torque limit (N m) and slew-rate limit
-            (N m/s) and the plant's joint friction (b1, tau_c1, b2, tau_c2); ``None``: off
-            (see :func:`furuta_jax.actuator.rig_config`).
+        rig: the rig in the loop (:class:`furuta_jax.rig.RigSettings`: actuator, friction,
+            sampling, preset; default: all off). A preset replaces the paper's plant and
+            redesigns the controllers (:mod:`furuta_jax.presets`).
     """
 
     t_final: float = 20.0
@@ -70,26 +71,34 @@ class ReproduceOptions:
     record_dt: float = 0.01
     sensitivity: bool = True
     extra_controllers: tuple[str, ...] = ()
-    u_max: float | None = None
-    slew_rate: float | None = None
-    friction: tuple[float, float, float, float] | None = None
+    rig: RigSettings = RigSettings()
 
     def config(self, record: bool = False) -> SimConfig:
+        """The simulation settings (``record``: save the trajectories every ``record_dt``)."""
         save_every = max(1, int(round(self.record_dt / self.dt))) if record else None
-        rig = rig_config(self.u_max, self.slew_rate, self.friction)
-        return SimConfig(t_final=self.t_final, dt=self.dt, solver=self.solver, save_every=save_every, **rig).validate()
+        self.rig.validate(dt=self.dt, t_final=self.t_final)
+        return SimConfig(t_final=self.t_final, dt=self.dt, solver=self.solver, save_every=save_every,
+                         **self.rig.sim_kwargs()).validate()
+
+    def nominal(self) -> FurutaParams:
+        """The nominal plant: the paper's (32), or the preset's."""
+        return self.rig.plant(FurutaParams.paper())
 
     def plant(self) -> FurutaParams:
-        nominal = FurutaParams.paper()
+        """The simulated plant: the nominal one, with the paper's variations unless ``variations=False``."""
+        nominal = self.nominal()
         return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
 
     def sliding_surface(self) -> np.ndarray:
+        """The NDO-SMC's K (4,): ``K`` by name, or the preset's K_LQR (:mod:`furuta_jax.presets`)."""
+        if self.rig.preset is not None:
+            return np.asarray(design_options("ndo_smc", self.rig.preset)["K"])
         return sliding_surface(self.K)
 
     def controllers(self) -> dict[str, Any]:
         ndo = dict(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
         names = BUILTIN_CONTROLLERS + tuple(n for n in self.extra_controllers if n not in BUILTIN_CONTROLLERS)
-        return {name: make_controller(name, **(ndo if name == "ndo_smc" else {})) for name in names}
+        return {name: make_controller(name, self.rig.preset, **(ndo if name == "ndo_smc" else {})) for name in names}
 
 
 def _ics() -> np.ndarray:
@@ -117,7 +126,8 @@ def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
     out = []
     for assignment in ASSIGNMENTS:
         for compensation in ("consistent", "as_printed"):
-            base = NdoSmc.paper(K=opts.sliding_surface(), assignment=assignment, compensation=compensation)
+            base = make_controller("ndo_smc", opts.rig.preset, K=opts.sliding_surface(), assignment=assignment,
+                                   compensation=compensation)
             controller = dataclasses.replace(base, Omega=jnp.asarray(omegas))
             result = simulate_batch(controller, plant, z0, config, disturbance=np.full(len(z0), float(opts.disturbance)),
                                     controller_axes=batch_axes(controller, Omega=0))
@@ -320,9 +330,8 @@ def _sensitivity_markdown(sens) -> str:
 
 
 def _rig_text(opts: ReproduceOptions) -> str:
-    """The actuator and friction settings for the report ('' when all are off, as in the paper)."""
-    units = {"u_max": "N m", "slew_rate": "N m/s", "friction": "(b1, tau_c1, b2, tau_c2)"}
-    return "".join(f", {k} {v} {units[k]}" for k, v in rig_settings(opts.u_max, opts.slew_rate, opts.friction).items())
+    """The rig settings for the report ('' when all are off, as in the paper)."""
+    return opts.rig.describe()
 
 
 def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -332,8 +341,8 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     start = time.perf_counter()
     log(f"simulating Table 1 ({opts.t_final:g} s horizon, dt = {opts.dt:g} s) ...")
     rows, results = table1(opts)
-    config = {**{k: v for k, v in dataclasses.asdict(opts).items()}, "plant": opts.plant().as_dict(),
-              "nominal": FurutaParams.paper().as_dict(), "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
+    config = {**{k: v for k, v in dataclasses.asdict(opts).items() if k != "rig"}, **opts.rig.to_json(),
+              "plant": opts.plant().as_dict(), "nominal": opts.nominal().as_dict(), "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
     table = {"config": config, "rows": [{k: r[k] for k in ("controller", "ic", "status", "t_event", "phi1", "phi2", "max_abs_u", "paper")} for r in rows]}
     write_json(out / "table1.json", table)
     write_csv(out / "table1.csv", *_csv_rows(rows))

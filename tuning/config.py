@@ -17,11 +17,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.actuator import rig_config
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
 from furuta_jax.io import read_json
 from furuta_jax.linear import paper_lqr_gain
-from furuta_jax.registry import make_controller
+from furuta_jax.presets import design_options, make_controller
+from furuta_jax.rig import RIG_KEYS, RigSettings
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.rundir import fingerprint as run_fingerprint
 from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
@@ -37,7 +37,6 @@ SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
 WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
 RESUME_MUTABLE = ("steps", "checkpoint_every")
 """Settings that may change when a run is resumed."""
-_RIG_KEYS = ("u_max", "slew_rate", "friction")
 
 
 def _is_number(v) -> bool:
@@ -79,8 +78,9 @@ class TuneConfig:
             stabilizes and retry it with half the step (the step recovers by 1.5x per accepted step).
         reference_check: re-simulate the first two training cases with the classic-RK4
             reference (dt <= 5e-5 s) and report the objective's relative difference.
-        u_max, slew_rate, friction: actuator torque limit (N m), slew-rate limit (N m/s) and
-            joint friction (b1, tau_c1, b2, tau_c2) (``None``: off; see ``furuta_jax.actuator.rig_config``).
+        rig: the rig in the loop (:class:`furuta_jax.rig.RigSettings`; default: all off). In
+            settings files and config.json its keys (``u_max``, ``ts``, ``preset``, ...) sit at
+            the top level, only those that are on; a preset redesigns the starting NDO-SMC.
     """
 
     tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -117,9 +117,7 @@ class TuneConfig:
     map_grid: int = 0
     guard: bool = True
     reference_check: bool = False
-    u_max: float | None = None
-    slew_rate: float | None = None
-    friction: tuple[float, float, float, float] | None = None
+    rig: RigSettings = RigSettings()
 
     # -- construction
     @classmethod
@@ -127,11 +125,12 @@ class TuneConfig:
         """A validated config from a settings mapping (``ValueError`` naming ``where`` and the setting)."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{where}: must be an object/table of settings")
-        names = {f.name for f in dataclasses.fields(cls)}
+        names = ({f.name for f in dataclasses.fields(cls)} - {"rig"}) | set(RIG_KEYS)
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"{where}: unknown setting(s) {unknown}; allowed: {sorted(names)}")
         data = dict(data)
+        data["rig"] = RigSettings.from_mapping({k: data.pop(k) for k in RIG_KEYS if k in data}, where)
         if "weights" in data:
             w = data["weights"]
             if not isinstance(w, Mapping):
@@ -139,7 +138,7 @@ class TuneConfig:
             data["weights"] = {**cls().weights, **w}
         if isinstance(data.get("tune"), str):
             data["tune"] = tuple(s.strip() for s in data["tune"].split(",") if s.strip())
-        for key in ("tune", "Q", "friction"):
+        for key in ("tune", "Q"):
             if isinstance(data.get(key), list):
                 data[key] = tuple(data[key])
         if isinstance(data.get("K"), tuple):
@@ -155,6 +154,9 @@ class TuneConfig:
         out = {}
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
+            if f.name == "rig":
+                out.update(v.to_json())  # only the settings that are on
+                continue
             out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
         return out
 
@@ -238,14 +240,9 @@ class TuneConfig:
             raise ValueError(f"t_final must be a finite number > 0 (s); got {self.t_final!r}")
         if not _is_number(self.dt) or not self.dt > 0:
             raise ValueError(f"dt must be a finite number > 0 (s); got {self.dt!r}")
-        for key in ("u_max", "slew_rate"):
-            v = getattr(self, key)
-            if v is not None and (not _is_number(v) or not v > 0):
-                raise ValueError(f"{key} must be a finite number > 0 (or null: off); got {v!r}")
-        if self.friction is not None and (not isinstance(self.friction, (list, tuple)) or len(self.friction) != 4 or not all(_is_number(v) and v >= 0 for v in self.friction)):
-            raise ValueError(f"friction must be 4 finite numbers >= 0 (b1, tau_c1, b2, tau_c2) or null; got {self.friction!r}")
+        self.rig.validate(dt=float(self.dt), t_final=float(self.t_final))
         return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver, chunk=int(self.chunk),
-                         checkpoint=True, **rig_config(self.u_max, self.slew_rate, self.friction)).validate()
+                         checkpoint=True, **self.rig.sim_kwargs()).validate()
 
     # -- derived objects
     def start_K(self) -> np.ndarray:
@@ -258,15 +255,17 @@ class TuneConfig:
 
     def paper_controller(self) -> NdoSmc:
         """The paper's gains (printed K) with this run's Omega and modes: the reference."""
-        return make_controller("ndo_smc", Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
+        return make_controller("ndo_smc", self.rig.preset, Omega=self.Omega, assignment=self.assignment,
+                               compensation=self.compensation)
 
     def start_controller(self) -> NdoSmc:
         """The starting controller: the paper's gains with ``K`` and ``start`` applied."""
         s = dict(self.start)
-        p = [s.get(f"p{i + 1}", paper.P_GAINS[i]) for i in range(4)]
-        K = self.start_K()
+        design = design_options("ndo_smc", self.rig.preset, self.assignment)  # {} without a preset
+        p = [s.get(f"p{i + 1}", design.get("p", paper.P_GAINS)[i]) for i in range(4)]
+        K = self.start_K() if self.rig.preset is None or isinstance(self.K, list) else design["K"]
         K = np.array([s.get(f"K{i + 1}", K[i]) for i in range(4)])
-        return make_controller("ndo_smc", K=K, p=p, c1=s.get("c1", paper.C1), c2=s.get("c2", paper.C2),
+        return make_controller("ndo_smc", self.rig.preset, K=K, p=p, c1=s.get("c1", paper.C1), c2=s.get("c2", paper.C2),
                                gamma=s.get("gamma", paper.GAMMA), Omega=s.get("Omega", self.Omega),
                                assignment=self.assignment, compensation=self.compensation)
 
@@ -286,9 +285,8 @@ class TuneConfig:
 
     def fingerprint(self) -> str:
         """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
-        # Rig settings that are off are left out: runs made before them keep their fingerprints.
-        return run_fingerprint({k: v for k, v in self.as_dict().items()
-                                if k not in RESUME_MUTABLE and not (k in _RIG_KEYS and v is None)})
+        # Rig settings that are off are not in as_dict: runs made before them keep their fingerprints.
+        return run_fingerprint({k: v for k, v in self.as_dict().items() if k not in RESUME_MUTABLE})
 
 
 @functools.lru_cache(maxsize=16)

@@ -67,22 +67,22 @@ def check_horizon(t_final: float, dt: float) -> int:
 def sim_config(*, t_final: float, dt: float, solver: str = "rk4", rig=None, **extra):
     """THE one place the CLI builds a :class:`furuta_jax.simulation.SimConfig` (validated).
 
-    ``solver`` is the option's name (``"rk4"`` or ``"lawson_rk4"``); ``rig``: the parsed
-    arguments whose ``--u-max``, ``--slew-rate``, ``--friction`` set the actuator and
-    friction (None: off); ``extra`` holds further SimConfig fields. The step count is
-    capped first (:func:`check_horizon`).
+    ``solver`` is the option's name (``"rk4"`` or ``"lawson_rk4"``); ``rig``: the run's
+    :class:`furuta_jax.rig.RigSettings` (actuator, friction, sampling; None: off), checked
+    against ``dt`` and ``t_final`` (``--ts``); ``extra`` holds further SimConfig fields. The
+    step count is capped first (:func:`check_horizon`).
     """
-    from furuta_jax.actuator import rig_config
+    from furuta_jax.rig import RigSettings
     from furuta_jax.simulation import SimConfig
 
     check_horizon(t_final, dt)
-    extra.update(rig_config(*rig_args(rig)))
+    rig = RigSettings() if rig is None else rig
+    try:
+        rig.validate(dt=dt, t_final=t_final)
+    except ValueError as e:
+        raise CliError(str(e)) from None
+    extra.update(rig.sim_kwargs())
     return SimConfig(t_final=t_final, dt=dt, solver=solver, **extra).validate()
-
-
-def rig_args(args) -> tuple:
-    """(u_max, slew_rate, friction) from parsed arguments (None for each one not given)."""
-    return tuple(getattr(args, name, None) for name in ("u_max", "slew_rate", "friction"))
 
 
 def _precheck(controllers, config, plant) -> None:
@@ -103,6 +103,7 @@ _FIELD_OPTIONS = {  # API field names -> option names in CLI messages
     "checkpoint_every": "--checkpoint-every", "map_grid": "--map-grid", "steps": "--steps", "penalty": "--penalty",
     "clip": "--clip", "optimizer": "--optimizer", "schedule": "--schedule", "seed": "--seed", "spread": "--spread",
     "u_max": "--u-max", "slew_max": "--slew-rate", "slew_rate": "--slew-rate", "friction": "--friction",
+    "Ts": "--ts", "encoder_counts": "--encoder-counts", "noise_std": "--noise-std",
 }
 _COMMAND_FIELDS = {"tune": {"chunk": "--chunk-steps"}, "map": {"Omega": "--omega", "K": "--K"},
                    "reproduce": {"Omega": "--omega", "K": "--K"}}

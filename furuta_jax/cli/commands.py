@@ -6,18 +6,22 @@ import math
 from pathlib import Path
 from typing import Any
 
-from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, rig_args, sim_config
+from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
+from furuta_jax.rig import RIG_KEYS
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
 
+    from furuta_jax.rig import rig_from_args
+
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
-    sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=args)
+    rig = rig_from_args(args)
+    sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     opts = ReproduceOptions(t_final=args.t_final, dt=dt, solver=args.solver, Omega=args.omega, assignment=args.assignment,
                             compensation=args.compensation, K=args.K, variations=not args.nominal,
                             disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity,
-                            u_max=args.u_max, slew_rate=args.slew_rate, friction=args.friction)
+                            rig=rig)
     config = opts.config()  # validate dt / horizon before any work
     _precheck(opts.controllers().values(), config, opts.plant())
     check_out(args.out, kind="dir")
@@ -27,20 +31,23 @@ def _reproduce(args) -> None:
 def _evaluate(args) -> None:
     import jax.numpy as jnp
 
-    from furuta_jax.actuator import rig_settings
     from furuta_jax.evaluate import controller_from_gains, evaluate_cases, parse_cases
     from furuta_jax.io import package_version, read_json, write_json, SCHEMA_VERSION
+    from furuta_jax.params import FurutaParams
+    from furuta_jax.rig import rig_from_args
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
-    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=args)
+    rig = rig_from_args(args)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
+    nominal = rig.plant(FurutaParams.paper())
     gains = read_json(args.gains, "--gains")
     cases = read_json(args.cases, "--cases")
     try:
-        controller = controller_from_gains(gains)
+        controller = controller_from_gains(gains, nominal, preset=rig.preset)
     except ValueError as e:
         raise CliError(f"--gains: {e}") from None
     try:
-        plants, _, _ = parse_cases(cases)
+        plants, _, _ = parse_cases(cases, nominal)
     except ValueError as e:
         raise CliError(f"--cases: {e}") from None
     _precheck([controller], config, plants)
@@ -49,13 +56,13 @@ def _evaluate(args) -> None:
 
     compile_notice(("evaluate", type(controller).__name__), f"the simulation of {len(cases)} case(s)", 5.0,
                    enabled=not args.no_progress)
-    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype))
+    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype), nominal=nominal)
     document = {
         "schema_version": SCHEMA_VERSION,
         "furuta_jax_version": package_version(),
         "inputs": {"gains_file": str(args.gains), "gains": gains, "cases_file": str(args.cases), "cases": cases},
         "config": {"t_final": args.t_final, "dt": dt, "solver": args.solver, "dtype": args.dtype,
-                   "n_steps": config.n_steps, **rig_settings(*rig_args(args))},
+                   "n_steps": config.n_steps, **rig.to_json()},
         "results": records,
     }
     write_json(args.out, document)
@@ -65,8 +72,11 @@ def _evaluate(args) -> None:
 def _map(args) -> None:
     from furuta_jax import maps
 
+    from furuta_jax.rig import rig_from_args
+
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
-    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=args)
+    rig = rig_from_args(args)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     grid = maps.parse_grid(args.grid)
     for n in (grid if isinstance(grid, tuple) else (grid,)):
         if n > MAX_GRID:
@@ -78,7 +88,7 @@ def _map(args) -> None:
         variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=dt,
         solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
-        u_max=args.u_max, slew_rate=args.slew_rate, friction=args.friction,
+        rig=rig,
     ).validate()
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
@@ -119,7 +129,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
                "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
                "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
-               "u_max": "u_max", "slew_rate": "slew_rate", "friction": "friction"}
+               **{key: key for key in RIG_KEYS if key != "motor"}}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 
 
@@ -174,7 +184,7 @@ def _tune(args) -> None:
 
     cfg = _tune_config(args)
     sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk), checkpoint=True,
-               rig=cfg)
+               rig=cfg.rig)
     check_out(args.out, kind="dir")
     log = _log(args)
     command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None

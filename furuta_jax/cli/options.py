@@ -155,7 +155,33 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
     p.add_argument("--friction", type=_friction, default=None, metavar="B1,TC1,B2,TC2",
                    help="joint friction of the plant: viscous B1 (N m s/rad) and Coulomb TC1 (N m) at the arm, "
                         "B2 and TC2 at the pendulum, each >= 0 (default: 0,0,0,0)")
+    _add_rig(p, none=none)
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines on stderr; warnings still show (default: shown)")
+
+
+def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
+    """The sampled-data and preset options (``furuta_jax.rig.RigSettings``); their combinations
+    (``--delay`` needs ``--ts``, ...) are checked by ``RigSettings.validate``."""
+    from furuta_jax.presets import PRESETS
+
+    p.add_argument("--ts", type=_number("--ts"), default=None, metavar="S",
+                   help="sample period in seconds: sampled-data control with a zero-order hold, a multiple of --dt "
+                        "(default: continuous control)")
+    p.add_argument("--delay", action="store_true", default=None if none else False,
+                   help="apply each torque one sample late (requires --ts; default: no delay)")
+    p.add_argument("--encoder-counts", type=_integer("--encoder-counts", 4), default=None, metavar="N",
+                   help="encoder counts per revolution, >= 4: the angle readings are quantized (requires --ts; default: exact)")
+    p.add_argument("--noise-std", type=_number("--noise-std", positive=False), default=None, metavar="RAD",
+                   help="standard deviation of the Gaussian noise on each angle reading in rad, >= 0 (requires --ts; default: 0)")
+    p.add_argument("--noise-seed", type=_integer("--noise-seed", 0, 2**32 - 1), default=None, metavar="N",
+                   help="seed of the sensor noise (integer >= 0; default: 0)")
+    p.add_argument("--velocity", type=_choice("--velocity", ("filter", "exact")), default=None,
+                   help="velocities of the sampled loop: filter (filtered difference of the readings) or exact "
+                        "(requires --ts; default: filter)")
+    p.add_argument("--preset", type=_choice("--preset", tuple(PRESETS)), default=None, metavar="NAME",
+                   help=f"simulate a real rig ({', '.join(PRESETS)}; docs/presets.md): its plant, motor, friction, "
+                        f"encoder and sample period, and the controllers redesigned for it; flags override its values "
+                        f"(default: the paper's plant)")
 
 
 def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
@@ -178,9 +204,10 @@ def _option_actions(sub: argparse.ArgumentParser) -> dict[str, argparse.Action]:
 def _tune_fields() -> set[str]:
     import dataclasses
 
+    from furuta_jax.rig import RIG_KEYS
     from tuning import TuneConfig
 
-    return {f.name for f in dataclasses.fields(TuneConfig)}
+    return ({f.name for f in dataclasses.fields(TuneConfig)} - {"rig"}) | set(RIG_KEYS)
 
 
 def load_settings(path: str) -> dict[str, Any]:

@@ -15,10 +15,11 @@ import jax
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.actuator import rig_config, rig_settings
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.disturbances import NoDisturbance, Sinusoids
-from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names, make_controller
+from furuta_jax.presets import make_controller
+from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names
+from furuta_jax.rig import RIG_KEYS, RigSettings
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.rundir import fingerprint as run_fingerprint
@@ -46,9 +47,9 @@ DEFAULT_CHUNK_ACCELERATOR = 8192
 """Simulations per chunk and GPU/TPU device."""
 _FINGERPRINT_KEYS = ("controller", "axes", "x_range", "y_range", "grid", "fixed", "ics", "variations", "disturbance",
                      "t_final", "dt", "solver", "Omega", "assignment", "compensation", "K", "param_samples",
-                     "spread", "seed", "chunk_size", "plant", "draw_fields", "u_max", "slew_rate", "friction")
-# The rig settings (u_max, slew_rate, friction) enter only when set (rig_settings), so the
-# fingerprints of maps made before them, or without them, are unchanged.
+                     "spread", "seed", "chunk_size", "plant", "draw_fields") + RIG_KEYS
+# The rig settings enter only when set (RigSettings.to_json), so the fingerprints of maps
+# made before them, or without them, are unchanged.
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -136,11 +137,11 @@ def parse_ic(text: str, option: str = "--ic") -> tuple[float, float, float, floa
 
 @lru_cache(maxsize=32)
 def _controller(name: str, K: str = "printed", Omega: float = DEFAULT_OMEGA, assignment: str = "as_printed",
-                compensation: str = "consistent"):
+                compensation: str = "consistent", preset: str | None = None):
     # Controllers are immutable: one object per setting keeps the jit caches warm.
     if name == "ndo_smc":
-        return make_controller(name, K=K, Omega=Omega, assignment=assignment, compensation=compensation)
-    return make_controller(name)
+        return make_controller(name, preset, K=K, Omega=Omega, assignment=assignment, compensation=compensation)
+    return make_controller(name, preset)
 
 
 def _fail(option: str, message: str) -> None:
@@ -167,8 +168,8 @@ class MapSpec:
         seed: seed of the draws.
         chunk_size: simulations (points x draws) per chunk (before padding to the device count);
             ``None``: ``DEFAULT_CHUNK`` per device (CPU) or ``DEFAULT_CHUNK_ACCELERATOR`` (GPU, TPU).
-        u_max, slew_rate, friction: actuator torque limit (N m), slew-rate limit (N m/s) and
-            joint friction (b1, tau_c1, b2, tau_c2) (``None``: off; see ``furuta_jax.actuator.rig_config``).
+        rig: the rig in the loop (:class:`furuta_jax.rig.RigSettings`; default: all off); a
+            preset replaces the paper's plant and redesigns the controllers.
     """
 
     axes: tuple[str, str] = ("phi1", "phi2")
@@ -190,9 +191,7 @@ class MapSpec:
     spread: float = 10.0
     seed: int = 0
     chunk_size: int | None = None
-    u_max: float | None = None
-    slew_rate: float | None = None
-    friction: tuple[float, float, float, float] | None = None
+    rig: RigSettings = RigSettings()
 
     # -- checks
     def validate(self) -> "MapSpec":
@@ -262,10 +261,9 @@ class MapSpec:
         c = self.chunk_size
         if c is not None and (isinstance(c, bool) or not isinstance(c, (int, np.integer)) or c < 1):
             _fail("--chunk-size", f"must be an integer >= 1; got {c!r}")
-        try:
-            rig_config(self.u_max, self.slew_rate, self.friction)
-        except ValueError as e:
-            _fail({"u_max": "--u-max", "slew_max": "--slew-rate"}.get(str(e).split()[0], "--friction"), str(e))
+        if not isinstance(self.rig, RigSettings):
+            _fail("rig", f"must be a RigSettings; got {type(self.rig).__name__}")
+        self.rig.validate(dt=self.dt, t_final=self.t_final)  # its messages name the options
         try:
             self.sim_config()
         except ValueError as e:
@@ -297,19 +295,19 @@ class MapSpec:
         """The simulation settings (horizon, step, solver, disturbance switch)."""
         return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver,
                          disturbance=Sinusoids() if self.disturbance else NoDisturbance(),
-                         **rig_config(self.u_max, self.slew_rate, self.friction)).validate()
+                         **self.rig.sim_kwargs()).validate()
 
     def build_controller(self, name: str):
         """The controller ``name`` with this spec's settings (the same designs as ``reproduce``)."""
         if name not in controller_names():
             _fail("--controller", f"must be one of {list(controller_names())}; got {name!r}")
         if name == "ndo_smc":
-            return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation)
-        return _controller(name)
+            return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation, self.rig.preset)
+        return _controller(name, preset=self.rig.preset)
 
     def plant(self) -> FurutaParams:
-        """The base plant: the paper's varied plant (default) or the nominal one."""
-        nominal = FurutaParams.paper()
+        """The base plant: the (paper's or preset's) nominal plant with the paper's variations (default) or without."""
+        nominal = self.rig.plant(FurutaParams.paper())
         return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
 
     def draws(self) -> tuple[np.ndarray, FurutaParams]:
@@ -373,7 +371,7 @@ class MapSpec:
             "param_samples": None if self.param_samples is None else int(self.param_samples), "spread": float(self.spread), "seed": int(self.seed),
             "chunk_size": None if self.chunk_size is None else int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
             "status_criteria": {k: float(v) for k, v in dataclasses.asdict(SimConfig().criteria).items()},
-            "dtype": "float64", **rig_settings(self.u_max, self.slew_rate, self.friction),
+            "dtype": "float64", **self.rig.to_json(),
         }
         return out
 
