@@ -92,6 +92,16 @@ TABLE = [
                        ("--slew-rate", "0"), ("--slew-rate", "nan"))],
     *[(cmd + ["--friction", bad], "--friction") for cmd in (R, E, M, T)
       for bad in ("1,2,3", "0,0,0,-1", "a,b,c,d", "0,0,0,inf", "0,0,0,0,0")],
+    # ---------------------------------------------------------------- sampled-data control and presets (every command)
+    *[(cmd + bad, opt) for cmd in (R, E, M, T)
+      for bad, opt in ((["--ts", "0"], "--ts"), (["--ts", "abc"], "--ts"), (["--ts", "7e-5"], "--ts"),
+                       (["--ts", "inf"], "--ts"), (["--delay"], "--delay"), (["--encoder-counts", "2048"], "--encoder-counts"),
+                       (["--ts", "1e-3", "--encoder-counts", "3"], "--encoder-counts"),
+                       (["--ts", "1e-3", "--encoder-counts", "1.5"], "--encoder-counts"),
+                       (["--noise-std", "0.01"], "--noise-std"), (["--ts", "1e-3", "--noise-std", "-1"], "--noise-std"),
+                       (["--ts", "1e-3", "--noise-std", "nan"], "--noise-std"), (["--noise-seed", "-1"], "--noise-seed"),
+                       (["--ts", "1e-3", "--velocity", "magic"], "--velocity"), (["--velocity", "exact"], "--velocity"),
+                       (["--preset", "qube_servo9"], "--preset"), (["--preset", "qube_servo2", "--ts", "7e-5"], "--ts"))],
     # ---------------------------------------------------------------- reproduce
     (["reproduce"], "--out"),
     (R + ["--t-final", "0"], "--t-final"),

@@ -166,18 +166,19 @@ def test_friction_errors_name_the_field():
 
 def test_rig_settings_enter_the_fingerprints():
     from furuta_jax.maps import MapSpec
+    from furuta_jax.rig import RigSettings
     from tuning import TuneConfig
 
     base = MapSpec(grid=4).validate()
-    assert base.fingerprint("ndo_smc") != MapSpec(grid=4, u_max=2.0).validate().fingerprint("ndo_smc")
-    assert MapSpec(grid=4, u_max=2.0).validate().fingerprint("ndo_smc") != MapSpec(grid=4, u_max=3.0).validate().fingerprint("ndo_smc")
-    assert base.fingerprint("ndo_smc") != MapSpec(grid=4, friction=(0.01, 0, 0, 0)).validate().fingerprint("ndo_smc")
+    assert base.fingerprint("ndo_smc") != MapSpec(grid=4, rig=RigSettings(u_max=2.0)).validate().fingerprint("ndo_smc")
+    assert MapSpec(grid=4, rig=RigSettings(u_max=2.0)).validate().fingerprint("ndo_smc") != MapSpec(grid=4, rig=RigSettings(u_max=3.0)).validate().fingerprint("ndo_smc")
+    assert base.fingerprint("ndo_smc") != MapSpec(grid=4, rig=RigSettings(friction=(0.01, 0, 0, 0))).validate().fingerprint("ndo_smc")
     assert "u_max" not in base.to_json()  # unset: maps made before the rig settings keep their fingerprints
     tc = TuneConfig().validate()
-    assert tc.fingerprint() != TuneConfig(u_max=2.0).validate().fingerprint()
-    assert tc.fingerprint() != TuneConfig(slew_rate=100.0).validate().fingerprint()
-    with pytest.raises(ValueError, match="u_max"):
-        TuneConfig(u_max=-1.0).validate()
+    assert tc.fingerprint() != TuneConfig(rig=RigSettings(u_max=2.0)).validate().fingerprint()
+    assert tc.fingerprint() != TuneConfig(rig=RigSettings(slew_rate=100.0)).validate().fingerprint()
+    with pytest.raises(ValueError, match="--u-max"):
+        TuneConfig(rig=RigSettings(u_max=-1.0)).validate()
 
 
 def test_cli_evaluate_u_max(tmp_path):
@@ -192,3 +193,86 @@ def test_cli_evaluate_u_max(tmp_path):
     assert doc["config"]["u_max"] == 2.0 and doc["config"]["friction"] == [0.001, 0.001, 0.0, 0.0]
     assert all(r["max_abs_u"] <= 2 + 1e-12 for r in doc["results"])
     assert max(r["max_abs_u"] for r in doc["results"]) == pytest.approx(2.0)
+
+
+# ----------------------------------------------------------------------------- RigSettings: one group for every command
+
+RIG_FLAGS = ["--u-max", "0.5", "--slew-rate", "40", "--friction", "0.001,0,5e-5,0", "--ts", "2e-3", "--delay",
+             "--encoder-counts", "1024", "--noise-std", "1e-3", "--noise-seed", "7", "--velocity", "exact"]
+
+
+@pytest.mark.parametrize("extra", [RIG_FLAGS, ["--preset", "qube_servo2", "--encoder-counts", "512"], []])
+def test_rig_settings_round_trip_from_args_to_json_from_mapping(extra):
+    from furuta_jax.cli.parsers import build_parser
+    from furuta_jax.rig import RigSettings, rig_from_args
+
+    args = build_parser().parse_args(["map", "--out", "x", *extra])
+    rig = rig_from_args(args).validate(dt=1e-3, t_final=10.0)
+    again = RigSettings.from_mapping(json.loads(json.dumps(rig.to_json())))
+    assert again == rig and again.to_json() == rig.to_json()
+    if extra == RIG_FLAGS:
+        assert rig.ts == 2e-3 and rig.delay and rig.encoder_counts == 1024 and rig.velocity == "exact" and rig.noise_seed == 7
+    elif extra:  # the preset fills what is not given; the flag wins
+        assert rig.encoder_counts == 512 and rig.ts == 1e-3 and rig.motor == (8.4, 0.042, 0.042, 1.0, 10.0)
+    else:
+        assert rig.to_json() == {} and not rig.active and rig.sim_kwargs()["sampling"] is None
+
+
+def test_fingerprints_without_rig_flags_are_those_before_rig_settings(monkeypatch):
+    """The values were computed on the code before RigSettings existed (commit aa21fe1)."""
+    from furuta_jax import rundir
+    from furuta_jax.maps import MapSpec
+    from furuta_jax.rig import RigSettings
+    from tuning import TuneConfig
+
+    monkeypatch.setattr(rundir, "package_version", lambda: "baseline")
+    spec = MapSpec(grid=8, chunk_size=64).resolved()
+    assert spec.fingerprint("ndo_smc") == "dc4b7f6349b3f7ce" and spec.fingerprint("lqr") == "34b6643266da9977"
+    assert TuneConfig().fingerprint() == "0e3e692df2619172"
+    # and the settings that existed before keep theirs
+    assert MapSpec(grid=8, chunk_size=64, rig=RigSettings(u_max=0.5, friction=(0.01, 0, 0, 0))).resolved().fingerprint("ndo_smc") == "262b2a47ed788be8"
+    assert TuneConfig(rig=RigSettings(u_max=0.5, slew_rate=10.0)).fingerprint() == "8d8c85658cd70940"
+    assert MapSpec(grid=8, chunk_size=64, rig=RigSettings(ts=1e-3)).resolved().fingerprint("lqr") != "34b6643266da9977"
+
+
+def _captured_config(command, monkeypatch, tmp_path, flags):
+    """The SimConfig the command would simulate with (its work function replaced by a recorder)."""
+    import furuta_jax.evaluate
+    import furuta_jax.maps
+    import furuta_jax.reproduce
+    import tuning
+    from furuta_jax.cli import main
+
+    seen = {}
+    monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, log=None: seen.update(config=opts.config()))
+    monkeypatch.setattr(furuta_jax.evaluate, "evaluate_cases",
+                        lambda c, cases, config, **kw: seen.update(config=config) or [])
+    monkeypatch.setattr(furuta_jax.maps, "run_map", lambda out, spec, **kw: seen.update(config=spec.sim_config()) or {
+        "written": False, "stabilized_fraction": {}})
+    monkeypatch.setattr(tuning, "tune", lambda cfg, out, **kw: seen.update(config=cfg.sim_config()))
+    (tmp_path / "g.json").write_text(json.dumps(GAINS))
+    (tmp_path / "c.json").write_text(json.dumps([{"ic": [0.1, 0, 0.1, 0]}]))
+    argv = {"reproduce": ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "1"],
+            "evaluate": ["evaluate", "--gains", str(tmp_path / "g.json"), "--cases", str(tmp_path / "c.json"),
+                         "--out", str(tmp_path / "e.json"), "--t-final", "1"],
+            "map": ["map", "--out", str(tmp_path / "m"), "--grid", "2", "--t-final", "1"],
+            "tune": ["tune", "--out", str(tmp_path / "t"), "--t-final", "1", "--chunk-steps", "100"]}[command]
+    assert main([*argv, "--no-progress", *flags]) == 0
+    return seen["config"]
+
+
+@pytest.mark.parametrize("command", ["reproduce", "evaluate", "map", "tune"])
+def test_ts_and_encoder_counts_reach_the_simulation_of_every_command(command, monkeypatch, tmp_path):
+    cfg = _captured_config(command, monkeypatch, tmp_path, ["--ts", "2e-3", "--encoder-counts", "1024", "--delay",
+                                                              "--noise-std", "1e-4", "--u-max", "0.7"])
+    assert cfg.sampling is not None and cfg.sampling.Ts == pytest.approx(2e-3) and cfg.sampling.delay
+    assert cfg.sampling.sensors.encoder_counts == 1024 and float(cfg.sampling.sensors.noise_std) == pytest.approx(1e-4)
+    assert float(cfg.actuator.u_max) == pytest.approx(0.7)
+
+
+@pytest.mark.parametrize("command", ["reproduce", "map", "tune"])
+def test_preset_reaches_the_simulation_of_every_command(command, monkeypatch, tmp_path):
+    cfg = _captured_config(command, monkeypatch, tmp_path, ["--preset", "qube_servo2"])
+    assert cfg.sampling.Ts == pytest.approx(1e-3) and cfg.sampling.sensors.encoder_counts == 2048
+    assert cfg.actuator.motor is not None and float(cfg.actuator.motor.R) == pytest.approx(8.4)
+    assert float(cfg.friction.b1) == pytest.approx(1e-3)

@@ -122,6 +122,7 @@ def training_and_heldout(n_train: int, n_heldout: int, *, train_seed: int = 0, h
     return train, heldout
 
 
-def as_arrays(cases):
-    """(FurutaParams batch, z0 (N, 4), disturbance (N,)) of a case list (validated)."""
-    return parse_cases(cases)
+def as_arrays(cases, nominal=None):
+    """(FurutaParams batch, z0 (N, 4), disturbance (N,)) of a case list (validated); the scale
+    factors multiply ``nominal`` (``FurutaParams``; default: the paper's plant)."""
+    return parse_cases(cases, nominal)

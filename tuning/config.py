@@ -245,6 +245,12 @@ class TuneConfig:
                          checkpoint=True, **self.rig.sim_kwargs()).validate()
 
     # -- derived objects
+    def nominal(self):
+        """The nominal plant the cases' scale factors multiply: the paper's, or the preset's."""
+        from furuta_jax.params import FurutaParams
+
+        return self.rig.plant(FurutaParams.paper())
+
     def start_K(self) -> np.ndarray:
         """Starting sliding surface K (4,)."""
         if isinstance(self.K, list):

@@ -96,7 +96,7 @@ def _gain_record(theta, param: Parametrization) -> dict[str, float]:
 
 def build_problem(cfg: TuneConfig, cases):
     """The objective over ``cases`` with the run's starting controller, weights and simulation settings."""
-    params, z0, dist = as_arrays(cases)
+    params, z0, dist = as_arrays(cases, cfg.nominal())
     Q, R = cfg.start_Q()
     w = cfg.weights
     weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty)

@@ -37,9 +37,9 @@ __all__ = ["evaluate_controller", "summarize", "tuned_gains", "write_results", "
 MAP_BATCH = 256
 
 
-def evaluate_controller(controller: NdoSmc, cases, config: SimConfig, weights) -> list[dict[str, Any]]:
-    """One record per case: status, ITSE/IAE of phi1 and phi2, objective J, max |u|, chattering."""
-    params, z0, dist = as_arrays(cases)
+def evaluate_controller(controller: NdoSmc, cases, config: SimConfig, weights, nominal=None) -> list[dict[str, Any]]:
+    """One record per case (scales of ``nominal``): status, ITSE/IAE of phi1 and phi2, objective J, max |u|, chattering."""
+    params, z0, dist = as_arrays(cases, nominal)
     r = simulate_batch(controller, params, jnp.asarray(z0), config, disturbance=jnp.asarray(dist))
     m = np.asarray(r.metrics)
     out = []
@@ -141,7 +141,7 @@ def map_fraction(controllers: dict[str, NdoSmc], grid: int, config: SimConfig) -
     return out
 
 
-def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, weights) -> dict[str, Any]:
+def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, weights, nominal=None) -> dict[str, Any]:
     """ITSE from the run's solver vs the classic-RK4 reference on ``cases`` (relative differences).
 
     The reference step is 5e-5 s or less (RK4 stability at the observer's stiffest pole,
@@ -155,8 +155,8 @@ def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, we
         n = int(math.ceil(config.t_final / dt_max))
         ref = SimConfig(t_final=config.t_final, dt=config.t_final / n, chunk=n, criteria=config.criteria,
                         disturbance=config.disturbance)
-        fast = evaluate_controller(ctrl, cases, config, weights)
-        slow = evaluate_controller(ctrl, cases, ref, weights)
+        fast = evaluate_controller(ctrl, cases, config, weights, nominal)
+        slow = evaluate_controller(ctrl, cases, ref, weights, nominal)
         both = [(a, b) for a, b in zip(fast, slow) if a["status"] == b["status"] == "stabilized"]
         out[name] = {"dt": ref.dt, "status_fast": [r["status"] for r in fast], "status_reference": [r["status"] for r in slow],
                      "J_fast": [r["J"] for r in fast], "J_reference": [r["J"] for r in slow],
@@ -352,11 +352,11 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
     both = train + heldout
     records = {"train": {}, "heldout": {}}
     for name, ctrl in controllers.items():
-        recs = evaluate_controller(ctrl, both, config, cfg.weights)
+        recs = evaluate_controller(ctrl, both, config, cfg.weights, cfg.nominal())
         records["train"][name], records["heldout"][name] = recs[: len(train)], recs[len(train):]
     summaries = {k: summarize(records[k]) for k in records}
     map_result = map_fraction(controllers, cfg.map_grid, config) if cfg.map_grid else None
-    ref_check = reference_check(controllers, train[:2], config, cfg.weights) if cfg.reference_check else None
+    ref_check = reference_check(controllers, train[:2], config, cfg.weights, cfg.nominal()) if cfg.reference_check else None
 
     final = {k: float(v) for k, v in from_unconstrained(jnp.asarray(np.array(best["theta"])), param).items()}
     lqr_weights = None
