@@ -7,13 +7,11 @@ from pathlib import Path
 from typing import Any
 
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
-from furuta_jax.rig import RIG_KEYS
+from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
-
-    from furuta_jax.rig import rig_from_args
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
@@ -34,7 +32,6 @@ def _evaluate(args) -> None:
     from furuta_jax.evaluate import controller_from_gains, evaluate_cases, parse_cases
     from furuta_jax.io import package_version, read_json, write_json, SCHEMA_VERSION
     from furuta_jax.params import FurutaParams
-    from furuta_jax.rig import rig_from_args
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
@@ -71,8 +68,6 @@ def _evaluate(args) -> None:
 
 def _map(args) -> None:
     from furuta_jax import maps
-
-    from furuta_jax.rig import rig_from_args
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
