@@ -42,6 +42,8 @@ from furuta_jax.simulation import (
     simulate_batch,
 )
 from furuta_jax.metrics import batch_summary, metrics_dict, result_records
+from furuta_jax.rig import RigSettings
+from furuta_jax.presets import PRESETS, preset
 
 __all__ = [
     "paper", "pytree_dataclass", "static_field", "coriolis_matrix", "dynamics", "dynamics_lagrangian",
@@ -52,6 +54,6 @@ __all__ = [
     "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
     "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
-    "batch_summary", "metrics_dict", "result_records",
+    "batch_summary", "metrics_dict", "result_records", "RigSettings", "PRESETS", "preset",
     "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",
 ]

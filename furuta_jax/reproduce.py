@@ -22,7 +22,7 @@ from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
 from furuta_jax.linear import linearize, paper_lqr_gain, sliding_poles, sliding_surface
 from furuta_jax.markdown import table as md_table
-from furuta_jax.metrics import INDEX_NAMES, metrics_dict, result_records
+from furuta_jax.metrics import INDEX_NAMES, result_records
 from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates, observer_poles
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
