@@ -275,6 +275,19 @@ def _final_state(result, i: int) -> str:
     return f"final |phi2| = {abs(z[2]):.3g} rad, max |rate| = {max(abs(z[1]), abs(z[3])):.3g} rad/s"
 
 
+ARM_REGULATED = 0.1
+"""Late max |phi1| (rad) below which the arm counts as regulated in the claims."""
+
+
+def _late_max_phi1(result) -> np.ndarray | None:
+    """max |phi1| (rad) over the second half of each recorded trajectory (None without a trajectory)."""
+    if result.trajectory is None:
+        return None
+    t, z = np.asarray(result.trajectory.t), np.asarray(result.trajectory.z)
+    late = t >= t[..., -1:] / 2
+    return np.max(np.where(late, np.abs(z[..., 0]), 0.0), axis=-1)
+
+
 def _claims(rows, results) -> list[tuple[str, bool, str]]:
     by = {(r["controller"], r["ic"]): r for r in rows}
     n1, n2 = by[("ndo_smc", "IC1")], by[("ndo_smc", "IC2")]
@@ -287,10 +300,18 @@ def _claims(rows, results) -> list[tuple[str, bool, str]]:
     ev = f" at t = {c2['t_event']:.4g} s" if c2["t_event"] is not None else ""
     claims.append(("Coupled SMC fails on IC-(2)", c2["status"] != "stabilized", f"coupled SMC on IC-(2): {c2['status']}{ev}"))
     ratios = {n: c1["phi1"][n] / n1["phi1"][n] for n in INDEX_NAMES}
-    far = all(r >= 2.0 for r in ratios.values())
-    claims.append(("NDO-SMC's phi1 indices are far smaller than coupled SMC's on IC-(1) (here: every index at least 2x smaller)",
-                   far, "coupled/NDO ratio: " + ", ".join(f"{n} {r:.3g}x" for n, r in ratios.items())
-                   + f" (paper: " + ", ".join(f"{n} {paper.TABLE1[('coupled_smc', 'IC1')]['phi1'][n] / paper.TABLE1[('ndo_smc', 'IC1')]['phi1'][n]:.3g}x" for n in INDEX_NAMES) + ")"))
+    printed = {n: paper.TABLE1[("coupled_smc", "IC1")]["phi1"][n] / paper.TABLE1[("ndo_smc", "IC1")]["phi1"][n]
+               for n in INDEX_NAMES}
+    claims.append(("NDO-SMC's phi1 indices are as much smaller than coupled SMC's on IC-(1) as the paper reports "
+                   "(coupled/NDO ratio at least the paper's for every index)",
+                   all(ratios[n] >= printed[n] for n in INDEX_NAMES),
+                   "coupled/NDO ratio: " + ", ".join(f"{n} {r:.3g}x" for n, r in ratios.items())
+                   + " (paper: " + ", ".join(f"{n} {r:.3g}x" for n, r in printed.items()) + ")"))
+    late = _late_max_phi1(results["ndo_smc"])
+    if late is not None:
+        claims.append((f"NDO-SMC regulates the arm under the disturbance (max |phi1| over the second half of the run "
+                       f"<= {ARM_REGULATED:g} rad on both ICs)", bool(np.all(late <= ARM_REGULATED)),
+                       f"max |phi1| over the second half: IC-(1) {late[0]:.3g} rad, IC-(2) {late[1]:.3g} rad"))
     return claims
 
 
