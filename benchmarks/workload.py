@@ -152,3 +152,18 @@ def load_average() -> list[float]:
         return [round(v, 2) for v in os.getloadavg()]
     except OSError:
         return []
+
+
+def steps_for(n: int, per_traj_step_s: float, target_s: float, lo: int = 50, hi: int = 5000) -> int:
+    overhead = 10e-6  # per step, small batches
+    return int(min(hi, max(lo, round(target_s / (n * per_traj_step_s + overhead)))))
+
+
+# ----------------------------------------------------------------------------- forward throughput
+
+
+def rate_row(impl, solver, dt, dtype, n, ndev, steps, t, **extra):
+    med = t["median"]
+    return {"impl": impl, "solver": solver, "dt": dt, "dtype": dtype, "n": n, "devices": ndev, "steps": steps,
+            "time_s": t, "ns_per_traj_step": {k: t[k] / (n * steps) * 1e9 for k in ("median", "min", "max")},
+            "traj_sim_s_per_s": n * steps * dt / med, **extra}
