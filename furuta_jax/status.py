@@ -30,20 +30,13 @@ import numpy as np
 
 from furuta_jax._pytree import check, pytree_dataclass
 
-__all__ = ["STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR", "NONFINITE", "UNSETTLED", "FAILURES",
-           "StatusCriteria", "status_name"]
+__all__ = ["STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR", "NONFINITE", "UNSETTLED",
+           "StatusCriteria"]
 
 STATUS_NAMES = ("stabilized", "diverged", "singular", "nonfinite", "unsettled")
 STABILIZED, DIVERGED, SINGULAR, NONFINITE, UNSETTLED = range(5)
-FAILURES = ("diverged", "singular", "nonfinite")
-"""Statuses that end a run early (events); ``unsettled`` is not one."""
 
 _FIELDS = ("phi1_max", "phi2_max", "rate_max", "settle_phi1", "settle_phi2", "settle_rate")
-
-
-def status_name(code: Any) -> str:
-    """The name of a status code (an int or a 0-d array)."""
-    return STATUS_NAMES[int(code)]
 
 
 @pytree_dataclass

@@ -3,7 +3,6 @@
 import pytest
 
 from furuta_jax import maps
-from furuta_jax.cli import main
 
 LQR = maps.MapSpec(grid=4, t_final=4.0, controller="lqr", ranges={"phi1": (-0.4, 0.4), "phi2": (-1.4, 1.4)}, chunk_size=4)
 """Rows phi2 = -1.4, -0.47, 0.47, 1.4: a mix of stabilized and diverged points."""
@@ -14,10 +13,3 @@ LQR_ARGS = ["--controller", "lqr", "--grid", "4", "--t-final", "4", "--range", "
 @pytest.fixture(scope="module")
 def lqr_map():
     return maps.compute_map(LQR, "lqr", progress=False)
-
-
-def run_cli(args):
-    try:
-        return main(args)
-    except SystemExit as e:  # argparse-level errors
-        return e.code

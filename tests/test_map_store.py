@@ -8,7 +8,8 @@ import pytest
 
 import furuta_jax as fj
 from furuta_jax import maps
-from map_cases import LQR, LQR_ARGS, lqr_map, run_cli  # noqa: F401 (lqr_map: a fixture)
+from cli_helpers import run_cli
+from map_cases import LQR, LQR_ARGS, lqr_map  # noqa: F401 (lqr_map: a fixture)
 
 
 def test_resume_equals_uninterrupted(tmp_path, lqr_map):

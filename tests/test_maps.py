@@ -18,7 +18,8 @@ import furuta_jax as fj
 from furuta_jax import maps
 from furuta_jax.params import FIELDS
 
-from map_cases import LQR, lqr_map, run_cli  # noqa: F401 (lqr_map: a fixture)
+from cli_helpers import run_cli
+from map_cases import LQR, lqr_map  # noqa: F401 (lqr_map: a fixture)
 
 
 # ----------------------------------------------------------------------------- grid and spec (no simulation)

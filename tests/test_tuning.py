@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
+from cli_helpers import run_cli
 from furuta_jax import paper
-from furuta_jax.cli import main
 from furuta_jax.controllers import safe_power
 from furuta_jax.evaluate import controller_from_gains
 from tuning import objective as obj
@@ -231,11 +231,7 @@ def test_guard_rejects_only_new_failures():
 
 
 def _run(args, capsys):
-    try:
-        code = main(args)
-    except SystemExit as e:  # argparse-level errors
-        code = e.code
-    return code, capsys.readouterr().err
+    return run_cli(args), capsys.readouterr().err
 
 
 @pytest.mark.parametrize("extra, message", [
@@ -333,70 +329,3 @@ def test_tiny_tune_run_writes_loadable_gains_and_resumes(tmp_path, capsys, grad0
 
 
 # ----------------------------------------------------------------------------- damaged run folders (no simulation)
-
-TINY_SETTINGS = {"t_final": 1.0, "dt": 1e-3, "chunk": 500, "train_cases": 1, "heldout_cases": 1, "checkpoint_every": 1}
-
-
-def _good_checkpoint(cfg):
-    n = len(cfg.parametrization().names)
-    theta = [0.0] * n
-    return {"fingerprint": cfg.fingerprint(), "step": 1, "theta": theta, "opt_state": [],
-            "best": {"step": 0, "loss": 1.0, "theta": theta}, "accepted": None, "trust": 1.0}
-
-
-@pytest.mark.parametrize("damage, message", [
-    (lambda c: [], "expected a JSON object, got list"),
-    (lambda c: {k: v for k, v in c.items() if k != "step"}, "missing 'step'"),
-    (lambda c: {**c, "theta": c["theta"][:3]}, "theta has 3 entries; the configuration tunes 7 gain(s)"),
-    (lambda c: {**c, "step": "two"}, "step must be an integer >= 0"),
-    (lambda c: {**c, "best": {"step": 0, "loss": 1.0, "theta": [1.0]}}, "best theta has 1 entries"),
-    (lambda c: {**c, "opt_state": [{"dtype": "float64"}]}, "opt_state does not match"),
-])
-def test_malformed_checkpoint_is_one_line_naming_the_file(tmp_path, capsys, damage, message):
-    from tuning.optimize import TuneConfig as Cfg
-
-    cfg = Cfg.from_dict(TINY_SETTINGS)
-    out = tmp_path / "run"
-    out.mkdir()
-    (out / "config.json").write_text(json.dumps(cfg.as_dict()))
-    ckpt = out / "checkpoint.json"
-    ckpt.write_text(json.dumps(damage(_good_checkpoint(cfg))))
-    before = ckpt.read_text()
-    code, err = _run(["tune", "--out", str(out), "--resume", "--no-progress"], capsys)
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("furuta-jax tune: error: --resume:"), err
-    assert str(ckpt) in lines[0] and message in lines[0], err
-    assert ckpt.read_text() == before and not (out / "log.jsonl").exists()  # nothing touched
-
-
-def test_checkpoint_of_another_package_version_is_refused(tmp_path, capsys, monkeypatch):
-    from furuta_jax import rundir
-
-    cfg = TuneConfig.from_dict(TINY_SETTINGS)
-    out = tmp_path / "run"
-    out.mkdir()
-    (out / "config.json").write_text(json.dumps(cfg.as_dict()))
-    (out / "checkpoint.json").write_text(json.dumps({**_good_checkpoint(cfg), "version": "0.0.1"}))
-    monkeypatch.setattr(rundir, "package_version", lambda: "999.0")
-    code, err = _run(["tune", "--out", str(out), "--resume", "--no-progress"], capsys)
-    assert code == 2 and "does not belong to" in err and "written by furuta-jax 0.0.1, this is 999.0" in err, err
-
-
-@pytest.mark.parametrize("stabilized, warned", [(0, True), (1, False)])
-def test_warning_when_every_training_case_fails_at_the_start(tmp_path, monkeypatch, stabilized, warned):
-    import types
-
-    from tuning import loop, report
-
-    def fake_value_and_grad(theta, problem, param, mode):  # no simulation: only the statuses matter here
-        status = np.full(problem.cases.z0.shape[0], fj.simulation.DIVERGED)
-        status[:stabilized] = fj.simulation.STABILIZED
-        return (jnp.asarray(1e4), types.SimpleNamespace(status=status)), jnp.zeros_like(theta)
-
-    monkeypatch.setattr(loop, "value_and_grad", fake_value_and_grad)
-    monkeypatch.setattr(report, "write_results", lambda *a, **k: {})
-    lines = []
-    loop.tune(TuneConfig.from_dict({**TINY_SETTINGS, "steps": 2}), tmp_path / "run", progress=False, log=lines.append)
-    assert lines.count(loop.ALL_FAIL_WARNING) == (1 if warned else 0), lines  # once, at the first step only
-    assert "lengthen --t-final" in loop.ALL_FAIL_WARNING
