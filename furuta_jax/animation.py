@@ -20,7 +20,7 @@ from furuta_jax.params import FurutaParams
 from furuta_jax.result import SimResult
 from furuta_jax.status import STATUS_NAMES
 
-__all__ = ["ANIMATION_FORMATS", "MAX_PANELS", "MAX_FRAMES", "animate", "arm_and_pendulum", "frame_times"]
+__all__ = ["ANIMATION_FORMATS", "MAX_PANELS", "MAX_FRAMES", "animate", "arm_and_pendulum", "check_output", "frame_times"]
 
 ANIMATION_FORMATS = (".gif", ".mp4")
 """Suffixes :func:`animate` writes: ``.gif`` (Pillow) or ``.mp4`` (needs ffmpeg)."""
@@ -75,6 +75,7 @@ class _Run:
         self.status = STATUS_NAMES[int(result.status)]
         t_event = float(result.t_event)
         self.t_event = t_event if math.isfinite(t_event) else None
+        self.t_end = float(t[-1])  # the recording's end; the animation runs to it, this run frozen after its event
         keep = t <= (t_event if self.t_event is not None else np.inf)
         keep[0] = True
         self.t = t[keep]
@@ -103,18 +104,25 @@ def _check(results, path, fps, dpi, speed) -> tuple[list[_Run], Path, str]:
         raise ValueError(f"dpi must be an integer from 10 to 600 (dots per inch); got {dpi!r}")
     if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not (math.isfinite(speed) and speed > 0):
         raise ValueError(f"speed must be a finite number > 0 (simulated seconds per second of video); got {speed!r}")
+    path, suffix = check_output(path)
+    runs = [_Run(str(name), r) for name, r in results.items()]
+    return runs, path, suffix
+
+
+def check_output(path: str | os.PathLike, *, what: str = "path") -> tuple[Path, str]:
+    """``(Path(path), suffix)`` if :func:`animate` can write ``path`` (.gif, or .mp4 with ffmpeg on
+    PATH); ``ValueError`` naming ``what`` otherwise."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in ANIMATION_FORMATS:
-        raise ValueError(f"path must end in {' or '.join(ANIMATION_FORMATS)} (GIF or MP4); got {str(path)!r}")
+        raise ValueError(f"{what} must end in {' or '.join(ANIMATION_FORMATS)} (GIF or MP4); got {str(path)!r}")
     if suffix == ".mp4":
         from matplotlib.animation import writers
 
         if not writers.is_available("ffmpeg"):
-            raise ValueError(f"path: writing {path.name} (MP4) needs ffmpeg, which was not found on PATH; "
+            raise ValueError(f"{what}: writing {path.name} (MP4) needs ffmpeg, which was not found on PATH; "
                              f"install ffmpeg or write a .gif")
-    runs = [_Run(str(name), r) for name, r in results.items()]
-    return runs, path, suffix
+    return path, suffix
 
 
 def _limits(values: list[np.ndarray]) -> tuple[float, float]:
@@ -174,7 +182,7 @@ class _Scene:
             self.panels.append((arm, pend, trace, values, joint, tip))
             self.animated += [arm, pend, trace, *values]
         self.u_ax, self.s_ax = self.fig.add_subplot(bottom[0, 0]), self.fig.add_subplot(bottom[0, 1])
-        t_end = max(r.t[-1] for r in runs)
+        t_end = max(r.t_end for r in runs)
         for ax, name in ((self.u_ax, "u"), (self.s_ax, "sigma")):
             ax.set_xlim(0.0, max(t_end, 1e-9))
             ax.set_ylim(*_limits([getattr(r, name) for r in runs]))
@@ -258,7 +266,8 @@ def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params
         trace_s: how many simulated seconds of the pendulum tip's path are drawn behind it (>= 0).
 
     Returns:
-        ``Path(path)``; it has ``floor(T fps / speed) + 1`` frames, T the longest run's last sample (s).
+        ``Path(path)``; it has ``floor(T fps / speed) + 1`` frames, T the last recorded time (s)
+        of the longest recording.
 
     Raises:
         ValueError: a run without a trajectory, a batch, a bad option, another suffix, or .mp4
@@ -269,7 +278,7 @@ def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params
     runs, path, suffix = _check(results, path, fps, dpi, speed)
     if isinstance(trace_s, bool) or not isinstance(trace_s, (int, float)) or not (math.isfinite(trace_s) and trace_s >= 0):
         raise ValueError(f"trace_s must be a finite number >= 0 (s); got {trace_s!r}")
-    times = frame_times(max(float(r.t[-1]) for r in runs), fps, speed)
+    times = frame_times(max(r.t_end for r in runs), fps, speed)
     if len(times) > MAX_FRAMES:
         raise ValueError(f"the animation would have {len(times)} frames; at most {MAX_FRAMES}: "
                          f"lower fps, raise speed or shorten the runs")

@@ -1,4 +1,4 @@
-"""The four commands: reproduce, evaluate, map, tune (parsed arguments -> files)."""
+"""The commands: reproduce, evaluate, map, tune, animate (parsed arguments -> files)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
 from furuta_jax.rig import RIG_KEYS, rig_from_args
-from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
+from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
@@ -187,4 +187,55 @@ def _tune(args) -> None:
     log(f"wrote {Path(args.out) / 'tuned.json'}, comparison.md, loss.png")
 
 
-COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune}
+def _animate(args) -> None:
+    import numpy as np
+
+    from furuta_jax import animation
+    from furuta_jax.maps import parse_ic
+    from furuta_jax.params import PAPER_VARIATION, FurutaParams
+    from furuta_jax.presets import make_controller
+    from furuta_jax.registry import controller_label
+    from furuta_jax.simulation import simulate_batch
+
+    names = list(dict.fromkeys(args.controller))
+    if len(names) != len(args.controller):
+        raise CliError(f"--controller: each controller at most once; got {' '.join(args.controller)}")
+    if len(names) > animation.MAX_PANELS:
+        raise CliError(f"--controller: at most {animation.MAX_PANELS} controllers side by side; got {len(names)}")
+    z0 = np.asarray(parse_ic(args.ic, "--ic"), dtype=float)
+    dt = args.dt if args.dt is not None else _default_dt(args.solver)
+    check_horizon(args.t_final, dt)
+    # Record often enough for every frame and for smooth u and sigma curves (at most every 0.01 s).
+    save_every = max(1, int(round(min(0.01, args.speed / args.fps) / dt)))
+    rig = rig_from_args(args)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig, save_every=save_every)
+    nominal = rig.plant(FurutaParams.paper())
+    plant = nominal if args.nominal else nominal.scaled(PAPER_VARIATION)
+    controllers = {name: make_controller(name, rig.preset) for name in names}
+    try:
+        animation.check_output(args.out, what="--out")
+    except ValueError as e:
+        raise CliError(str(e)) from None
+    check_out(args.out, kind="file")
+    if len(animation.frame_times(args.t_final, args.fps, args.speed)) > animation.MAX_FRAMES:
+        raise CliError(f"--t-final: {args.t_final:g} s at --fps {args.fps} and --speed {args.speed:g} is more than "
+                       f"{animation.MAX_FRAMES} frames; shorten --t-final, lower --fps or raise --speed")
+    _precheck(controllers.values(), config, plant)
+    log = _log(args)
+    log(f"simulating {', '.join(names)} from z(0) = [{', '.join(f'{v:.3g}' for v in z0)}] "
+        f"({args.t_final:g} s, {args.solver} dt = {dt:g} s) ...")
+    import jax
+
+    results = {}
+    for name, controller in controllers.items():
+        batch = simulate_batch(controller, plant, z0[None], config, disturbance=np.array([0.0 if args.no_disturbance else 1.0]))
+        results[controller_label(name)] = jax.tree_util.tree_map(lambda a: a[0], batch)
+    t_end = max(float(r.trajectory.t[-1]) for r in results.values())
+    n_frames = len(animation.frame_times(t_end, args.fps, args.speed))
+    log(f"drawing {n_frames} frames ...")
+    animation.animate(results, args.out, params=plant, fps=args.fps, dpi=args.dpi, speed=args.speed)
+    status = ", ".join(f"{label} {r.status_names()}" for label, r in results.items())
+    log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
+
+
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}

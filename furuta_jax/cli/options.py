@@ -132,7 +132,7 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
 
     none = tune  # tune must know which flags were given (they override --config and --resume)
     p.add_argument("--out", required=True, type=_text("--out"), metavar=out,
-                   help="output file (written atomically)" if out.endswith(".json") else "output folder (created if missing)")
+                   help="output file (written atomically)" if "." in out else "output folder (created if missing)")
     p.add_argument("--config", type=_text("--config"), metavar="FILE.toml",
                    help="settings file, TOML (.toml) or JSON: keys are the long option names (dashes or underscores); "
                         "flags given on the command line override it (default: none)")
@@ -157,6 +157,25 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
                         "B2 and TC2 at the pendulum, each >= 0 (default: 0,0,0,0)")
     _add_rig(p, none=none)
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines on stderr; warnings still show (default: shown)")
+
+
+def _add_figure_options(p: argparse.ArgumentParser) -> None:
+    """``--format`` and ``--dpi`` of the commands that write figures (:class:`furuta_jax._figure.FigureOptions`)."""
+    from furuta_jax._figure import DEFAULT_DPI, FIGURE_FORMATS
+
+    p.add_argument("--format", dest="figure_format", type=_choice("--format", FIGURE_FORMATS), default="png",
+                   metavar="FMT", help=f"file format of the figures: {', '.join(FIGURE_FORMATS)} (svg and pdf are vector "
+                                       f"graphics for print) (default: png)")
+    p.add_argument("--dpi", dest="figure_dpi", type=_integer("--dpi", 10, 1200), default=None, metavar="N",
+                   help=f"figure resolution in dots per inch, 10 to 1200 (svg/pdf: of embedded images only) "
+                        f"(default: {DEFAULT_DPI})")
+
+
+def _figure_options(args):
+    """The :class:`furuta_jax._figure.FigureOptions` of parsed arguments (png at the default dpi if absent)."""
+    from furuta_jax._figure import FigureOptions
+
+    return FigureOptions(getattr(args, "figure_format", None) or "png", getattr(args, "figure_dpi", None))
 
 
 def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
@@ -276,7 +295,7 @@ def _config_tokens(command: str, sub: argparse.ArgumentParser, settings: Mapping
 
 def _with_config(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[list[str], dict[str, Any], str | None]:
     """``argv`` with the ``--config`` file's settings inserted before the flags (which then override them)."""
-    if not argv or argv[0] not in ("reproduce", "evaluate", "map", "tune"):
+    if not argv or argv[0] not in ("reproduce", "evaluate", "map", "tune", "animate"):
         return argv, {}, None
     command, rest = argv[0], argv[1:]
     path = None

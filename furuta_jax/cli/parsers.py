@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from furuta_jax.cli.options import MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser, _T_FINAL, _add_common, _choice, _integer, _number, _text
+from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
+                                    _T_FINAL, _add_common, _add_figure_options, _choice, _integer, _number, _text)
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``furuta-jax`` argument parser (four sub-commands)."""
+    """The ``furuta-jax`` argument parser (one sub-command per command)."""
     from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
     from furuta_jax.io import package_version
     from furuta_jax.observer import ASSIGNMENTS
@@ -30,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     rep.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
     rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice sensitivity table (faster; default: computed)")
+    _add_figure_options(rep)
 
     ev = sub.add_parser("evaluate", help="evaluate a gain set on user-given cases (batched)",
                         description="Evaluate a controller configuration (GAINS.json) on cases (CASES.json) in one vmapped run "
@@ -45,6 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common(ev, out="OUT.json", t_final=_T_FINAL, dtype=True)
     _add_map_parser(sub)
     _add_tune_parser(sub)
+    _add_animate_parser(sub)
     return parser
 
 
@@ -57,6 +60,7 @@ def _add_map_parser(sub) -> None:
                         description="Label a grid over two initial states with the simulator status (stabilized, diverged, "
                                     "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png and DIR/summary.json.")
     _add_common(mp, out="DIR", t_final=_MAP_T_FINAL, seed="seed of the plant draws of --param-samples")
+    _add_figure_options(mp)
     mp.add_argument("--axes", default="phi1,phi2", metavar="X,Y", help=f"two of {', '.join(AXIS_NAMES)} (default: phi1,phi2)")
     mp.add_argument("--range", action="append", metavar="NAME=LO:HI",
                     help="axis range override in rad or rad/s, repeatable, e.g. phi2=-pi/2:pi/2 "
@@ -93,6 +97,7 @@ def _add_tune_parser(sub) -> None:
                                     "comparison.md and loss.png into DIR. Settings: --config (TOML or JSON; option names "
                                     "or tuning.TuneConfig keys), then flags.")
     _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
+    _add_figure_options(tp)
     tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json; only --steps and --checkpoint-every may change (default: start afresh)")
     tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
                                                     "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")
@@ -122,3 +127,30 @@ def _add_tune_parser(sub) -> None:
 
 
 # ----------------------------------------------------------------------------- --config
+
+
+_ANIMATE_T_FINAL = 5.0
+
+
+def _add_animate_parser(sub) -> None:
+    from furuta_jax.animation import MAX_PANELS
+    from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names
+
+    an = sub.add_parser("animate", help="animate the arm and pendulum in 3D, several controllers side by side (GIF/MP4)",
+                        description="Simulate each controller from one initial state and write an animation (GIF with Pillow, "
+                                    "or MP4 when ffmpeg is installed; chosen by the suffix of --out) of the arm and pendulum "
+                                    "in 3D side by side, with the time, torque u and sliding variable sigma.")
+    _add_common(an, out="FILE.gif", t_final=_ANIMATE_T_FINAL)
+    an.add_argument("--ic", default="IC2", metavar="IC",
+                    help="initial state: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (default: IC2)")
+    an.add_argument("--controller", nargs="+", type=_choice("--controller", controller_names()),
+                    default=["ndo_smc", "coupled_smc"], metavar="NAME",
+                    help=f"one to {MAX_PANELS} controllers side by side, of {', '.join(BUILTIN_CONTROLLERS)} "
+                         f"(default: ndo_smc coupled_smc)")
+    an.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
+    an.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
+    an.add_argument("--fps", type=_integer("--fps", 1, 100), default=25, metavar="N", help="frames per second, 1 to 100 (default: 25)")
+    an.add_argument("--dpi", type=_integer("--dpi", 10, 600), default=80, metavar="N",
+                    help="resolution in dots per inch, 10 to 600 (default: 80; about 540 x 450 pixels for two controllers)")
+    an.add_argument("--speed", type=_number("--speed"), default=1.0, metavar="X",
+                    help="simulated seconds per second of video, > 0 (default: 1, real time)")

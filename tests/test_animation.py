@@ -1,0 +1,133 @@
+"""``furuta_jax.animation`` and ``furuta-jax animate``: the drawn geometry is the model's, GIFs have
+the frames they should, bad input is refused with a message naming it."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import furuta_jax as fj
+from furuta_jax.animation import MAX_PANELS, animate, arm_and_pendulum, frame_times
+from furuta_jax.dynamics import mass_matrix
+from furuta_jax.result import SimResult, Trajectory
+
+from cli_helpers import run_cli
+
+
+def _positions_com(params, q):
+    z = np.array([q[0], 0.0, q[1], 0.0])
+    joint, tip = arm_and_pendulum(params, z)
+    return joint, tip, (joint + tip) / 2.0
+
+
+def test_drawn_pendulum_has_the_models_inertia_matrix_and_potential(varied, rng):
+    # Independent of the drawing code's formula: the kinetic energy of the drawn bodies (arm J1 about
+    # the vertical axis, pendulum mass m2 at the rod's middle plus J2 about the arm's axis), from
+    # finite-difference velocities of the drawn centre of mass, must be the model's qdot^T D(q) qdot / 2,
+    # and the drawn centre's height its potential m2 g l2 cos(phi2). A mirrored lean flips D12's sign.
+    p = varied
+    m2, l1, l2, J1, J2, g = (float(getattr(p, f)) for f in ("m2", "l1", "l2", "J1", "J2", "g"))
+    h = 1e-6
+    for q in rng.uniform(-np.pi, np.pi, size=(8, 2)):
+        joint, tip, com = _positions_com(p, q)
+        assert np.linalg.norm(joint[:2]) == pytest.approx(l1) and joint[2] == 0.0
+        assert np.linalg.norm(tip - joint) == pytest.approx(2 * l2)
+        assert np.dot(tip - joint, joint) == pytest.approx(0.0, abs=1e-12)  # swings in the plane normal to the arm
+        jac = np.stack([(_positions_com(p, q + h * e)[2] - _positions_com(p, q - h * e)[2]) / (2 * h) for e in np.eye(2)], -1)
+        drawn = np.diag([J1, J2]) + m2 * jac.T @ jac
+        np.testing.assert_allclose(drawn, np.asarray(mass_matrix(p, q[1])), rtol=1e-7, atol=1e-12)
+        assert m2 * g * com[2] == pytest.approx(m2 * g * l2 * np.cos(q[1]), abs=1e-12)
+
+
+def test_drawn_tip_at_known_poses(nominal):
+    l1, l2 = float(nominal.l1), float(nominal.l2)
+    poses = {(0.0, 0.0): (l1, 0.0, 2 * l2), (np.pi / 2, 0.0): (0.0, l1, 2 * l2),
+             (0.0, np.pi / 2): (l1, 2 * l2, 0.0), (0.0, np.pi): (l1, 0.0, -2 * l2)}
+    for (phi1, phi2), expected in poses.items():
+        _, tip = arm_and_pendulum(nominal, [phi1, 0.0, phi2, 0.0])
+        np.testing.assert_allclose(tip, expected, atol=1e-12)
+
+
+def _synthetic(t_final=0.5, n=51, status=0, t_event=np.nan, trajectory=True):
+    t = np.linspace(0.0, t_final, n)
+    z = np.stack([0.8 * t, 0.8 + 0 * t, 0.6 * np.cos(4 * t), -2.4 * np.sin(4 * t)], -1)
+    tr = Trajectory(t, z, np.zeros((n, 4)), np.sin(3 * t), np.cos(3 * t)) if trajectory else None
+    return SimResult(np.array(status), np.array(t_event), np.zeros((2, 4)), np.array(0.0), np.array(0.0), np.array(0.0),
+                     z[-1], tr)
+
+
+def _frames(path):
+    with Image.open(path) as im:
+        frames = []
+        for i in range(im.n_frames):
+            im.seek(i)
+            frames.append(np.asarray(im.convert("RGB"), dtype=np.int16))
+        return im.n_frames, im.size, frames
+
+
+def test_animate_writes_a_gif_with_one_frame_per_step_of_1_over_fps(tmp_path, nominal):
+    results = {"moving": _synthetic(), "diverged": _synthetic(status=1, t_event=0.2)}
+    path = animate(results, tmp_path / "a.gif", params=nominal, fps=10, dpi=30)
+    n, size, frames = _frames(path)
+    assert n == len(frame_times(0.5, 10)) == 6
+    assert size[0] % 2 == 0 and size[1] % 2 == 0 and 100 < size[0] < 400
+    assert all(np.abs(a - b).max() > 0 for a, b in zip(frames, frames[1:]))  # every frame moves
+    # half the speed: twice the frames for the same run
+    n_slow, _, _ = _frames(animate(results, tmp_path / "slow.gif", params=nominal, fps=10, dpi=20, speed=0.5))
+    assert n_slow == 11
+
+
+def test_animate_refuses_unrecorded_batched_and_unknown_outputs(tmp_path, nominal, monkeypatch):
+    good = {"a": _synthetic()}
+    cases = [
+        ({"a": _synthetic(trajectory=False)}, tmp_path / "a.gif", {}, "save_every"),
+        ({}, tmp_path / "a.gif", {}, "non-empty"),
+        ({str(i): _synthetic() for i in range(MAX_PANELS + 1)}, tmp_path / "a.gif", {}, f"at most {MAX_PANELS}"),
+        (good, tmp_path / "a.avi", {}, ".gif or .mp4"),
+        (good, tmp_path / "a.gif", {"fps": 0}, "fps"),
+        (good, tmp_path / "a.gif", {"dpi": 2}, "dpi"),
+        (good, tmp_path / "a.gif", {"speed": -1.0}, "speed"),
+    ]
+    batch = _synthetic()
+    batch = batch._replace(status=np.zeros(2, int), trajectory=Trajectory(*(np.stack([a, a]) for a in batch.trajectory)))
+    cases.append(({"b": batch}, tmp_path / "a.gif", {}, "batch"))
+    for results, path, kwargs, words in cases:
+        with pytest.raises(ValueError, match=words.replace(".", r"\.")):
+            animate(results, path, params=nominal, **kwargs)
+    from matplotlib.animation import writers
+
+    monkeypatch.setattr(writers, "is_available", lambda name: False)
+    with pytest.raises(ValueError, match="ffmpeg"):
+        animate(good, tmp_path / "a.mp4", params=nominal)
+    assert not list(tmp_path.iterdir())  # nothing half-written
+
+
+def test_cli_animate_writes_the_frames_of_its_horizon(tmp_path):
+    out = tmp_path / "lqr.gif"
+    code = run_cli(["animate", "--out", str(out), "--controller", "lqr", "--ic", "0.2,0,0.1,0", "--t-final", "0.3",
+                    "--fps", "10", "--dpi", "20", "--no-progress"])
+    assert code == 0
+    n, _, frames = _frames(out)
+    assert n == 4
+    assert np.abs(frames[0] - frames[-1]).max() > 0
+
+
+BAD = [
+    (["--fps", "0"], "--fps"), (["--fps", "x"], "--fps"), (["--dpi", "5"], "--dpi"), (["--ic", "1,2"], "--ic"),
+    (["--ic", "IC3"], "--ic"), (["--controller", "pid"], "--controller"),
+    (["--controller", "lqr", "lqr"], "--controller"), (["--t-final", "-1"], "--t-final"), (["--speed", "0"], "--speed"),
+    (["--out", "{dir}/a.avi"], "--out"), (["--out", "{dir}/a.mp4"], "--out"), (["--out", "{dir}"], "--out"),
+    (["--t-final", "500", "--fps", "100"], "--t-final"), (["--delay"], "--delay"), (["--dt", "0.3"], "--dt"),
+]
+
+
+@pytest.mark.parametrize("extra, option", BAD, ids=[" ".join(a) for a, _ in BAD])
+def test_cli_animate_bad_input_is_one_line_naming_the_option(extra, option, tmp_path, capsys, monkeypatch):
+    from matplotlib.animation import writers
+
+    monkeypatch.setattr(writers, "is_available", lambda name: False)
+    extra = [a.replace("{dir}", str(tmp_path)) for a in extra]
+    code = run_cli(["animate", "--out", str(tmp_path / "a.gif"), "--t-final", "0.2", *extra])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith("furuta-jax animate: error: ") and option in err[0], err[0]
+    assert not (tmp_path / "a.gif").exists()
