@@ -130,9 +130,7 @@ def full_map_all_cores(grid: int, log) -> dict:
 
 
 def figure(result: dict, path: Path) -> None:
-    from furuta_jax._figure import subplots
-
-    from furuta_jax.io import atomic_path
+    from furuta_jax._figure import save_figure, subplots
 
     sweep, devices = result.get("chunk_sweep"), result.get("device_runs")
     fulls = [r for r in (result.get("full_map"), result.get("full_map_all_cores")) if r]
@@ -175,9 +173,7 @@ def figure(result: dict, path: Path) -> None:
     fig.suptitle(f"furuta-jax map benchmark on {m['cpu_count']} shared CPU cores (1-min load average "
                  f"{min(loads):.1f}-{max(loads):.1f} around the runs)", fontsize=9)
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    save_figure(fig, path, dpi=110)
 
 
 def main(argv=None) -> int:

@@ -32,7 +32,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import furuta_jax as fj  # noqa: E402
-from furuta_jax._figure import subplots  # noqa: E402
+from furuta_jax._figure import save_figure, subplots, symbol  # noqa: E402
 from furuta_jax.io import write_json  # noqa: E402
 from furuta_jax.maps import MapSpec  # noqa: E402
 
@@ -101,13 +101,14 @@ def main(argv=None) -> int:
         ax.plot(shown, [100 * f for f in out["map_fraction"][name]], marker="o", label=fj.registry.controller_label(name))
     ax.set_xscale("log")
     ax.set_xticks(shown, [f"{u:g}" for u in LIMITS[:-1]] + ["none"])
-    ax.set_xlabel("torque limit u_max (N m)")
-    ax.set_ylabel(f"stabilized initial states (%), {args.grid} x {args.grid} (phi1, phi2) grid")
+    ax.set_xlabel(r"torque limit $u_{\max}$ (N m)")
+    ax.set_ylabel(f"stabilized initial states (%), {args.grid} x {args.grid} "
+                  f"({symbol('phi1', '(0)')}, {symbol('phi2', '(0)')}) grid")
     ax.set_title("Stabilized fraction of the default map against the torque limit (10 s)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(ROOT / "docs" / "img" / "torque_budget.png", dpi=110)
+    save_figure(fig, ROOT / "docs" / "img" / "torque_budget.png", dpi=110)
     print(f"wrote experiments/results/torque_budget.json and docs/img/torque_budget.png in {out['wall_s']:.0f} s", file=sys.stderr)
     return 0
 

@@ -186,47 +186,63 @@ def _lumped(opts: ReproduceOptions, traj, controller) -> np.ndarray:
     return np.asarray(jax.vmap(one)(jnp.asarray(traj.t), jnp.asarray(traj.z), jnp.asarray(traj.u)))
 
 
-def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
-    from furuta_jax._figure import subplots
-    from furuta_jax.io import atomic_path
+PHASE_SAMPLES = 200_000
+"""Most samples per trajectory of the phase portraits (fig6): every step up to this, else every k-th."""
 
+
+def _phase_stride(n_steps: int) -> int:
+    """Steps between the phase portraits' samples: 1, or the least that keeps them within PHASE_SAMPLES."""
+    return max(1, -(-n_steps // PHASE_SAMPLES))
+
+
+def _phase_results(opts: ReproduceOptions, names) -> dict[str, Any]:
+    """NDO-SMC and coupled SMC on IC-(1), IC-(2) recorded at (nearly) every step, for the phase portraits."""
+    config = dataclasses.replace(opts, record_dt=_phase_stride(opts.config().n_steps) * opts.dt).config(record=True)
+    controllers = opts.controllers()
+    return {name: simulate_batch(controllers[name], opts.plant(), _ics(), config,
+                                 disturbance=np.full(2, float(opts.disturbance))) for name in names}
+
+
+def _figures(out: Path, opts: ReproduceOptions, results, rows, figure=None) -> list[str]:
+    """fig3-6 in ``figure.format`` (:class:`furuta_jax._figure.FigureOptions`); returns the file names."""
+    from furuta_jax._figure import FigureOptions, label, save_figure, subplots, symbol
+
+    figure = figure or FigureOptions()
     status = {(r["controller"], r["ic"]): r for r in rows}
     written = []
 
-    def save(fig, name):
-        with atomic_path(out / name) as tmp:
-            fig.savefig(tmp, dpi=110, format="png")
-        written.append(name)
+    def save(fig, stem):
+        path = save_figure(fig, figure.path(out, stem), dpi=figure.dpi)
+        written.append(path.name)
 
-    def traj(name, i):
-        tr = _to_numpy(results[name].trajectory)
+    def traj(name, i, source=results):
+        tr = _to_numpy(source[name].trajectory)
         tr = jax.tree_util.tree_map(lambda a: a[i], tr)
         t_event = status[(name, IC_NAMES[i])]["t_event"]
         keep = tr.t <= (t_event if t_event is not None else np.inf)
         return jax.tree_util.tree_map(lambda a: a[keep], tr), t_event
 
     styles = {"ndo_smc": dict(color="C0", lw=1.4), "coupled_smc": dict(color="C3", lw=0.9, alpha=0.85)}
-    for i, (fname, ic) in enumerate((("fig3_ic1.png", "IC1"), ("fig4_ic2.png", "IC2"))):
+    for i, (stem, ic) in enumerate((("fig3_ic1", "IC1"), ("fig4_ic2", "IC2"))):
         fig, axes = subplots(4, 1, figsize=(8, 9), sharex=True)
         for name, style in styles.items():
             tr, t_event = traj(name, i)
-            label = f"{controller_label(name)} ({status[(name, ic)]['status']})"
+            legend = f"{controller_label(name)} ({status[(name, ic)]['status']})"
             for ax, y in zip(axes, (tr.z[:, 0], tr.z[:, 2], tr.u, tr.sigma)):
-                ax.plot(tr.t, y, label=label, **style)
+                ax.plot(tr.t, y, label=legend, **style)
             if t_event is not None:
                 for ax in axes:
                     ax.axvline(t_event, color=style["color"], ls=":", lw=1)
-        for ax, lab in zip(axes, ("arm angle phi1 (rad)", "pendulum angle phi2 (rad)", "control u (N m)",
-                                  "sliding variable sigma")):
-            ax.set_ylabel(lab)
+        for ax, name in zip(axes, ("phi1", "phi2", "u", "sigma")):
+            ax.set_ylabel(label(name))
             ax.grid(alpha=0.3)
-        axes[-1].set_xlabel("time t (s)")
+        axes[-1].set_xlabel(label("t"))
         axes[0].legend(loc="upper right", fontsize=8)
         z0 = paper.INITIAL_CONDITIONS[ic]
-        fig.suptitle(f"{ic}: z(0) = [{z0[0]:.3g}, {z0[1]:.3g}, {z0[2]:.3g}, {z0[3]:.3g}], "
+        fig.suptitle(f"{ic}: $z(0)$ = [{z0[0]:.3g}, {z0[1]:.3g}, {z0[2]:.3g}, {z0[3]:.3g}], "
                      f"{'varied' if opts.variations else 'nominal'} plant, disturbance {'on' if opts.disturbance else 'off'}")
         fig.tight_layout()
-        save(fig, fname)
+        save(fig, stem)
 
     ctrl = opts.controllers()["ndo_smc"]
     fig, axes = subplots(2, 4, figsize=(14, 6), sharex=True)
@@ -234,39 +250,40 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
         tr, _ = traj("ndo_smc", i)
         d = _lumped(opts, tr, ctrl)
         est = observer_estimates(tr.xc, tr.z)
-        panels = [
-            (tr.z[:, 1], est[:, 0], "arm rate phi1dot (rad/s)", "z2", "z2 estimate"),
-            (tr.z[:, 3], est[:, 2], "pendulum rate phi2dot (rad/s)", "z4", "z4 estimate"),
-            (d[:, 0], tr.xc[:, 1], "lumped disturbance d1 (rad/s^2)", "d1", "d1 estimate"),
-            (d[:, 1], tr.xc[:, 3], "lumped disturbance d2 (rad/s^2)", "d2", "d2 estimate"),
-        ]
-        for ax, (true, est, lab, l1, l2) in zip(axes[i], panels):
-            ax.plot(tr.t, true, color="k", lw=1.2, label=l1)
-            ax.plot(tr.t, est, color="C1", lw=1.0, ls="--", label=l2)
-            ax.set_title(f"{ic}: {lab}", fontsize=9)
+        panels = [(tr.z[:, 1], est[:, 0], "phi1dot"), (tr.z[:, 3], est[:, 2], "phi2dot"),
+                  (d[:, 0], tr.xc[:, 1], "d1"), (d[:, 1], tr.xc[:, 3], "d2")]
+        for ax, (true, estimate, name) in zip(axes[i], panels):
+            sym = symbol(name)[1:-1]
+            ax.plot(tr.t, true, color="k", lw=1.2, label=symbol(name))
+            ax.plot(tr.t, estimate, color="C1", lw=1.0, ls="--", label=f"estimate $\\hat{{{sym}}}$")
+            ax.set_title(f"{ic}: {label(name)}", fontsize=9)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
     for ax in axes[-1]:
-        ax.set_xlabel("time t (s)")
+        ax.set_xlabel(label("t"))
     fig.suptitle(f"NDO-SMC: states and observer estimates (gain assignment {opts.assignment})")
     fig.tight_layout()
-    save(fig, "fig5_estimates.png")
+    save(fig, "fig5_estimates")
 
+    fine = _phase_results(opts, tuple(styles))
     fig, axes = subplots(2, 2, figsize=(10, 8))
     for i, ic in enumerate(IC_NAMES):
         for name, style in styles.items():
-            tr, _ = traj(name, i)
-            for j, (a, b, xl, yl) in enumerate(((0, 1, "phi1 (rad)", "phi1dot (rad/s)"), (2, 3, "phi2 (rad)", "phi2dot (rad/s)"))):
+            tr, _ = traj(name, i, fine)
+            for j, (a, b, xl, yl) in enumerate(((0, 1, "phi1", "phi1dot"), (2, 3, "phi2", "phi2dot"))):
                 ax = axes[i, j]
                 ax.plot(tr.z[:, a], tr.z[:, b], label=controller_label(name), **style)
                 ax.plot(tr.z[0, a], tr.z[0, b], "o", color=style["color"])
-                ax.set_xlabel(xl)
-                ax.set_ylabel(yl)
+                ax.set_xlabel(label(xl))
+                ax.set_ylabel(label(yl))
                 ax.set_title(f"{ic}: {'arm' if j == 0 else 'pendulum'} phase portrait", fontsize=10)
                 ax.grid(alpha=0.3)
         axes[i, 0].legend(fontsize=8)
+    every = round(float(fine["ndo_smc"].trajectory.t[0, 1] - fine["ndo_smc"].trajectory.t[0, 0]) / opts.dt)
+    fig.suptitle(f"phase portraits, sampled every {'step' if every == 1 else f'{every} steps'} "
+                 f"(dt = {opts.dt:g} s)", fontsize=10)
     fig.tight_layout()
-    save(fig, "fig6_phase.png")
+    save(fig, "fig6_phase")
     return written
 
 
@@ -355,8 +372,11 @@ def _rig_text(opts: ReproduceOptions) -> str:
     return opts.rig.describe()
 
 
-def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Write table1.{json,csv,md}, fig3-6 PNGs and report.md into ``out_dir``; returns the table."""
+def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print,
+              figure=None) -> dict[str, Any]:
+    """Write table1.{json,csv,md}, fig3-6 and report.md into ``out_dir``; returns the table.
+
+    ``figure``: the figures' format and dpi (:class:`furuta_jax._figure.FigureOptions`; default PNG)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -369,7 +389,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     write_csv(out / "table1.csv", *_csv_rows(rows))
     write_text(out / "table1.md", _table_markdown(rows))
     log("drawing figures ...")
-    _figures(out, opts, results, rows)
+    _figures(out, opts, results, rows, figure)
     sens = []
     if opts.sensitivity:
         log("sensitivity table (4 interpretation combinations x 3 Omega x 2 ICs) ...")

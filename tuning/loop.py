@@ -130,7 +130,7 @@ def _keep_log_before(log_path: Path, start: int) -> None:
 
 
 def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = True,
-         log: Callable[[str], None] | None = None, command: str | None = None) -> TuneResult:
+         log: Callable[[str], None] | None = None, command: str | None = None, figure=None) -> TuneResult:
     """Run the optimiser, write results into ``out_dir`` and return them.
 
     Args:
@@ -139,6 +139,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             except ``steps`` and ``checkpoint_every``; a malformed checkpoint is a
             ``ValueError`` naming it). progress: progress bar and compile notice on stderr.
         log: receives one-line messages. command: recorded in the outputs.
+        figure: format and dpi of the loss figure (:class:`furuta_jax._figure.FigureOptions`; default PNG).
     """
     from tuning import report
 
@@ -224,5 +225,5 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
                               compensation=cfg.compensation)
     log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
-                                 command=command)
+                                 command=command, figure=figure)
     return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)

@@ -22,7 +22,8 @@ import numpy as np
 from furuta_jax import paper
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
 from furuta_jax.linear import paper_lqr_gain
-from furuta_jax.io import atomic_path, write_json, write_text
+from furuta_jax._figure import FigureOptions, save_figure
+from furuta_jax.io import write_json, write_text
 from furuta_jax.linear import sliding_poles
 from furuta_jax.markdown import table as md_table
 from furuta_jax.observer import observer_poles
@@ -168,8 +169,9 @@ def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, we
 # ----------------------------------------------------------------------------- figure
 
 
-def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path) -> Path:
-    """loss.png: the loss over the steps (failed steps marked) and each gain relative to its start."""
+def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, *, dpi: int | None = None) -> Path:
+    """loss.png: the loss over the steps (failed steps marked) and each gain relative to its start
+    (``path``: .png, .svg or .pdf; ``dpi``: dots per inch, default ``furuta_jax._figure.DEFAULT_DPI``)."""
     from furuta_jax._figure import subplots
 
     steps = np.array([h["step"] for h in history])
@@ -193,9 +195,7 @@ def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path) 
     ax2.grid(True, which="both", alpha=0.3)
     ax2.legend(loc="best", ncol=4, fontsize=8)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90, format="png")
-    return Path(path)
+    return save_figure(fig, path, dpi=dpi)
 
 
 # ----------------------------------------------------------------------------- markdown
@@ -340,8 +340,9 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
 
 def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: list, tuned_ctrl: NdoSmc,
                   history: list, best: dict, elapsed: float, *, log: Callable[[str], None] = lambda m: None,
-                  command: str | None = None) -> dict[str, Any]:
-    """Evaluate, then write ``tuned.json``, ``comparison.md`` and ``loss.png``; return the tuned.json mapping."""
+                  command: str | None = None, figure: FigureOptions | None = None) -> dict[str, Any]:
+    """Evaluate, then write ``tuned.json``, ``comparison.md`` and ``loss.png`` (``figure``: its format
+    and dpi, :class:`furuta_jax._figure.FigureOptions`); return the tuned.json mapping."""
     config = cfg.sim_config()
     controllers = {"paper": cfg.paper_controller()}
     start = cfg.start_controller()
@@ -388,7 +389,8 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
     write_text(out / "comparison.md", comparison_markdown(cfg, param, controllers, records, summaries,
                                                           {"train": train, "heldout": heldout}, best, elapsed,
                                                           map_result, lqr_weights, command, ref_check))
-    plot_history(history, param.names, out / "loss.png")
+    figure = figure or FigureOptions()
+    plot_history(history, param.names, figure.path(out, "loss"), dpi=figure.dpi)
     for k in ("train", "heldout"):
         s = summaries[k]
         log(f"{k}: paper {s['paper']['stabilized']}/{s['n']} stabilized, tuned {s['tuned']['stabilized']}/{s['n']}; "

@@ -23,7 +23,7 @@ def _reproduce(args) -> None:
     config = opts.config()  # validate dt / horizon before any work
     _precheck(opts.controllers().values(), config, opts.plant())
     check_out(args.out, kind="dir")
-    reproduce(args.out, opts, log=_log(args))
+    reproduce(args.out, opts, log=_log(args), figure=_figure_options(args))
 
 
 def _evaluate(args) -> None:
@@ -95,7 +95,8 @@ def _map(args) -> None:
     if args.resume:
         _check_map_resume(spec, Path(args.out))
     log = _log(args)
-    summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log)
+    summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log,
+                           figure=_figure_options(args))
     fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
     if summary["written"]:  # several hosts: process 0 writes
         log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
@@ -183,8 +184,9 @@ def _tune(args) -> None:
     check_out(args.out, kind="dir")
     log = _log(args)
     command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None
-    tune(cfg, args.out, resume=args.resume, progress=not args.no_progress, log=log, command=command)
-    log(f"wrote {Path(args.out) / 'tuned.json'}, comparison.md, loss.png")
+    figure = _figure_options(args)
+    tune(cfg, args.out, resume=args.resume, progress=not args.no_progress, log=log, command=command, figure=figure)
+    log(f"wrote {Path(args.out) / 'tuned.json'}, comparison.md, loss.{figure.format}")
 
 
 def _animate(args) -> None:

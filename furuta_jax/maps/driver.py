@@ -10,6 +10,7 @@ from typing import Any, Callable, Sequence, TextIO
 import jax
 import numpy as np
 
+from furuta_jax._figure import FigureOptions
 from furuta_jax.io import write_json
 from furuta_jax.maps.compute import MapResult, compute_map, prepare
 from furuta_jax.maps.plots import plot_map, plot_maps
@@ -23,15 +24,19 @@ __all__ = ["run_map"]
 
 def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, devices: Sequence[Any] | None = None,
             progress: bool | TextIO = True, log: Callable[[str], None] | None = None,
-            on_chunk: Callable[[int, int], None] | None = None, figures: bool = True) -> dict[str, Any]:
+            on_chunk: Callable[[int, int], None] | None = None, figures: bool = True,
+            figure: FigureOptions | None = None) -> dict[str, Any]:
     """Compute the map of every selected controller and write its files.
 
     Returns summary.json's content plus ``"written"`` (False on processes other than 0,
     which compute their shards but write nothing).
 
     Writes ``DIR/<controller>/map.npz`` and ``map.png`` (``points.json`` instead for an IC
-    list), ``DIR/map_all.png`` for ``controller="all"``, and ``DIR/summary.json``.
+    list), ``DIR/map_all.png`` for ``controller="all"``, and ``DIR/summary.json``. ``figures``:
+    draw the figures at all; ``figure``: their format and dpi (:class:`furuta_jax._figure.FigureOptions`,
+    default PNG: ``map.svg`` etc. with ``FigureOptions("svg")``).
     """
+    figure = figure or FigureOptions()
     devices = tuple(jax.devices() if devices is None else devices)
     spec = spec.resolved(devices)
     say = log or (lambda _m: None)
@@ -54,12 +59,12 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
             if spec.ics is None:
                 write_map_npz(r, folder / "map.npz")
                 if figures:
-                    plot_map(r, folder / "map.png")
+                    plot_map(r, figure.path(folder, "map"), dpi=figure.dpi)
             else:
                 write_json(folder / "points.json", points_records(r))
         say(f"{name}: {100.0 * float(np.mean(r.status == STABILIZED)):.1f} % stabilized in {r.wall_s:.1f} s")
     if writer and figures and spec.ics is None and len(results) > 1:
-        plot_maps(results, out / "map_all.png")
+        plot_maps(results, figure.path(out, "map_all"), dpi=figure.dpi)
     per = {r.controller: map_summary(r) for r in results}
     summary = {
         "stabilized_fraction": {k: v["stabilized_fraction"] for k, v in per.items()},

@@ -1,4 +1,4 @@
-"""Figures of maps: :func:`plot_map` (one controller) and :func:`plot_maps` (side by side), PNG."""
+"""Figures of maps: :func:`plot_map` (one controller) and :func:`plot_maps` (side by side), PNG, SVG or PDF."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.io import atomic_path
-from furuta_jax.maps.spec import AXIS_LABELS, AXIS_NAMES, AXIS_UNITS, MapSpec
+from furuta_jax._figure import label as axis_label, save_figure
+from furuta_jax.maps.spec import AXIS_NAMES, MapSpec
 from furuta_jax.registry import controller_label
 from furuta_jax.simulation import STABILIZED, STATUS_NAMES
 
@@ -21,10 +21,6 @@ __all__ = ["STATUS_COLORS", "plot_map", "plot_maps"]
 
 STATUS_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#404040", "#e6ab02")
 """One colour per status of ``STATUS_NAMES``."""
-
-
-def _label(name: str) -> str:
-    return f"{AXIS_LABELS[name]} ({AXIS_UNITS[name]})"
 
 
 def _plane_markers(spec: MapSpec):
@@ -73,8 +69,8 @@ def _draw(ax, result: "MapResult", *, title: str | None = None, legend: bool = T
         ax.plot(px, py, marker="*", ms=13, mfc="white" if in_plane else "none", mec="black", mew=1.2, ls="none")
         ax.annotate(label + ("" if in_plane else " (proj.)"), (px, py), xytext=(6, 6), textcoords="offset points",
                     fontsize=8, color="black", bbox=dict(boxstyle="round,pad=0.15", fc="white", alpha=0.75, lw=0))
-    ax.set_xlabel(_label(spec.axes[0]))
-    ax.set_ylabel(_label(spec.axes[1]))
+    ax.set_xlabel(axis_label(spec.axes[0], suffix="(0)"))
+    ax.set_ylabel(axis_label(spec.axes[1], suffix="(0)"))
     ax.set_title(title or controller_label(result.controller), fontsize=10)
     if legend and handles:
         ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85, title="status", title_fontsize=7)
@@ -88,25 +84,21 @@ def _subtitle(spec: MapSpec) -> str:
             f"{spec.t_final:g} s horizon, {spec.solver} dt = {spec.dt:g} s, {nx} x {ny} grid, {fixed}")
 
 
-def _save_fig(fig, path: Path, dpi: int = 120) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png")
-    return path
+def plot_map(result: "MapResult", path: str | os.PathLike, *, dpi: int | None = None) -> Path:
+    """A labelled heatmap of one controller's map (statuses, or the stabilized fraction with draws).
 
-
-def plot_map(result: "MapResult", path: str | os.PathLike) -> Path:
-    """A labelled heatmap of one controller's map (statuses, or the stabilized fraction with draws)."""
+    ``path``: .png, .svg or .pdf (the format); ``dpi``: dots per inch (default :data:`furuta_jax._figure.DEFAULT_DPI`)."""
     from furuta_jax._figure import subplots
 
     fig, ax = subplots(figsize=(7.2, 5.6))
     _draw(ax, result, title=f"{controller_label(result.controller)}: stability region")
     fig.suptitle(_subtitle(result.spec), fontsize=8, y=0.995)
     fig.tight_layout()
-    return _save_fig(fig, Path(path))
+    return save_figure(fig, path, dpi=dpi)
 
 
-def plot_maps(results: Sequence["MapResult"], path: str | os.PathLike) -> Path:
-    """The controllers' maps side by side, one status legend."""
+def plot_maps(results: Sequence["MapResult"], path: str | os.PathLike, *, dpi: int | None = None) -> Path:
+    """The controllers' maps side by side, one status legend (``path``, ``dpi``: as :func:`plot_map`)."""
     from furuta_jax._figure import subplots
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
@@ -128,5 +120,5 @@ def plot_maps(results: Sequence["MapResult"], path: str | os.PathLike) -> Path:
         fig.legend(handles=legend, loc="lower center", ncol=len(legend), fontsize=8, frameon=False)
     fig.suptitle(_subtitle(results[0].spec), fontsize=9)
     fig.tight_layout(rect=(0, 0.06 if legend else 0, 1, 0.97))
-    return _save_fig(fig, Path(path))
+    return save_figure(fig, path, dpi=dpi)
 

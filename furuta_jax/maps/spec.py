@@ -15,6 +15,7 @@ import jax
 import numpy as np
 
 from furuta_jax import paper
+from furuta_jax._figure import QUANTITIES, symbol
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.disturbances import NoDisturbance, Sinusoids
 from furuta_jax.presets import make_controller
@@ -30,9 +31,9 @@ __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CON
            "parse_fixed", "parse_grid", "parse_ic"]
 
 AXIS_NAMES = ("phi1", "phi1dot", "phi2", "phi2dot")
-AXIS_UNITS = {"phi1": "rad", "phi1dot": "rad/s", "phi2": "rad", "phi2dot": "rad/s"}
-AXIS_LABELS = {"phi1": r"arm angle $\varphi_1(0)$", "phi1dot": r"arm rate $\dot\varphi_1(0)$",
-               "phi2": r"pendulum angle $\varphi_2(0)$", "phi2dot": r"pendulum rate $\dot\varphi_2(0)$"}
+AXIS_UNITS = {name: QUANTITIES[name][2] for name in AXIS_NAMES}
+AXIS_LABELS = {name: f"{QUANTITIES[name][0]} {symbol(name, '(0)')}" for name in AXIS_NAMES}
+"""Axis labels without units, in the shared style (:func:`furuta_jax._figure.label`): ``arm angle $\\varphi_1(0)$``."""
 DEFAULT_RANGES = {"phi1": (-math.pi, math.pi), "phi1dot": (-10.0, 10.0),
                   "phi2": (-math.pi / 2, math.pi / 2), "phi2dot": (-10.0, 10.0)}
 """Default axis ranges: the full arm circle, the upper half-plane of the pendulum, +-10 rad/s."""
