@@ -21,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="reproduce the paper's Table 1 and Figs. 3-6 with a claims report",
                          description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (the RK4 reference by default) and "
                                      "write table1.{json,csv,md}, fig3_ic1.png, fig4_ic2.png, fig5_estimates.png, "
-                                     "fig6_phase.png and report.md.")
+                                     "fig6_phase.png (or .svg/.pdf with --format) and report.md.")
     _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4")
     rep.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
                      help=f"NDO-SMC boundary layer Omega of sat(), dimensionless (default: {DEFAULT_OMEGA:g})")
@@ -58,7 +58,7 @@ def _add_map_parser(sub) -> None:
 
     mp = sub.add_parser("map", help="stability-region map over a grid of initial conditions (batched, sharded)",
                         description="Label a grid over two initial states with the simulator status (stabilized, diverged, "
-                                    "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png and DIR/summary.json.")
+                                    "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png (or .svg/.pdf with --format) and DIR/summary.json.")
     _add_common(mp, out="DIR", t_final=_MAP_T_FINAL, seed="seed of the plant draws of --param-samples")
     _add_figure_options(mp)
     mp.add_argument("--axes", default="phi1,phi2", metavar="X,Y", help=f"two of {', '.join(AXIS_NAMES)} (default: phi1,phi2)")
@@ -94,7 +94,7 @@ def _add_tune_parser(sub) -> None:
                         description="Minimise the mean weighted ITSE over training cases (initial conditions x parameter draws) "
                                     "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
                                     "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
-                                    "comparison.md and loss.png into DIR. Settings: --config (TOML or JSON; option names "
+                                    "comparison.md and loss.png (or .svg/.pdf with --format) into DIR. Settings: --config (TOML or JSON; option names "
                                     "or tuning.TuneConfig keys), then flags.")
     _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
     _add_figure_options(tp)
