@@ -159,7 +159,7 @@ class _Scene:
             ax.set_xlim(-reach, reach)
             ax.set_ylim(-reach, reach)
             ax.set_zlim(-2.0 * l2, 2.0 * l2)
-            ax.set_box_aspect((reach, reach, 2.0 * l2), zoom=1.5)
+            ax.set_box_aspect((reach, reach, 2.0 * l2), zoom=1.35)
             ax.view_init(elev=22, azim=-55)
             ax.set_xticks([])
             ax.set_yticks([])

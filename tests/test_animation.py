@@ -114,7 +114,7 @@ def test_cli_animate_writes_the_frames_of_its_horizon(tmp_path):
 BAD = [
     (["--fps", "0"], "--fps"), (["--fps", "x"], "--fps"), (["--dpi", "5"], "--dpi"), (["--ic", "1,2"], "--ic"),
     (["--ic", "IC3"], "--ic"), (["--controller", "pid"], "--controller"),
-    (["--controller", "lqr", "lqr"], "--controller"), (["--t-final", "-1"], "--t-final"), (["--speed", "0"], "--speed"),
+    (["--controller", "lqr", "lqr"], "--controller"), (["--controller", "lqr,pid"], "--controller"), (["--t-final", "-1"], "--t-final"), (["--speed", "0"], "--speed"),
     (["--out", "{dir}/a.avi"], "--out"), (["--out", "{dir}/a.mp4"], "--out"), (["--out", "{dir}"], "--out"),
     (["--t-final", "500", "--fps", "100"], "--t-final"), (["--delay"], "--delay"), (["--dt", "0.3"], "--dt"),
 ]

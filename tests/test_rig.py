@@ -244,7 +244,7 @@ def _captured_config(command, monkeypatch, tmp_path, flags):
     from furuta_jax.cli import main
 
     seen = {}
-    monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, log=None: seen.update(config=opts.config()))
+    monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, **kw: seen.update(config=opts.config()))
     monkeypatch.setattr(furuta_jax.evaluate, "evaluate_cases",
                         lambda c, cases, config, **kw: seen.update(config=config) or [])
     monkeypatch.setattr(furuta_jax.maps, "run_map", lambda out, spec, **kw: seen.update(config=spec.sim_config()) or {

@@ -199,9 +199,15 @@ def _animate(args) -> None:
     from furuta_jax.registry import controller_label
     from furuta_jax.simulation import simulate_batch
 
-    names = list(dict.fromkeys(args.controller))
-    if len(names) != len(args.controller):
-        raise CliError(f"--controller: each controller at most once; got {' '.join(args.controller)}")
+    from furuta_jax.registry import controller_names
+
+    given = [n.strip() for item in args.controller for n in item.split(",") if n.strip()]
+    for name in given:
+        if name not in controller_names():
+            raise CliError(f"--controller must be one of {list(controller_names())}; got {name!r}")
+    names = list(dict.fromkeys(given))
+    if len(names) != len(given):
+        raise CliError(f"--controller: each controller at most once; got {' '.join(given)}")
     if len(names) > animation.MAX_PANELS:
         raise CliError(f"--controller: at most {animation.MAX_PANELS} controllers side by side; got {len(names)}")
     z0 = np.asarray(parse_ic(args.ic, "--ic"), dtype=float)

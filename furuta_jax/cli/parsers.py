@@ -134,7 +134,7 @@ _ANIMATE_T_FINAL = 5.0
 
 def _add_animate_parser(sub) -> None:
     from furuta_jax.animation import MAX_PANELS
-    from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names
+    from furuta_jax.registry import controller_names
 
     an = sub.add_parser("animate", help="animate the arm and pendulum in 3D, several controllers side by side (GIF/MP4)",
                         description="Simulate each controller from one initial state and write an animation (GIF with Pillow, "
@@ -143,10 +143,9 @@ def _add_animate_parser(sub) -> None:
     _add_common(an, out="FILE.gif", t_final=_ANIMATE_T_FINAL)
     an.add_argument("--ic", default="IC2", metavar="IC",
                     help="initial state: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (default: IC2)")
-    an.add_argument("--controller", nargs="+", type=_choice("--controller", controller_names()),
-                    default=["ndo_smc", "coupled_smc"], metavar="NAME",
-                    help=f"one to {MAX_PANELS} controllers side by side, of {', '.join(BUILTIN_CONTROLLERS)} "
-                         f"(default: ndo_smc coupled_smc)")
+    an.add_argument("--controller", nargs="+", type=_text("--controller"), default=["ndo_smc", "coupled_smc"],
+                    metavar="NAME", help=f"one to {MAX_PANELS} controllers side by side (space- or comma-separated), "
+                                         f"of {', '.join(controller_names())} (default: ndo_smc coupled_smc)")
     an.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     an.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
     an.add_argument("--fps", type=_integer("--fps", 1, 100), default=25, metavar="N", help="frames per second, 1 to 100 (default: 25)")
