@@ -131,3 +131,18 @@ def test_cli_animate_bad_input_is_one_line_naming_the_option(extra, option, tmp_
     assert code == 2 and len(err) == 1, err
     assert err[0].startswith("furuta-jax animate: error: ") and option in err[0], err[0]
     assert not (tmp_path / "a.gif").exists()
+
+
+def test_animate_writes_mp4_where_ffmpeg_exists(tmp_path, nominal):
+    from matplotlib.animation import FFMpegWriter, writers
+
+    if not writers.is_available("ffmpeg"):
+        pytest.skip("ffmpeg not on PATH")
+    import subprocess
+
+    path = animate({"a": _synthetic()}, tmp_path / "a.mp4", params=nominal, fps=10, dpi=30)
+    probe = subprocess.run([FFMpegWriter.bin_path(), "-i", str(path), "-f", "null", "-"], capture_output=True, text=True)
+    assert probe.returncode == 0 and "h264" in probe.stderr
+    import re
+
+    assert int(re.findall(r"frame=\s*(\d+)", probe.stderr)[-1]) == 6
