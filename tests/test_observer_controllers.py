@@ -66,6 +66,30 @@ def test_consistent_compensation_gives_reaching_law(nominal):
     assert float(sigma_dot) == pytest.approx(float(law), rel=1e-10)
 
 
+@pytest.mark.parametrize("compensation", ["consistent", "as_printed", "unweighted"])
+def test_compensation_forms_match_a_hand_computation_of_the_law(compensation):
+    # u = (K B)^-1 (-K A z + comp - c1 |sigma|^gamma sat(sigma/Omega) - c2 sigma), computed in NumPy
+    # from the paper's printed numbers; comp per form: K2 d1hat + K4 d2hat (proof of Theorem 1),
+    # d1hat' + d2hat' = p1 e2 + p3 e4 (printed (15), as-printed gains), d1hat + d2hat ((19)).
+    e2, d1hat, e4, d2hat = 0.3, -2.5, -0.7, 4.0
+    z = np.array([0.4, -0.3, 0.2, 0.5])
+    K, A, B = np.asarray(paper.K), np.asarray(paper.A), np.asarray(paper.B)
+    p1, _, p3, _ = paper.P_GAINS
+    comp = {"consistent": K[1] * d1hat + K[3] * d2hat, "as_printed": p1 * e2 + p3 * e4,
+            "unweighted": d1hat + d2hat}[compensation]
+    sigma, omega = K @ z, 0.05
+    switching = -paper.C1 * abs(sigma) ** paper.GAMMA * np.clip(sigma / omega, -1, 1) - paper.C2 * sigma
+    expected = (-K @ A @ z + comp + switching) / (K @ B)
+    ctrl = fj.NdoSmc.paper(Omega=omega, compensation=compensation)
+    u = ctrl.control(jnp.array([e2, d1hat, e4, d2hat]), jnp.asarray(z), 0.0)
+    assert float(u) == pytest.approx(float(expected), rel=1e-12)
+
+
+def test_unknown_compensation_is_rejected():
+    with pytest.raises(ValueError, match="compensation"):
+        fj.NdoSmc.paper(compensation="weighted")
+
+
 def test_safe_power_has_finite_gradients_at_zero():
     g_x, g_gamma = jax.grad(lambda x, g: safe_power(x, g) * x, argnums=(0, 1))(0.0, 0.5)
     assert np.isfinite(g_x) and np.isfinite(g_gamma)

@@ -13,7 +13,8 @@ from furuta_jax.observer import ASSIGNMENTS, channel_gains, observer_init, obser
 
 __all__ = ["NdoSmc", "COMPENSATIONS", "DEFAULT_OMEGA", "GAIN_FIELDS"]
 
-COMPENSATIONS = ("consistent", "as_printed")
+COMPENSATIONS = ("consistent", "as_printed", "unweighted")
+"""Forms of the disturbance compensation in u_eq (see :class:`NdoSmc`)."""
 DEFAULT_OMEGA = 0.05
 """Default boundary layer of sat() (same unit as sigma = K z; the paper gives none)."""
 GAIN_FIELDS = ("K", "A", "B", "p", "c1", "c2", "gamma", "Omega")
@@ -33,7 +34,8 @@ class NdoSmc(Controller):
 
     u = (K B)^-1 (-K A z + comp - c1 |sigma|^gamma sat(sigma / Omega) - c2 sigma),
     sigma = K z, where comp is ``K2 d1hat + K4 d2hat`` (``compensation="consistent"``,
-    from the proof of Theorem 1) or ``d1hat' + d2hat'`` (``"as_printed"``, eq. (15)).
+    from the proof of Theorem 1), ``d1hat' + d2hat'`` (``"as_printed"``, eq. (15)) or
+    ``d1hat + d2hat`` (``"unweighted"``, the proof's eq. (19)); d1hat, d2hat in rad/s^2.
     Every gain may carry leading batch axes (for ``vmap``).
 
     Attributes:
@@ -43,7 +45,7 @@ class NdoSmc(Controller):
         c1: power-rate gain (> 0). c2: proportional gain (>= 0).
         gamma: power-rate exponent in (0, 1). Omega: boundary layer of sat() (> 0).
         assignment: observer gain assignment, ``"as_printed"`` or ``"swapped"`` (static).
-        compensation: ``"consistent"`` or ``"as_printed"`` (static).
+        compensation: ``"consistent"``, ``"as_printed"`` or ``"unweighted"`` (static).
     """
 
     K: jnp.ndarray
@@ -108,6 +110,8 @@ class NdoSmc(Controller):
         sigma = dot(self.K, z)
         if self.compensation == "consistent":
             comp = self.K[1] * xc[1] + self.K[3] * xc[3]
+        elif self.compensation == "unweighted":
+            comp = xc[1] + xc[3]  # (19): d1hat + d2hat, not weighted by K2, K4
         else:
             # The printed (15): the time derivatives dhat' = k_d e of the estimates.
             kd, _ = channel_gains(self.p, self.assignment)
