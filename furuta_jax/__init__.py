@@ -32,9 +32,11 @@ from furuta_jax.status import STATUS_NAMES, StatusCriteria
 from furuta_jax.sampled import Sampling, Sensors
 from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
 from furuta_jax.simulation import (
+    AccuracyWarning,
     SimConfig,
     SimResult,
     Trajectory,
+    accuracy_warning,
     batch_axes,
     check_step,
     rollout,
@@ -54,6 +56,6 @@ __all__ = [
     "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
     "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
-    "batch_summary", "metrics_dict", "result_records", "RigSettings", "PRESETS", "preset",
+    "AccuracyWarning", "accuracy_warning", "batch_summary", "metrics_dict", "result_records", "RigSettings", "PRESETS", "preset",
     "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",
 ]

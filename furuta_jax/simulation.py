@@ -24,13 +24,14 @@ from furuta_jax.params import FurutaParams
 from furuta_jax._loop import _advance, _Carry, _finish, _start
 from furuta_jax.result import SimResult, Trajectory
 from furuta_jax.sampled import Sampling
-from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, Solver, rk4_stable, solver_named
+from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, LawsonRK4, Solver, rk4_stable, solver_named
 from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
 
 __all__ = [
     "SimConfig", "SimResult", "Trajectory", "simulate", "simulate_batch", "batch_axes", "rollout", "validate_inputs",
     "closed_loop_rhs", "initial_state", "rk4_stable", "STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR",
     "NONFINITE", "UNSETTLED", "DEFAULT_DT", "FAST_DT", "N_INTEGRALS", "MAX_STEPS", "Disturbance", "StatusCriteria",
+    "AccuracyWarning", "accuracy_warning",
 ]
 
 MAX_STEPS = 2**31 - 1
@@ -253,6 +254,26 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
                          f"got dt = {config.dt:g} s")
 
 
+class AccuracyWarning(UserWarning):
+    """A solver and controller pair that runs but is known to be inaccurate (see :func:`accuracy_warning`)."""
+
+
+def accuracy_warning(controller, config: SimConfig) -> str | None:
+    """Why ``config``'s solver is not accurate for ``controller``, or None.
+
+    Lawson RK4 with the NDO-SMC's ``compensation="as_printed"``: its control feeds the
+    fast observer error back through u, which the step of the plant does not resolve
+    (Table 1 metrics 6 % and 32 % off the RK4 reference at dt = 1e-3 s). Sampled-data runs
+    are not affected (the controller is updated at the samples, only the plant is integrated).
+    """
+    if (isinstance(config.solver, LawsonRK4) and config.sampling is None
+            and getattr(controller, "compensation", None) == "as_printed"):
+        return (f"compensation=as_printed is not accurate with the lawson_rk4 solver (dt = {config.dt:g} s; "
+                f"Table 1 metrics up to 32 % off the RK4 reference); use --solver rk4 --dt 5e-5 "
+                f"(SimConfig(solver='rk4', dt=5e-5))")
+    return None
+
+
 _X64_WARNED = []
 
 
@@ -265,7 +286,8 @@ def _warn_float32(dtype) -> None:
 
 
 def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, controller_axes=None) -> None:
-    """Raise ``ValueError`` for bad inputs to :func:`simulate` (values only, not tracers)."""
+    """Raise ``ValueError`` for bad inputs to :func:`simulate` (values only, not tracers);
+    warn (:class:`AccuracyWarning`) where the solver is known to be inaccurate for the controller."""
     config.validate()
     if not isinstance(params, FurutaParams):
         raise ValueError(f"params must be a FurutaParams; got {type(params).__name__}")
@@ -273,7 +295,11 @@ def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, con
     controller.validate()
     check("z0", z0, lambda v: v.shape[-1:] == (4,), "of shape (4,): [phi1, phi1dot, phi2, phi2dot]")
     check("z0", z0, lambda v: np.all(np.isfinite(v)), "finite")
-    check_step(_member(controller, controller_axes), params, config)
+    member = _member(controller, controller_axes)
+    check_step(member, params, config)
+    message = accuracy_warning(member, config)
+    if message:
+        warnings.warn(message, AccuracyWarning, stacklevel=3)
 
 
 def _as_state(z0, name: str = "z0") -> jnp.ndarray:

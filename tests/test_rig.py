@@ -14,6 +14,7 @@ from furuta_jax.actuator import Actuator, DCMotor
 from furuta_jax.closed_loop import closed_loop_rhs, initial_state
 from furuta_jax.cli import main
 from furuta_jax.friction import Friction
+from cli_helpers import captured_config
 
 CTRL = fj.NdoSmc.paper()
 FAST = fj.SimConfig.fast(t_final=2.0)
@@ -235,35 +236,9 @@ def test_fingerprints_without_rig_flags_are_those_before_rig_settings(monkeypatc
     assert MapSpec(grid=8, chunk_size=64, rig=RigSettings(ts=1e-3)).resolved().fingerprint("lqr") != "34b6643266da9977"
 
 
-def _captured_config(command, monkeypatch, tmp_path, flags):
-    """The SimConfig the command would simulate with (its work function replaced by a recorder)."""
-    import furuta_jax.evaluate
-    import furuta_jax.maps
-    import furuta_jax.reproduce
-    import tuning
-    from furuta_jax.cli import main
-
-    seen = {}
-    monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, log=None: seen.update(config=opts.config()))
-    monkeypatch.setattr(furuta_jax.evaluate, "evaluate_cases",
-                        lambda c, cases, config, **kw: seen.update(config=config) or [])
-    monkeypatch.setattr(furuta_jax.maps, "run_map", lambda out, spec, **kw: seen.update(config=spec.sim_config()) or {
-        "written": False, "stabilized_fraction": {}})
-    monkeypatch.setattr(tuning, "tune", lambda cfg, out, **kw: seen.update(config=cfg.sim_config()))
-    (tmp_path / "g.json").write_text(json.dumps(GAINS))
-    (tmp_path / "c.json").write_text(json.dumps([{"ic": [0.1, 0, 0.1, 0]}]))
-    argv = {"reproduce": ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "1"],
-            "evaluate": ["evaluate", "--gains", str(tmp_path / "g.json"), "--cases", str(tmp_path / "c.json"),
-                         "--out", str(tmp_path / "e.json"), "--t-final", "1"],
-            "map": ["map", "--out", str(tmp_path / "m"), "--grid", "2", "--t-final", "1"],
-            "tune": ["tune", "--out", str(tmp_path / "t"), "--t-final", "1", "--chunk-steps", "100"]}[command]
-    assert main([*argv, "--no-progress", *flags]) == 0
-    return seen["config"]
-
-
 @pytest.mark.parametrize("command", ["reproduce", "evaluate", "map", "tune"])
 def test_ts_and_encoder_counts_reach_the_simulation_of_every_command(command, monkeypatch, tmp_path):
-    cfg = _captured_config(command, monkeypatch, tmp_path, ["--ts", "2e-3", "--encoder-counts", "1024", "--delay",
+    cfg = captured_config(command, monkeypatch, tmp_path, ["--ts", "2e-3", "--encoder-counts", "1024", "--delay",
                                                               "--noise-std", "1e-4", "--u-max", "0.7"])
     assert cfg.sampling is not None and cfg.sampling.Ts == pytest.approx(2e-3) and cfg.sampling.delay
     assert cfg.sampling.sensors.encoder_counts == 1024 and float(cfg.sampling.sensors.noise_std) == pytest.approx(1e-4)
@@ -272,7 +247,7 @@ def test_ts_and_encoder_counts_reach_the_simulation_of_every_command(command, mo
 
 @pytest.mark.parametrize("command", ["reproduce", "map", "tune"])
 def test_preset_reaches_the_simulation_of_every_command(command, monkeypatch, tmp_path):
-    cfg = _captured_config(command, monkeypatch, tmp_path, ["--preset", "qube_servo2"])
+    cfg = captured_config(command, monkeypatch, tmp_path, ["--preset", "qube_servo2"])
     assert cfg.sampling.Ts == pytest.approx(1e-3) and cfg.sampling.sensors.encoder_counts == 2048
     assert cfg.actuator.motor is not None and float(cfg.actuator.motor.R) == pytest.approx(8.4)
     assert float(cfg.friction.b1) == pytest.approx(1e-3)

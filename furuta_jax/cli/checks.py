@@ -96,6 +96,19 @@ def _precheck(controllers, config, plant) -> None:
         validate_inputs(controller, plant, np.zeros(4), config)
 
 
+def warn_accuracy(controllers, config) -> None:
+    """Warn (one ``warning:`` line in the CLI) for each controller the solver is known to
+    integrate inaccurately (:func:`furuta_jax.simulation.accuracy_warning`)."""
+    import warnings
+
+    from furuta_jax.simulation import AccuracyWarning, accuracy_warning
+
+    for controller in controllers:
+        message = accuracy_warning(controller, config)
+        if message:
+            warnings.warn(message, AccuracyWarning, stacklevel=2)
+
+
 _FIELD_OPTIONS = {  # API field names -> option names in CLI messages
     "t_final": "--t-final", "dt": "--dt", "solver": "--solver", "chunk_size": "--batch-size", "param_samples": "--param-samples",
     "learning_rate": "--learning-rate", "train_seed": "--seed", "heldout_seed": "--heldout-seed",

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
+from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
 
@@ -178,8 +178,9 @@ def _tune(args) -> None:
     from tuning import tune
 
     cfg = _tune_config(args)
-    sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk), checkpoint=True,
-               rig=cfg.rig)
+    config = sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk),
+                        checkpoint=True, rig=cfg.rig)
+    warn_accuracy([cfg.start_controller()], config)
     check_out(args.out, kind="dir")
     log = _log(args)
     command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+import warnings
 from typing import Sequence
 
 from furuta_jax.cli.checks import option_names
@@ -122,6 +124,24 @@ def _configure_process() -> None:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
 
 
+@contextlib.contextmanager
+def _warnings_as_lines():
+    """Show the package's warnings (e.g. :class:`furuta_jax.simulation.AccuracyWarning`) as one
+    ``warning: ...`` line on stderr each, once per message, never as a traceback-like block."""
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        if text not in seen:
+            seen.add(text)
+            print(f"warning: {text}", file=sys.stderr, flush=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", UserWarning)
+        warnings.showwarning = show
+        yield
+
+
 def _run(argv: list[str], interrupts: _Interrupts) -> int:
     _enable_x64()  # before any computation: float64 is the CLI's default precision
     parser = build_parser()
@@ -140,7 +160,7 @@ def _run(argv: list[str], interrupts: _Interrupts) -> int:
     try:
         from furuta_jax.io import stamped
 
-        with stamped():  # every JSON object the command writes carries schema_version and the package version
+        with stamped(), _warnings_as_lines():  # JSON objects carry schema_version and the package version
             COMMANDS[args.command](args)
     except ValueError as e:
         if interrupts.seen:

@@ -189,8 +189,6 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     spec = spec.resolved(devices)
     start = time.perf_counter()
     prep = prepare(spec, controller, disturbance)
-    if log and controller == "ndo_smc" and spec.compensation == "as_printed" and spec.solver == "lawson_rk4":
-        log("warning: compensation=as_printed is not accurate with the lawson_rk4 solver; use --solver rk4 --dt 5e-5")
 
     mesh, fn = _evaluator(devices)
     n_dev = len(devices)
