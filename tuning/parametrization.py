@@ -161,10 +161,12 @@ def build_controller(theta: jnp.ndarray, param: Parametrization, base: NdoSmc, Q
     """The NDO-SMC with the gains in theta and everything else from ``base`` (traceable).
 
     Args:
-        theta: unconstrained gains (n,). param: what theta holds.
+        theta: unconstrained gains (n,).
+        param: what theta holds.
         base: controller supplying the untuned gains, the model (A, B) and the modes.
-        Q, R: starting LQR weights (4, 4) and scalar, needed when ``param`` tunes some
-            but not all of q1..q4, r.
+        Q: starting LQR state weight (4, 4), needed when ``param`` tunes some but not all
+            of q1..q4, r.
+        R: starting LQR input weight (scalar), needed in the same case.
     """
     g = from_unconstrained(theta, param)
     p = jnp.stack([g.get(f"p{i + 1}", base.p[i]) for i in range(4)])

@@ -1,0 +1,108 @@
+"""mkdocs hook: guide pages that take their text from the repository instead of copying it.
+
+A page line of the form
+
+- ``<!-- include README.md#Section title -->`` is replaced by the body of that ``##`` section of
+  README.md (its heading left out: the page has its own title; ``#(top)``: the text before the
+  first section);
+- ``<!-- include BENCHMARKS.md -->`` by a whole Markdown file of the repository root;
+- ``<!-- include-percent tutorial.py -->`` by a jupytext percent-format script of docs/, its
+  ``# %% [markdown]`` cells as text and its ``# %%`` cells as Python code blocks.
+
+Links in included root files are written relative to the repository root; they are rewritten to
+be relative to the page (targets under docs/) or, for files outside the site, shown as code.
+A missing file or section is an error, so ``mkdocs build --strict`` catches a renamed heading.
+"""
+
+from __future__ import annotations
+
+import posixpath
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+DOCS = ROOT / "docs"
+
+_INCLUDE = re.compile(r"^<!-- include (?P<file>[\w./-]+?)(?:#(?P<section>[^>]+?))? -->$", re.M)
+_PERCENT = re.compile(r"^<!-- include-percent (?P<file>[\w./-]+) -->$", re.M)
+_LINK = re.compile(r"(?P<bang>!?)\[(?P<text>[^\]]*)\]\((?P<target>[^)\s]+)\)")
+
+
+def section(text: str, title: str) -> str:
+    """The body of the ``## title`` section of a Markdown text (up to the next ``##`` heading).
+
+    The title ``(top)`` names the text before the first ``##`` heading, less the ``#`` title.
+    """
+    lines = text.splitlines()
+    if title == "(top)":
+        end = next((i for i, line in enumerate(lines) if line.startswith("## ")), len(lines))
+        return "\n".join(line for line in lines[:end] if not line.startswith("# ")).strip("\n") + "\n"
+    try:
+        start = next(i for i, line in enumerate(lines) if line.strip() == f"## {title}")
+    except StopIteration:
+        raise ValueError(f"no section '## {title}'") from None
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    return "\n".join(lines[start + 1:end]).strip("\n") + "\n"
+
+
+def rewrite_links(text: str, page_dir: str) -> str:
+    """Rewrite root-relative links of ``text`` for a page in ``docs/<page_dir>``.
+
+    Targets under ``docs/`` become relative to the page; web links and in-page anchors are kept;
+    any other repository file (outside the site) becomes its path as inline code.
+    """
+
+    def fix(m: re.Match) -> str:
+        target = m["target"]
+        if re.match(r"^[a-z]+:", target) or target.startswith("#"):
+            return m[0]
+        path, _, anchor = target.partition("#")
+        if path.startswith("docs/"):
+            rel = posixpath.relpath(path[len("docs/"):], page_dir or ".")
+            return f"{m['bang']}[{m['text']}]({rel}{'#' + anchor if anchor else ''})"
+        return f"`{path}`" if m["text"] in (path, f"`{path}`") else f"{m['text']} (`{path}`)"
+
+    return _LINK.sub(fix, text)
+
+
+def percent_to_markdown(source: str) -> str:
+    """A jupytext percent-format script as Markdown: text cells as text, code cells as Python blocks."""
+    cells: list[tuple[str, list[str]]] = []
+    kind, body = "code", []
+    for line in source.splitlines():
+        if line.startswith("# %%"):
+            cells.append((kind, body))
+            kind, body = ("markdown" if "[markdown]" in line else "code"), []
+        else:
+            body.append(line)
+    cells.append((kind, body))
+    out = []
+    for kind, body in cells:
+        text = "\n".join(body).strip("\n")
+        if not text.strip():
+            continue
+        if kind == "markdown":
+            out.append("\n".join(re.sub(r"^# ?", "", line) for line in text.splitlines()))
+        else:
+            out.append(f"```python\n{text}\n```")
+    return "\n\n".join(out) + "\n"
+
+
+def expand(markdown: str, page_uri: str) -> str:
+    """``markdown`` of the page ``page_uri`` (relative to docs/) with its include lines replaced."""
+    page_dir = posixpath.dirname(page_uri)
+
+    def include(m: re.Match) -> str:
+        text = (ROOT / m["file"]).read_text(encoding="utf-8")
+        if m["section"]:
+            text = section(text, m["section"].strip())
+        return rewrite_links(text, page_dir)
+
+    def percent(m: re.Match) -> str:
+        return percent_to_markdown((DOCS / m["file"]).read_text(encoding="utf-8"))
+
+    return _PERCENT.sub(percent, _INCLUDE.sub(include, markdown))
+
+
+def on_page_markdown(markdown, page, config, files):  # mkdocs hook
+    return expand(markdown, page.file.src_uri)
