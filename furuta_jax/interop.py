@@ -17,10 +17,12 @@ import os
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.io import write_csv
-from furuta_jax.linear import linearize
+from furuta_jax.linear import UPRIGHT, linearize
 from furuta_jax.metrics import ANGLE_NAMES, INDEX_NAMES
 from furuta_jax.params import FurutaParams
 from furuta_jax.status import STATUS_NAMES
@@ -29,6 +31,9 @@ __all__ = ["STATE_NAMES", "to_statespace", "result_to_dict", "result_to_csv", "t
 
 STATE_NAMES = ("phi1", "phi1dot", "phi2", "phi2dot")
 """Names of the four states (rad, rad/s, rad, rad/s), the columns of ``z``."""
+
+
+_linearize = jax.jit(linearize)  # one compilation instead of op-by-op autodiff (~10x faster)
 
 
 def _control():
@@ -57,7 +62,8 @@ def to_statespace(params: FurutaParams, z0=None, u0: float = 0.0):
         ImportError: python-control is not installed (the message says how to install it).
     """
     control = _control()
-    A, B = linearize(params, z0, u0)
+    z0 = jnp.asarray(UPRIGHT if z0 is None else z0)
+    A, B = _linearize(params, z0, jnp.asarray(u0, z0.dtype))
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(4, 1)
     return control.ss(A, B, np.eye(4), np.zeros((4, 1)), inputs=["u"], outputs=list(STATE_NAMES),
