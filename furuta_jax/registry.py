@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Any, Callable, NamedTuple
 
 __all__ = ["ControllerEntry", "register_controller", "unregister_controller", "controller_names", "controller_entry",
-           "make_controller", "controller_label", "BUILTIN_CONTROLLERS"]
+           "make_controller", "controller_label", "BUILTIN_CONTROLLERS", "SWING_UP_OPTIONS"]
 
 
 class ControllerEntry(NamedTuple):
@@ -101,11 +101,26 @@ def _lqr(K=None):
     return StateFeedback.lqr() if K is None else StateFeedback(K=K)
 
 
+SWING_UP_OPTIONS = ("k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", "catch_arm_rate",
+                    "u_limit", "observer")
+_NDO_OPTIONS = ("K", "A", "B", "p", "c1", "c2", "gamma", "Omega", "assignment", "compensation")
+
+
+def _swing_up(params=None, **options):
+    from furuta_jax.controllers import NdoSmc, SwingUp
+    from furuta_jax.params import FurutaParams
+
+    swing = {k: options.pop(k) for k in SWING_UP_OPTIONS if k in options}
+    return SwingUp(balance=NdoSmc.paper(**options), params=FurutaParams.paper() if params is None else params, **swing)
+
+
 register_controller("ndo_smc", _ndo_smc, label="NDO-SMC",
-                    options=("K", "A", "B", "p", "c1", "c2", "gamma", "Omega", "assignment", "compensation"),
+                    options=_NDO_OPTIONS,
                     description="the paper's NDO-based sliding mode controller (printed gains by default)")
 register_controller("coupled_smc", _coupled_smc, label="coupled SMC", options=("params",),
                     description="the coupled SMC of the paper's reference [23], as printed")
 register_controller("lqr", _lqr, label="LQR", options=("K",),
                     description="state feedback u = -K z with K_LQR of the paper's Q, R by default")
+register_controller("swing_up", _swing_up, label="swing-up + NDO-SMC", options=("params",) + SWING_UP_OPTIONS + _NDO_OPTIONS,
+                    description="energy swing-up from hanging that hands over to the NDO-SMC in its catch box")
 BUILTIN_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")

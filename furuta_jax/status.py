@@ -28,7 +28,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import check, pytree_dataclass
+from furuta_jax._pytree import check, pytree_dataclass, static_field
 
 __all__ = ["STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR", "NONFINITE", "UNSETTLED",
            "StatusCriteria"]
@@ -49,6 +49,8 @@ class StatusCriteria:
         settle_phi1, settle_phi2: final |phi1|, |phi2| needed for ``stabilized`` (rad);
             ``settle_phi1`` defaults to ``phi1_max`` (arm anywhere within its bound).
         settle_rate: final |phi1dot|, |phi2dot| needed for ``stabilized`` (rad/s).
+        wrap_phi2: test phi2 wrapped to (-pi, pi] (static; default False): for runs whose
+            pendulum may turn over (a swing-up), upright is any multiple of 2 pi.
     """
 
     phi1_max: Any = 50.0
@@ -57,17 +59,21 @@ class StatusCriteria:
     settle_phi1: Any = 50.0
     settle_phi2: Any = 0.05
     settle_rate: Any = 0.5
+    wrap_phi2: bool = static_field(default=False)
 
     def __check_init__(self) -> None:
         for n in _FIELDS:
             check(f"StatusCriteria.{n}", getattr(self, n), lambda v: np.isfinite(v) & (v > 0), "finite and > 0")
 
+    def _phi2(self, z):
+        return jnp.pi - jnp.mod(jnp.pi - z[2], 2.0 * jnp.pi) if self.wrap_phi2 else z[2]
+
     def diverged(self, z) -> jnp.ndarray:
         """True where the state z (4, ...) left the bounds."""
-        out = (jnp.abs(z[2]) > self.phi2_max) | (jnp.abs(z[0]) > self.phi1_max)
+        out = (jnp.abs(self._phi2(z)) > self.phi2_max) | (jnp.abs(z[0]) > self.phi1_max)
         return out | (jnp.maximum(jnp.abs(z[1]), jnp.abs(z[3])) > self.rate_max)
 
     def settled(self, z) -> jnp.ndarray:
         """True where the state z (4, ...) lies in the settle box."""
-        out = (jnp.abs(z[0]) <= self.settle_phi1) & (jnp.abs(z[2]) <= self.settle_phi2)
+        out = (jnp.abs(z[0]) <= self.settle_phi1) & (jnp.abs(self._phi2(z)) <= self.settle_phi2)
         return out & (jnp.maximum(jnp.abs(z[1]), jnp.abs(z[3])) <= self.settle_rate)
