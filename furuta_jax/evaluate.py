@@ -1,21 +1,26 @@
 """Evaluate a controller configuration on user-given cases (``furuta-jax evaluate``).
 
-GAINS.json: ``"controller"`` (``"ndo_smc"``, the default, ``"coupled_smc"`` or ``"lqr"``)
+GAINS.json: ``"controller"`` (``"ndo_smc"``, the default, ``"coupled_smc"``, ``"lqr"`` or ``"swing_up"``)
 and the keys that apply to it (``KEYS_BY_CONTROLLER``): for the NDO-SMC
 ``{"p1", "p2", "p3", "p4", "c1", "c2", "gamma"}`` (required) and optionally ``"K"``
 (4 numbers), ``"Omega"``, ``"assignment"``, ``"compensation"``; for the LQR optionally
-``"K"``; the coupled SMC takes none (the paper's design). The metadata keys ``history``,
+``"K"``; the coupled SMC takes none (the paper's design); the swing-up
+(:class:`~furuta_jax.controllers.SwingUp`) takes its own options (``SWING_UP_OPTIONS``, e.g.
+``"u_limit"``, ``"catch_angle"``) and optionally the NDO-SMC keys of its balancing law
+(p1..p4, c1, c2, gamma all or none; default: the paper's or the preset's design). The metadata keys ``history``,
 ``train``, ``heldout``, ``config``, ``schema_version`` and ``furuta_jax_version`` are
 ignored, so a tuning result can be passed as is; any other key, or one that does not
 apply to the chosen controller, is an error naming it.
 
 CASES.json: a list of ``{"ic": [4 numbers], "scale": {"m2": 1.5, ...}, "disturbance": bool}``;
 scale factors multiply the nominal plant parameters (missing: 1), ``disturbance``
-defaults to true.
+defaults to true. A swing-up run is labelled with :func:`~furuta_jax.controllers.swing_up.swing_up_criteria`
+(phi2 wrapped, so an IC with phi2 = pi is not a divergence and upright is any multiple of 2 pi).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import reprlib
 from typing import Any, Mapping, Sequence
 
@@ -24,21 +29,22 @@ import numpy as np
 
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.observer import ASSIGNMENTS
-from furuta_jax.registry import controller_names, make_controller
+from furuta_jax.registry import SWING_UP_OPTIONS, controller_names, make_controller
 from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import SimConfig, simulate_batch
 
 __all__ = ["CONTROLLERS", "GAIN_NAMES", "KEYS_BY_CONTROLLER", "MAX_CASES", "RECORD_KEYS", "controller_from_gains",
            "parse_cases", "evaluate_cases", "json_safe"]
 
-CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
+CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr", "swing_up")
 GAIN_NAMES = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
-_OPTIONAL = ("K", "Omega", "controller", "assignment", "compensation")
+_OPTIONAL = ("K", "Omega", "controller", "assignment", "compensation") + SWING_UP_OPTIONS
 _METADATA = ("history", "train", "heldout", "config", "schema_version", "furuta_jax_version")
 KEYS_BY_CONTROLLER = {
     "ndo_smc": GAIN_NAMES + ("K", "Omega", "assignment", "compensation"),
     "coupled_smc": (),
     "lqr": ("K",),
+    "swing_up": GAIN_NAMES + ("K", "Omega", "assignment", "compensation") + SWING_UP_OPTIONS,
 }
 """Gains-file keys (besides ``controller`` and the metadata) that apply to each controller."""
 MAX_CASES = 1_000_000
@@ -91,9 +97,15 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
         return design(kind, preset, params=nominal)
     if kind == "lqr":
         return design(kind, preset, K=K)
+    swing = {}
+    if kind == "swing_up":
+        swing = {k: gains[k] if k == "observer" else _number(k, gains[k]) for k in SWING_UP_OPTIONS if k in gains}
+        if not any(k in gains for k in GAIN_NAMES):  # the balancing law: the paper's or the preset's design
+            return design(kind, preset, K=K, params=nominal, Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),
+                          assignment=gains.get("assignment"), compensation=gains.get("compensation"), **swing)
     missing = [k for k in GAIN_NAMES if k not in gains]
     if missing:
-        raise ValueError(f"missing key(s) {missing} (required for the ndo_smc controller)")
+        raise ValueError(f"missing key(s) {missing} (required for the {kind} controller)")
     values = {k: _number(k, gains[k]) for k in GAIN_NAMES}
     for key, allowed in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
         if key in gains and gains[key] not in allowed:
@@ -105,6 +117,7 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
         Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),
         assignment=gains.get("assignment", "as_printed"),
         compensation=gains.get("compensation", "consistent"),
+        **({"params": nominal, **swing} if kind == "swing_up" else {}),
     )
 
 
@@ -157,6 +170,10 @@ def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimCo
     ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s); values that
     are not finite (a ``nonfinite`` run) are ``None``.
     """
+    from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria
+
+    if isinstance(controller, SwingUp):
+        config = dataclasses.replace(config, criteria=swing_up_criteria(config.criteria))
     params, z0, dist = parse_cases(cases, nominal)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
     result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))

@@ -129,6 +129,8 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
     if name is None:
         return {}
     A, B, K = _linear_design(name)
+    if controller == "swing_up":  # the swing-up law on the preset's plant, balancing with its NDO-SMC
+        return {**design_options("ndo_smc", name, assignment), "params": preset(name).params}
     if controller == "ndo_smc":
         return {"A": A, "B": B, "K": K, "p": observer_gains_for_poles(assignment), "c1": paper.C1,
                 "c2": paper.C2, "gamma": paper.GAMMA}

@@ -92,10 +92,13 @@ class Aux(NamedTuple):
 
 def _canonical(tree):
     # Strong float64 arrays everywhere: Python floats would be weakly typed, and a
-    # different weak/strong mix would be a different jit cache entry.
+    # different weak/strong mix would be a different jit cache entry. Integer leaves (a
+    # sensor noise seed) stay integers, strongly typed: a PRNG seed must be one.
     def cast(leaf):
         a = jnp.asarray(leaf)
-        return a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) or jnp.issubdtype(a.dtype, jnp.integer) else a
+        if jnp.issubdtype(a.dtype, jnp.integer):
+            return a.astype(jnp.int64)
+        return a.astype(jnp.float64) if jnp.issubdtype(a.dtype, jnp.floating) else a
 
     return jax.tree_util.tree_map(cast, tree)
 

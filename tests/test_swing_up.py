@@ -1,0 +1,131 @@
+"""The energy swing-up (furuta_jax.controllers.swing_up): it pumps the pendulum's energy up
+(checked against the energy law dE_total/dt = u phi1dot of the plant), hands over once and
+balances from hanging under a torque limit, batched, and rejects bad gains."""
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import furuta_jax as fj
+from furuta_jax.actuator import Actuator
+from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria, wrap_angle
+from furuta_jax.disturbances import NoDisturbance
+from furuta_jax.dynamics import energy
+
+from cli_helpers import run_cli
+
+U_MAX = 0.5  # N m; the least that balances the varied paper plant from hanging lies in 0.15-0.2 N m
+HANGING = np.array([[0.0, 0.0, math.pi, 0.0], [0.0, 0.0, math.pi - 0.2, 0.0], [0.3, 0.0, -math.pi + 0.1, 0.5]])
+
+
+def _swing_up(nominal, **kw):
+    return SwingUp(balance=fj.NdoSmc.paper(), params=nominal, **{"u_limit": U_MAX, **kw})
+
+
+@pytest.fixture(scope="module")
+def batch(nominal, varied):
+    """Three hanging states on the paper's varied plant, disturbances on, u_max = 0.5 N m, 8 s."""
+    config = fj.SimConfig(t_final=8.0, solver="lawson_rk4", save_every=10, actuator=Actuator(u_max=U_MAX),
+                          criteria=swing_up_criteria())
+    return fj.simulate_batch(_swing_up(nominal), varied, HANGING, config)
+
+
+def test_swing_up_from_hanging_balances_every_case_of_a_batch_under_u_max(batch):
+    assert [fj.STATUS_NAMES[int(s)] for s in batch.status] == ["stabilized"] * len(HANGING)
+    traj = batch.trajectory
+    z = np.asarray(traj.z)  # (N, T, 4)
+    handed = np.asarray(traj.xc[..., 4]) > 0
+    for i in range(len(HANGING)):
+        k = np.argmax(handed[i])
+        assert handed[i].any() and k > 0
+        # Stays upright: from 3 s after the hand-over on, the wrapped pendulum angle is small.
+        late = np.asarray(traj.t[i]) >= traj.t[i][k] + 3.0
+        assert late.sum() > 100
+        assert np.max(np.abs(np.asarray(wrap_angle(z[i, late, 2])))) <= 0.05
+    assert np.all(np.asarray(batch.max_abs_u) <= U_MAX + 1e-9)
+    assert np.max(np.abs(np.asarray(traj.u))) > 0.9 * U_MAX  # the limit is reached (the test can fail)
+
+
+def test_switching_happens_once_and_stays(batch):
+    handed = np.asarray(batch.trajectory.xc[..., 4]) > 0
+    switches = np.count_nonzero(np.diff(handed.astype(int), axis=1), axis=1)
+    np.testing.assert_array_equal(switches, 1)
+    assert not handed[:, 0].any()
+
+
+def test_pendulum_energy_rises_by_the_work_of_the_torque(nominal):
+    """Unforced plant (no disturbance, no friction): the total energy changes by the work of
+    the applied torque, int u phi1dot dt; the pendulum's own energy, computed here from the
+    parameters, climbs from -2 m2 g l2 (hanging) to near 0 (upright) within 3 s."""
+    config = fj.SimConfig(t_final=3.0, solver="lawson_rk4", dt=2.5e-4, save_every=1, disturbance=NoDisturbance(),
+                          actuator=Actuator(u_max=U_MAX), criteria=swing_up_criteria())
+    ctrl = _swing_up(nominal, catch_angle=1e-6)  # never hands over: the swing-up law alone
+    res = fj.simulate(ctrl, nominal, HANGING[0], config)
+    traj = res.trajectory
+    z, u, t = np.asarray(traj.z), np.asarray(traj.u), np.asarray(traj.t)
+    total = np.array([float(energy(nominal, zz)) for zz in z])
+    work = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (u[1:] * z[1:, 1] + u[:-1] * z[:-1, 1]))])
+    # u is discontinuous where sgn(phi2dot cos phi2) flips: the trapezoid rule is first order there.
+    assert np.max(np.abs(total - total[0] - work)) <= 5e-3 * np.max(np.abs(work))
+    p = nominal
+    mgl = float(p.m2 * p.g * p.l2)
+    e_pend = 0.5 * float(p.J2 + p.m2 * p.l2**2) * z[:, 3] ** 2 + mgl * (np.cos(z[:, 2]) - 1.0)
+    assert e_pend[0] == pytest.approx(-2 * mgl)
+    assert e_pend[-1] > -0.1 * mgl
+    # Rising: its running maximum over 0.5 s windows grows window by window until near the top.
+    windows = e_pend[: len(e_pend) // 6 * 6].reshape(6, -1).max(axis=1)
+    below = windows < -0.1 * mgl
+    assert np.all(np.diff(windows)[below[:-1]] > 0)
+
+
+def test_swing_up_is_jit_and_grad_safe(nominal):
+    ctrl = _swing_up(nominal)
+    z = jnp.array([0.1, 0.5, 3.0, -1.0])
+    xc = ctrl.init(z)
+
+    def torque(a_max):
+        law = SwingUp(balance=ctrl.balance, params=nominal, a_max=a_max, u_limit=10.0)
+        return law.control(xc, z, 0.0)
+
+    g = jax.jit(jax.grad(torque))(20.0)
+    fd = (torque(20.0 + 1e-4) - torque(20.0 - 1e-4)) / 2e-4
+    assert np.isfinite(g) and g != 0.0
+    np.testing.assert_allclose(g, fd, rtol=1e-6)
+    near = jnp.array([0.0, 0.0, 2 * math.pi - 0.1, 0.0])  # inside the catch box once wrapped
+    assert bool(ctrl.inside(near))
+    np.testing.assert_allclose(ctrl.control(xc, near, 0.0),
+                               ctrl.balance.control(xc[:4], jnp.array([0.0, 0.0, -0.1, 0.0]), 0.0), rtol=1e-12)
+
+
+@pytest.mark.parametrize("field, value", [("k_energy", 0.0), ("a_max", -1.0), ("catch_angle", 0.0),
+                                          ("catch_rate", float("nan")), ("u_limit", -0.5), ("k_p", -1.0),
+                                          ("e_target", float("inf"))])
+def test_bad_gains_raise_naming_the_field(nominal, field, value):
+    with pytest.raises(ValueError, match=f"SwingUp.{field}"):
+        _swing_up(nominal, **{field: value})
+
+
+def test_bad_observer_mode_and_balance_raise(nominal):
+    with pytest.raises(ValueError, match="SwingUp.observer"):
+        _swing_up(nominal, observer="frozen")
+    with pytest.raises(ValueError, match="SwingUp.balance"):
+        SwingUp(balance=fj.StateFeedback.lqr(), params=nominal)
+
+
+def test_evaluate_cli_runs_a_swing_up_from_hanging(tmp_path):
+    gains, cases, out = tmp_path / "g.json", tmp_path / "c.json", tmp_path / "r.json"
+    gains.write_text(json.dumps({"controller": "swing_up", "u_limit": U_MAX}))
+    cases.write_text(json.dumps([{"ic": [0, 0, math.pi, 0], "disturbance": False}]))
+    rc = run_cli(["evaluate", "--gains", str(gains), "--cases", str(cases), "--out", str(out), "--u-max", str(U_MAX),
+                  "--t-final", "8", "--no-progress"])
+    assert rc == 0
+    (record,) = json.loads(out.read_text())["results"]
+    assert record["status"] == "stabilized"
+    assert record["max_abs_u"] <= U_MAX + 1e-9
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"controller": "swing_up", "catch_angle": -1}))
+    assert run_cli(["evaluate", "--gains", str(bad), "--cases", str(cases), "--out", str(out), "--no-progress"]) == 2
