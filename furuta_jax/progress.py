@@ -53,9 +53,11 @@ class Progress:
         self._last = -math.inf
         self.line = ""
 
-    def format(self, done: int, computed: int, elapsed: float, tail: str = "") -> str:
-        """The line for ``done`` items in total, ``computed`` of them in ``elapsed`` s of this session."""
-        rate = computed / elapsed if elapsed > 0 and computed > 0 else float("nan")
+    def format(self, done: int, computed: int, elapsed: float, tail: str = "", rate: float | None = None) -> str:
+        """The line for ``done`` items in total, ``computed`` of them in ``elapsed`` s of this session;
+        ``rate`` (items/s) replaces computed / elapsed for the rate and the ETA (e.g. without a compilation)."""
+        if rate is None:
+            rate = computed / elapsed if elapsed > 0 and computed > 0 else float("nan")
         pct = 100.0 * done / self.total if self.total else 100.0
         width = 24
         fill = min(width, int(round(width * done / self.total))) if self.total else width
@@ -69,10 +71,11 @@ class Progress:
         line = f"{prefix}[{bar}] {done}/{self.total} {self.unit} ({pct:5.1f} %) | {rate_s} | ETA {eta_s} | {hms(elapsed)} elapsed"
         return line + (f" | {tail}" if tail else "")
 
-    def update(self, done: int, computed: int, final: bool = False, tail: str = "") -> None:
-        """Report ``done`` items in total, ``computed`` of them in this session; ``final`` ends the line."""
+    def update(self, done: int, computed: int, final: bool = False, tail: str = "", rate: float | None = None) -> None:
+        """Report ``done`` items in total, ``computed`` of them in this session; ``final`` ends the line;
+        ``rate``: see :meth:`format`."""
         now = time.perf_counter()
-        self.line = self.format(done, computed, now - self.start, tail)
+        self.line = self.format(done, computed, now - self.start, tail, rate)
         if not self.enabled or (not final and now - self._last < self.interval):
             return
         self._last = now

@@ -43,11 +43,34 @@ from tuning.objective import Weights, make_problem, value_and_grad
 from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
 
 __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tune", "TuneResult", "ALL_FAIL_WARNING",
-           "COMPILE_SECONDS"]
+           "PENALTY_STEPS", "penalty_warning", "steady_rate", "COMPILE_SECONDS"]
 
 ALL_FAIL_WARNING = ("warning: every training case fails at the start: the loss is only the failure penalty; "
                     "lengthen --t-final or check the gains")
 """Logged when no training case is stabilized at step 0 (the gradient then only pushes the end state)."""
+PENALTY_STEPS = 5
+"""Consecutive steps with every training case failed before :func:`penalty_warning` is logged."""
+
+
+def penalty_warning(step: int, streak: int, n_failed: int, n_cases: int) -> str | None:
+    """The warning for a step whose loss sits at the failure penalty (every training case failed for
+    ``streak`` consecutive steps up to ``step``), or ``None``: logged at step 0 and once the streak reaches
+    :data:`PENALTY_STEPS`."""
+    if n_cases == 0 or n_failed < n_cases:
+        return None
+    if step == 0 and streak == 1:
+        return ALL_FAIL_WARNING
+    if streak == PENALTY_STEPS:
+        return (f"warning: the loss has sat at the failure penalty for {streak} steps (step {step}: all {n_cases} "
+                "training cases fail); the gradient only pulls the end states; lower --learning-rate, lengthen "
+                "--t-final or start from other gains")
+    return None
+
+
+def steady_rate(seconds) -> float | None:
+    """Steps/s of a session's step times (s) without its first step (the compilation), ``None`` before two steps."""
+    rest = list(seconds)[1:]
+    return len(rest) / sum(rest) if rest and sum(rest) > 0 else None
 COMPILE_SECONDS = {"reverse": 25.0, "forward": 15.0}
 """Rough XLA compile time (s; measured on a shared 2-core CPU) of the objective and its gradient per
 ``grad_mode``, for the notice before it."""
@@ -173,6 +196,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     compile_notice(("tune", cfg.grad_mode, param, len(train), sim.n_steps, sim.chunk, cfg.solver),
                    f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
                    enabled=progress)
+    streak, times = 0, []
     with open(log_path, "a", encoding="utf-8") as logf:
         for step in range(start, cfg.steps + 1):
             t0 = time.perf_counter()
@@ -182,8 +206,10 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             finite = bool(np.all(np.isfinite(grad)))
             failed_cases = [bool(f) for f in np.asarray(aux.status) != STABILIZED]
             failed = int(sum(failed_cases))
-            if step == 0 and failed_cases and all(failed_cases):
-                log(ALL_FAIL_WARNING)
+            streak = streak + 1 if failed_cases and all(failed_cases) else 0
+            warning = penalty_warning(step, streak, failed, len(failed_cases))
+            if warning:
+                log(warning)
             # The guard: a step that makes a training case fail that the last accepted point
             # stabilizes is taken back and retried with half the step (no optimiser update).
             rejected = bool(cfg.guard and accepted is not None and guard_rejects(failed_cases, accepted["failed_cases"]))
@@ -194,8 +220,9 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
                 best = {"step": step, "loss": loss, "theta": np.asarray(theta).tolist()}
             logf.write(json.dumps(record, allow_nan=False) + "\n")
             logf.flush()
-            bar.update(step + 1, step + 1 - start, final=step == cfg.steps,
-                       tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}")
+            times.append(time.perf_counter() - t0)
+            bar.update(step + 1, step + 1 - start, final=step == cfg.steps, rate=steady_rate(times),
+                       tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}/{len(failed_cases)}")
             if step == cfg.steps:
                 break  # the final gains are evaluated, not updated
             if rejected:

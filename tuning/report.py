@@ -1,8 +1,8 @@
 """Results of a tuning run: ``tuned.json``, ``comparison.md`` and ``loss.png``.
 
 The comparison simulates the paper's gains (printed K, p = (600, 28000, 50, 1500),
-c1 = 15, c2 = 10, gamma = 0.5), the starting gains when they differ (e.g. K_LQR) and the
-tuned gains on (a) the training cases and (b) the seeded held-out cases, with the run's
+c1 = 15, c2 = 10, gamma = 0.5), the starting gains when they differ (e.g. K_LQR), K_LQR with
+the paper's other gains when neither is it, and the tuned gains on (a) the training cases and (b) the seeded held-out cases, with the run's
 simulation settings. Means of the indices are taken over the cases that both the paper's
 and the tuned gains stabilize (so a failure never enters a mean; the starting gains'
 means are over those of them they stabilize too); the stabilized counts and the cases a
@@ -23,15 +23,15 @@ from furuta_jax import paper
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
 from furuta_jax.linear import paper_lqr_gain
 from furuta_jax.io import atomic_path, write_json, write_text
-from furuta_jax.linear import sliding_poles
-from furuta_jax.markdown import table as md_table
 from furuta_jax.observer import observer_poles
+from furuta_jax.presets import make_controller
 from furuta_jax.params import FurutaParams, PAPER_VARIATION
 from furuta_jax.simulation import STABILIZED, STATUS_NAMES, SimConfig, simulate_batch
 from tuning.cases import as_arrays
+from tuning.comparison import comparison_markdown, fmt
 from tuning.parametrization import K_NAMES, LQR_NAMES, Parametrization, from_unconstrained
 
-__all__ = ["evaluate_controller", "summarize", "tuned_gains", "write_results", "plot_history", "comparison_markdown",
+__all__ = ["evaluate_controller", "summarize", "worst_case", "baseline_controllers", "tuned_gains", "write_results", "plot_history", "comparison_markdown",
            "map_fraction"]
 
 MAP_BATCH = 256
@@ -74,6 +74,7 @@ def summarize(records: dict[str, list[dict[str, Any]]], reference: str = "paper"
         for key in ("itse_phi1", "itse_phi2", "J", "iae_phi1", "iae_phi2", "chattering"):
             s[f"mean_{key}"] = float(np.mean([recs[i][key] for i in mine])) if mine else None
         s["max_abs_u"] = float(np.max([recs[i]["max_abs_u"] for i in mine])) if mine else None
+        s.update(worst_case(recs))
         out[k] = s
     if common and tuned in records:
         for key in ("itse_phi1", "itse_phi2", "J"):
@@ -85,6 +86,37 @@ def summarize(records: dict[str, list[dict[str, Any]]], reference: str = "paper"
         both = [i for i in range(n) if ok[k][i] and ok[tuned][i]]
         out[k]["vs_tuned"] = {"n": len(both), **{f"mean_{key}_{who}": (float(np.mean([records[who][i][key] for i in both])) if both else None)
                                                  for key in ("itse_phi1", "J") for who in (k, tuned)}}
+    return out
+
+
+def worst_case(recs: list[dict[str, Any]]) -> dict[str, Any]:
+    """The worst case of one controller's records: the failures (indices), and the stabilized case with
+    the largest objective J (``worst_case`` index, ``worst_J``, ``worst_itse_phi1`` in rad^2 s^2; ``None``
+    when none is stabilized), plus the mean ITSE phi1 over all the cases it stabilizes (``own_mean_itse_phi1``)."""
+    ok = [i for i, r in enumerate(recs) if r["status"] == "stabilized"]
+    worst = max(ok, key=lambda i: recs[i]["J"]) if ok else None
+    return {"failed_cases": [i for i, r in enumerate(recs) if r["status"] != "stabilized"], "worst_case": worst,
+            "worst_J": None if worst is None else float(recs[worst]["J"]),
+            "worst_itse_phi1": None if worst is None else float(recs[worst]["itse_phi1"]),
+            "own_mean_itse_phi1": float(np.mean([recs[i]["itse_phi1"] for i in ok])) if ok else None}
+
+
+def baseline_controllers(cfg, start: NdoSmc) -> dict[str, NdoSmc]:
+    """The reference controllers of a run's comparison: ``paper`` (the paper's gains), ``start`` when it
+    differs from them, and ``K_LQR`` (the paper's other gains with K_LQR of the paper's Q, R; no preset)
+    when it differs from both."""
+    def same(a, b):
+        return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree_util.tree_leaves(a),
+                                                                                 jax.tree_util.tree_leaves(b)))
+
+    out = {"paper": cfg.paper_controller()}
+    if not same(start, out["paper"]):
+        out["start"] = start
+    if cfg.rig.preset is None:
+        k_lqr = make_controller("ndo_smc", None, K=np.asarray(paper_lqr_gain(), dtype=float), Omega=cfg.Omega,
+                                assignment=cfg.assignment, compensation=cfg.compensation)
+        if not any(same(k_lqr, c) for c in out.values()):
+            out["K_LQR"] = k_lqr
     return out
 
 
@@ -198,143 +230,6 @@ def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path) 
     return Path(path)
 
 
-# ----------------------------------------------------------------------------- markdown
-
-
-def _fmt(v, digits=4) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.{digits}g}"
-    return str(v)
-
-
-def _poles(values) -> str:
-    return ", ".join(f"{complex(p).real:.4g}{complex(p).imag:+.4g}j" if abs(complex(p).imag) > 1e-9 else f"{complex(p).real:.4g}"
-                     for p in values)
-
-
-def _K_section(controllers: dict[str, NdoSmc], lqr_weights) -> list[str]:
-    K_lqr = paper_lqr_gain()
-    rows = {"printed K (paper)": np.asarray(paper.K), "K_LQR (paper Q, R)": np.asarray(K_lqr)}
-    rows.update({f"{k} K": np.asarray(c.K) for k, c in controllers.items() if k != "paper"})
-    lines, body = ["## Sliding surface K", ""], []
-    for name, K in rows.items():
-        d1 = np.linalg.norm(K - paper.K) / np.linalg.norm(paper.K)
-        d2 = np.linalg.norm(K - np.asarray(K_lqr)) / np.linalg.norm(K_lqr)
-        poles = np.asarray(sliding_poles(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(K)))
-        body.append([name, *(f"{k:.4g}" for k in K), f"{d1:.3f}", f"{d2:.3f}", _poles(poles)])
-    lines += [md_table(["K", "K1", "K2", "K3", "K4", "rel. distance to printed K", "rel. distance to K_LQR", "sliding-mode poles (rad/s)"], body), ""]
-    lines.append("Distances are ||K - K_ref|| / ||K_ref||; sliding-mode poles are those of the ideal sliding motion on "
-                 "K z = 0 with the paper's (A, B) (`furuta_jax.sliding_poles`).")
-    if lqr_weights:
-        lines += ["", "Tuned LQR weights: Q = diag(" + ", ".join(f"{q:.4g}" for q in lqr_weights["Q"]) +
-                  f"), R = {lqr_weights['R']:.4g} (paper: Q = diag(0.1, 0.001, 0.01, 0.005), R = 12; only Q / R matters)."]
-    lines.append("")
-    return lines
-
-
-def _spec_line(name, spec) -> str:
-    return (f"{name.capitalize()}: |phi1(0)| in [{spec.phi1_min:.3g}, {spec.phi1_max:.3g}], |phi2(0)| in [{spec.phi2_min:.3g}, "
-            f"{spec.phi2_max:.3g}] rad, rates within +-{spec.rate_max:g} rad/s, parameters within +-{spec.spread:g} x the "
-            "paper's variations.")
-
-
-def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dict[str, dict[str, list]],
-                        summaries: dict[str, dict], cases: dict[str, list], best: dict, elapsed: float,
-                        map_result: dict | None, lqr_weights: dict | None, command: str | None = None,
-                        ref_check: dict | None = None) -> str:
-    names = list(controllers)
-    lines = ["# Tuning: paper gains vs tuned gains", ""]
-    if command:
-        lines += ["Made by:", "", "```", command, "```", ""]
-    lines += [f"Tuned: {', '.join(param.names)}; starting K: {cfg.K if isinstance(cfg.K, str) else 'given'}; "
-              f"{cfg.optimizer} (lr {cfg.learning_rate:g}, {cfg.schedule}, clip {cfg.clip}), {cfg.steps} steps, "
-              f"{cfg.grad_mode}-mode gradients; best training loss {best['loss']:.6g} at step {best['step']} "
-              f"({elapsed:.0f} s).",
-              f"Objective per case: {cfg.weights['phi1']:g} ITSE(phi1) + {cfg.weights['phi2']:g} ITSE(phi2)"
-              + (f" + {cfg.weights['effort']:g} effort" if cfg.weights["effort"] else "")
-              + (f" + {cfg.weights['chattering']:g} chattering" if cfg.weights["chattering"] else "")
-              + f"; a failed case costs {cfg.penalty:g} (1 + log(1 + |z_end / z_settle|^2)).",
-              f"Simulation: {cfg.solver}, dt = {cfg.dt:g} s, horizon {cfg.t_final:g} s, paper's disturbances "
-              f"{'on' if cfg.case_spec().disturbance else 'off'}; training: {cfg.train_cases} cases (seed {cfg.train_seed}"
-              f"{', with IC-(1) and IC-(2) on the varied plant' if cfg.include_paper_cases else ''})"
-              + (f" + {cfg.hard_train_cases} hard ones" if cfg.hard_train_cases else "")
-              + f", held-out: {cfg.heldout_cases} cases (seed {cfg.heldout_seed}, disjoint)"
-              + (f" + {cfg.hard_heldout_cases} hard ones" if cfg.hard_heldout_cases else "") + ".",
-              _spec_line("cases", cfg.case_spec()) + (" " + _spec_line("hard cases", cfg.case_spec("hard_cases"))
-                                                      if cfg.hard_train_cases or cfg.hard_heldout_cases else ""), ""]
-    lines += ["## Gains", ""]
-    body = []
-    for g in ("p1", "p2", "p3", "p4", "c1", "c2", "gamma", "Omega"):
-        vals = []
-        for c in controllers.values():
-            v = {"c1": c.c1, "c2": c.c2, "gamma": c.gamma, "Omega": c.Omega}.get(g)
-            v = c.p[int(g[1]) - 1] if g.startswith("p") else v
-            vals.append(f"{float(v):.5g}")
-        body.append([f"{g}{' (tuned)' if g in param.names else ''}", *vals])
-    body.append(["observer poles (rad/s)", *(_poles(observer_poles(c.p, c.assignment)) for c in controllers.values())])
-    lines.append(md_table(["gain", *names], body))
-    lines.append("")
-    lines += _K_section(controllers, lqr_weights)
-    for set_name, title in (("train", "(a) Training cases"), ("heldout", "(b) Held-out cases")):
-        s = summaries[set_name]
-        lines += [f"## {title}", "",
-                  f"{s['n']} cases; means over the {s['common']} cases that the paper's and the tuned gains both stabilize"
-                  + "".join(f" ({n}: over the {s[n]['n_mean']} of them it stabilizes)" for n in names
-                            if s[n]["n_mean"] != s["common"]) + ".", ""]
-        body = []
-        rows = [("stabilized", "stabilized", None), ("mean ITSE phi1 (rad^2 s^2)", "mean_itse_phi1", 4),
-                ("mean ITSE phi2 (rad^2 s^2)", "mean_itse_phi2", 4), ("mean objective J", "mean_J", 4),
-                ("mean IAE phi1 (rad s)", "mean_iae_phi1", 4), ("mean IAE phi2 (rad s)", "mean_iae_phi2", 4),
-                ("max max|u| (N m)", "max_abs_u", 4), ("mean chattering TV(u)/T (N m/s)", "mean_chattering", 4),
-                ("cases lost vs paper", "lost_vs_paper", None), ("cases gained vs paper", "gained_vs_paper", None)]
-        for label, key, d in rows:
-            vals = [s[n][key] for n in names]
-            vals = [(f"{v}/{s['n']}" if key == "stabilized" else (", ".join(map(str, v)) or "none") if isinstance(v, list) else _fmt(v, d))
-                    for v in vals]
-            body.append([label, *vals])
-        lines.append(md_table(["", *names], body))
-        red = [(k, s.get(f"reduction_{k}")) for k in ("itse_phi1", "itse_phi2", "J")]
-        label = {"itse_phi1": "mean ITSE phi1", "itse_phi2": "mean ITSE phi2", "J": "mean J"}
-        lines += ["", "Tuned vs paper (common cases): " + "; ".join(
-            f"{label[k]} -" if v is None else f"{label[k]} {100 * v:.1f} % lower" if v >= 0 else f"{label[k]} {-100 * v:.1f} % higher"
-            for k, v in red) + ".", ""]
-        for n in names:
-            vs = s[n].get("vs_tuned")
-            if vs and vs["n"]:
-                lines += [f"Tuned vs {n} on the {vs['n']} cases both stabilize: mean ITSE phi1 {vs['mean_itse_phi1_tuned']:.4g} "
-                          f"(tuned) vs {vs[f'mean_itse_phi1_{n}']:.4g} ({n}); mean J {vs['mean_J_tuned']:.4g} vs "
-                          f"{vs[f'mean_J_{n}']:.4g}.", ""]
-        lines += ["Per case (ITSE phi1 / ITSE phi2 / status):", ""]
-        body = []
-        for i, case in enumerate(cases[set_name]):
-            cells = []
-            for n in names:
-                r = records[set_name][n][i]
-                cells.append(f"{r['itse_phi1']:.4g} / {r['itse_phi2']:.3g}" + ("" if r["status"] == "stabilized" else f" **{r['status']}**"))
-            ic = "[" + ", ".join(f"{v:.3g}" for v in case["ic"]) + "]"
-            if i >= (cfg.train_cases if set_name == "train" else cfg.heldout_cases):
-                ic += " (hard)"
-            body.append([i, ic, f"{case['scale'].get('m2', 1.0):.3f}", *cells])
-        lines += [md_table(["#", "ic", "scale m2", *names], body), ""]
-    lines += ["## Stability map", ""]
-    if map_result:
-        lines += [f"Stabilized fraction of a {map_result['grid']} x {map_result['grid']} (phi1(0), phi2(0)) map on the paper's "
-                  f"varied plant ({map_result['source']}, horizon {map_result['t_final']:g} s): " +
-                  ", ".join(f"{n} {100 * map_result[n]:.1f} %" for n in names if n in map_result), ""]
-    else:
-        lines += ["Not computed (map_grid = 0).", ""]
-    if ref_check:
-        lines += ["## Solver check", "", "Objective J of the first two training cases with the run's solver "
-                  f"({cfg.solver}, dt = {cfg.dt:g} s) vs the classic-RK4 reference:", ""]
-        body = [[n, f"{r['dt']:.3g}", ", ".join(f"{v:.6g}" for v in r["J_fast"]), ", ".join(f"{v:.6g}" for v in r["J_reference"]),
-                 _fmt(r["max_rel_diff_J"], 3), ", ".join(r["status_reference"])] for n, r in ref_check.items()]
-        lines += [md_table(["controller", "reference dt (s)", "J (run's solver)", "J (reference)",
-                            "max rel. difference (stabilized cases)", "status (reference)"], body), ""]
-    return "\n".join(lines) + "\n"
-
-
 # ----------------------------------------------------------------------------- all outputs
 
 
@@ -343,11 +238,7 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
                   command: str | None = None) -> dict[str, Any]:
     """Evaluate, then write ``tuned.json``, ``comparison.md`` and ``loss.png``; return the tuned.json mapping."""
     config = cfg.sim_config()
-    controllers = {"paper": cfg.paper_controller()}
-    start = cfg.start_controller()
-    if not all(np.array_equal(np.asarray(a), np.asarray(b)) for a, b in zip(jax.tree_util.tree_leaves(start),
-                                                                            jax.tree_util.tree_leaves(controllers["paper"]))):
-        controllers["start"] = start
+    controllers = baseline_controllers(cfg, cfg.start_controller())
     controllers["tuned"] = tuned_ctrl
     both = train + heldout
     records = {"train": {}, "heldout": {}}
@@ -392,6 +283,6 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
     for k in ("train", "heldout"):
         s = summaries[k]
         log(f"{k}: paper {s['paper']['stabilized']}/{s['n']} stabilized, tuned {s['tuned']['stabilized']}/{s['n']}; "
-            f"mean ITSE phi1 paper {_fmt(s['paper']['mean_itse_phi1'])} tuned {_fmt(s['tuned']['mean_itse_phi1'])}; "
+            f"mean ITSE phi1 paper {fmt(s['paper']['mean_itse_phi1'])} tuned {fmt(s['tuned']['mean_itse_phi1'])}; "
             f"lost {s['tuned']['lost_vs_paper'] or 'none'}")
     return tuned
