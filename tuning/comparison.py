@@ -14,7 +14,7 @@ from furuta_jax.linear import paper_lqr_gain, sliding_poles
 from furuta_jax.markdown import table as md_table
 from furuta_jax.observer import observer_poles
 
-__all__ = ["comparison_markdown", "fmt", "poles"]
+__all__ = ["comparison_markdown", "fmt", "pole_text"]
 
 
 def fmt(v, digits=4) -> str:
@@ -25,7 +25,7 @@ def fmt(v, digits=4) -> str:
     return str(v)
 
 
-def poles(values) -> str:
+def pole_text(values) -> str:
     return ", ".join(f"{complex(p).real:.4g}{complex(p).imag:+.4g}j" if abs(complex(p).imag) > 1e-9 else f"{complex(p).real:.4g}"
                      for p in values)
 
@@ -33,13 +33,13 @@ def poles(values) -> str:
 def _K_section(controllers: dict[str, NdoSmc], lqr_weights) -> list[str]:
     K_lqr = paper_lqr_gain()
     rows = {"printed K (paper)": np.asarray(paper.K), "K_LQR (paper Q, R)": np.asarray(K_lqr)}
-    rows.update({f"{k} K": np.asarray(c.K) for k, c in controllers.items() if k != "paper"})
+    rows.update({f"{k} K": np.asarray(c.K) for k, c in controllers.items() if k not in ("paper", "K_LQR")})
     lines, body = ["## Sliding surface K", ""], []
     for name, K in rows.items():
         d1 = np.linalg.norm(K - paper.K) / np.linalg.norm(paper.K)
         d2 = np.linalg.norm(K - np.asarray(K_lqr)) / np.linalg.norm(K_lqr)
         poles = np.asarray(sliding_poles(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(K)))
-        body.append([name, *(f"{k:.4g}" for k in K), f"{d1:.3f}", f"{d2:.3f}", poles(poles)])
+        body.append([name, *(f"{k:.4g}" for k in K), f"{d1:.3f}", f"{d2:.3f}", pole_text(poles)])
     lines += [md_table(["K", "K1", "K2", "K3", "K4", "rel. distance to printed K", "rel. distance to K_LQR", "sliding-mode poles (rad/s)"], body), ""]
     lines.append("Distances are ||K - K_ref|| / ||K_ref||; sliding-mode poles are those of the ideal sliding motion on "
                  "K z = 0 with the paper's (A, B) (`furuta_jax.sliding_poles`).")
@@ -89,7 +89,7 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
             v = c.p[int(g[1]) - 1] if g.startswith("p") else v
             vals.append(f"{float(v):.5g}")
         body.append([f"{g}{' (tuned)' if g in param.names else ''}", *vals])
-    body.append(["observer poles (rad/s)", *(poles(observer_poles(c.p, c.assignment)) for c in controllers.values())])
+    body.append(["observer poles (rad/s)", *(pole_text(observer_poles(c.p, c.assignment)) for c in controllers.values())])
     lines.append(md_table(["gain", *names], body))
     lines.append("")
     lines += _K_section(controllers, lqr_weights)

@@ -28,6 +28,7 @@ from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
 from tuning.cases import HARD, CaseSpec, training_and_heldout
 from tuning.objective import GRAD_MODES
 from tuning.parametrization import Parametrization, expand_names, gains_of
+from tuning.reductions import check_reduction
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights",
            "config_from_args"]
@@ -59,6 +60,9 @@ class TuneConfig:
         Omega, assignment, compensation: NDO-SMC settings (see ``furuta_jax.NdoSmc``).
         weights: ``{"phi1", "phi2"}`` (> 0) and ``{"effort", "chattering"}`` (>= 0) of the objective.
         penalty: loss of a failed case (> 0; see ``tuning.objective``).
+        objective: reduction of the per-case losses (``tuning.reductions.REDUCTIONS``): ``"mean"``,
+            ``"cvar"`` (mean of the worst ``alpha`` fraction, 0 < alpha <= 1) or ``"smoothmax"``
+            (log-sum-exp at ``temperature`` > 0, in loss units).
         optimizer: one of ``OPTIMIZERS``. learning_rate: > 0 (steps in log-gain units).
         schedule: one of ``SCHEDULES`` (decays to ``final_lr_ratio`` of the rate over ``steps``).
         clip: clip_by_global_norm threshold on the gradient (> 0; ``None``: no clipping).
@@ -93,6 +97,9 @@ class TuneConfig:
     compensation: str = "consistent"
     weights: Mapping[str, float] = dataclasses.field(default_factory=lambda: {"phi1": 1.0, "phi2": 1.0, "effort": 0.0, "chattering": 0.0})
     penalty: float = 1e4
+    objective: str = "mean"
+    alpha: float = 0.25
+    temperature: float = 100.0
     optimizer: str = "adam"
     learning_rate: float = 0.05
     schedule: str = "constant"
@@ -179,6 +186,7 @@ class TuneConfig:
             v = getattr(self, key)
             if not _is_number(v) or not v > 0:
                 raise ValueError(f"{key} must be a finite number > 0; got {v!r}")
+        check_reduction(self.objective, self.alpha, self.temperature)
         if self.clip is not None and (not _is_number(self.clip) or not self.clip > 0):
             raise ValueError(f"clip must be a finite number > 0 (or null: no clipping); got {self.clip!r}")
         if not _is_number(self.final_lr_ratio) or not 0 < self.final_lr_ratio <= 1:
@@ -292,7 +300,10 @@ class TuneConfig:
     def fingerprint(self) -> str:
         """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
         # Rig settings that are off are not in as_dict: runs made before them keep their fingerprints.
-        return run_fingerprint({k: v for k, v in self.as_dict().items() if k not in RESUME_MUTABLE})
+        # Likewise the reduction settings at their defaults (runs made before them keep their fingerprints).
+        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0}
+        return run_fingerprint({k: v for k, v in self.as_dict().items()
+                                if k not in RESUME_MUTABLE and not (k in defaults and v == defaults[k])})
 
 
 @functools.lru_cache(maxsize=16)
@@ -327,7 +338,8 @@ _FLAG_KEYS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lear
               "schedule": "schedule", "clip": "clip", "grad_mode": "grad_mode", "penalty": "penalty",
               "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
               "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver", "chunk": "chunk",
-              "checkpoint_every": "checkpoint_every", "map_grid": "map_grid"}
+              "checkpoint_every": "checkpoint_every", "map_grid": "map_grid", "objective": "objective", "alpha": "alpha",
+              "temperature": "temperature"}
 
 
 def parse_weights(items) -> dict[str, float]:

@@ -8,7 +8,7 @@ solver, optimiser); :func:`experiment_settings` adds an experiment's own ones.
 ``<variant>_comparison.md`` and ``<variant>_loss.png``. The variant is the experiment's
 name, plus ``_umax<U>`` with ``--u-max U`` (the actuator saturated at U N m inside the
 loop, the held-out set and the baselines evaluated at the same budget, the effort weight
-on: ``--effort``, default :data:`BUDGET_EFFORT`).
+on: ``--effort``, default :data:`BUDGET_EFFORT`; the failure penalty :data:`BUDGET_PENALTY`).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-__all__ = ["run_experiment", "experiment_settings", "variant_name", "budget_overrides", "COMMON", "BUDGET_EFFORT",
+__all__ = ["run_experiment", "experiment_settings", "variant_name", "budget_overrides", "COMMON", "BUDGET_EFFORT", "BUDGET_PENALTY",
            "RESULTS"]
 
 RESULTS = Path(__file__).resolve().parent.parent / "experiments" / "results"
@@ -43,6 +43,11 @@ COMMON: dict[str, Any] = {
 """Settings shared by the tuning experiments (``tuning.TuneConfig`` keys)."""
 BUDGET_EFFORT = 1.0
 """Effort weight (per N^2 m^2 s of int u^2 dt, against ITSE in rad^2 s^2) of a budgeted (``--u-max``) run."""
+BUDGET_PENALTY = 300.0
+"""Failure penalty of a budgeted run (units of J). At 2 N m about half the training cases (all the hard ones
+around IC-(2)) fail for every gain set tried, and the default 1e4 makes their penalty drown the ITSE of the
+stabilized ones (measured: a fixed-K run moved the loss by 0.1 % and raised the held-out ITSE by 6 %); 300
+still exceeds every stabilized J seen at this budget (<= 170), and a fallen pendulum costs ~8x it."""
 
 
 def experiment_settings(**own) -> dict[str, Any]:
@@ -56,11 +61,12 @@ def variant_name(name: str, u_max: float | None) -> str:
 
 
 def budget_overrides(settings: Mapping[str, Any], u_max: float | None, effort: float | None) -> dict[str, Any]:
-    """Settings with the torque budget ``u_max`` (N m) and the effort weight (``BUDGET_EFFORT`` when a budget
-    is set and ``effort`` is None)."""
+    """Settings with the torque budget ``u_max`` (N m), the effort weight (``BUDGET_EFFORT`` when a budget
+    is set and ``effort`` is None) and, with a budget, the penalty :data:`BUDGET_PENALTY` unless set."""
     out = dict(settings)
     if u_max is not None:
         out["u_max"] = float(u_max)
+        out.setdefault("penalty", BUDGET_PENALTY)
     if effort is None and u_max is not None:
         effort = BUDGET_EFFORT
     if effort is not None:

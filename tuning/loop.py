@@ -41,6 +41,7 @@ from tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, save_chec
 from tuning.config import RESUME_MUTABLE, TuneConfig
 from tuning.objective import Weights, make_problem, value_and_grad
 from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
+from tuning.reductions import REDUCTIONS
 
 __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tune", "TuneResult", "ALL_FAIL_WARNING",
            "PENALTY_STEPS", "penalty_warning", "steady_rate", "COMPILE_SECONDS"]
@@ -122,7 +123,8 @@ def build_problem(cfg: TuneConfig, cases):
     params, z0, dist = as_arrays(cases, cfg.nominal())
     Q, R = cfg.start_Q()
     w = cfg.weights
-    weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty)
+    weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty,
+                      reduction=float(REDUCTIONS.index(cfg.objective)), alpha=cfg.alpha, temperature=cfg.temperature)
     return make_problem(cfg.start_controller(), params, z0, dist, cfg.sim_config(), weights, Q=Q, R=R)
 
 

@@ -1,10 +1,11 @@
-"""The tuning objective: a penalised mean of ITSE over a batch of cases.
+"""The tuning objective: a penalised mean (or CVaR, or smooth maximum) of ITSE over a batch of cases.
 
 For case i (an initial condition, a plant-parameter draw and the disturbance switch)
 
     J_i = w_phi1 ITSE(phi1) + w_phi2 ITSE(phi2) + w_effort int u^2 dt + w_chattering TV(u) / T
 
-and the objective is the mean over cases of
+and the objective is a reduction over cases (:mod:`tuning.reductions`: the mean by
+default, the CVaR of the worst alpha fraction, or a smooth maximum) of
 
     loss_i = J_i                                           if case i is ``stabilized``
            = penalty (1 + log(1 + |z_end / z_settle|^2))   otherwise,
@@ -35,6 +36,7 @@ from furuta_jax.controllers import NdoSmc
 from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import STABILIZED, SimConfig, rollout, validate_inputs
 from tuning.parametrization import Parametrization, build_controller
+from tuning.reductions import reduce_losses
 
 __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
            "objective_value", "value_and_grad", "memory_estimate"]
@@ -45,13 +47,18 @@ TRACES: collections.Counter = collections.Counter()
 
 
 class Weights(NamedTuple):
-    """Objective weights: ITSE of phi1 and phi2 (> 0), effort and chattering (>= 0), failure penalty (> 0)."""
+    """Objective weights: ITSE of phi1 and phi2 (> 0), effort and chattering (>= 0), failure penalty (> 0),
+    and the reduction over cases (``tuning.reductions``): its code (index into ``REDUCTIONS``: 0 mean,
+    1 CVaR, 2 smooth max), the CVaR fraction alpha in (0, 1] and the smooth-max temperature (loss units)."""
 
     phi1: Any = 1.0
     phi2: Any = 1.0
     effort: Any = 0.0
     chattering: Any = 0.0
     penalty: Any = 1e4
+    reduction: Any = 0.0
+    alpha: Any = 1.0
+    temperature: Any = 1.0
 
 
 class Cases(NamedTuple):
@@ -153,11 +160,13 @@ def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
 
 
 def objective(theta, problem: Problem, param: Parametrization):
-    """(mean loss, :class:`Aux`) at unconstrained gains theta (traceable, not jitted)."""
+    """(loss reduced over the cases (the mean by default), :class:`Aux`) at unconstrained gains theta
+    (traceable, not jitted)."""
     controller = build_controller(theta, param, problem.base, problem.Q, problem.R)
     loss, J, res = case_losses(controller, problem.cases, problem.config, problem.weights)
     aux = Aux(loss=loss, J=J, status=res.status, metrics=res.metrics, max_abs_u=res.max_abs_u, chattering=res.chattering)
-    return jnp.mean(loss), aux
+    w = problem.weights
+    return reduce_losses(loss, w.reduction, w.alpha, w.temperature), aux
 
 
 def _value(theta, problem, param):

@@ -124,6 +124,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
                "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
                "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
+               "objective": "objective", "alpha": "alpha", "temperature": "temperature",
                **{key: key for key in RIG_KEYS if key != "motor"}}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 

@@ -85,9 +85,14 @@ def _add_map_parser(sub) -> None:
 
 def _add_tune_parser(sub) -> None:
     from tuning import GRAD_MODES, OPTIMIZERS, SCHEDULES
+    from tuning.reductions import REDUCTIONS
 
     tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
-                        description="Minimise the mean weighted ITSE over training cases (initial conditions x parameter draws) "
+                        description="Minimise a reduction (mean, CVaR or smooth max; --objective) over training cases (initial "
+                                    "conditions x parameter draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
+                                    "ITSE(phi2) [rad^2 s^2] + w_effort int u^2 dt [N^2 m^2 s] + w_chattering TV(u)/T [N m/s] "
+                                    "(--weight) when the case is stabilized, penalty (1 + log(1 + |z_end / z_settle|^2)) when "
+                                    "not (--penalty; z_end: the state where it stopped, z_settle: the settle box), "
                                     "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
                                     "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
                                     "comparison.md and loss.png into DIR. Settings: --config (TOML or JSON; option names "
@@ -105,8 +110,17 @@ def _add_tune_parser(sub) -> None:
     tp.add_argument("--clip", type=_number("--clip"), metavar="X", help="clip_by_global_norm threshold, > 0 (default: 10)")
     tp.add_argument("--grad-mode", type=_choice("--grad-mode", GRAD_MODES), metavar="NAME", help=f"differentiation mode: one of {', '.join(GRAD_MODES)} (default: reverse)")
     tp.add_argument("--weight", action="append", metavar="NAME=X",
-                    help="objective weight: phi1, phi2 (> 0), effort, chattering (>= 0); repeatable (default: phi1=1, phi2=1)")
-    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X", help="loss of a failed case, > 0 (default: 1e4)")
+                    help="objective weight; per case J = phi1 ITSE(phi1) + phi2 ITSE(phi2) (rad^2 s^2) + effort int u^2 dt "
+                         "(N^2 m^2 s) + chattering TV(u)/T (N m/s); phi1, phi2 > 0, effort, chattering >= 0; repeatable "
+                         "(default: phi1=1, phi2=1, effort=0, chattering=0)")
+    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X",
+                    help="loss of a failed case: X (1 + log(1 + |z_end / z_settle|^2)), in the units of J, > 0 (default: 1e4)")
+    tp.add_argument("--objective", type=_choice("--objective", REDUCTIONS), metavar="NAME",
+                    help="reduction of the per-case losses: mean, cvar (mean of the worst --alpha fraction) or smoothmax "
+                         "(T log mean exp(loss / T), T = --temperature) (default: mean)")
+    tp.add_argument("--alpha", type=_number("--alpha"), metavar="A", help="CVaR fraction of worst cases, in (0, 1] (default: 0.25)")
+    tp.add_argument("--temperature", type=_number("--temperature"), metavar="T",
+                    help="smoothmax temperature in loss units (rad^2 s^2), > 0 (default: 100)")
     tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
                     help="training cases (default: 12, IC-(1) and IC-(2) included)")
     tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")

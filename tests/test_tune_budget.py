@@ -1,0 +1,83 @@
+"""The budgeted tuning experiments (``experiments/tune_*.py --u-max 2``): settings helper, the committed
+``*_umax2_tuned.json`` files' configs, and ``furuta-jax evaluate --u-max 2`` reproducing their numbers."""
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from cli_helpers import run_cli
+from tuning.config import TuneConfig
+from tuning.experiment import BUDGET_EFFORT, COMMON, budget_overrides, experiment_settings, variant_name
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "experiments" / "results"
+BUDGETED = sorted(RESULTS.glob("*_umax2_tuned.json"))
+EXPERIMENTS = ("tune_fixed_K", "tune_joint_K", "tune_lqr_weights")
+
+
+def _settings(name):
+    sys.path.insert(0, str(ROOT / "experiments"))
+    try:
+        module = __import__(name)
+    finally:
+        sys.path.pop(0)
+    return module.SETTINGS
+
+
+def test_variant_names_and_budget_overrides():
+    assert variant_name("tune_fixed_K", None) == "tune_fixed_K"
+    assert variant_name("tune_fixed_K", 2.0) == "tune_fixed_K_umax2"
+    assert variant_name("tune_fixed_K", 0.5) == "tune_fixed_K_umax0p5"
+    s = budget_overrides(experiment_settings(K="lqr"), 2.0, None)
+    assert s["u_max"] == 2.0 and s["weights"]["effort"] == BUDGET_EFFORT and s["K"] == "lqr"
+    assert budget_overrides(COMMON, None, None) == COMMON  # no budget: the settings as they were
+    assert budget_overrides(COMMON, 2.0, 0.0)["weights"]["effort"] == 0.0
+    cfg = TuneConfig.from_dict(s)
+    assert cfg.rig.u_max == 2.0 and cfg.sim_config().actuator.u_max == 2.0 and cfg.weights["effort"] == BUDGET_EFFORT
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_unlimited_experiments_keep_their_committed_configs(name):
+    """Factoring the settings into tuning.experiment changed no setting of the committed runs."""
+    committed = json.loads((RESULTS / f"{name}_tuned.json").read_text())["config"]
+    committed.pop("command", None)
+    cfg = TuneConfig.from_dict(_settings(name))
+    assert cfg.as_dict() == TuneConfig.from_dict(committed).as_dict()
+
+
+def test_budgeted_results_are_committed_with_their_budget_in_the_config():
+    assert BUDGETED, f"no *_umax2_tuned.json in {RESULTS}"
+    for path in BUDGETED:
+        tuned = json.loads(path.read_text())
+        config = dict(tuned["config"])
+        assert config.pop("command").endswith("--u-max 2")
+        cfg = TuneConfig.from_dict(config)  # round trip: config.json / tuned.json -> the same run
+        assert cfg.as_dict() == config
+        name = path.name[: -len("_umax2_tuned.json")]
+        assert cfg.fingerprint() == TuneConfig.from_dict(budget_overrides(_settings(name), 2.0, None)).fingerprint()
+        assert cfg.rig.u_max == 2.0 and cfg.weights["effort"] > 0
+        for who, rec in tuned["heldout"]["per_case"].items():  # the budget held in the evaluation too
+            assert max(r["max_abs_u"] for r in rec) <= 2.0 + 1e-9, who
+        summary = tuned["heldout"]["summary"]
+        assert {"paper", "tuned"} <= set(summary) and ("K_LQR" in summary or "start" in summary)
+
+
+def test_evaluate_with_u_max_reproduces_a_budgeted_result(tmp_path, capsys):
+    path = RESULTS / "tune_fixed_K_umax2_tuned.json"
+    tuned = json.loads(path.read_text())
+    cfg = tuned["config"]
+    pick = [0, 1, len(tuned["heldout"]["cases"]) - 1]  # two broad cases and a hard one
+    (tmp_path / "cases.json").write_text(json.dumps([tuned["heldout"]["cases"][i] for i in pick]))
+    out = tmp_path / "res.json"
+    code = run_cli(["evaluate", "--gains", str(path), "--cases", str(tmp_path / "cases.json"), "--u-max", "2",
+                    "--solver", cfg["solver"], "--dt", str(cfg["dt"]), "--t-final", str(cfg["t_final"]),
+                    "--out", str(out), "--no-progress"])
+    assert code == 0, capsys.readouterr().err
+    got = json.loads(out.read_text())["results"]
+    for i, r in zip(pick, got):
+        want = tuned["heldout"]["per_case"]["tuned"][i]
+        assert r["status"] == want["status"]
+        assert r["phi1"]["ITSE"] == pytest.approx(want["itse_phi1"], rel=1e-9)
+        assert r["max_abs_u"] == pytest.approx(want["max_abs_u"], rel=1e-9) and r["max_abs_u"] <= 2.0 + 1e-12
