@@ -106,5 +106,8 @@ def closed_loop_jacobian(controller, params: FurutaParams, actuator: Actuator | 
     xc = 0, t = 0, no disturbance): the rates the solvers' step-size rules are checked
     against. ``controller`` is extended by the ``actuator``'s state (m = 0 or 1) here."""
     controller = actuator.extend(controller) if actuator is not None else controller
-    with jax.ensure_compile_time_eval():  # concrete even when called while tracing (simulate under jit)
-        return np.asarray(_jacobian_jit(controller, params, actuator, friction))
+    out = _jacobian_jit(controller, params, actuator, friction)  # one compiled program (cold start: ~1 s)
+    if isinstance(out, jax.core.Tracer):  # called while tracing (simulate under jit): evaluate op by op
+        with jax.ensure_compile_time_eval():
+            out = _jacobian_jit(controller, params, actuator, friction)
+    return np.asarray(out)

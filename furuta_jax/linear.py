@@ -8,6 +8,7 @@ whose derivative at the fixed point equals the implicit-function derivative.
 from __future__ import annotations
 
 import functools
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -17,7 +18,8 @@ from furuta_jax import paper
 from furuta_jax.dynamics import dynamics
 from furuta_jax.params import FurutaParams
 
-__all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual", "paper_lqr_gain", "sliding_surface", "SLIDING_SURFACES"]
+__all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual", "paper_lqr_gain", "sliding_surface", "SLIDING_SURFACES",
+           "StaticOffset", "static_offset"]
 
 UPRIGHT = np.zeros(4)  # NumPy: importing the package must not start a JAX backend
 
@@ -115,11 +117,55 @@ def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray
     return eig[jnp.argsort(eig.real)]
 
 
+class StaticOffset(NamedTuple):
+    """The rest state that holds a steady disturbance on the sliding surface (see :func:`static_offset`).
+
+    Attributes:
+        tilt: (2,) pendulum tilt phi2 per unit steady disturbance in the arm (d1) and the
+            pendulum (d2) channel (rad per rad/s^2).
+        surface_ratio: phi1 / phi2 on sigma = K z = 0 at rest, -(K3 / K1).
+        arm: (2,) arm offset phi1 per unit d1 and d2 (rad per rad/s^2): surface_ratio * tilt.
+    """
+
+    tilt: np.ndarray
+    surface_ratio: float
+    arm: np.ndarray
+
+
+def static_offset(params: FurutaParams, K) -> StaticOffset:
+    """Where a steady disturbance leaves the plant at rest on the sliding surface.
+
+    At rest (phi1' = phi2' = 0) the linearized plant (:func:`linearize`) with disturbances
+    d1, d2 added to phi1'' and phi2'' (rad/s^2) needs 0 = A[1,2] phi2 + B[1] u + d1 and
+    0 = A[3,2] phi2 + B[3] u + d2: the torque and the pendulum tilt phi2 that hold it are
+    fixed by the plant alone. On sigma = K1 phi1 + K3 phi2 = 0 that tilt sets the arm at
+    phi1 = -(K3 / K1) phi2, whatever the controller's gains. ``K``: (4,) sliding surface.
+    """
+    A, B = (np.asarray(m, dtype=float) for m in linearize(params))
+    M = np.array([[A[1, 2], B[1]], [A[3, 2], B[3]]])
+    tilt = np.linalg.solve(M, -np.eye(2))[0]  # phi2 per unit d1 (column 0) and d2 (column 1)
+    K = np.asarray(K, dtype=float)
+    ratio = float(-K[2] / K[0])
+    return StaticOffset(tilt, ratio, ratio * tilt)
+
+
 @functools.lru_cache(maxsize=2)
 def _paper_lqr_gain(x64: bool) -> np.ndarray:  # keyed by precision: float32 gives a coarser K
-    with jax.ensure_compile_time_eval():  # concrete even when first asked for while tracing
-        K, _ = lqr(jnp.asarray(paper.A), jnp.asarray(paper.B), jnp.asarray(paper.Q), paper.R)
-        return np.asarray(K, dtype=float)
+    # NumPy (the stable invariant subspace of the Hamiltonian, refined by one Newton-Kleinman
+    # step): a cold process would spend seconds compiling or running :func:`lqr` op by op.
+    A, B, Q, R = (np.asarray(m, dtype=float) for m in (paper.A, np.reshape(paper.B, (-1, 1)), paper.Q, [[paper.R]]))
+    G = B @ np.linalg.solve(R, B.T)
+    w, v = np.linalg.eig(np.block([[A, -G], [-Q, -A.T]]))
+    stable = v[:, w.real < 0]
+    n = A.shape[0]
+    P = np.real(stable[n:] @ np.linalg.inv(stable[:n]))
+    P = (P + P.T) / 2
+    K = np.linalg.solve(R, B.T @ P)
+    Ac = A - B @ K  # Newton-Kleinman: Ac^T P + P Ac = -(Q + K^T R K)
+    rhs = -(Q + K.T @ R @ K)
+    P = np.linalg.solve(np.kron(np.eye(n), Ac.T) + np.kron(Ac.T, np.eye(n)), rhs.reshape(-1, order="F")).reshape(n, n, order="F")
+    K = np.linalg.solve(R, B.T @ (P + P.T) / 2).reshape(-1)
+    return K.astype(np.float32).astype(float) if not x64 else K
 
 
 def paper_lqr_gain(A=None, B=None, Q=None, R=None) -> np.ndarray:

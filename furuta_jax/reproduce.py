@@ -2,12 +2,16 @@
 
 ``furuta-jax reproduce --out DIR`` calls :func:`reproduce`. Every number in the report
 is computed here from the simulations; nothing is copied from the paper except the
-paper's own Table 1 (``furuta_jax.paper``) shown side by side.
+paper's own Table 1 (``furuta_jax.paper``) shown side by side. The runs are batched into a
+few compiled calls (:mod:`furuta_jax.reproduce_runs`), the text is formatted by
+:mod:`furuta_jax.reproduce_report`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import shutil
+import tempfile
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -17,24 +21,28 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax.controllers import DEFAULT_OMEGA
+from furuta_jax import reproduce_report as text
+from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
-from furuta_jax.linear import linearize, paper_lqr_gain, sliding_poles, sliding_surface
-from furuta_jax.markdown import table as md_table
-from furuta_jax.metrics import INDEX_NAMES, result_records
-from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates, observer_poles
+from furuta_jax.linear import sliding_surface
+from furuta_jax.metrics import result_records
+from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
+from furuta_jax.reproduce_runs import BUDGET, COUPLED_DT, TOLERANCE, Case, run_cases, solver_plan, stack_results
 from furuta_jax.rig import RigSettings
-from furuta_jax.simulation import DEFAULT_DT, SimConfig, batch_axes, simulate_batch
+from furuta_jax.simulation import SimConfig
 
-__all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "CONTROLLER_LABELS"]
+__all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "cases", "CONTROLLER_LABELS", "J2_RATIOS"]
 
 CONTROLLER_LABELS = {name: controller_label(name) for name in BUILTIN_CONTROLLERS}
 IC_NAMES = ("IC1", "IC2")
 SENSITIVITY_OMEGAS = (0.01, 0.05, 0.2)
+J2_RATIOS = (0.02, 0.05, 0.1, 0.15, 0.2, 1.0 / 3.0, 0.5, 1.0)
+"""Closures J2 / (m2 l2^2) of the J2 sensitivity table (1/3: the default uniform rod)."""
+_claims = text.claims  # the claims graded from the rows (tests grade synthetic rows)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,8 +50,12 @@ class ReproduceOptions:
     """Settings of a reproduction run.
 
     Attributes:
-        t_final: horizon (s). dt: step (s). solver: ``"rk4"`` (the reference, default) or
-            ``"lawson_rk4"`` (fast; not accurate for the ``as_printed`` compensation rows).
+        t_final: horizon (s).
+        solver, dt: one integrator (``"rk4"`` or ``"lawson_rk4"``) and step (s) for every run;
+            ``None`` (default): the fast plan of :mod:`furuta_jax.reproduce_runs` (Lawson RK4 at
+            1e-3 s where it is accurate, RK4 where it is not), within
+            :data:`~furuta_jax.reproduce_runs.TOLERANCE` of the reference.
+        reference: the RK4 reference at ``dt`` (default 5e-5 s) for every run.
         Omega: NDO-SMC boundary layer.
         assignment, compensation: NDO-SMC interpretation choices (see README).
         K: ``"printed"`` (the paper's K, default) or ``"lqr"`` (K_LQR of the paper's Q, R)
@@ -51,7 +63,9 @@ class ReproduceOptions:
         variations: apply the paper's parameter variations to the plant.
         disturbance: apply the paper's external disturbances.
         record_dt: sampling interval of the plotted trajectories (s).
-        sensitivity: also compute the interpretation-choice sensitivity table.
+        sensitivity: also compute the interpretation-choice and J2-closure sensitivity tables.
+        budget: also compute Table 1 and Figs. 3-6 at the stated budget
+            (:data:`~furuta_jax.reproduce_runs.BUDGET`).
         extra_controllers: further registered controller names (``furuta_jax.registry``)
             simulated on the same cases and added to Table 1 (built with their defaults).
         rig: the rig in the loop (:class:`furuta_jax.rig.RigSettings`: actuator, friction,
@@ -60,8 +74,9 @@ class ReproduceOptions:
     """
 
     t_final: float = 20.0
-    dt: float = DEFAULT_DT
-    solver: str = "rk4"
+    dt: float | None = None
+    solver: str | None = None
+    reference: bool = False
     Omega: float = DEFAULT_OMEGA
     assignment: str = "as_printed"
     compensation: str = "consistent"
@@ -70,103 +85,133 @@ class ReproduceOptions:
     disturbance: bool = True
     record_dt: float = 0.01
     sensitivity: bool = True
+    budget: bool = True
     extra_controllers: tuple[str, ...] = ()
     rig: RigSettings = RigSettings()
 
-    def config(self, record: bool = False) -> SimConfig:
-        """The simulation settings (``record``: save the trajectories every ``record_dt``)."""
-        save_every = max(1, int(round(self.record_dt / self.dt))) if record else None
-        self.rig.validate(dt=self.dt, t_final=self.t_final)
-        return SimConfig(t_final=self.t_final, dt=self.dt, solver=self.solver, save_every=save_every,
+    def config(self, record: bool = False, name: str = "ndo_smc") -> SimConfig:
+        """The simulation settings of ``name``'s Table 1 runs (``record``: save the trajectories every ``record_dt``)."""
+        solver, dt = solver_plan(name, self.compensation, self.solver, self.dt, self.reference)
+        if self.rig.ts is not None and not self.reference and self.dt is None:
+            dt = self.rig.ts / np.ceil(self.rig.ts / 1e-3 - 1e-9)
+        save_every = max(1, int(round(self.record_dt / dt))) if record else None
+        self.rig.validate(dt=dt, t_final=self.t_final)
+        return SimConfig(t_final=self.t_final, dt=dt, solver=solver, save_every=save_every,
                          **self.rig.sim_kwargs()).validate()
 
     def nominal(self) -> FurutaParams:
         """The nominal plant: the paper's (32), or the preset's."""
         return self.rig.plant(FurutaParams.paper())
 
-    def plant(self) -> FurutaParams:
-        """The simulated plant: the nominal one, with the paper's variations unless ``variations=False``."""
-        nominal = self.nominal()
+    def plant(self, J2_ratio: float | None = None) -> FurutaParams:
+        """The simulated plant: the nominal one (or the paper's with closure ``J2_ratio``), with
+        the paper's variations unless ``variations=False``."""
+        nominal = self.nominal() if J2_ratio is None else FurutaParams.paper(J2_ratio=J2_ratio)
         return nominal.scaled(PAPER_VARIATION) if self.variations else nominal
 
-    def sliding_surface(self) -> np.ndarray:
-        """The NDO-SMC's K (4,): ``K`` by name, or the preset's K_LQR (:mod:`furuta_jax.presets`)."""
+    def sliding_surface(self, K: str | None = None) -> np.ndarray:
+        """The NDO-SMC's K (4,): ``K`` (default: this run's) by name, or the preset's K_LQR."""
         if self.rig.preset is not None:
             return np.asarray(design_options("ndo_smc", self.rig.preset)["K"])
-        return sliding_surface(self.K)
+        return sliding_surface(K or self.K)
+
+    def ndo_smc(self, **changes):
+        """This run's NDO-SMC, with ``changes`` (K, Omega, assignment, compensation) applied."""
+        opts = dict(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
+        return make_controller("ndo_smc", self.rig.preset, **{**opts, **changes})
 
     def controllers(self) -> dict[str, Any]:
-        ndo = dict(K=self.sliding_surface(), Omega=self.Omega, assignment=self.assignment, compensation=self.compensation)
         names = BUILTIN_CONTROLLERS + tuple(n for n in self.extra_controllers if n not in BUILTIN_CONTROLLERS)
-        return {name: make_controller(name, self.rig.preset, **(ndo if name == "ndo_smc" else {})) for name in names}
+        return {name: self.ndo_smc() if name == "ndo_smc" else make_controller(name, self.rig.preset) for name in names}
+
+    def plan_text(self) -> str:
+        """The solvers of the run, for the report."""
+        if self.reference or self.solver is not None:
+            solver, dt = solver_plan("ndo_smc", None, self.solver, self.dt, self.reference)
+            return f"{solver} step {dt:g} s for every run"
+        return (f"fast plan: Lawson RK4 at 1e-3 s (NDO-SMC with the consistent or unweighted compensation, LQR), RK4 "
+                f"at {COUPLED_DT:g} s (coupled SMC) and at 5e-5 s (as_printed compensation); Table 1 indices within "
+                + ", ".join(f"{controller_label(k)} {v:g}" for k, v in TOLERANCE.items())
+                + " (relative) of the RK4 reference (`--reference`)")
 
 
 def _ics() -> np.ndarray:
     return np.stack([paper.INITIAL_CONDITIONS[k] for k in IC_NAMES])
 
 
+def cases(opts: ReproduceOptions, *, table: bool = True) -> list[Case]:
+    """Every run of the report (``table=False``: Table 1 alone is left out too only if nothing
+    else asks for it; see :func:`table1` and :func:`sensitivity`)."""
+    plant, dist = opts.plant(), float(opts.disturbance)
+    controllers = opts.controllers()
+    out = []
+    for name, controller in controllers.items():
+        for ic, z0 in zip(IC_NAMES, _ics()):
+            if table:
+                out.append(Case(("table", name, ic), name, controller, z0, plant, dist))
+                out.append(Case(("nodist", name, ic), name, controller, z0, plant, 0.0))
+                if opts.rig.preset is None:  # both sliding surfaces, for the offset section
+                    if name == "ndo_smc":
+                        for K in ("printed", "lqr"):
+                            out.append(Case(("surface", K, ic), name, opts.ndo_smc(K=sliding_surface(K)), z0, plant, dist))
+            if opts.budget and name in BUILTIN_CONTROLLERS:
+                out.append(Case(("budget", name, ic), name, controller, z0, plant, dist, budget=True))
+    if opts.sensitivity:
+        out += _sensitivity_cases(opts)
+    return out
+
+
+def _sensitivity_cases(opts: ReproduceOptions) -> list[Case]:
+    plant, dist = opts.plant(), float(opts.disturbance)
+    out = []
+    for a in ASSIGNMENTS:
+        for c in COMPENSATIONS:
+            for omega in SENSITIVITY_OMEGAS:
+                ctrl = opts.ndo_smc(assignment=a, compensation=c, Omega=omega)
+                out += [Case(("sens", a, c, omega, ic), "ndo_smc", ctrl, z0, plant, dist) for ic, z0 in zip(IC_NAMES, _ics())]
+    if opts.rig.preset is None:
+        for ratio in J2_RATIOS:
+            out += [Case(("j2", ratio, ic), "ndo_smc", opts.ndo_smc(), z0, opts.plant(ratio), dist)
+                    for ic, z0 in zip(IC_NAMES, _ics())]
+    return out
+
+
+def _rows(results, kind: str, names, with_paper: bool = True) -> list[dict[str, Any]]:
+    rows = []
+    for name in names:
+        for ic in IC_NAMES:
+            if (kind, name, ic) in results:
+                rec = result_records(results[(kind, name, ic)])[0]
+                rows.append({"controller": name, "ic": ic, **rec, "paper": paper.TABLE1.get((name, ic)) if with_paper else None})
+    return rows
+
+
+def _by_controller(results, kind: str, names) -> dict[str, Any]:
+    return {n: stack_results(results, [(kind, n, ic) for ic in IC_NAMES]) for n in names if (kind, n, IC_NAMES[0]) in results}
+
+
 def table1(opts: ReproduceOptions):
     """Simulate every controller on IC-(1), IC-(2); returns (rows, results by controller)."""
-    plant, config = opts.plant(), opts.config(record=True)
-    rows, results = [], {}
-    for name, controller in opts.controllers().items():
-        result = simulate_batch(controller, plant, _ics(), config, disturbance=np.full(2, float(opts.disturbance)))
-        results[name] = result
-        for ic, rec in zip(IC_NAMES, result_records(result)):
-            published = paper.TABLE1.get((name, ic))
-            rows.append({"controller": name, "ic": ic, **rec, "paper": published})
-    return rows, results
+    picked = [c for c in cases(dataclasses.replace(opts, sensitivity=False, budget=False)) if c.key[0] == "table"]
+    results = run_cases(picked, opts)
+    names = list(opts.controllers())
+    return _rows(results, "table", names), _by_controller(results, "table", names)
+
+
+def _sensitivity_rows(results) -> list[dict[str, Any]]:
+    return [{"assignment": k[1], "compensation": k[2], "Omega": float(k[3]), "ic": k[4], **result_records(r)[0]}
+            for k, r in results.items() if k[0] == "sens"]
+
+
+def _j2_rows(results) -> list[dict[str, Any]]:
+    return [{"J2_ratio": k[1], "J2": FurutaParams.paper(J2_ratio=k[1]).J2, "ic": k[2], **result_records(r)[0]}
+            for k, r in results.items() if k[0] == "j2"]
 
 
 def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
     """NDO-SMC Table 1 for every assignment x compensation x Omega in SENSITIVITY_OMEGAS."""
-    plant, config = opts.plant(), opts.config()
-    omegas = np.repeat(np.asarray(SENSITIVITY_OMEGAS), len(IC_NAMES))
-    z0 = np.tile(_ics(), (len(SENSITIVITY_OMEGAS), 1))
-    out = []
-    for assignment in ASSIGNMENTS:
-        for compensation in ("consistent", "as_printed"):
-            base = make_controller("ndo_smc", opts.rig.preset, K=opts.sliding_surface(), assignment=assignment,
-                                   compensation=compensation)
-            controller = dataclasses.replace(base, Omega=jnp.asarray(omegas))
-            result = simulate_batch(controller, plant, z0, config, disturbance=np.full(len(z0), float(opts.disturbance)),
-                                    controller_axes=batch_axes(controller, Omega=0))
-            for omega, ic, rec in zip(omegas, np.tile(IC_NAMES, len(SENSITIVITY_OMEGAS)), result_records(result)):
-                out.append({"assignment": assignment, "compensation": compensation, "Omega": float(omega), "ic": str(ic), **rec})
-    return out
-
-
-def _fmt(x: float | None) -> str:
-    if x is None:
-        return "-"
-    return f"{x:.4g}"
-
-
-def _table_markdown(rows) -> str:
-    head = ["controller", "IC", "status"] + [f"{a} {n}" for a in ("phi1", "phi2") for n in INDEX_NAMES]
-    lines = []
-    for r in rows:
-        label = controller_label(r["controller"])
-        vals = [r[a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
-        lines.append([f"{label} (ours)", r["ic"], r["status"], *(_fmt(v) for v in vals)])
-        if r["paper"]:
-            pub = [r["paper"][a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
-            lines.append([f"{label} (paper)", r["ic"], "", *(_fmt(v) for v in pub)])
-            lines.append(["ratio ours/paper", r["ic"], "", *(_fmt(v / p) for v, p in zip(vals, pub))])
-    return md_table(head, lines) + "\n"
-
-
-def _csv_rows(rows):
-    header = ["controller", "ic", "status", "t_event_s", "max_abs_u_Nm"]
-    header += [f"{a}_{n}{suffix}" for suffix in ("", "_paper", "_ratio") for a in ("phi1", "phi2") for n in INDEX_NAMES]
-    body = []
-    for r in rows:
-        vals = [r[a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES]
-        pub = [r["paper"][a][n] for a in ("phi1", "phi2") for n in INDEX_NAMES] if r["paper"] else [None] * len(vals)
-        ratio = [v / p if p else None for v, p in zip(vals, pub)]
-        body.append([r["controller"], r["ic"], r["status"], r["t_event"], r["max_abs_u"], *vals,
-                     *["" if p is None else p for p in pub], *["" if q is None else q for q in ratio]])
-    return header, body
+    picked = [c for c in _sensitivity_cases(opts) if c.key[0] == "sens"]
+    return _sensitivity_rows(run_cases(picked, opts))
 
 
 def _to_numpy(tree):
@@ -270,120 +315,90 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
     return written
 
 
-def _final_state(result, i: int) -> str:
-    z = np.asarray(result.final_z)[i]
-    return f"final |phi2| = {abs(z[2]):.3g} rad, max |rate| = {max(abs(z[1]), abs(z[3])):.3g} rad/s"
 
 
-ARM_REGULATED = 0.1
-"""Late max |phi1| (rad) below which the arm counts as regulated in the claims."""
+def _error_coordinates(result):
+    """A sampled NDO-SMC result with its observer state in the continuous runs' error
+    coordinates [e2, d1hat, e4, d2hat] (the figures read those)."""
+    tr = result.trajectory
+    xc = np.asarray(tr.xc) - np.stack([np.asarray(tr.z)[..., 1], 0 * tr.z[..., 0], np.asarray(tr.z)[..., 3], 0 * tr.z[..., 0]], -1)
+    return result._replace(trajectory=tr._replace(xc=xc))
 
 
-def _late_max_phi1(result) -> np.ndarray | None:
-    """max |phi1| (rad) over the second half of each recorded trajectory (None without a trajectory)."""
-    if result.trajectory is None:
-        return None
-    t, z = np.asarray(result.trajectory.t), np.asarray(result.trajectory.z)
-    late = t >= t[..., -1:] / 2
-    return np.max(np.where(late, np.abs(z[..., 0]), 0.0), axis=-1)
+def _budget_figures(out: Path, opts: ReproduceOptions, results, rows, suffix: str = "_budget") -> list[str]:
+    """Figs. 3-6 of the budget runs, as ``fig3_ic1{suffix}.png`` and so on."""
+    results = {**results, "ndo_smc": _error_coordinates(results["ndo_smc"])}
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        names = _figures(Path(tmp), opts, results, rows)
+        moved = []
+        for name in names:
+            target = f"{Path(name).stem}{suffix}{Path(name).suffix}"
+            shutil.move(str(Path(tmp) / name), str(out / target))
+            moved.append(target)
+    return moved
 
 
-def _claims(rows, results) -> list[tuple[str, bool, str]]:
-    by = {(r["controller"], r["ic"]): r for r in rows}
-    n1, n2 = by[("ndo_smc", "IC1")], by[("ndo_smc", "IC2")]
-    c1, c2 = by[("coupled_smc", "IC1")], by[("coupled_smc", "IC2")]
-    claims = []
-    ok = n1["status"] == "stabilized" and n2["status"] == "stabilized"
-    claims.append(("NDO-SMC stabilizes IC-(1) and IC-(2) under the parameter variations and disturbances", ok,
-                   f"IC-(1): {n1['status']} ({_final_state(results['ndo_smc'], 0)}); "
-                   f"IC-(2): {n2['status']} ({_final_state(results['ndo_smc'], 1)})"))
-    ev = f" at t = {c2['t_event']:.4g} s" if c2["t_event"] is not None else ""
-    claims.append(("Coupled SMC fails on IC-(2)", c2["status"] != "stabilized", f"coupled SMC on IC-(2): {c2['status']}{ev}"))
-    ratios = {n: c1["phi1"][n] / n1["phi1"][n] for n in INDEX_NAMES}
-    printed = {n: paper.TABLE1[("coupled_smc", "IC1")]["phi1"][n] / paper.TABLE1[("ndo_smc", "IC1")]["phi1"][n]
-               for n in INDEX_NAMES}
-    claims.append(("NDO-SMC's phi1 indices are as much smaller than coupled SMC's on IC-(1) as the paper reports "
-                   "(coupled/NDO ratio at least the paper's for every index)",
-                   all(ratios[n] >= printed[n] for n in INDEX_NAMES),
-                   "coupled/NDO ratio: " + ", ".join(f"{n} {r:.3g}x" for n, r in ratios.items())
-                   + " (paper: " + ", ".join(f"{n} {r:.3g}x" for n, r in printed.items()) + ")"))
-    late = _late_max_phi1(results["ndo_smc"])
-    if late is not None:
-        claims.append((f"NDO-SMC regulates the arm under the disturbance (max |phi1| over the second half of the run "
-                       f"<= {ARM_REGULATED:g} rad on both ICs)", bool(np.all(late <= ARM_REGULATED)),
-                       f"max |phi1| over the second half: IC-(1) {late[0]:.3g} rad, IC-(2) {late[1]:.3g} rad"))
-    return claims
-
-
-def _design_section(opts: ReproduceOptions) -> str:
-    nominal = FurutaParams.paper()
-    A, B = (np.asarray(m) for m in linearize(nominal))
-    K_lqr = paper_lqr_gain()
-    lines = ["## Model and design", "",
-             f"Nominal parameters (from (32), uniform-rod closure J2 = m2 l2^2/3): " + ", ".join(f"{k} = {v:.6g}" for k, v in nominal.as_dict().items()),
-             f"(SI units). Their linearization reproduces (32): max relative difference "
-             f"{max(np.max(np.abs(A - paper.A)) / np.max(np.abs(paper.A)), np.max(np.abs(B - paper.B)) / np.max(np.abs(paper.B))):.2e}.", ""]
-    body = []
-    for name, K in (("printed K", paper.K), ("K_LQR of printed Q, R", K_lqr)):
-        poles = ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in np.asarray(sliding_poles(paper.A, paper.B, K)))
-        body.append([name, *(f"{k:.4g}" for k in K), poles])
-    lines += [md_table(["sliding surface", "K1", "K2", "K3", "K4", "sliding-mode poles (rad/s)"], body)]
-    lines += ["", f"This run uses the {'printed K' if opts.K == 'printed' else 'K_LQR'} for the NDO-SMC and K_LQR for the LQR baseline.", ""]
-    body = []
-    for assignment in ASSIGNMENTS:
-        poles = observer_poles(paper.P_GAINS, assignment)
-        fmt = lambda ps: ", ".join(f"{p.real:.4g}{p.imag:+.3g}j" if abs(p.imag) > 1e-9 else f"{p.real:.4g}" for p in ps)  # noqa: E731
-        mark = " (this run)" if assignment == opts.assignment else ""
-        slowest = 1.0 / float(np.min(np.abs(poles.real)))
-        body.append([f"{assignment}{mark}", fmt(poles[:2]), fmt(poles[2:]), f"{slowest:.3g}"])
-    lines += [md_table(["observer gain assignment", "arm channel poles (rad/s)", "pendulum channel poles (rad/s)", "slowest time constant (s)"], body)]
-    lines += ["", "With the as-printed assignment the disturbance estimates converge over tens of seconds, so in "
-              "fig5_estimates.png d1hat and d2hat stay far from the lumped disturbances while the velocity estimates "
-              "track (their fast poles); the swapped assignment estimates them to within 5 % in under a second (tested)."]
-    return "\n".join(lines) + "\n"
-
-
-def _sensitivity_markdown(sens) -> str:
-    head = ["assignment", "compensation", "Omega", "IC", "status", "phi1 IAE", "phi1 ITSE", "phi2 IAE", "phi2 ITSE", "max abs u (N m)"]
-    body = [[s["assignment"], s["compensation"], f"{s['Omega']:g}", s["ic"], s["status"], _fmt(s["phi1"]["IAE"]),
-             _fmt(s["phi1"]["ITSE"]), _fmt(s["phi2"]["IAE"]), _fmt(s["phi2"]["ITSE"]), _fmt(s["max_abs_u"])] for s in sens]
-    return "\n".join(["## Sensitivity to the interpretation choices (NDO-SMC)", "", md_table(head, body)]) + "\n"
-
-
-def _rig_text(opts: ReproduceOptions) -> str:
-    """The rig settings for the report ('' when all are off, as in the paper)."""
-    return opts.rig.describe()
+def _write_table(out: Path, stem: str, config: dict, rows) -> None:
+    keys = ("controller", "ic", "status", "t_event", "phi1", "phi2", "max_abs_u", "paper")
+    write_json(out / f"{stem}.json", {"config": config, "rows": [{k: r[k] for k in keys} for r in rows]})
+    write_csv(out / f"{stem}.csv", *text.csv_rows(rows))
+    write_text(out / f"{stem}.md", text.table_markdown(rows))
 
 
 def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Write table1.{json,csv,md}, fig3-6 PNGs and report.md into ``out_dir``; returns the table."""
+    """Write table1.{json,csv,md}, table1_budget.*, fig3-6 PNGs (and *_budget) and report.md
+    into ``out_dir``; returns the table."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    log(f"simulating Table 1 ({opts.t_final:g} s horizon, dt = {opts.dt:g} s) ...")
-    rows, results = table1(opts)
+    log(f"simulating Table 1, the sensitivity and budget runs ({opts.t_final:g} s horizon, {opts.plan_text().split(';')[0]}) ...")
+    results = run_cases(cases(opts), opts, log=log)
+    names = list(opts.controllers())
+    rows, by_name = _rows(results, "table", names), _by_controller(results, "table", names)
     config = {**{k: v for k, v in dataclasses.asdict(opts).items() if k != "rig"}, **opts.rig.to_json(),
-              "plant": opts.plant().as_dict(), "nominal": opts.nominal().as_dict(), "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
+              "plant": opts.plant().as_dict(), "nominal": opts.nominal().as_dict(),
+              "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
     table = {"config": config, "rows": [{k: r[k] for k in ("controller", "ic", "status", "t_event", "phi1", "phi2", "max_abs_u", "paper")} for r in rows]}
-    write_json(out / "table1.json", table)
-    write_csv(out / "table1.csv", *_csv_rows(rows))
-    write_text(out / "table1.md", _table_markdown(rows))
+    _write_table(out, "table1", config, rows)
     log("drawing figures ...")
-    _figures(out, opts, results, rows)
-    sens = []
-    if opts.sensitivity:
-        log("sensitivity table (4 interpretation combinations x 3 Omega x 2 ICs) ...")
-        sens = sensitivity(opts)
-    claims = _claims(rows, results)
+    _figures(out, opts, by_name, rows)
+    budget_rows = _rows(results, "budget", names, with_paper=False)
+    if budget_rows:
+        _write_table(out, "table1_budget", {**config, "budget": BUDGET.to_json()}, budget_rows)
+        _budget_figures(out, opts, _by_controller(results, "budget", BUILTIN_CONTROLLERS), budget_rows)
+    nodist = _rows(results, "nodist", names, with_paper=False)
     report = ["# Reproduction report", "",
-              f"Horizon {opts.t_final:g} s, {opts.solver} step {opts.dt:g} s, Omega = {opts.Omega:g}, observer gains "
+              f"Horizon {opts.t_final:g} s, {opts.plan_text()}, Omega = {opts.Omega:g}, observer gains "
               f"{opts.assignment}, compensation {opts.compensation}, plant {'with the paper variations' if opts.variations else 'nominal'}, "
-              f"disturbances {'on' if opts.disturbance else 'off'}{_rig_text(opts)}.", "", "## Claims", "",
-              md_table(["claim", "holds", "evidence"], [[c, "yes" if ok else "NO", ev] for c, ok, ev in claims])]
-    report += ["", "## Table 1", "", _table_markdown(rows), _design_section(opts)]
+              f"disturbances {'on' if opts.disturbance else 'off'}{opts.rig.describe()}.", "", "## Claims", "",
+              text.md_table(["claim", "holds", "evidence"], [[c, "yes" if ok else "NO", ev] for c, ok, ev in _claims(rows, by_name)])]
+    report += ["", "## Table 1", "", text.table_markdown(rows)]
+    if nodist:
+        report += ["## Table 1 without the external disturbances", "",
+                   "The same runs with d_c1 = d_c2 = 0 (the parameter variations stay):", "",
+                   text.comparison_markdown(rows, nodist, "no disturbance")]
+    if ("surface", "printed", "IC1") in results:
+        surfaces = {"printed K": sliding_surface("printed"), "K_LQR": sliding_surface("lqr")}
+        late = {label: text.late_max_phi1(stack_results(results, [("surface", k, ic) for ic in IC_NAMES]))
+                for label, k in (("printed K", "printed"), ("K_LQR", "lqr"))}
+        ndo_ic1 = next(r for r in rows if r["controller"] == "ndo_smc" and r["ic"] == "IC1")
+        report.append(text.offset_section(opts.plant(), opts.config().disturbance, opts.t_final, surfaces, ndo_ic1, late))
+    if budget_rows:
+        report += ["## Table 1 at a stated budget", "",
+                   f"Torque limit u_max = {BUDGET.u_max:g} N m, sampled-data control at Ts = {BUDGET.ts * 1e3:g} ms "
+                   f"(zero-order hold), encoders of {BUDGET.encoder_counts} counts per revolution, Gaussian angle noise "
+                   f"of std {BUDGET.noise_std:.3g} rad (one count, seed {BUDGET.noise_seed}), velocities from the filtered "
+                   "difference of the readings; everything else as above. Files: table1_budget.{json,csv,md}, "
+                   "fig3_ic1_budget.png ... fig6_phase_budget.png. Max abs u is the applied torque.", "",
+                   text.comparison_markdown(rows, budget_rows, "budget")]
+    report.append(text.design_section(opts.K, opts.assignment))
+    sens = _sensitivity_rows(results)
     if sens:
-        report.append(_sensitivity_markdown(sens))
+        report.append(text.sensitivity_markdown(sens))
+    j2 = _j2_rows(results)
+    if j2:
+        report.append(text.j2_markdown(j2))
     report.append(f"Wall time {time.perf_counter() - start:.1f} s.\n")
     write_text(out / "report.md", "\n".join(report))
-    log(f"wrote {out}/ (table1.json/csv/md, fig3-6, report.md) in {time.perf_counter() - start:.1f} s")
+    log(f"wrote {out}/ (table1*, fig3-6*, report.md) in {time.perf_counter() - start:.1f} s")
     return table

@@ -13,15 +13,15 @@ from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
 
-    dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
-    sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
-    opts = ReproduceOptions(t_final=args.t_final, dt=dt, solver=args.solver, Omega=args.omega, assignment=args.assignment,
-                            compensation=args.compensation, K=args.K, variations=not args.nominal,
-                            disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity,
-                            rig=rig)
-    config = opts.config()  # validate dt / horizon before any work
-    _precheck(opts.controllers().values(), config, opts.plant())
+    opts = ReproduceOptions(t_final=args.t_final, dt=args.dt, solver=args.solver, reference=args.reference,
+                            Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
+                            variations=not args.nominal, disturbance=not args.no_disturbance,
+                            sensitivity=not args.no_sensitivity, budget=not args.no_budget, rig=rig)
+    for name, controller in opts.controllers().items():  # validate dt / horizon / rig before any work
+        config = opts.config(name=name)
+        sim_config(t_final=args.t_final, dt=config.dt, solver=config.solver.name, rig=rig)
+        _precheck([controller], config, opts.plant())
     check_out(args.out, kind="dir")
     reproduce(args.out, opts, log=_log(args))
 

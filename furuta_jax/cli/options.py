@@ -126,8 +126,10 @@ def _dt_help(solver_default: str | None) -> str:
 
 
 def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver: bool = True, dtype: bool = False,
-                seed: str | None = None, tune: bool = False, solver_default: str = _FAST_SOLVER) -> None:
-    """The options shared by the commands (``tune``: defaults ``None``, resolved by ``TuneConfig``)."""
+                seed: str | None = None, tune: bool = False, solver_default: str = _FAST_SOLVER,
+                solver_help: str | None = None, dt_help: str | None = None) -> None:
+    """The options shared by the commands (``tune``: defaults ``None``, resolved by ``TuneConfig``;
+    ``solver_help``/``dt_help``: a command's own texts, and then ``--solver`` defaults to ``None``)."""
     from furuta_jax.simulation import SOLVERS
 
     none = tune  # tune must know which flags were given (they override --config and --resume)
@@ -138,11 +140,11 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
                         "flags given on the command line override it (default: none)")
     p.add_argument("--t-final", type=_number("--t-final"), default=None if none else t_final, metavar="S",
                    help=f"horizon in seconds (default: {t_final:g})")
-    p.add_argument("--dt", type=_number("--dt"), default=None, metavar="S", help=_dt_help(solver_default if solver else None))
+    p.add_argument("--dt", type=_number("--dt"), default=None, metavar="S", help=dt_help or _dt_help(solver_default if solver else None))
     if solver:
-        p.add_argument("--solver", choices=SOLVERS, default=None if none else solver_default,
-                       help=f"integrator: lawson_rk4 (observer's stiff part exact, dt ~1e-3 s) or rk4 (the reference, "
-                            f"dt <= 5e-5 s) (default: {solver_default})")
+        p.add_argument("--solver", choices=SOLVERS, default=None if none or solver_help else solver_default,
+                       help=solver_help or f"integrator: lawson_rk4 (observer's stiff part exact, dt ~1e-3 s) or rk4 (the "
+                                           f"reference, dt <= 5e-5 s) (default: {solver_default})")
     if dtype:
         p.add_argument("--dtype", choices=("float64", "float32"), default="float64", help="floating-point precision (default: float64)")
     if seed:

@@ -18,10 +18,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Table 1 and Figs. 3-6 with a claims report",
-                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (the RK4 reference by default) and "
-                                     "write table1.{json,csv,md}, fig3_ic1.png, fig4_ic2.png, fig5_estimates.png, "
-                                     "fig6_phase.png and report.md.")
-    _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4")
+                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (batched; the fast plan by default, "
+                                     "--reference for RK4 at 5e-05 s everywhere) and write table1.{json,csv,md}, fig3_ic1.png, "
+                                     "fig4_ic2.png, fig5_estimates.png, fig6_phase.png, the same at the stated budget "
+                                     "(table1_budget.*, fig*_budget.png) and report.md.")
+    _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4",
+                solver_help="one integrator for every run: lawson_rk4 (dt ~1e-3 s) or rk4 (dt <= 5e-5 s) (default: the "
+                            "fast plan, Lawson RK4 where it is accurate and RK4 where it is not; see --reference)",
+                dt_help="time step in seconds for every run (default: the fast plan's; 5e-05 with --reference or --solver rk4)")
+    rep.add_argument("--reference", action="store_true",
+                     help="the RK4 reference at --dt (default 5e-05 s) for every run (slow; default: the fast plan, "
+                          "within a documented tolerance of it)")
     rep.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
                      help=f"NDO-SMC boundary layer Omega of sat(), dimensionless (default: {DEFAULT_OMEGA:g})")
     rep.add_argument("--assignment", choices=ASSIGNMENTS, default="as_printed", help="observer gain assignment (default: as_printed)")
@@ -29,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--K", choices=("printed", "lqr"), default="printed", help="NDO-SMC sliding surface: the printed K or K_LQR of the printed Q, R (default: printed)")
     rep.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     rep.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
-    rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice sensitivity table (faster; default: computed)")
+    rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice and J2-closure sensitivity tables (default: computed)")
+    rep.add_argument("--no-budget", action="store_true", help="skip Table 1 and Figs. 3-6 at the stated budget (2 N m, 1 ms, 4096 counts, noise; default: computed)")
 
     ev = sub.add_parser("evaluate", help="evaluate a gain set on user-given cases (batched)",
                         description="Evaluate a controller configuration (GAINS.json) on cases (CASES.json) in one vmapped run "

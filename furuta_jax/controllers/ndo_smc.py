@@ -105,17 +105,21 @@ class NdoSmc(Controller):
     def init(self, z0):
         return observer_init(z0)
 
+    def compensation_term(self, xc):
+        """The disturbance compensation of u_eq (rad/s^2 weighted like sigma'), from the
+        observer state xc = [e2, d1hat, e4, d2hat] by ``compensation``."""
+        if self.compensation == "consistent":
+            return self.K[1] * xc[1] + self.K[3] * xc[3]
+        if self.compensation == "unweighted":
+            return xc[1] + xc[3]  # (19): d1hat + d2hat, not weighted by K2, K4
+        # The printed (15): the time derivatives dhat' = k_d e of the estimates.
+        kd, _ = channel_gains(self.p, self.assignment)
+        return kd[0] * xc[0] + kd[1] * xc[2]
+
     def control(self, xc, z, t):
         KB = dot(self.K, self.B)
         sigma = dot(self.K, z)
-        if self.compensation == "consistent":
-            comp = self.K[1] * xc[1] + self.K[3] * xc[3]
-        elif self.compensation == "unweighted":
-            comp = xc[1] + xc[3]  # (19): d1hat + d2hat, not weighted by K2, K4
-        else:
-            # The printed (15): the time derivatives dhat' = k_d e of the estimates.
-            kd, _ = channel_gains(self.p, self.assignment)
-            comp = kd[0] * xc[0] + kd[1] * xc[2]
+        comp = self.compensation_term(xc)
         switching = -self.c1 * safe_power(sigma, self.gamma) * sat(sigma / self.Omega) - self.c2 * sigma
         return (-dot(self.K, matvec(self.A, z)) + comp + switching) / KB
 

@@ -1,0 +1,165 @@
+"""The simulations behind ``furuta-jax reproduce``, batched into a few compiled calls.
+
+Every run of the report (Table 1 with and without the disturbances, the interpretation
+sensitivity, the J2-closure sensitivity, both sliding surfaces, Table 1 at the stated
+budget) is a :class:`Case`. Cases that share a controller type, its static modes and a
+solver are stacked along one batch axis (controller gains, plant and initial state per
+case) and simulated by one :func:`~furuta_jax.simulation.simulate_batch` call; the calls
+run side by side, one per CPU device. Solvers (the fast plan, ``ReproduceOptions.reference``
+off): Lawson RK4 at 1e-3 s for the NDO-SMC with the consistent or unweighted compensation
+and for the LQR; the RK4 reference at 5e-5 s for ``compensation="as_printed"`` (Lawson is
+6-32 % off there); RK4 at :data:`COUPLED_DT` for the coupled SMC (its sgn() chatter makes
+the error of a step about proportional to it); sampled runs integrate the plant by RK4 at
+the sample period or less.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import math
+from typing import Any, Callable, Hashable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._pytree import pytree_dataclass
+from furuta_jax.controllers import NdoSmc
+from furuta_jax.params import FurutaParams
+from furuta_jax.rig import RigSettings
+from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch
+
+__all__ = ["Case", "run_cases", "solver_plan", "BUDGET", "BUDGET_NOISE_STD", "COUPLED_DT", "TOLERANCE"]
+
+COUPLED_DT = 1e-4
+"""RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
+the reference at 5e-5 s (1.5e-2 at 1e-3 s, 3.1e-3 at 2.5e-4 s; measured on IC-(1), 20 s)."""
+BUDGET_NOISE_STD = 2.0 * math.pi / 4096
+"""Noise std of the budget runs (rad): one count of a 4096-count encoder, 1.53e-3 rad."""
+BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_NOISE_STD, noise_seed=0)
+"""The stated budget of the report: 2 N m, 1 ms sampling, 4096 counts per revolution, noise on."""
+TOLERANCE = {"ndo_smc": 1e-3, "coupled_smc": 2e-3, "lqr": 1e-4}
+"""Largest relative difference of a Table 1 index (IAE, ITAE, ISE, ITSE of phi1 and phi2) of the
+fast plan from the RK4 reference, per controller (tests/test_reproduce_fast.py checks it)."""
+_SWAP = np.array([1, 0, 3, 2])  # p of the swapped assignment read as the printed one
+
+
+@pytree_dataclass
+class _Blend(NdoSmc):
+    """NDO-SMC with the consistent (w = 0) or unweighted (w = 1) compensation as a leaf, so
+    both forms share one compiled run (``assignment`` "as_printed"; swapped gains go in ``p``)."""
+
+    w: Any = 0.0
+
+    def compensation_term(self, xc):
+        consistent = self.K[1] * xc[1] + self.K[3] * xc[3]
+        return consistent + self.w * (xc[1] + xc[3] - consistent)
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One run of the report.
+
+    Attributes:
+        key: the case's name in the results (hashable). name: registered controller name.
+        controller: the controller. z0: (4,) initial state (rad, rad/s).
+        plant: the simulated plant. disturbance: multiplier of the configured disturbance (0 or 1).
+        budget: simulate with :data:`BUDGET` (on top of the run's rig) instead of the run's rig.
+    """
+
+    key: Hashable
+    name: str
+    controller: Any
+    z0: np.ndarray
+    plant: FurutaParams
+    disturbance: float = 1.0
+    budget: bool = False
+
+
+def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
+    """(solver name, dt in s) of a controller's runs: the reference, an explicit choice, or the fast plan."""
+    if reference:
+        return "rk4", dt or DEFAULT_DT
+    if solver is not None:
+        return solver, dt or (FAST_DT if solver == "lawson_rk4" else DEFAULT_DT)
+    if name == "coupled_smc":
+        return "rk4", COUPLED_DT
+    if name == "ndo_smc" and compensation == "as_printed":
+        return "rk4", DEFAULT_DT
+    return "lawson_rk4", FAST_DT
+
+
+def _canonical(case: Case):
+    """The controller in its batchable form (NDO-SMC: assignment in p, compensation in w)."""
+    c = case.controller
+    if not isinstance(c, NdoSmc):
+        return c
+    p = np.asarray(c.p)[_SWAP] if c.assignment == "swapped" else np.asarray(c.p)
+    fields = {f: getattr(c, f) for f in ("K", "A", "B", "c1", "c2", "gamma", "Omega")}
+    if c.compensation == "as_printed":
+        return NdoSmc(p=p, assignment="as_printed", compensation="as_printed", **fields)
+    return _Blend(p=p, w=float(c.compensation == "unweighted"), **fields)
+
+
+def _group_key(case: Case, controller) -> tuple:
+    return (case.budget, case.name if case.name in ("ndo_smc", "coupled_smc", "lqr") else f"user:{case.name}",
+            jax.tree_util.tree_structure(controller))
+
+
+def _stack(trees):
+    return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(v, float) for v in leaves]), *trees)
+
+
+def _config(opts, case: Case, record_dt: float) -> SimConfig:
+    rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
+                                                                            "noise_seed")}) if case.budget else opts.rig
+    compensation = getattr(case.controller, "compensation", None)
+    solver, dt = solver_plan(case.name, compensation, opts.solver, opts.dt, opts.reference)
+    if rig.ts is not None and not opts.reference and opts.dt is None:
+        dt = rig.ts / math.ceil(rig.ts / FAST_DT - 1e-9)  # sampled: only the plant is integrated, at <= 1 ms
+    rig.validate(dt=dt, t_final=opts.t_final)
+    save_every = max(1, int(round(record_dt / dt)))
+    return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, save_every=save_every, **rig.sim_kwargs()).validate()
+
+
+def _to_numpy(result):
+    return jax.tree_util.tree_map(np.asarray, result)
+
+
+def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None) -> dict[Hashable, Any]:
+    """Simulate every case (trajectories recorded every ``opts.record_dt``); returns
+    {key: SimResult of that case, NumPy leaves, no batch axis}."""
+    groups: dict[tuple, list[tuple[Case, Any]]] = {}
+    for case in cases:
+        controller = _canonical(case)
+        groups.setdefault(_group_key(case, controller), []).append((case, controller))
+    devices = jax.devices()
+
+    def run(i, members):
+        cases_, controllers = zip(*members)
+        config = _config(opts, cases_[0], opts.record_dt)
+        stacked = _stack(controllers)
+        plants = _stack([c.plant for c in cases_])
+        z0 = np.stack([np.asarray(c.z0, float) for c in cases_])
+        axes = jax.tree_util.tree_map(lambda _: 0, stacked)
+        with jax.default_device(devices[i % len(devices)]):
+            result = simulate_batch(stacked, plants, z0, config, disturbance=np.array([c.disturbance for c in cases_]),
+                                    controller_axes=axes)
+            result = _to_numpy(result)
+        return {c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)}
+
+    # The largest groups first: their compilation and run overlap the others'.
+    order = sorted(groups.values(), key=len, reverse=True)
+    if log:
+        log(f"{len(cases)} runs in {len(order)} batched calls on {len(devices)} device(s) ...")
+    out: dict[Hashable, Any] = {}
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices)))) as pool:
+        for part in pool.map(lambda im: run(*im), enumerate(order)):
+            out.update(part)
+    return {case.key: out[case.key] for case in cases}  # in the order of ``cases``
+
+
+def stack_results(results: dict, keys) -> Any:
+    """One SimResult with a leading axis over ``keys`` (e.g. IC-(1), IC-(2) of a controller)."""
+    return jax.tree_util.tree_map(lambda *a: np.stack(a), *(results[k] for k in keys))

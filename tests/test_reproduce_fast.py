@@ -1,0 +1,85 @@
+"""reproduce: the fast plan against the RK4 reference, the budget runs, the static arm offset."""
+
+import dataclasses
+
+import jax
+import numpy as np
+import pytest
+from scipy import integrate, optimize
+
+import furuta_jax as fj
+from furuta_jax import paper, reproduce_report
+from furuta_jax.linear import static_offset
+from furuta_jax.reproduce import IC_NAMES, ReproduceOptions, _budget_figures, _rows, cases
+from furuta_jax.reproduce_runs import BUDGET, TOLERANCE, run_cases, stack_results
+
+SHORT = ReproduceOptions(t_final=0.5, sensitivity=False, budget=False)
+
+
+@pytest.fixture(scope="module")
+def fast_and_reference():
+    picked = [c for c in cases(SHORT) if c.key[0] == "table" and c.name in ("ndo_smc", "coupled_smc")]
+    return run_cases(picked, SHORT), run_cases(picked, dataclasses.replace(SHORT, reference=True))
+
+
+def test_fast_plan_agrees_with_the_reference_within_the_documented_tolerance(fast_and_reference):
+    fast, ref = fast_and_reference
+    names = ("ndo_smc", "coupled_smc")
+    for f, r in zip(_rows(fast, "table", names), _rows(ref, "table", names)):
+        assert f["status"] == r["status"]
+        worst = max(abs(f[a][n] / r[a][n] - 1) for a in ("phi1", "phi2") for n in r[a])
+        assert worst <= TOLERANCE[f["controller"]], (f["controller"], f["ic"], worst)
+    # the plans differ: the fast one is not the reference run again
+    assert fast[("table", "ndo_smc", "IC1")].metrics.tolist() != ref[("table", "ndo_smc", "IC1")].metrics.tolist()
+
+
+def test_budget_runs_clip_the_applied_torque_and_figures_get_a_suffix(fast_and_reference, tmp_path):
+    opts = dataclasses.replace(SHORT, t_final=0.3, budget=True)
+    picked = [c for c in cases(opts) if c.key[0] == "budget" and c.name == "lqr"]
+    results = run_cases(picked, opts)
+    rows = _rows(results, "budget", ["lqr"], with_paper=False)
+    assert [r["ic"] for r in rows] == list(IC_NAMES)
+    # IC-(2) asks 16 N m of the LQR at t = 0: the applied torque stays at the budget's limit
+    assert rows[1]["max_abs_u"] == pytest.approx(BUDGET.u_max)
+    u = np.asarray(results[("budget", "lqr", "IC2")].trajectory.u)
+    assert np.max(np.abs(u)) <= BUDGET.u_max + 1e-12
+    fast, _ = fast_and_reference
+    names = ("ndo_smc", "coupled_smc")
+    by_name = {n: stack_results(fast, [("table", n, ic) for ic in IC_NAMES]) for n in names}
+    written = _budget_figures(tmp_path, SHORT, by_name, _rows(fast, "table", names))
+    assert sorted(written) == ["fig3_ic1_budget.png", "fig4_ic2_budget.png", "fig5_estimates_budget.png",
+                               "fig6_phase_budget.png"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(written)
+
+
+def test_static_offset_is_the_equilibrium_of_the_nonlinear_plant_on_the_surface(varied):
+    # Independent: solve z2' = z4' = 0 of the full nonlinear dynamics plus sigma = 0 at rest
+    # for a small steady disturbance in each channel; the ratios must be the linear ones.
+    K = np.asarray(paper.K)
+    s = static_offset(varied, K)
+    f = jax.jit(fj.dynamics)
+    for channel in (0, 1):
+        d = np.zeros(2)
+        d[channel] = 1e-4
+
+        def residual(x):
+            phi1, phi2, u = x
+            zdot = np.asarray(f(varied, np.array([phi1, 0.0, phi2, 0.0]), u))
+            return [zdot[1] + d[0], zdot[3] + d[1], K[0] * phi1 + K[2] * phi2]
+
+        phi1, phi2, _ = optimize.fsolve(residual, [0.0, 0.0, 0.0], xtol=1e-12)
+        assert phi2 / 1e-4 == pytest.approx(s.tilt[channel], rel=1e-3)
+        assert phi1 / 1e-4 == pytest.approx(s.arm[channel], rel=1e-3)
+    # the issue's numbers: about -0.022 rad per rad/s^2 on the nominal plant, 0.96 rad with the printed K varied
+    assert static_offset(fj.FurutaParams.paper(), K).tilt[0] == pytest.approx(-0.0219, abs=5e-4)
+    assert s.arm[0] == pytest.approx(0.96, abs=0.01)
+
+
+def test_offset_section_states_why_the_ic1_row_cannot_be_matched(varied):
+    # The quasi-static arm response r1 d_c1 + r2 d_c2 alone has a phi1 IAE above the paper's 5.999.
+    s = static_offset(varied, paper.K)
+    dist = fj.Sinusoids()
+    iae, _ = integrate.quad(lambda t: abs(float(np.asarray(dist(t)) @ s.arm)), 0.0, 20.0, limit=200)
+    row = {"phi1": {"IAE": 17.7}}
+    text = reproduce_report.offset_section(varied, dist, 20.0, {"printed K": paper.K}, row, {})
+    assert f"phi1 IAE {iae:.3g} over 20 s" in text and iae > paper.TABLE1[("ndo_smc", "IC1")]["phi1"]["IAE"]
