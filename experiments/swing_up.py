@@ -5,8 +5,9 @@ the paper's disturbances on, the applied torque clipped at U_MAX (the swing-up l
 own torque there too), from phi = [0, 0, pi, 0]; Lawson RK4 at dt = 1 ms, 20 s.
 Run 2 (the least torque): the same run for a list of torque limits, batched (the limit is a
 leaf of the actuator and of the law).
-Run 3 (catch box check): the NDO-SMC alone from the 8 corners of the catch box (phi1 = 0 and
-+-1.2 rad) under U_MAX, 5 s; every corner must stabilize for the box to be a safe hand-over set.
+Run 3 (catch box check): the NDO-SMC alone from the 24 corners of the catch box (phi1 = 0 and
++-1.2 rad) under the same limit, 5 s (a necessary check of the hand-over set, not a proof for
+its interior; the maps measured the interior at u_max = 2 N m).
 Run 4 (if ``--qube``): the QUBE-Servo 2 preset with every rig part on (motor 10 V, friction,
 2048-count encoders, Ts = 1 ms, one-sample delay, 1e-3 rad noise, filtered velocities).
 
@@ -98,14 +99,15 @@ def least_torque(ctrl, config):
     return {f"{u:g}": fj.STATUS_NAMES[int(s)] for u, s in zip(LIMITS, status)}
 
 
-def catch_box_check(ctrl):
-    """NDO-SMC alone from the corners of the catch box (phi1 in {0, +-1.2} rad), under U_MAX, 5 s."""
+def catch_box_check(ctrl, plant, config):
+    """The NDO-SMC alone from the 24 corners of the catch box (phi1 in {0, +-1.2} rad), 5 s."""
     a, r, w = float(ctrl.catch_angle), float(ctrl.catch_rate), float(ctrl.catch_arm_rate)
     corners = [[p1, s1 * w, s2 * a, s3 * r] for p1 in (0.0, -1.2, 1.2) for s1, s2, s3 in itertools.product((-1, 1), repeat=3)]
-    config = fj.SimConfig(t_final=5.0, solver="lawson_rk4", actuator=Actuator(u_max=U_MAX))
-    res = fj.simulate_batch(ctrl.balance, PLANT, np.array(corners), config)
-    names = [fj.STATUS_NAMES[int(s)] for s in res.status]
-    return {"corners": corners, "status": names, "all_stabilized": all(n == "stabilized" for n in names)}
+    config = dataclasses.replace(config, t_final=5.0, save_every=None, criteria=fj.StatusCriteria())
+    res = fj.simulate_batch(ctrl.balance, plant, np.array(corners), config)
+    failed = [c for c, s in zip(corners, res.status) if fj.STATUS_NAMES[int(s)] != "stabilized"]
+    return {"box": {"catch_angle_rad": a, "catch_rate_rad_s": r, "catch_arm_rate_rad_s": w},
+            "corners": len(corners), "failed_corners": failed}
 
 
 def qube_run():
@@ -120,7 +122,8 @@ def qube_run():
     res = fj.simulate(ctrl, p.params, HANGING, config)
     figure(res, ctrl, ROOT / "docs/img/swing_up_qube.png",
            f"QUBE-Servo 2 preset, every rig part on ({rig.describe().lstrip(', ')}, delay, noise 1e-3 rad)")
-    return {"rig": rig.to_json(), "tau_max_Nm": p.tau_max, **summary(res)}
+    return {"rig": rig.to_json(), "tau_max_Nm": p.tau_max, **summary(res),
+            "catch_box": catch_box_check(ctrl, p.params, config)}
 
 
 def main():
@@ -132,7 +135,7 @@ def main():
     figure(res, ctrl, ROOT / "docs/img/swing_up.png",
            f"Swing-up + NDO-SMC from phi2 = pi: paper's varied plant, disturbances on, |u| <= {U_MAX} N m")
     out["least_torque"] = least_torque(ctrl, config)
-    out["catch_box"] = catch_box_check(ctrl)
+    out["catch_box"] = catch_box_check(ctrl, PLANT, config)
     if "--qube" in sys.argv:
         out["qube_servo2"] = qube_run()
     (ROOT / "experiments/results").mkdir(exist_ok=True)

@@ -109,6 +109,12 @@ def observer_gains_for_poles(assignment: str, kd=(paper.P_GAINS[1], paper.P_GAIN
     return (float(kz[0]), float(kd[0]), float(kz[1]), float(kd[1]))  # swapped: (p2, p1), (p4, p3)
 
 
+_SWING_UP = {"qube_servo2": {"k_energy": 20.0, "a_max": 60.0}}
+"""Swing-up gains per preset, set by hand (experiments/swing_up.py --qube): on the QUBE the
+default pump (k_E = 5, a_max = 20 rad/s^2) stalls at E = -0.15 m2 g l2 against the pendulum's
+viscous friction."""
+
+
 @functools.lru_cache(maxsize=8)
 def _linear_design(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A (4, 4), B (4,), K_LQR (4,)) of preset ``name`` with the paper's Q, R (cached)."""
@@ -130,7 +136,7 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
         return {}
     A, B, K = _linear_design(name)
     if controller == "swing_up":  # the swing-up law on the preset's plant, balancing with its NDO-SMC
-        return {**design_options("ndo_smc", name, assignment), "params": preset(name).params}
+        return {**design_options("ndo_smc", name, assignment), "params": preset(name).params, **_SWING_UP[name]}
     if controller == "ndo_smc":
         return {"A": A, "B": B, "K": K, "p": observer_gains_for_poles(assignment), "c1": paper.C1,
                 "c2": paper.C2, "gamma": paper.GAMMA}

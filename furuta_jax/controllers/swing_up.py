@@ -75,9 +75,9 @@ class SwingUp(Controller):
     k_p: jnp.ndarray = 4.0
     k_d: jnp.ndarray = 2.0
     e_target: jnp.ndarray = 0.0
-    catch_angle: jnp.ndarray = 0.3
-    catch_rate: jnp.ndarray = 3.0
-    catch_arm_rate: jnp.ndarray = 5.0
+    catch_angle: jnp.ndarray = 0.2
+    catch_rate: jnp.ndarray = 1.5
+    catch_arm_rate: jnp.ndarray = 2.0
     u_limit: jnp.ndarray = math.inf
     observer: str = static_field(default="reset")
 
