@@ -5,8 +5,8 @@ the paper's disturbances on, the applied torque clipped at U_MAX (the swing-up l
 own torque there too), from phi = [0, 0, pi, 0]; Lawson RK4 at dt = 1 ms, 20 s.
 Run 2 (the least torque): the same run for a list of torque limits, batched (the limit is a
 leaf of the actuator and of the law).
-Run 3 (catch box check): the NDO-SMC alone from the 24 corners of the catch box (phi1 = 0 and
-+-1.2 rad) under the same limit, 5 s (a necessary check of the hand-over set, not a proof for
+Run 3 (catch set check): the NDO-SMC alone from the 36 corners of the catch set (phi1 = 0 and
++-1.2 rad, the arm rate at +-its bound) under the same limit, 5 s (a necessary check of the hand-over set, not a proof for
 its interior; the maps measured the interior at u_max = 2 N m).
 Run 4 (if ``--qube``): the QUBE-Servo 2 preset with every rig part on (motor 10 V, friction,
 2048-count encoders, Ts = 1 ms, one-sample delay, 1e-3 rad noise, filtered velocities).
@@ -100,9 +100,10 @@ def least_torque(ctrl, config):
 
 
 def catch_box_check(ctrl, plant, config):
-    """The NDO-SMC alone from the 24 corners of the catch box (phi1 in {0, +-1.2} rad), 5 s."""
+    """The NDO-SMC alone from the corners of the catch set (phi1 in {0, +-1.2} rad), 5 s."""
     a, r, w = float(ctrl.catch_angle), float(ctrl.catch_rate), float(ctrl.catch_arm_rate)
-    corners = [[p1, s1 * w, s2 * a, s3 * r] for p1 in (0.0, -1.2, 1.2) for s1, s2, s3 in itertools.product((-1, 1), repeat=3)]
+    corners = [[p1, s1 * w, s2 * x, s2 * y] for p1 in (0.0, -1.2, 1.2) for s1, s2 in itertools.product((-1, 1), repeat=2)
+               for x, y in ((a, -r), (a, 0.0), (0.0, -r))]  # the corners with phi2 phi2dot <= 0
     config = dataclasses.replace(config, t_final=5.0, save_every=None, criteria=fj.StatusCriteria())
     res = fj.simulate_batch(ctrl.balance, plant, np.array(corners), config)
     failed = [c for c, s in zip(corners, res.status) if fj.STATUS_NAMES[int(s)] != "stabilized"]

@@ -67,7 +67,7 @@ def test_pendulum_energy_rises_by_the_work_of_the_torque(nominal):
     res = fj.simulate(ctrl, nominal, HANGING[0], config)
     traj = res.trajectory
     z, u, t = np.asarray(traj.z), np.asarray(traj.u), np.asarray(traj.t)
-    total = np.array([float(energy(nominal, zz)) for zz in z])
+    total = np.asarray(jax.vmap(lambda zz: energy(nominal, zz))(jnp.asarray(z)))
     work = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (u[1:] * z[1:, 1] + u[:-1] * z[:-1, 1]))])
     # u is discontinuous where sgn(phi2dot cos phi2) flips: the trapezoid rule is first order there.
     assert np.max(np.abs(total - total[0] - work)) <= 5e-3 * np.max(np.abs(work))
@@ -113,7 +113,7 @@ def test_bad_observer_mode_and_balance_raise(nominal):
     with pytest.raises(ValueError, match="SwingUp.observer"):
         _swing_up(nominal, observer="frozen")
     with pytest.raises(ValueError, match="SwingUp.balance"):
-        SwingUp(balance=fj.StateFeedback.lqr(), params=nominal)
+        SwingUp(balance=fj.StateFeedback(K=[1.0, 2.0, 3.0, 4.0]), params=nominal)
 
 
 def test_evaluate_cli_runs_a_swing_up_from_hanging(tmp_path):

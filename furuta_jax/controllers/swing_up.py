@@ -15,8 +15,9 @@ while the arm-position term keeps phi1 from running away. The torque is the comp
 of the nominal model (``params``) that gives that arm acceleration, clipped to +-``u_limit``.
 
 Hand-over: the first time the measured state, phi2 wrapped to (-pi, pi], lies in the catch
-box |phi2| <= ``catch_angle`` and |phi2dot| <= ``catch_rate`` (and |phi1dot| <= ``catch_arm_rate``),
-the law latches to the wrapped NDO-SMC for good (``jnp.where``: jit, vmap and grad safe).
+set, the half of the box |phi2| <= ``catch_angle``, |phi2dot| <= ``catch_rate``,
+|phi1dot| <= ``catch_arm_rate`` in which the pendulum moves towards upright (phi2 phi2dot <= 0;
+the maps under a torque limit lose the corners moving away first), the law latches to the wrapped NDO-SMC for good (``jnp.where``: jit, vmap and grad safe).
 The latch is the controller state's last entry m, m' = 1 inside the box (m > 0: handed over;
 m never decreases). The NDO is reset at the hand-over (``observer="reset"``, default): it is
 held at its start state (e = 0, dhat = 0) during the swing-up and starts at the hand-over as it
@@ -63,7 +64,7 @@ class SwingUp(Controller):
         k_energy: energy gain k_E (dimensionless, > 0). a_max: arm acceleration of the energy
             pump (rad/s^2, > 0). k_p (1/s^2), k_d (1/s): arm-position term (>= 0).
         e_target: energy target as a fraction of m2 g l2 (0: upright at rest; finite).
-        catch_angle (rad), catch_rate (rad/s), catch_arm_rate (rad/s): the catch box (> 0).
+        catch_angle (rad), catch_rate (rad/s), catch_arm_rate (rad/s): the catch set (> 0).
         u_limit: torque limit of the swing-up law (N m, > 0; inf: none).
         observer: ``"reset"`` or ``"running"`` (static).
     """
@@ -75,8 +76,8 @@ class SwingUp(Controller):
     k_p: jnp.ndarray = 4.0
     k_d: jnp.ndarray = 2.0
     e_target: jnp.ndarray = 0.0
-    catch_angle: jnp.ndarray = 0.2
-    catch_rate: jnp.ndarray = 1.5
+    catch_angle: jnp.ndarray = 0.3
+    catch_rate: jnp.ndarray = 3.0
     catch_arm_rate: jnp.ndarray = 2.0
     u_limit: jnp.ndarray = math.inf
     observer: str = static_field(default="reset")
@@ -110,9 +111,10 @@ class SwingUp(Controller):
 
     # -- the parts
     def inside(self, z: jnp.ndarray) -> jnp.ndarray:
-        """True where z (4,) lies in the catch box (phi2 wrapped)."""
-        return ((jnp.abs(wrap_angle(z[2])) <= self.catch_angle) & (jnp.abs(z[3]) <= self.catch_rate)
-                & (jnp.abs(z[1]) <= self.catch_arm_rate))
+        """True where z (4,) lies in the catch set (phi2 wrapped; see the module docstring)."""
+        phi2 = wrap_angle(z[2])
+        box = (jnp.abs(phi2) <= self.catch_angle) & (jnp.abs(z[3]) <= self.catch_rate) & (jnp.abs(z[1]) <= self.catch_arm_rate)
+        return box & (phi2 * z[3] <= 0.0)
 
     def swing_torque(self, z: jnp.ndarray) -> jnp.ndarray:
         """The swing-up law's torque (N m) at z (4,), clipped to +-u_limit."""
