@@ -1,0 +1,94 @@
+"""The documentation site: every public object has an API entry, guide pages include README
+sections that exist, and (with the ``docs`` extra installed) ``mkdocs build --strict`` passes."""
+
+import importlib
+import importlib.util
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.registry", "furuta_jax.interop", "tuning")
+
+
+def _hook():
+    spec = importlib.util.spec_from_file_location("docs_include_hook", DOCS / "_hooks" / "include.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _resolve(identifier: str):
+    parts = identifier.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for p in parts[i:]:
+            obj = getattr(obj, p)
+        return obj
+    raise ImportError(identifier)
+
+
+def test_every_public_object_has_an_api_reference_entry():
+    directives = [m for page in sorted((DOCS / "api").glob("*.md"))
+                  for m in re.findall(r"^::: ([\w.]+)$", page.read_text(), flags=re.M)]
+    documented = [(ident, _resolve(ident)) for ident in directives]  # every directive names a real object
+    missing = []
+    for module_name in PUBLIC_MODULES:
+        module = importlib.import_module(module_name)
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if not any(o is obj and ident.rsplit(".", 1)[-1] == name for ident, o in documented):
+                missing.append(f"{module_name}.{name}")
+    assert not missing, f"public objects without an API entry in docs/api/: {missing}"
+
+
+def test_guide_includes_name_readme_sections_that_exist():
+    hook = _hook()
+    markers = [(page, m) for page in DOCS.rglob("*.md") for m in hook._INCLUDE.finditer(page.read_text())]
+    assert len(markers) >= 10
+    for page, m in markers:
+        text = (ROOT / m["file"]).read_text()
+        if m["section"]:
+            assert hook.section(text, m["section"].strip()).strip(), f"{page.name}: empty section {m['section']!r}"
+
+
+def test_include_hook_rewrites_links_for_the_page_and_refuses_a_missing_section():
+    hook = _hook()
+    text = "# T\n\nintro\n\n## A\n\nsee [maps](docs/maps.md#scale), ![fig](docs/img/x.png), " \
+           "[BENCHMARKS.md](BENCHMARKS.md), [web](https://example.org) and [here](#a)\n\n## B\n\nb\n"
+    body = hook.section(text, "A")
+    assert "## B" not in body and "b\n" not in body.splitlines()[-1:]
+    out = hook.rewrite_links(body, "guide")
+    assert "[maps](../maps.md#scale)" in out and "![fig](../img/x.png)" in out
+    assert "`BENCHMARKS.md`" in out and "[web](https://example.org)" in out and "[here](#a)" in out
+    assert hook.section(text, "(top)").strip() == "intro"
+    with pytest.raises(ValueError, match="no section '## C'"):
+        hook.section(text, "C")
+
+
+def test_percent_script_renders_text_cells_as_text_and_code_cells_as_code():
+    hook = _hook()
+    md = hook.percent_to_markdown("# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
+    assert md == "# Title\n\nSome *text*.\n\n```python\nx = 1\n```\n"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
+                    reason="the docs extra (mkdocs, mkdocs-material, mkdocstrings) is not installed")
+def test_site_builds_strictly(tmp_path):
+    site = tmp_path / "site"
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)], cwd=ROOT,
+                          capture_output=True, text=True, env={**__import__("os").environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    api = (site / "api" / "simulation" / "index.html").read_text()
+    assert "SimConfig" in api and "simulate_batch" in api
+    tutorial = (site / "tutorial" / "index.html").read_text()
+    assert "SaturatedLqr" in tutorial  # the tutorial script rendered as a page
+    guide = (site / "guide" / "maps_summary" / "index.html").read_text()
+    assert "../../img/map_phi1_phi2.png" in guide  # README's image link rewritten for the page

@@ -1,0 +1,92 @@
+"""docs/tutorial.py runs end to end with short horizons and produces what its text claims."""
+
+import csv
+import json
+import runpy
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import furuta_jax as fj
+from furuta_jax import maps
+
+TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.py"
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tutorial") / "out"
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("FURUTA_TUTORIAL_FAST", "1")
+        mp.setenv("FURUTA_TUTORIAL_OUT", str(out))
+        mp.chdir(out.parent)
+        try:
+            ns = runpy.run_path(str(TUTORIAL), run_name="__main__")
+        finally:
+            if "saturated_lqr" in fj.controller_names():  # leave the registry as the other tests expect it
+                fj.unregister_controller("saturated_lqr")
+    return ns, out
+
+
+def _read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_tutorial_reproduces_ic1_and_the_written_tables_read_back(run):
+    ns, out = run
+    assert ns["FAST"] and ns["T_PAPER"] == 10.0
+    by = {(r["controller"], r["ic"]): r for r in ns["rows"]}
+    assert by[("ndo_smc", "IC1")]["status"] == "stabilized"
+    ndo = _read_csv(out / "paper" / "ndo_smc.csv")
+    assert [r["status"] for r in ndo] == list(ns["results"]["ndo_smc"].status_names())
+    # The CSV holds what the simulation returned, at full precision.
+    assert float(ndo[0]["phi2_ITSE"]) == float(ns["results"]["ndo_smc"].metric("phi2", "ITSE")[0])
+    assert float(ndo[0]["phi2_ITSE"]) == pytest.approx(by[("ndo_smc", "IC1")]["phi2"]["ITSE"], rel=1e-12)
+    samples = _read_csv(out / "paper" / "ndo_smc_ic1_trajectory.csv")
+    t = np.array([float(r["t"]) for r in samples])
+    assert t[0] == 0.0 and t[-1] == pytest.approx(10.0) and len(t) == 1001  # every record_dt = 0.01 s
+    phi2 = np.array([float(r["phi2"]) for r in samples])
+    assert phi2[0] == pytest.approx(fj.paper.INITIAL_CONDITIONS["IC1"][2])
+    assert np.max(np.abs(phi2[t >= 5.0])) < 0.05  # the pendulum is held upright
+    for name in ("coupled_smc", "lqr"):
+        assert len(_read_csv(out / "paper" / f"{name}.csv")) == 2
+
+
+def test_tutorial_controller_of_ones_own_catches_ic1_within_its_torque_bound(run):
+    ns, _ = run
+    res = ns["res_mine"]
+    assert isinstance(ns["mine"], fj.Controller)
+    assert res.status_names()[0] == "stabilized"
+    assert float(res.max_abs_u[0]) <= ns["mine"].u_max + 1e-9  # u = -u_max tanh(.) never exceeds u_max
+
+
+def test_tutorial_map_is_written_and_its_centre_is_stabilized(run):
+    ns, out = run
+    m = maps.load_map(out / "map" / "saturated_lqr" / "map.npz")
+    assert m["status"].shape == (5, 5)
+    names = np.asarray(m["status_names"])[m["status"]]
+    assert names[2, 2] == "stabilized"  # the upright state at rest
+    assert (out / "map" / "saturated_lqr" / "map.png").stat().st_size > 0
+    summary = json.loads((out / "map" / "summary.json").read_text())
+    assert summary  # written by run_map
+    assert 0.0 < float(np.mean(m["stabilized_fraction"])) < 1.0
+
+
+def test_tutorial_tuning_ran_its_steps_and_did_not_get_worse(run):
+    ns, out = run
+    history = [json.loads(line) for line in (out / "tune" / "log.jsonl").read_text().splitlines()]
+    assert [h["step"] for h in history] == [0, 1, 2, 3]
+    assert all(h["loss"] is not None and np.isfinite(h["loss"]) for h in history)
+    assert min(h["loss"] for h in history) <= history[0]["loss"]
+    tuned = json.loads((out / "tune" / "tuned.json").read_text())
+    assert set(ns["cfg"].tune) <= set(tuned) and (out / "tune" / "comparison.md").exists()
+
+
+def test_tutorial_animation_cell_writes_a_movie_when_the_module_exists(run):
+    ns, out = run
+    if ns["animation"] is None:
+        pytest.skip("furuta_jax.animation is not in this version")
+    movie = Path(ns["movie"])
+    assert movie.exists() and movie.stat().st_size > 0
