@@ -157,19 +157,36 @@ print(labels)
 # ## 5. Tune the NDO-SMC's gains for a few steps
 #
 # The `tuning` package minimises the mean weighted ITSE of phi1 and phi2 over a batch of cases
-# (initial conditions and plants) with optax, through the differentiable simulator. A short run
-# on a few cases (the full experiments are in `experiments/` and `docs/tuning.md`):
+# (initial conditions and plant draws; a case that fails costs a large penalty) with optax,
+# through the differentiable simulator. `TuneConfig` holds a run's settings; the objective and
+# its gradient with respect to the (unconstrained, log-scale) gains are one jit-compiled call,
+# so a few optimiser steps are a short loop. Here c1, c2 and gamma are tuned on IC-(1), IC-(2)
+# and one random case. `tuning.tune(cfg, out_dir)` (or `furuta-jax tune --out DIR`) runs the
+# whole loop with checkpoints, a held-out comparison and `tuned.json`; the experiments in
+# `experiments/` and [the tuning guide](tuning.md) show what it finds.
 
 # %%
-from tuning import TuneConfig, tune  # noqa: E402
+import tuning  # noqa: E402
+from tuning.loop import build_problem  # noqa: E402
 
-cfg = TuneConfig(tune=("c1", "c2", "gamma"), steps=3 if FAST else 20, t_final=T_PAPER, chunk=1000,
-                 train_cases=1, heldout_cases=1, include_paper_cases=True, checkpoint_every=10)
-tuned = tune(cfg, OUT / "tune", progress=False)
-history = [json.loads(line) for line in (OUT / "tune" / "log.jsonl").read_text().splitlines()]
-print(f"loss {history[0]['loss']:.5g} -> best {min(h['loss'] for h in history):.5g} in {len(history) - 1} steps")
-print("tuned gains:", {k: round(float(tuned.tuned[k]), 4) for k in ("c1", "c2", "gamma")})
-print((OUT / "tune" / "comparison.md").read_text()[:600])
+cfg = tuning.TuneConfig(tune=("c1", "c2", "gamma"), t_final=T_PAPER, chunk=1000, train_cases=1, heldout_cases=1,
+                        include_paper_cases=True).validate()
+train, _ = cfg.case_sets()
+param = cfg.parametrization()
+problem = build_problem(cfg, train)  # the objective over the training cases
+optimizer = tuning.make_optimizer(cfg)  # Adam with clip_by_global_norm
+theta = tuning.to_unconstrained(cfg.start_values(), param)
+opt_state = optimizer.init(theta)
+losses = []
+for step in range(3 if FAST else 30):
+    (loss, aux), grad = tuning.value_and_grad(theta, problem, param)
+    losses.append(float(loss))
+    print(f"step {step}: loss {float(loss):.5g}, failed cases {int(np.sum(np.asarray(aux.status) != fj.STATUS_NAMES.index('stabilized')))}, "
+          f"|grad| {float(jnp.linalg.norm(grad)):.3g}")
+    updates, opt_state = optimizer.update(grad, opt_state, theta)
+    theta = theta + updates
+gains = tuning.from_unconstrained(theta, param)
+print("gains after the steps:", {k: round(float(v), 4) for k, v in gains.items()})
 
 # %% [markdown]
 # ## 6. Watch it move

@@ -74,14 +74,14 @@ def test_tutorial_map_is_written_and_its_centre_is_stabilized(run):
     assert 0.0 < float(np.mean(m["stabilized_fraction"])) < 1.0
 
 
-def test_tutorial_tuning_ran_its_steps_and_did_not_get_worse(run):
-    ns, out = run
-    history = [json.loads(line) for line in (out / "tune" / "log.jsonl").read_text().splitlines()]
-    assert [h["step"] for h in history] == [0, 1, 2, 3]
-    assert all(h["loss"] is not None and np.isfinite(h["loss"]) for h in history)
-    assert min(h["loss"] for h in history) <= history[0]["loss"]
-    tuned = json.loads((out / "tune" / "tuned.json").read_text())
-    assert set(ns["cfg"].tune) <= set(tuned) and (out / "tune" / "comparison.md").exists()
+def test_tutorial_tuning_steps_lower_the_training_loss(run):
+    ns, _ = run
+    losses = ns["losses"]
+    assert len(losses) == 3 and all(np.isfinite(losses))
+    assert losses[-1] < losses[0]  # two Adam steps along the gradient lower the objective
+    assert np.all(np.asarray(ns["aux"].status) == 0)  # IC-(1), IC-(2) and the random case all stabilized
+    gains = ns["gains"]
+    assert set(gains) == {"c1", "c2", "gamma"} and 0 < gains["gamma"] < 1 and gains["c1"] > 0 and gains["c2"] > 0
 
 
 def test_tutorial_animation_cell_writes_a_movie_when_the_module_exists(run):
