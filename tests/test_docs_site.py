@@ -92,3 +92,12 @@ def test_site_builds_strictly(tmp_path):
     assert "SaturatedLqr" in tutorial  # the tutorial script rendered as a page
     guide = (site / "guide" / "maps_summary" / "index.html").read_text()
     assert "../../img/map_phi1_phi2.png" in guide  # README's image link rewritten for the page
+
+
+def test_rendered_sphinx_roles_become_optional_cross_references():
+    hook = _hook()
+    html = "see :class:<code>~furuta_jax.solvers.RK4</code> and :func:<code>furuta_jax.simulate</code>."
+    out = hook.sphinx_roles_to_links(html)
+    assert '<autoref identifier="furuta_jax.solvers.RK4" optional><code>RK4</code></autoref>' in out
+    assert '<autoref identifier="furuta_jax.simulate" optional><code>furuta_jax.simulate</code></autoref>' in out
+    assert ":class:" not in out and ":func:" not in out

@@ -12,6 +12,10 @@ A page line of the form
 Links in included root files are written relative to the repository root; they are rewritten to
 be relative to the page (targets under docs/) or, for files outside the site, shown as code.
 A missing file or section is an error, so ``mkdocs build --strict`` catches a renamed heading.
+
+The docstrings use Sphinx roles (``:class:`~furuta_jax.solvers.RK4```), which Markdown leaves as
+``:class:<code>~furuta_jax.solvers.RK4</code>``; :func:`sphinx_roles_to_links` turns them into
+cross-references to the API pages (plain code where the object has no page).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ DOCS = ROOT / "docs"
 
 _INCLUDE = re.compile(r"^<!-- include (?P<file>[\w./-]+?)(?:#(?P<section>[^>]+?))? -->$", re.M)
 _PERCENT = re.compile(r"^<!-- include-percent (?P<file>[\w./-]+) -->$", re.M)
+_ROLE = re.compile(r":(?:class|func|meth|mod|data|attr|obj|exc):<code>(?P<tilde>~?)(?P<target>[\w.]+)</code>")
 _LINK = re.compile(r"(?P<bang>!?)\[(?P<text>[^\]]*)\]\((?P<target>[^)\s]+)\)")
 
 
@@ -104,5 +109,20 @@ def expand(markdown: str, page_uri: str) -> str:
     return _PERCENT.sub(percent, _INCLUDE.sub(include, markdown))
 
 
+def sphinx_roles_to_links(html: str) -> str:
+    """Replace rendered Sphinx roles by optional autorefs links (``~`` shows the last name only)."""
+
+    def link(m: re.Match) -> str:
+        target = m["target"]
+        shown = target.rsplit(".", 1)[-1] if m["tilde"] else target
+        return f'<autoref identifier="{target}" optional><code>{shown}</code></autoref>'
+
+    return _ROLE.sub(link, html)
+
+
 def on_page_markdown(markdown, page, config, files):  # mkdocs hook
     return expand(markdown, page.file.src_uri)
+
+
+def on_page_content(html, page, config, files):  # mkdocs hook: before autorefs resolves links (on_env)
+    return sphinx_roles_to_links(html)
