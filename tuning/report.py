@@ -32,7 +32,7 @@ from tuning.comparison import comparison_markdown, fmt
 from tuning.parametrization import K_NAMES, LQR_NAMES, Parametrization, from_unconstrained
 
 __all__ = ["evaluate_controller", "summarize", "worst_case", "baseline_controllers", "tuned_gains", "write_results", "plot_history", "comparison_markdown",
-           "map_fraction"]
+           "map_fraction", "grid_status"]
 
 MAP_BATCH = 256
 
@@ -156,21 +156,25 @@ def map_fraction(controllers: dict[str, NdoSmc], grid: int, config: SimConfig) -
         X, Y = np.meshgrid(x, y)
         ics = np.stack([X.ravel(), 0 * X.ravel(), Y.ravel(), 0 * X.ravel()], axis=1)
         source = "own grid (furuta_jax.maps not available)"
-    varied = FurutaParams.paper().scaled(PAPER_VARIATION)
+    out: dict[str, Any] = {"grid": grid, "points": ics.shape[0], "source": source, "t_final": config.t_final}
+    for name, ctrl in controllers.items():
+        out[name] = float(np.mean(grid_status(ctrl, ics, config) == STABILIZED))
+    return out
+
+
+def grid_status(controller: NdoSmc, ics, config: SimConfig, plant: FurutaParams | None = None) -> np.ndarray:
+    """Status codes (N,) of ``controller`` from initial states ics (N, 4) (rad, rad/s) on ``plant`` (default:
+    the paper's varied plant), in batches of ``MAP_BATCH`` (the last one padded)."""
+    plant = FurutaParams.paper().scaled(PAPER_VARIATION) if plant is None else plant
+    ics = np.asarray(ics, dtype=float)
     n = ics.shape[0]
     batch = min(MAP_BATCH, n)
     padded = -(-n // batch) * batch
     z0 = np.concatenate([ics, np.zeros((padded - n, 4))])
-    out: dict[str, Any] = {"grid": grid, "points": n, "source": source, "t_final": config.t_final}
-    for name, ctrl in controllers.items():
-        status = []
-        for i in range(0, padded, batch):
-            params = FurutaParams(**{f: jnp.full((batch,), getattr(varied, f)) for f in ("m2", "l1", "l2", "J1", "J2", "g")})
-            r = simulate_batch(ctrl, params, jnp.asarray(z0[i : i + batch]), config)
-            status.append(np.asarray(r.status))
-        status = np.concatenate(status)[:n]
-        out[name] = float(np.mean(status == STABILIZED))
-    return out
+    params = FurutaParams(**{f: jnp.full((batch,), getattr(plant, f)) for f in ("m2", "l1", "l2", "J1", "J2", "g")})
+    status = [np.asarray(simulate_batch(controller, params, jnp.asarray(z0[i : i + batch]), config).status)
+              for i in range(0, padded, batch)]
+    return np.concatenate(status)[:n]
 
 
 def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, weights, nominal=None) -> dict[str, Any]:
