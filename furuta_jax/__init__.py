@@ -21,7 +21,7 @@ from furuta_jax.dynamics import (
 from furuta_jax.linear import care_residual, linearize, lqr, lyap, paper_lqr_gain, sliding_poles, sliding_surface
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.observer import observer_matrix, observer_poles
-from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback
+from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback, SwingUp
 from furuta_jax.disturbances import (
     BandLimitedNoise, Disturbance, NoDisturbance, Scaled, Sinusoids, Step, Sum, SumOfSines, TimeFunction,
 )
@@ -32,9 +32,11 @@ from furuta_jax.status import STATUS_NAMES, StatusCriteria
 from furuta_jax.sampled import Sampling, Sensors
 from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
 from furuta_jax.simulation import (
+    AccuracyWarning,
     SimConfig,
     SimResult,
     Trajectory,
+    accuracy_warning,
     batch_axes,
     check_step,
     rollout,
@@ -49,11 +51,11 @@ __all__ = [
     "paper", "pytree_dataclass", "static_field", "coriolis_matrix", "dynamics", "dynamics_lagrangian",
     "dynamics_matrix_form", "energy", "gravity_vector", "lagrangian", "mass_matrix", "care_residual", "linearize",
     "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
-    "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "Disturbance",
+    "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "SwingUp", "Disturbance",
     "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named",
     "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
     "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
-    "batch_summary", "metrics_dict", "result_records", "RigSettings", "PRESETS", "preset",
+    "AccuracyWarning", "accuracy_warning", "batch_summary", "metrics_dict", "result_records", "RigSettings", "PRESETS", "preset",
     "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",
 ]

@@ -6,22 +6,22 @@ import math
 from pathlib import Path
 from typing import Any
 
-from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config
+from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
 
-    dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
-    sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
-    opts = ReproduceOptions(t_final=args.t_final, dt=dt, solver=args.solver, Omega=args.omega, assignment=args.assignment,
-                            compensation=args.compensation, K=args.K, variations=not args.nominal,
-                            disturbance=not args.no_disturbance, sensitivity=not args.no_sensitivity,
-                            rig=rig)
-    config = opts.config()  # validate dt / horizon before any work
-    _precheck(opts.controllers().values(), config, opts.plant())
+    opts = ReproduceOptions(t_final=args.t_final, dt=args.dt, solver=args.solver, reference=args.reference,
+                            Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
+                            variations=not args.nominal, disturbance=not args.no_disturbance,
+                            sensitivity=not args.no_sensitivity, budget=not args.no_budget, rig=rig)
+    for name, controller in opts.controllers().items():  # validate dt / horizon / rig before any work
+        config = opts.config(name=name)
+        sim_config(t_final=args.t_final, dt=config.dt, solver=config.solver.name, rig=rig)
+        _precheck([controller], config, opts.plant())
     check_out(args.out, kind="dir")
     reproduce(args.out, opts, log=_log(args), figure=_figure_options(args))
 
@@ -125,6 +125,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
                "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
                "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
+               "objective": "objective", "alpha": "alpha", "temperature": "temperature",
                **{key: key for key in RIG_KEYS if key != "motor"}}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 
@@ -179,8 +180,9 @@ def _tune(args) -> None:
     from tuning import tune
 
     cfg = _tune_config(args)
-    sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk), checkpoint=True,
-               rig=cfg.rig)
+    config = sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk),
+                        checkpoint=True, rig=cfg.rig)
+    warn_accuracy([cfg.start_controller()], config)
     check_out(args.out, kind="dir")
     log = _log(args)
     command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None

@@ -19,10 +19,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's Table 1 and Figs. 3-6 with a claims report",
-                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (the RK4 reference by default) and "
-                                     "write table1.{json,csv,md}, fig3_ic1.png, fig4_ic2.png, fig5_estimates.png, "
-                                     "fig6_phase.png (or .svg/.pdf with --format) and report.md.")
-    _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4")
+                         description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (batched; the fast plan by default, "
+                                     "--reference for RK4 at 5e-05 s everywhere) and write table1.{json,csv,md}, fig3_ic1.png, "
+                                     "fig4_ic2.png, fig5_estimates.png, fig6_phase.png (or .svg/.pdf with --format), the same at the stated budget "
+                                     "(table1_budget.*, fig*_budget.png) and report.md.")
+    _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4",
+                solver_help="one integrator for every run: lawson_rk4 (dt ~1e-3 s) or rk4 (dt <= 5e-5 s) (default: the "
+                            "fast plan, Lawson RK4 where it is accurate and RK4 where it is not; see --reference)",
+                dt_help="time step in seconds for every run (default: the fast plan's; 5e-05 with --reference or --solver rk4)")
+    rep.add_argument("--reference", action="store_true",
+                     help="the RK4 reference at --dt (default 5e-05 s) for every run (slow; default: the fast plan, "
+                          "within a documented tolerance of it)")
     rep.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
                      help=f"NDO-SMC boundary layer Omega of sat(), dimensionless (default: {DEFAULT_OMEGA:g})")
     rep.add_argument("--assignment", choices=ASSIGNMENTS, default="as_printed", help="observer gain assignment (default: as_printed)")
@@ -30,7 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--K", choices=("printed", "lqr"), default="printed", help="NDO-SMC sliding surface: the printed K or K_LQR of the printed Q, R (default: printed)")
     rep.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     rep.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
-    rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice sensitivity table (faster; default: computed)")
+    rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice and J2-closure sensitivity tables (default: computed)")
+    rep.add_argument("--no-budget", action="store_true", help="skip Table 1 and Figs. 3-6 at the stated budget (2 N m, 1 ms, 4096 counts, noise; default: computed)")
     _add_figure_options(rep)
 
     ev = sub.add_parser("evaluate", help="evaluate a gain set on user-given cases (batched)",
@@ -89,9 +97,14 @@ def _add_map_parser(sub) -> None:
 
 def _add_tune_parser(sub) -> None:
     from tuning import GRAD_MODES, OPTIMIZERS, SCHEDULES
+    from tuning.reductions import REDUCTIONS
 
     tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
-                        description="Minimise the mean weighted ITSE over training cases (initial conditions x parameter draws) "
+                        description="Minimise a reduction (mean, CVaR or smooth max; --objective) over training cases (initial "
+                                    "conditions x parameter draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
+                                    "ITSE(phi2) [rad^2 s^2] + w_effort int u^2 dt [N^2 m^2 s] + w_chattering TV(u)/T [N m/s] "
+                                    "(--weight) when the case is stabilized, penalty (1 + log(1 + |z_end / z_settle|^2)) when "
+                                    "not (--penalty; z_end: the state where it stopped, z_settle: the settle box), "
                                     "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
                                     "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
                                     "comparison.md and loss.png (or .svg/.pdf with --format) into DIR. Settings: --config (TOML or JSON; option names "
@@ -110,8 +123,17 @@ def _add_tune_parser(sub) -> None:
     tp.add_argument("--clip", type=_number("--clip"), metavar="X", help="clip_by_global_norm threshold, > 0 (default: 10)")
     tp.add_argument("--grad-mode", type=_choice("--grad-mode", GRAD_MODES), metavar="NAME", help=f"differentiation mode: one of {', '.join(GRAD_MODES)} (default: reverse)")
     tp.add_argument("--weight", action="append", metavar="NAME=X",
-                    help="objective weight: phi1, phi2 (> 0), effort, chattering (>= 0); repeatable (default: phi1=1, phi2=1)")
-    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X", help="loss of a failed case, > 0 (default: 1e4)")
+                    help="objective weight; per case J = phi1 ITSE(phi1) + phi2 ITSE(phi2) (rad^2 s^2) + effort int u^2 dt "
+                         "(N^2 m^2 s) + chattering TV(u)/T (N m/s); phi1, phi2 > 0, effort, chattering >= 0; repeatable "
+                         "(default: phi1=1, phi2=1, effort=0, chattering=0)")
+    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X",
+                    help="loss of a failed case: X (1 + log(1 + |z_end / z_settle|^2)), in the units of J, > 0 (default: 1e4)")
+    tp.add_argument("--objective", type=_choice("--objective", REDUCTIONS), metavar="NAME",
+                    help="reduction of the per-case losses: mean, cvar (mean of the worst --alpha fraction) or smoothmax "
+                         "(T log mean exp(loss / T), T = --temperature) (default: mean)")
+    tp.add_argument("--alpha", type=_number("--alpha"), metavar="A", help="CVaR fraction of worst cases, in (0, 1] (default: 0.25)")
+    tp.add_argument("--temperature", type=_number("--temperature"), metavar="T",
+                    help="smoothmax temperature in loss units (rad^2 s^2), > 0 (default: 100)")
     tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
                     help="training cases (default: 12, IC-(1) and IC-(2) included)")
     tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")
