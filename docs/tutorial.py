@@ -14,7 +14,7 @@
 # This page is a script in jupytext's percent format (`docs/tutorial.py`): run it as it is,
 #
 # ```bash
-# python docs/tutorial.py                          # the full horizons, about 2 minutes on a laptop
+# python docs/tutorial.py                          # full horizons: 1.5 min of CPU (4 min on 2 busy cores)
 # FURUTA_TUTORIAL_FAST=1 python docs/tutorial.py   # short horizons, what the test suite runs
 # ```
 #
@@ -125,6 +125,9 @@ for i, ic in enumerate(("IC-(1)", "IC-(2)")):
           f"ITSE(phi2) = {float(res_mine.metric('phi2', 'ITSE')[i]):.4g} rad^2 s^2, max |u| = {float(res_mine.max_abs_u[i]):.3g} N m")
 
 # %% [markdown]
+# It catches IC-(1) with about a third of the NDO-SMC's peak torque, but loses IC-(2)
+# (phi2(0) = 1.1 rad), which the NDO-SMC catches: the robustness the paper is about.
+#
 # Registering it under a name makes it available to every command and to the map and tuning
 # drivers (`fj.make_controller("saturated_lqr", u_max=3.0)`).
 
@@ -149,9 +152,11 @@ T_MAP = 5.0 if FAST else 10.0
 spec = maps.MapSpec(grid=GRID, t_final=T_MAP, controller="saturated_lqr", ranges={"phi1": (-1.0, 1.0), "phi2": (-1.2, 1.2)})
 summary = maps.run_map(OUT / "map", spec, progress=False)  # writes map.npz, map.png and summary.json
 m = maps.load_map(OUT / "map" / "saturated_lqr" / "map.npz")
-labels = np.asarray(m["status_names"])[np.asarray(m["status"])]  # (ny, nx) names
+labels = np.asarray(m["status_names"])[np.asarray(m["status"])]  # (ny, nx) names; row i is phi2(0) = m["y"][i]
 print(f"saturated LQR, {GRID} x {GRID} points, {T_MAP:g} s: stabilized fraction {float(np.mean(m['stabilized_fraction'])):.2f}")
-print(labels)
+symbol = {"stabilized": "o", "diverged": "x", "singular": "!", "nonfinite": "?", "unsettled": "~"}
+for y, row in zip(m["y"][::-1], labels[::-1]):  # largest phi2(0) on top, phi1(0) from left to right
+    print(f"phi2(0) = {y:+.2f} rad  " + " ".join(symbol[n] for n in row))
 
 # %% [markdown]
 # ## 5. Tune the NDO-SMC's gains for a few steps
@@ -204,8 +209,15 @@ except ImportError:  # an older furuta-jax without the animation module
 if animation is None:
     print("furuta_jax.animation is not available in this version: skipping the animation")
 else:
-    # The IC-(2) members of the Table 1 batches (recorded every record_dt = 0.01 s).
-    ic2 = {fj.registry.controller_label(name): jax.tree_util.tree_map(lambda a: a[1], results[name])
-           for name in ("ndo_smc", "coupled_smc")}
-    movie = animation.animate(ic2, OUT / "ic2.gif", params=plant, fps=25, dpi=60 if FAST else 80)
+    # The IC-(2) members of the Table 1 batches, recorded every record_dt = 0.01 s: every 4th sample
+    # (0.04 s, 25 frames per second in real time) over the first T_ANIM seconds.
+    T_ANIM = 2.0 if FAST else 8.0
+    frames = slice(0, int(round(T_ANIM / opts.record_dt)) + 1, 4)
+
+    def ic2_movie_part(result):
+        one = jax.tree_util.tree_map(lambda a: a[1], result)
+        return one._replace(trajectory=jax.tree_util.tree_map(lambda a: a[frames], one.trajectory))
+
+    runs = {fj.registry.controller_label(name): ic2_movie_part(results[name]) for name in ("ndo_smc", "coupled_smc")}
+    movie = animation.animate(runs, OUT / "ic2.gif", params=plant, fps=25, dpi=60 if FAST else 80)
     print(f"wrote {movie}")

@@ -1,8 +1,11 @@
 """docs/tutorial.py runs end to end with short horizons and produces what its text claims."""
 
 import csv
+import importlib.util
 import json
 import runpy
+import sys
+import types
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +17,17 @@ from furuta_jax import maps
 TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.py"
 
 
+CALLS = []
+
+
+def _stub_animate(results, path, *, params, fps=25, dpi=80):
+    """Stands in for furuta_jax.animation.animate (its announced interface) until that module exists."""
+    CALLS.append({"results": dict(results), "params": params, "fps": fps, "dpi": dpi})
+    path = Path(path)
+    path.write_bytes(b"GIF89a")
+    return path
+
+
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tutorial") / "out"
@@ -21,6 +35,8 @@ def run(tmp_path_factory):
         mp.setenv("FURUTA_TUTORIAL_FAST", "1")
         mp.setenv("FURUTA_TUTORIAL_OUT", str(out))
         mp.chdir(out.parent)
+        if importlib.util.find_spec("furuta_jax.animation") is None:
+            mp.setitem(sys.modules, "furuta_jax.animation", types.SimpleNamespace(animate=_stub_animate))
         try:
             ns = runpy.run_path(str(TUTORIAL), run_name="__main__")
         finally:
@@ -58,7 +74,10 @@ def test_tutorial_controller_of_ones_own_catches_ic1_within_its_torque_bound(run
     ns, _ = run
     res = ns["res_mine"]
     assert isinstance(ns["mine"], fj.Controller)
-    assert res.status_names()[0] == "stabilized"
+    assert list(res.status_names()) == ["stabilized", "diverged"]  # what the text after the cell says
+    by = {(r["controller"], r["ic"]): r for r in ns["rows"]}
+    assert by[("ndo_smc", "IC2")]["status"] == "stabilized"
+    assert float(res.max_abs_u[0]) < 0.5 * by[("ndo_smc", "IC1")]["max_abs_u"]  # "about a third of the peak torque"
     assert float(res.max_abs_u[0]) <= ns["mine"].u_max + 1e-9  # u = -u_max tanh(.) never exceeds u_max
 
 
@@ -84,9 +103,16 @@ def test_tutorial_tuning_steps_lower_the_training_loss(run):
     assert set(gains) == {"c1", "c2", "gamma"} and 0 < gains["gamma"] < 1 and gains["c1"] > 0 and gains["c2"] > 0
 
 
-def test_tutorial_animation_cell_writes_a_movie_when_the_module_exists(run):
+def test_tutorial_animation_cell_passes_ic2_recordings_and_writes_a_movie(run):
     ns, out = run
-    if ns["animation"] is None:
-        pytest.skip("furuta_jax.animation is not in this version")
     movie = Path(ns["movie"])
-    assert movie.exists() and movie.stat().st_size > 0
+    assert movie == out / "ic2.gif" and movie.exists() and movie.stat().st_size > 0
+    if not CALLS:
+        return  # the real furuta_jax.animation made the movie
+    (call,) = CALLS
+    assert list(call["results"]) == ["NDO-SMC", "coupled SMC"] and isinstance(call["params"], fj.FurutaParams)
+    for res in call["results"].values():
+        t = np.asarray(res.trajectory.t)
+        assert t.ndim == 1 and len(t) == 51  # 2 s at 25 frames per second
+        np.testing.assert_allclose(np.diff(t), 0.04, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(res.trajectory.z)[0], fj.paper.INITIAL_CONDITIONS["IC2"])
