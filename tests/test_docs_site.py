@@ -75,8 +75,20 @@ def test_include_hook_rewrites_links_for_the_page_and_refuses_a_missing_section(
 
 def test_percent_script_renders_text_cells_as_text_and_code_cells_as_code():
     hook = _hook()
-    md = hook.percent_to_markdown("# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
+    md = hook.percent_to_markdown("# ---\n# jupyter:\n#   kernelspec: {}\n# ---\n\n# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
     assert md == "# Title\n\nSome *text*.\n\n```python\nx = 1\n```\n"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("jupytext") is None, reason="jupytext is not installed")
+def test_tutorial_opens_as_a_notebook_with_its_text_and_code_cells():
+    import jupytext
+
+    nb = jupytext.read(DOCS / "tutorial.py")
+    kinds = [c.cell_type for c in nb.cells]
+    assert kinds.count("markdown") >= 7 and kinds.count("code") >= 7
+    assert nb.cells[0].cell_type == "markdown" and nb.cells[0].source.startswith("# Tutorial")
+    assert any("fj.Controller" in c.source for c in nb.cells if c.cell_type == "code")
+    assert "furuta_jax.animation" in nb.cells[-1].source  # animate is the last cell
 
 
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,

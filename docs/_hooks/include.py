@@ -71,10 +71,14 @@ def rewrite_links(text: str, page_dir: str) -> str:
 
 
 def percent_to_markdown(source: str) -> str:
-    """A jupytext percent-format script as Markdown: text cells as text, code cells as Python blocks."""
+    """A jupytext percent-format script as Markdown: text cells as text, code cells as Python blocks
+    (the ``# ---`` metadata header left out)."""
+    lines = source.splitlines()
+    if lines and lines[0] == "# ---":  # jupytext's YAML header (notebook metadata): not part of the page
+        lines = lines[lines.index("# ---", 1) + 1:] if "# ---" in lines[1:] else lines
     cells: list[tuple[str, list[str]]] = []
     kind, body = "code", []
-    for line in source.splitlines():
+    for line in lines:
         if line.startswith("# %%"):
             cells.append((kind, body))
             kind, body = ("markdown" if "[markdown]" in line else "code"), []
