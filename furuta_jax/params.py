@@ -17,6 +17,7 @@ __all__ = ["FurutaParams", "PAPER_VARIATION", "FIELDS"]
 
 
 FIELDS = ("m2", "l1", "l2", "J1", "J2", "g")
+"""Names of the physical fields of :class:`FurutaParams` (kg, m, m, kg m^2, kg m^2, m/s^2), in order."""
 
 PAPER_VARIATION: Mapping[str, float] = {"m2": 1.5, "l1": 1.1, "l2": 1.1, "J1": 1.05, "J2": 1.05}
 """Scale factors of Section 6: +50 % m2, +10 % l1, +10 % l2, +5 % J1, +5 % J2."""

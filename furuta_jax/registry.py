@@ -109,3 +109,4 @@ register_controller("coupled_smc", _coupled_smc, label="coupled SMC", options=("
 register_controller("lqr", _lqr, label="LQR", options=("K",),
                     description="state feedback u = -K z with K_LQR of the paper's Q, R by default")
 BUILTIN_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
+"""Names of the built-in controllers (always registered; cannot be unregistered)."""

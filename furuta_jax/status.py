@@ -34,6 +34,7 @@ __all__ = ["STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR", "NONFINITE", "U
            "StatusCriteria"]
 
 STATUS_NAMES = ("stabilized", "diverged", "singular", "nonfinite", "unsettled")
+"""Status names by code: ``STATUS_NAMES[result.status]`` is the label of a trajectory."""
 STABILIZED, DIVERGED, SINGULAR, NONFINITE, UNSETTLED = range(5)
 
 _FIELDS = ("phi1_max", "phi2_max", "rate_max", "settle_phi1", "settle_phi2", "settle_rate")

@@ -113,3 +113,21 @@ def test_rendered_sphinx_roles_become_optional_cross_references():
     assert '<autoref identifier="furuta_jax.solvers.RK4" optional><code>RK4</code></autoref>' in out
     assert '<autoref identifier="furuta_jax.simulate" optional><code>furuta_jax.simulate</code></autoref>' in out
     assert ":class:" not in out and ":func:" not in out
+
+
+@pytest.mark.skipif(importlib.util.find_spec("griffe") is None, reason="griffe (from the docs extra) is not installed")
+def test_every_object_on_the_api_pages_has_a_docstring():
+    import griffe
+
+    loader = griffe.GriffeLoader(search_paths=[str(ROOT)])
+    packages = {name: loader.load(name) for name in ("furuta_jax", "tuning")}
+    loader.resolve_aliases(implicit=True, external=False)
+    directives = [m for page in sorted((DOCS / "api").glob("*.md"))
+                  for m in re.findall(r"^::: ([\w.]+)$", page.read_text(), flags=re.M)]
+    undocumented = []
+    for ident in directives:
+        top, _, rest = ident.partition(".")
+        obj = packages[top][rest] if rest else packages[top]
+        if not obj.docstring or not obj.docstring.value.strip():
+            undocumented.append(ident)
+    assert not undocumented, f"objects on the API pages without a docstring: {undocumented}"

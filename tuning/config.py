@@ -33,7 +33,9 @@ __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTA
            "config_from_args"]
 
 OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")
+"""The optax optimisers of ``TuneConfig.optimizer``."""
 SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
+"""Learning-rate schedules of ``TuneConfig.schedule``."""
 WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
 RESUME_MUTABLE = ("steps", "checkpoint_every")
 """Settings that may change when a run is resumed."""

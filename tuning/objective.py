@@ -40,6 +40,7 @@ __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_p
            "objective_value", "value_and_grad", "memory_estimate"]
 
 GRAD_MODES = ("reverse", "forward")
+"""Gradient modes of :func:`value_and_grad`: reverse (back-propagation) or forward (one tangent per gain)."""
 TRACES: collections.Counter = collections.Counter()
 """Number of times each jitted objective was traced (a compile per trace)."""
 

@@ -30,7 +30,9 @@ __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CON
            "parse_fixed", "parse_grid", "parse_ic"]
 
 AXIS_NAMES = ("phi1", "phi1dot", "phi2", "phi2dot")
+"""The four initial states a map can span (rad, rad/s), in state order."""
 AXIS_UNITS = {"phi1": "rad", "phi1dot": "rad/s", "phi2": "rad", "phi2dot": "rad/s"}
+"""Unit of each state."""
 AXIS_LABELS = {"phi1": r"arm angle $\varphi_1(0)$", "phi1dot": r"arm rate $\dot\varphi_1(0)$",
                "phi2": r"pendulum angle $\varphi_2(0)$", "phi2dot": r"pendulum rate $\dot\varphi_2(0)$"}
 DEFAULT_RANGES = {"phi1": (-math.pi, math.pi), "phi1dot": (-10.0, 10.0),
