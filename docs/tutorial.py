@@ -28,7 +28,6 @@
 
 # %%
 import csv
-import json
 import os
 from pathlib import Path
 
@@ -122,7 +121,8 @@ ics = np.stack([paper.INITIAL_CONDITIONS["IC1"], paper.INITIAL_CONDITIONS["IC2"]
 res_mine = fj.simulate_batch(mine, plant, ics, config)  # both initial conditions in one vmapped call
 for i, ic in enumerate(("IC-(1)", "IC-(2)")):
     print(f"saturated LQR on {ic}: {res_mine.status_names()[i]}, "
-          f"ITSE(phi2) = {float(res_mine.metric('phi2', 'ITSE')[i]):.4g} rad^2 s^2, max |u| = {float(res_mine.max_abs_u[i]):.3g} N m")
+          f"ITSE(phi2) = {float(res_mine.metric('phi2', 'ITSE')[i]):.4g} rad^2 s^2, "
+          f"max |u| = {float(res_mine.max_abs_u[i]):.3g} N m")
 
 # %% [markdown]
 # It catches IC-(1) with about a third of the NDO-SMC's peak torque, but loses IC-(2)
@@ -149,11 +149,13 @@ from furuta_jax import maps  # noqa: E402
 
 GRID = 5 if FAST else 24
 T_MAP = 5.0 if FAST else 10.0
-spec = maps.MapSpec(grid=GRID, t_final=T_MAP, controller="saturated_lqr", ranges={"phi1": (-1.0, 1.0), "phi2": (-1.2, 1.2)})
+spec = maps.MapSpec(grid=GRID, t_final=T_MAP, controller="saturated_lqr",
+                    ranges={"phi1": (-1.0, 1.0), "phi2": (-1.2, 1.2)})  # rad
 summary = maps.run_map(OUT / "map", spec, progress=False)  # writes map.npz, map.png and summary.json
 m = maps.load_map(OUT / "map" / "saturated_lqr" / "map.npz")
 labels = np.asarray(m["status_names"])[np.asarray(m["status"])]  # (ny, nx) names; row i is phi2(0) = m["y"][i]
-print(f"saturated LQR, {GRID} x {GRID} points, {T_MAP:g} s: stabilized fraction {float(np.mean(m['stabilized_fraction'])):.2f}")
+fraction = float(np.mean(m["stabilized_fraction"]))
+print(f"saturated LQR, {GRID} x {GRID} points, {T_MAP:g} s: stabilized fraction {fraction:.2f}")
 symbol = {"stabilized": "o", "diverged": "x", "singular": "!", "nonfinite": "?", "unsettled": "~"}
 for y, row in zip(m["y"][::-1], labels[::-1]):  # largest phi2(0) on top, phi1(0) from left to right
     print(f"phi2(0) = {y:+.2f} rad  " + " ".join(symbol[n] for n in row))
@@ -186,8 +188,8 @@ losses = []
 for step in range(3 if FAST else 30):
     (loss, aux), grad = tuning.value_and_grad(theta, problem, param)
     losses.append(float(loss))
-    print(f"step {step}: loss {float(loss):.5g}, failed cases {int(np.sum(np.asarray(aux.status) != fj.STATUS_NAMES.index('stabilized')))}, "
-          f"|grad| {float(jnp.linalg.norm(grad)):.3g}")
+    failed = int(np.sum(np.asarray(aux.status) != fj.STATUS_NAMES.index("stabilized")))
+    print(f"step {step}: loss {float(loss):.5g}, failed cases {failed}, |grad| {float(jnp.linalg.norm(grad)):.3g}")
     updates, opt_state = optimizer.update(grad, opt_state, theta)
     theta = theta + updates
 gains = tuning.from_unconstrained(theta, param)

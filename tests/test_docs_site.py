@@ -75,7 +75,9 @@ def test_include_hook_rewrites_links_for_the_page_and_refuses_a_missing_section(
 
 def test_percent_script_renders_text_cells_as_text_and_code_cells_as_code():
     hook = _hook()
-    md = hook.percent_to_markdown("# ---\n# jupyter:\n#   kernelspec: {}\n# ---\n\n# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
+    source = ("# ---\n# jupyter:\n#   kernelspec: {}\n# ---\n\n"
+              "# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
+    md = hook.percent_to_markdown(source)
     assert md == "# Title\n\nSome *text*.\n\n```python\nx = 1\n```\n"
 
 
