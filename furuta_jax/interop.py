@@ -24,7 +24,7 @@ import numpy as np
 from furuta_jax.io import write_csv
 from furuta_jax.linear import UPRIGHT, linearize
 from furuta_jax.metrics import ANGLE_NAMES, INDEX_NAMES
-from furuta_jax.params import FurutaParams
+from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.status import STATUS_NAMES
 
 __all__ = ["STATE_NAMES", "to_statespace", "result_to_dict", "result_to_csv", "trajectory_to_dict", "trajectory_to_csv"]
@@ -60,9 +60,18 @@ def to_statespace(params: FurutaParams, z0=None, u0: float = 0.0):
 
     Raises:
         ImportError: python-control is not installed (the message says how to install it).
+        ValueError: ``params`` is not one plant, or ``z0`` is not 4 finite numbers, or ``u0`` not finite.
     """
     control = _control()
+    if not isinstance(params, FurutaParams):
+        raise ValueError(f"params must be a FurutaParams; got {type(params).__name__}")
+    if any(np.ndim(getattr(params, f)) for f in FIELDS):
+        raise ValueError("params: one plant expected (scalar fields); got a batch")
     z0 = jnp.asarray(UPRIGHT if z0 is None else z0)
+    if z0.shape != (4,) or not bool(jnp.all(jnp.isfinite(z0))):
+        raise ValueError(f"z0 must be 4 finite numbers [phi1, phi1dot, phi2, phi2dot] (rad, rad/s); got shape {z0.shape}")
+    if not np.isfinite(float(u0)):
+        raise ValueError(f"u0 must be a finite torque (N m); got {u0}")
     A, B = _linearize(params, z0, jnp.asarray(u0, z0.dtype))
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float).reshape(4, 1)

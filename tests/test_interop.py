@@ -58,6 +58,15 @@ def test_lqr_matches_python_control_on_a_plants_statespace(name):
     assert np.all(np.real(E) < 0)  # the closed loop A - B K is stable
 
 
+def test_statespace_rejects_a_plant_batch_and_a_bad_operating_point(nominal):
+    with pytest.raises(ValueError, match="params: one plant"):
+        interop.to_statespace(nominal.scaled({"m2": np.array([1.0, 1.5])}))
+    with pytest.raises(ValueError, match=r"z0 must be 4 finite numbers"):
+        interop.to_statespace(nominal, z0=[0.0, 0.0, 0.1])
+    with pytest.raises(ValueError, match="u0 must be a finite torque"):
+        interop.to_statespace(nominal, u0=float("nan"))
+
+
 def test_missing_python_control_is_a_clear_import_error(monkeypatch, nominal):
     real_import = builtins.__import__
 
