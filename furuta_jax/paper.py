@@ -27,6 +27,7 @@ C1, C2, GAMMA = 15.0, 10.0, 0.5
 IC1 = np.array([1.1, 0.0, 0.5, 0.0])
 IC2 = np.array([np.pi, 0.0, 1.1, 0.0])
 INITIAL_CONDITIONS = {"IC1": IC1, "IC2": IC2}
+"""The initial states IC-(1) and IC-(2), [phi1, phi1dot, phi2, phi2dot] (rad, rad/s)."""
 COUPLED_SMC = {"c_p": 0.3, "c_c": 3.1077, "lam": 0.1, "k": 20.0}
 """Coupled SMC constants of reference [23] as printed in Section 6."""
 
