@@ -128,8 +128,10 @@ for i, ic in enumerate(("IC-(1)", "IC-(2)")):
 # It catches IC-(1) with about a third of the NDO-SMC's peak torque, but loses IC-(2)
 # (phi2(0) = 1.1 rad), which the NDO-SMC catches: the robustness the paper is about.
 #
-# Registering it under a name makes it available to every command and to the map and tuning
-# drivers (`fj.make_controller("saturated_lqr", u_max=3.0)`).
+# Registering it under a name makes it available to everything in this process that takes
+# controllers by name: `fj.make_controller("saturated_lqr", u_max=3.0)`, the map driver below,
+# `furuta_jax.evaluate` and `ReproduceOptions(extra_controllers=("saturated_lqr",))`. (A
+# `furuta-jax` command is a new process: it knows the built-in names only.)
 
 # %%
 fj.register_controller(
