@@ -124,3 +124,4 @@ register_controller("lqr", _lqr, label="LQR", options=("K",),
 register_controller("swing_up", _swing_up, label="swing-up + NDO-SMC", options=("params",) + SWING_UP_OPTIONS + _NDO_OPTIONS,
                     description="energy swing-up from hanging that hands over to the NDO-SMC in its catch box")
 BUILTIN_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
+"""Names of the built-in controllers (always registered; cannot be unregistered)."""

@@ -75,8 +75,22 @@ def test_include_hook_rewrites_links_for_the_page_and_refuses_a_missing_section(
 
 def test_percent_script_renders_text_cells_as_text_and_code_cells_as_code():
     hook = _hook()
-    md = hook.percent_to_markdown("# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
+    source = ("# ---\n# jupyter:\n#   kernelspec: {}\n# ---\n\n"
+              "# %% [markdown]\n# # Title\n#\n# Some *text*.\n\n# %%\nx = 1\n\n# %%\n\n")
+    md = hook.percent_to_markdown(source)
     assert md == "# Title\n\nSome *text*.\n\n```python\nx = 1\n```\n"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("jupytext") is None, reason="jupytext is not installed")
+def test_tutorial_opens_as_a_notebook_with_its_text_and_code_cells():
+    import jupytext
+
+    nb = jupytext.read(DOCS / "tutorial.py")
+    kinds = [c.cell_type for c in nb.cells]
+    assert kinds.count("markdown") >= 7 and kinds.count("code") >= 7
+    assert nb.cells[0].cell_type == "markdown" and nb.cells[0].source.startswith("# Tutorial")
+    assert any("fj.Controller" in c.source for c in nb.cells if c.cell_type == "code")
+    assert "furuta_jax.animation" in nb.cells[-1].source  # animate is the last cell
 
 
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,
@@ -101,3 +115,21 @@ def test_rendered_sphinx_roles_become_optional_cross_references():
     assert '<autoref identifier="furuta_jax.solvers.RK4" optional><code>RK4</code></autoref>' in out
     assert '<autoref identifier="furuta_jax.simulate" optional><code>furuta_jax.simulate</code></autoref>' in out
     assert ":class:" not in out and ":func:" not in out
+
+
+@pytest.mark.skipif(importlib.util.find_spec("griffe") is None, reason="griffe (from the docs extra) is not installed")
+def test_every_object_on_the_api_pages_has_a_docstring():
+    import griffe
+
+    loader = griffe.GriffeLoader(search_paths=[str(ROOT)])
+    packages = {name: loader.load(name) for name in ("furuta_jax", "tuning")}
+    loader.resolve_aliases(implicit=True, external=False)
+    directives = [m for page in sorted((DOCS / "api").glob("*.md"))
+                  for m in re.findall(r"^::: ([\w.]+)$", page.read_text(), flags=re.M)]
+    undocumented = []
+    for ident in directives:
+        top, _, rest = ident.partition(".")
+        obj = packages[top][rest] if rest else packages[top]
+        if not obj.docstring or not obj.docstring.value.strip():
+            undocumented.append(ident)
+    assert not undocumented, f"objects on the API pages without a docstring: {undocumented}"

@@ -31,9 +31,11 @@ __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CON
            "parse_fixed", "parse_grid", "parse_ic"]
 
 AXIS_NAMES = ("phi1", "phi1dot", "phi2", "phi2dot")
+"""The four initial states a map can span (rad, rad/s), in state order."""
 AXIS_UNITS = {name: QUANTITIES[name][2] for name in AXIS_NAMES}
+"""Unit of each state."""
 AXIS_LABELS = {name: f"{QUANTITIES[name][0]} {symbol(name, '(0)')}" for name in AXIS_NAMES}
-"""Axis labels without units, in the shared style (:func:`furuta_jax._figure.label`): ``arm angle $\\varphi_1(0)$``."""
+"""Axis labels without units, in the shared style (:func:`furuta_jax._figure.label`): ``arm angle $\varphi_1(0)$``."""
 DEFAULT_RANGES = {"phi1": (-math.pi, math.pi), "phi1dot": (-10.0, 10.0),
                   "phi2": (-math.pi / 2, math.pi / 2), "phi2dot": (-10.0, 10.0)}
 """Default axis ranges: the full arm circle, the upper half-plane of the pendulum, +-10 rad/s."""
