@@ -72,6 +72,7 @@ nav:
       - Tuning the gains:
           - Results: guide/tuning_summary.md
           - Objective, running, experiments: tuning.md
+      - Animation: guide/animation.md
       - Rig presets: presets.md
       - python-control and CSV: guide/interop.md
       - Benchmarks: guide/benchmarks.md
@@ -87,5 +88,6 @@ nav:
       - Metrics and statuses: api/metrics.md
       - Pytrees: api/pytrees.md
       - Interop: api/interop.md
+      - Animation: api/animation.md
       - Maps: api/maps.md
       - Tuning: api/tuning.md

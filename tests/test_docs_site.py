@@ -12,7 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.registry", "furuta_jax.interop", "tuning")
+PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.registry", "furuta_jax.interop", "furuta_jax.animation", "tuning")
 
 
 def _hook():
