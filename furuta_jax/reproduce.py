@@ -31,7 +31,8 @@ from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estima
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
-from furuta_jax.reproduce_runs import BUDGET, COUPLED_DT, TOLERANCE, Case, run_cases, solver_plan, stack_results
+from furuta_jax.reproduce_runs import (BUDGET, COUPLED_DT, TOLERANCE, Case, error_coordinates, run_cases, solver_plan,
+                                      stack_results)
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import SimConfig
 
@@ -149,7 +150,7 @@ def cases(opts: ReproduceOptions, *, table: bool = True) -> list[Case]:
         for ic, z0 in zip(IC_NAMES, _ics()):
             if table:
                 out.append(Case(("table", name, ic), name, controller, z0, plant, dist))
-                out.append(Case(("nodist", name, ic), name, controller, z0, plant, 0.0))
+                out.append(Case(("nodist", name, ic), name, controller, z0, plant, 0.0, record=False))
                 if opts.rig.preset is None:  # both sliding surfaces, for the offset section
                     if name == "ndo_smc":
                         for K in ("printed", "lqr"):
@@ -168,10 +169,11 @@ def _sensitivity_cases(opts: ReproduceOptions) -> list[Case]:
         for c in COMPENSATIONS:
             for omega in SENSITIVITY_OMEGAS:
                 ctrl = opts.ndo_smc(assignment=a, compensation=c, Omega=omega)
-                out += [Case(("sens", a, c, omega, ic), "ndo_smc", ctrl, z0, plant, dist) for ic, z0 in zip(IC_NAMES, _ics())]
+                out += [Case(("sens", a, c, omega, ic), "ndo_smc", ctrl, z0, plant, dist, record=False)
+                        for ic, z0 in zip(IC_NAMES, _ics())]
     if opts.rig.preset is None:
         for ratio in J2_RATIOS:
-            out += [Case(("j2", ratio, ic), "ndo_smc", opts.ndo_smc(), z0, opts.plant(ratio), dist)
+            out += [Case(("j2", ratio, ic), "ndo_smc", opts.ndo_smc(), z0, opts.plant(ratio), dist, record=False)
                     for ic, z0 in zip(IC_NAMES, _ics())]
     return out
 
@@ -317,17 +319,9 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows) -> list[str]:
 
 
 
-def _error_coordinates(result):
-    """A sampled NDO-SMC result with its observer state in the continuous runs' error
-    coordinates [e2, d1hat, e4, d2hat] (the figures read those)."""
-    tr = result.trajectory
-    xc = np.asarray(tr.xc) - np.stack([np.asarray(tr.z)[..., 1], 0 * tr.z[..., 0], np.asarray(tr.z)[..., 3], 0 * tr.z[..., 0]], -1)
-    return result._replace(trajectory=tr._replace(xc=xc))
-
-
 def _budget_figures(out: Path, opts: ReproduceOptions, results, rows, suffix: str = "_budget") -> list[str]:
     """Figs. 3-6 of the budget runs, as ``fig3_ic1{suffix}.png`` and so on."""
-    results = {**results, "ndo_smc": _error_coordinates(results["ndo_smc"])}
+    results = {**results, "ndo_smc": error_coordinates(results["ndo_smc"])}
     with tempfile.TemporaryDirectory(dir=out) as tmp:
         names = _figures(Path(tmp), opts, results, rows)
         moved = []
@@ -346,8 +340,8 @@ def _write_table(out: Path, stem: str, config: dict, rows) -> None:
 
 
 def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """Write table1.{json,csv,md}, table1_budget.*, fig3-6 PNGs (and *_budget) and report.md
-    into ``out_dir``; returns the table."""
+    """Write table1.{json,csv,md}, table1_budget.*, fig3-6 PNGs (and *_budget), sensitivity.json
+    and report.md into ``out_dir``; returns the table."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
@@ -374,9 +368,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
               text.md_table(["claim", "holds", "evidence"], [[c, "yes" if ok else "NO", ev] for c, ok, ev in _claims(rows, by_name)])]
     report += ["", "## Table 1", "", text.table_markdown(rows)]
     if nodist:
-        report += ["## Table 1 without the external disturbances", "",
-                   "The same runs with d_c1 = d_c2 = 0 (the parameter variations stay):", "",
-                   text.comparison_markdown(rows, nodist, "no disturbance")]
+        report.append(text.nodist_section(rows, nodist))
     if ("surface", "printed", "IC1") in results:
         surfaces = {"printed K": sliding_surface("printed"), "K_LQR": sliding_surface("lqr")}
         late = {label: text.late_max_phi1(stack_results(results, [("surface", k, ic) for ic in IC_NAMES]))
@@ -384,13 +376,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
         ndo_ic1 = next(r for r in rows if r["controller"] == "ndo_smc" and r["ic"] == "IC1")
         report.append(text.offset_section(opts.plant(), opts.config().disturbance, opts.t_final, surfaces, ndo_ic1, late))
     if budget_rows:
-        report += ["## Table 1 at a stated budget", "",
-                   f"Torque limit u_max = {BUDGET.u_max:g} N m, sampled-data control at Ts = {BUDGET.ts * 1e3:g} ms "
-                   f"(zero-order hold), encoders of {BUDGET.encoder_counts} counts per revolution, Gaussian angle noise "
-                   f"of std {BUDGET.noise_std:.3g} rad (one count, seed {BUDGET.noise_seed}), velocities from the filtered "
-                   "difference of the readings; everything else as above. Files: table1_budget.{json,csv,md}, "
-                   "fig3_ic1_budget.png ... fig6_phase_budget.png. Max abs u is the applied torque.", "",
-                   text.comparison_markdown(rows, budget_rows, "budget")]
+        report.append(text.budget_section(rows, budget_rows, BUDGET))
     report.append(text.design_section(opts.K, opts.assignment))
     sens = _sensitivity_rows(results)
     if sens:
@@ -398,6 +384,8 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     j2 = _j2_rows(results)
     if j2:
         report.append(text.j2_markdown(j2))
+    if sens or j2:
+        write_json(out / "sensitivity.json", {"interpretation": sens, "J2": j2})
     report.append(f"Wall time {time.perf_counter() - start:.1f} s.\n")
     write_text(out / "report.md", "\n".join(report))
     log(f"wrote {out}/ (table1*, fig3-6*, report.md) in {time.perf_counter() - start:.1f} s")

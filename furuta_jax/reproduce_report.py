@@ -20,7 +20,8 @@ from furuta_jax.params import FurutaParams
 from furuta_jax.registry import controller_label
 
 __all__ = ["ARM_REGULATED", "table_markdown", "csv_rows", "claims", "design_section", "sensitivity_markdown",
-           "offset_section", "j2_markdown", "comparison_markdown", "late_max_phi1", "fmt"]
+           "offset_section", "j2_markdown", "comparison_markdown", "late_max_phi1", "fmt", "nodist_section",
+           "budget_section"]
 
 ARM_REGULATED = 0.1
 """Late max |phi1| (rad) below which the arm counts as regulated in the claims."""
@@ -64,6 +65,24 @@ def comparison_markdown(rows, other, label: str) -> str:
         if o is not None:
             lines.append(["", "", label, o["status"], fmt(o["max_abs_u"]), *(fmt(v) for v in _values(o))])
     return md_table(head, lines) + "\n"
+
+
+def nodist_section(rows, nodist) -> str:
+    """Table 1 next to the same runs without the external disturbances."""
+    return "\n".join(["## Table 1 without the external disturbances", "",
+                      "The same runs with d_c1 = d_c2 = 0 (the parameter variations stay):", "",
+                      comparison_markdown(rows, nodist, "no disturbance")])
+
+
+def budget_section(rows, budget_rows, budget) -> str:
+    """Table 1 next to the same runs at the stated ``budget`` (:class:`~furuta_jax.rig.RigSettings`)."""
+    return "\n".join(["## Table 1 at a stated budget", "",
+                      f"Torque limit u_max = {budget.u_max:g} N m, sampled-data control at Ts = {budget.ts * 1e3:g} ms "
+                      f"(zero-order hold), encoders of {budget.encoder_counts} counts per revolution, Gaussian angle "
+                      f"noise of std {budget.noise_std:.3g} rad (one count, seed {budget.noise_seed}), velocities from "
+                      "the filtered difference of the readings; everything else as above. Files: "
+                      "table1_budget.{json,csv,md}, fig3_ic1_budget.png ... fig6_phase_budget.png. Max abs u is the "
+                      "applied torque.", "", comparison_markdown(rows, budget_rows, "budget")])
 
 
 def csv_rows(rows):

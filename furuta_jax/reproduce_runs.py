@@ -30,7 +30,8 @@ from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch
 
-__all__ = ["Case", "run_cases", "solver_plan", "BUDGET", "BUDGET_NOISE_STD", "COUPLED_DT", "TOLERANCE"]
+__all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
+           "COUPLED_DT", "TOLERANCE"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
@@ -42,6 +43,10 @@ BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_N
 TOLERANCE = {"ndo_smc": 1e-3, "coupled_smc": 2e-3, "lqr": 1e-4}
 """Largest relative difference of a Table 1 index (IAE, ITAE, ISE, ITSE of phi1 and phi2) of the
 fast plan from the RK4 reference, per controller (tests/test_reproduce_fast.py checks it)."""
+_EXIT_BATCH = 6
+"""Batch size of the groups run without trajectories: under ``vmap`` early exit waits for the
+whole batch, so small batches let the runs that fail at once (swapped gains with the printed
+compensation, 6 cases) end early."""
 _SWAP = np.array([1, 0, 3, 2])  # p of the swapped assignment read as the printed one
 
 
@@ -66,6 +71,8 @@ class Case:
         controller: the controller. z0: (4,) initial state (rad, rad/s).
         plant: the simulated plant. disturbance: multiplier of the configured disturbance (0 or 1).
         budget: simulate with :data:`BUDGET` (on top of the run's rig) instead of the run's rig.
+        record: the trajectory is needed (figures, late arm angle). A group with no such case
+            runs without recording, with early exit, in batches of :data:`_EXIT_BATCH`.
     """
 
     key: Hashable
@@ -75,6 +82,7 @@ class Case:
     plant: FurutaParams
     disturbance: float = 1.0
     budget: bool = False
+    record: bool = True
 
 
 def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
@@ -104,14 +112,14 @@ def _canonical(case: Case):
 
 def _group_key(case: Case, controller) -> tuple:
     return (case.budget, case.name if case.name in ("ndo_smc", "coupled_smc", "lqr") else f"user:{case.name}",
-            jax.tree_util.tree_structure(controller))
+            jax.tree_util.tree_structure(controller))  # the record flag is a group's: any case that needs it
 
 
 def _stack(trees):
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(v, float) for v in leaves]), *trees)
 
 
-def _config(opts, case: Case, record_dt: float) -> SimConfig:
+def _config(opts, case: Case, record_dt: float | None) -> SimConfig:
     rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
                                                                             "noise_seed")}) if case.budget else opts.rig
     compensation = getattr(case.controller, "compensation", None)
@@ -119,6 +127,8 @@ def _config(opts, case: Case, record_dt: float) -> SimConfig:
     if rig.ts is not None and not opts.reference and opts.dt is None:
         dt = rig.ts / math.ceil(rig.ts / FAST_DT - 1e-9)  # sampled: only the plant is integrated, at <= 1 ms
     rig.validate(dt=dt, t_final=opts.t_final)
+    if record_dt is None:  # no trajectory: stop once every member of the batch has failed
+        return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, early_exit=True, **rig.sim_kwargs()).validate()
     save_every = max(1, int(round(record_dt / dt)))
     return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, save_every=save_every, **rig.sim_kwargs()).validate()
 
@@ -137,17 +147,22 @@ def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = No
     devices = jax.devices()
 
     def run(i, members):
-        cases_, controllers = zip(*members)
-        config = _config(opts, cases_[0], opts.record_dt)
-        stacked = _stack(controllers)
-        plants = _stack([c.plant for c in cases_])
-        z0 = np.stack([np.asarray(c.z0, float) for c in cases_])
-        axes = jax.tree_util.tree_map(lambda _: 0, stacked)
+        record = any(c.record for c, _ in members)
+        config = _config(opts, members[0][0], opts.record_dt if record else None)
+        size = len(members) if record else _EXIT_BATCH
+        out = {}
         with jax.default_device(devices[i % len(devices)]):
-            result = simulate_batch(stacked, plants, z0, config, disturbance=np.array([c.disturbance for c in cases_]),
-                                    controller_axes=axes)
-            result = _to_numpy(result)
-        return {c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)}
+            for start in range(0, len(members), size):
+                part = members[start:start + size]
+                cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
+                stacked = _stack(controllers)
+                result = simulate_batch(stacked, _stack([c.plant for c in cases_]),
+                                        np.stack([np.asarray(c.z0, float) for c in cases_]), config,
+                                        disturbance=np.array([c.disturbance for c in cases_]),
+                                        controller_axes=jax.tree_util.tree_map(lambda _: 0, stacked))
+                result = _to_numpy(result)
+                out.update({c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_[:len(part)])})
+        return out
 
     # The largest groups first: their compilation and run overlap the others'.
     order = sorted(groups.values(), key=len, reverse=True)
@@ -158,6 +173,15 @@ def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = No
         for part in pool.map(lambda im: run(*im), enumerate(order)):
             out.update(part)
     return {case.key: out[case.key] for case in cases}  # in the order of ``cases``
+
+
+def error_coordinates(result):
+    """A sampled NDO-SMC result with its observer state [z2hat, d1hat, z4hat, d2hat] in the
+    continuous runs' error coordinates [e2, d1hat, e4, d2hat] (what the figures read)."""
+    tr = result.trajectory
+    z = np.asarray(tr.z)
+    xc = np.asarray(tr.xc) - np.stack([z[..., 1], 0 * z[..., 0], z[..., 3], 0 * z[..., 0]], -1)
+    return result._replace(trajectory=tr._replace(xc=xc))
 
 
 def stack_results(results: dict, keys) -> Any:

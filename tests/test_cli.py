@@ -152,7 +152,7 @@ def test_tuned_file_format_is_accepted():
 
 def test_reproduce_writes_every_artifact(tmp_path, capsys):
     out = tmp_path / "rep"
-    code = main(["reproduce", "--out", str(out), "--t-final", "0.5", "--no-sensitivity"])
+    code = main(["reproduce", "--out", str(out), "--t-final", "0.5", "--no-sensitivity", "--no-budget"])
     assert code == 0
     for name in ("table1.json", "table1.csv", "table1.md", "fig3_ic1.png", "fig4_ic2.png", "fig5_estimates.png", "fig6_phase.png", "report.md"):
         assert (out / name).stat().st_size > 0, name
@@ -165,6 +165,8 @@ def test_reproduce_writes_every_artifact(tmp_path, capsys):
     assert set(rows[("ndo_smc", "IC1")]["phi2"]) == {"IAE", "ITAE", "ISE", "ITSE"}
     report = (out / "report.md").read_text()
     assert "Coupled SMC fails on IC-(2) | yes" in report
+    assert "## Table 1 without the external disturbances" in report and "| no disturbance |" in report
+    assert not (out / "table1_budget.json").exists()  # --no-budget
     assert (out / "table1.csv").read_text().count("\n") == 7
     assert table["schema_version"] == 1 and "furuta_jax_version" in table
 

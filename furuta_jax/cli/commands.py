@@ -21,7 +21,7 @@ def _reproduce(args) -> None:
     for name, controller in opts.controllers().items():  # validate dt / horizon / rig before any work
         config = opts.config(name=name)
         sim_config(t_final=args.t_final, dt=config.dt, solver=config.solver.name, rig=rig)
-        _precheck([controller], config, opts.plant())
+        warn_accuracy([controller], config)  # the step rule is checked by the batched runs, before any file
     check_out(args.out, kind="dir")
     reproduce(args.out, opts, log=_log(args))
 
