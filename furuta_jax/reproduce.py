@@ -127,7 +127,7 @@ class ReproduceOptions:
 
     def plan_text(self) -> str:
         """The solvers of the run, for the report."""
-        if self.reference or self.solver is not None:
+        if self.reference or self.solver is not None or self.dt is not None:
             solver, dt = solver_plan("ndo_smc", None, self.solver, self.dt, self.reference)
             return f"{solver} step {dt:g} s for every run"
         return (f"fast plan: Lawson RK4 at 1e-3 s (NDO-SMC with the consistent or unweighted compensation, LQR), RK4 "
@@ -206,7 +206,7 @@ def _sensitivity_rows(results) -> list[dict[str, Any]]:
 
 
 def _j2_rows(results) -> list[dict[str, Any]]:
-    return [{"J2_ratio": k[1], "J2": FurutaParams.paper(J2_ratio=k[1]).J2, "ic": k[2], **result_records(r)[0]}
+    return [{"J2_ratio": float(k[1]), "J2": float(FurutaParams.paper(J2_ratio=k[1]).J2), "ic": k[2], **result_records(r)[0]}
             for k, r in results.items() if k[0] == "j2"]
 
 
@@ -343,10 +343,14 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     """Write table1.{json,csv,md}, table1_budget.*, fig3-6 PNGs (and *_budget), sensitivity.json
     and report.md into ``out_dir``; returns the table."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    log(f"simulating Table 1, the sensitivity and budget runs ({opts.t_final:g} s horizon, {opts.plan_text().split(';')[0]}) ...")
-    results = run_cases(cases(opts), opts, log=log)
+
+    def before_run():  # every input checked: nothing is written or logged before
+        out.mkdir(parents=True, exist_ok=True)
+        log(f"simulating Table 1, the sensitivity and budget runs ({opts.t_final:g} s horizon, "
+            f"{opts.plan_text().split(';')[0]}) ...")
+
+    results = run_cases(cases(opts), opts, log=log, before_run=before_run)
     names = list(opts.controllers())
     rows, by_name = _rows(results, "table", names), _by_controller(results, "table", names)
     config = {**{k: v for k, v in dataclasses.asdict(opts).items() if k != "rig"}, **opts.rig.to_json(),

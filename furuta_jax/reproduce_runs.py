@@ -28,7 +28,7 @@ from furuta_jax._pytree import pytree_dataclass
 from furuta_jax.controllers import NdoSmc
 from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
-from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch
+from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
            "COUPLED_DT", "TOLERANCE"]
@@ -89,7 +89,8 @@ def solver_plan(name: str, compensation: str | None, solver: str | None, dt: flo
     """(solver name, dt in s) of a controller's runs: the reference, an explicit choice, or the fast plan."""
     if reference:
         return "rk4", dt or DEFAULT_DT
-    if solver is not None:
+    if solver is not None or dt is not None:  # one integrator for every run (rk4 unless named)
+        solver = solver or "rk4"
         return solver, dt or (FAST_DT if solver == "lawson_rk4" else DEFAULT_DT)
     if name == "coupled_smc":
         return "rk4", COUPLED_DT
@@ -137,37 +138,52 @@ def _to_numpy(result):
     return jax.tree_util.tree_map(np.asarray, result)
 
 
-def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None) -> dict[Hashable, Any]:
+def _batches(members, opts) -> list[tuple]:
+    """The simulate_batch calls of one group: (cases, stacked controller, plants, z0, disturbance, config, axes)."""
+    record = any(c.record for c, _ in members)
+    config = _config(opts, members[0][0], opts.record_dt if record else None)
+    size = len(members) if record else _EXIT_BATCH
+    out = []
+    for start in range(0, len(members), size):
+        part = members[start:start + size]
+        cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
+        stacked = _stack(controllers)
+        out.append((cases_[:len(part)], stacked, _stack([c.plant for c in cases_]),
+                    np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance for c in cases_]),
+                    config, jax.tree_util.tree_map(lambda _: 0, stacked)))
+    return out
+
+
+def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None,
+              before_run: Callable[[], None] | None = None) -> dict[Hashable, Any]:
     """Simulate every case (trajectories recorded every ``opts.record_dt``); returns
-    {key: SimResult of that case, NumPy leaves, no batch axis}."""
+    {key: SimResult of that case, NumPy leaves, no batch axis}.
+
+    Every batch's inputs are checked first (``ValueError`` naming the setting, e.g. a step
+    the solver's rule rejects); then ``before_run()`` is called and the batches run."""
     groups: dict[tuple, list[tuple[Case, Any]]] = {}
     for case in cases:
         controller = _canonical(case)
         groups.setdefault(_group_key(case, controller), []).append((case, controller))
+    # The largest groups first: their compilation and run overlap the others'.
+    order = [_batches(members, opts) for members in sorted(groups.values(), key=len, reverse=True)]
+    for batches in order:
+        _, stacked, plants, z0, _, config, axes = batches[0]
+        validate_inputs(stacked, plants, z0, config, axes)
+    if before_run:
+        before_run()
     devices = jax.devices()
 
-    def run(i, members):
-        record = any(c.record for c, _ in members)
-        config = _config(opts, members[0][0], opts.record_dt if record else None)
-        size = len(members) if record else _EXIT_BATCH
+    def run(i, batches):
         out = {}
         with jax.default_device(devices[i % len(devices)]):
-            for start in range(0, len(members), size):
-                part = members[start:start + size]
-                cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
-                stacked = _stack(controllers)
-                result = simulate_batch(stacked, _stack([c.plant for c in cases_]),
-                                        np.stack([np.asarray(c.z0, float) for c in cases_]), config,
-                                        disturbance=np.array([c.disturbance for c in cases_]),
-                                        controller_axes=jax.tree_util.tree_map(lambda _: 0, stacked))
-                result = _to_numpy(result)
-                out.update({c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_[:len(part)])})
+            for cases_, stacked, plants, z0, disturbance, config, axes in batches:
+                result = _to_numpy(simulate_batch(stacked, plants, z0, config, disturbance=disturbance, controller_axes=axes))
+                out.update({c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)})
         return out
 
-    # The largest groups first: their compilation and run overlap the others'.
-    order = sorted(groups.values(), key=len, reverse=True)
     if log:
-        log(f"{len(cases)} runs in {len(order)} batched calls on {len(devices)} device(s) ...")
+        log(f"{len(cases)} runs in {sum(map(len, order))} batched calls on {len(devices)} device(s) ...")
     out: dict[Hashable, Any] = {}
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices)))) as pool:
         for part in pool.map(lambda im: run(*im), enumerate(order)):
