@@ -31,7 +31,7 @@ from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estima
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
-from furuta_jax.reproduce_runs import (BUDGET, COUPLED_DT, TOLERANCE, Case, error_coordinates, run_cases, solver_plan,
+from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, COUPLED_DT, TOLERANCE, Case, error_coordinates, run_cases, solver_plan,
                                       stack_results)
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import SimConfig
@@ -131,7 +131,7 @@ class ReproduceOptions:
             solver, dt = solver_plan("ndo_smc", None, self.solver, self.dt, self.reference)
             return f"{solver} step {dt:g} s for every run"
         return (f"fast plan: Lawson RK4 at 1e-3 s (NDO-SMC with the consistent or unweighted compensation, LQR), RK4 "
-                f"at {COUPLED_DT:g} s (coupled SMC) and at 5e-5 s (as_printed compensation); Table 1 indices within "
+                f"at {COUPLED_DT:g} s (coupled SMC) and at {AS_PRINTED_DT:g} s (as_printed compensation); Table 1 indices within "
                 + ", ".join(f"{controller_label(k)} {v:g}" for k, v in TOLERANCE.items())
                 + " (relative) of the RK4 reference (`--reference`)")
 

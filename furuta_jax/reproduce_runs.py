@@ -7,7 +7,7 @@ solver are stacked along one batch axis (controller gains, plant and initial sta
 case) and simulated by one :func:`~furuta_jax.simulation.simulate_batch` call; the calls
 run side by side, one per CPU device. Solvers (the fast plan, ``ReproduceOptions.reference``
 off): Lawson RK4 at 1e-3 s for the NDO-SMC with the consistent or unweighted compensation
-and for the LQR; the RK4 reference at 5e-5 s for ``compensation="as_printed"`` (Lawson is
+and for the LQR; RK4 at :data:`AS_PRINTED_DT` for ``compensation="as_printed"`` (Lawson is
 6-32 % off there); RK4 at :data:`COUPLED_DT` for the coupled SMC (its sgn() chatter makes
 the error of a step about proportional to it); sampled runs integrate the plant by RK4 at
 the sample period or less.
@@ -31,11 +31,15 @@ from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
-           "COUPLED_DT", "TOLERANCE"]
+           "COUPLED_DT", "AS_PRINTED_DT", "TOLERANCE"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
 the reference at 5e-5 s (1.5e-2 at 1e-3 s, 3.1e-3 at 2.5e-4 s; measured on IC-(1), 20 s)."""
+AS_PRINTED_DT = 8e-5
+"""RK4 step for ``compensation="as_printed"`` in the fast plan (s): below the 9.9e-5 s limit of the
+observer's -28000 rad/s pole; its Table 1 indices are within 1.1e-7 of RK4 at 5e-5 s (IC-(1), IC-(2),
+20 s), while Lawson RK4 is 6.4 % and 32 % off at 1e-3 s and still 0.07 % and 0.5 % off at 1e-4 s."""
 BUDGET_NOISE_STD = 2.0 * math.pi / 4096
 """Noise std of the budget runs (rad): one count of a 4096-count encoder, 1.53e-3 rad."""
 BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_NOISE_STD, noise_seed=0)
@@ -95,7 +99,7 @@ def solver_plan(name: str, compensation: str | None, solver: str | None, dt: flo
     if name == "coupled_smc":
         return "rk4", COUPLED_DT
     if name == "ndo_smc" and compensation == "as_printed":
-        return "rk4", DEFAULT_DT
+        return "rk4", AS_PRINTED_DT
     return "lawson_rk4", FAST_DT
 
 
