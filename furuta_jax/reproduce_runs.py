@@ -7,7 +7,7 @@ solver are stacked along one batch axis (controller gains, plant and initial sta
 case) and simulated by one :func:`~furuta_jax.simulation.simulate_batch` call; the calls
 run side by side, one per CPU device. Solvers (the fast plan, ``ReproduceOptions.reference``
 off): Lawson RK4 at 1e-3 s for the NDO-SMC with the consistent or unweighted compensation
-and for the LQR; the RK4 reference at 5e-5 s for ``compensation="as_printed"`` (Lawson is
+and for the LQR; RK4 at :data:`AS_PRINTED_DT` for ``compensation="as_printed"`` (Lawson is
 6-32 % off there); RK4 at :data:`COUPLED_DT` for the coupled SMC (its sgn() chatter makes
 the error of a step about proportional to it); sampled runs integrate the plant by RK4 at
 the sample period or less.
@@ -28,13 +28,18 @@ from furuta_jax._pytree import pytree_dataclass
 from furuta_jax.controllers import NdoSmc
 from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
-from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch
+from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
-__all__ = ["Case", "run_cases", "solver_plan", "BUDGET", "BUDGET_NOISE_STD", "COUPLED_DT", "TOLERANCE"]
+__all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
+           "COUPLED_DT", "AS_PRINTED_DT", "TOLERANCE"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
 the reference at 5e-5 s (1.5e-2 at 1e-3 s, 3.1e-3 at 2.5e-4 s; measured on IC-(1), 20 s)."""
+AS_PRINTED_DT = 8e-5
+"""RK4 step for ``compensation="as_printed"`` in the fast plan (s): below the 9.9e-5 s limit of the
+observer's -28000 rad/s pole; its Table 1 indices are within 1.1e-7 of RK4 at 5e-5 s (IC-(1), IC-(2),
+20 s), while Lawson RK4 is 6.4 % and 32 % off at 1e-3 s and still 0.07 % and 0.5 % off at 1e-4 s."""
 BUDGET_NOISE_STD = 2.0 * math.pi / 4096
 """Noise std of the budget runs (rad): one count of a 4096-count encoder, 1.53e-3 rad."""
 BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_NOISE_STD, noise_seed=0)
@@ -42,6 +47,10 @@ BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_N
 TOLERANCE = {"ndo_smc": 1e-3, "coupled_smc": 2e-3, "lqr": 1e-4}
 """Largest relative difference of a Table 1 index (IAE, ITAE, ISE, ITSE of phi1 and phi2) of the
 fast plan from the RK4 reference, per controller (tests/test_reproduce_fast.py checks it)."""
+_EXIT_BATCH = 6
+"""Batch size of the groups run without trajectories: under ``vmap`` early exit waits for the
+whole batch, so small batches let the runs that fail at once (swapped gains with the printed
+compensation, 6 cases) end early."""
 _SWAP = np.array([1, 0, 3, 2])  # p of the swapped assignment read as the printed one
 
 
@@ -66,6 +75,8 @@ class Case:
         controller: the controller. z0: (4,) initial state (rad, rad/s).
         plant: the simulated plant. disturbance: multiplier of the configured disturbance (0 or 1).
         budget: simulate with :data:`BUDGET` (on top of the run's rig) instead of the run's rig.
+        record: the trajectory is needed (figures, late arm angle). A group with no such case
+            runs without recording, with early exit, in batches of :data:`_EXIT_BATCH`.
     """
 
     key: Hashable
@@ -75,18 +86,20 @@ class Case:
     plant: FurutaParams
     disturbance: float = 1.0
     budget: bool = False
+    record: bool = True
 
 
 def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
     """(solver name, dt in s) of a controller's runs: the reference, an explicit choice, or the fast plan."""
     if reference:
         return "rk4", dt or DEFAULT_DT
-    if solver is not None:
+    if solver is not None or dt is not None:  # one integrator for every run (rk4 unless named)
+        solver = solver or "rk4"
         return solver, dt or (FAST_DT if solver == "lawson_rk4" else DEFAULT_DT)
     if name == "coupled_smc":
         return "rk4", COUPLED_DT
     if name == "ndo_smc" and compensation == "as_printed":
-        return "rk4", DEFAULT_DT
+        return "rk4", AS_PRINTED_DT
     return "lawson_rk4", FAST_DT
 
 
@@ -104,14 +117,14 @@ def _canonical(case: Case):
 
 def _group_key(case: Case, controller) -> tuple:
     return (case.budget, case.name if case.name in ("ndo_smc", "coupled_smc", "lqr") else f"user:{case.name}",
-            jax.tree_util.tree_structure(controller))
+            jax.tree_util.tree_structure(controller))  # the record flag is a group's: any case that needs it
 
 
 def _stack(trees):
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(v, float) for v in leaves]), *trees)
 
 
-def _config(opts, case: Case, record_dt: float) -> SimConfig:
+def _config(opts, case: Case, record_dt: float | None) -> SimConfig:
     rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
                                                                             "noise_seed")}) if case.budget else opts.rig
     compensation = getattr(case.controller, "compensation", None)
@@ -119,6 +132,8 @@ def _config(opts, case: Case, record_dt: float) -> SimConfig:
     if rig.ts is not None and not opts.reference and opts.dt is None:
         dt = rig.ts / math.ceil(rig.ts / FAST_DT - 1e-9)  # sampled: only the plant is integrated, at <= 1 ms
     rig.validate(dt=dt, t_final=opts.t_final)
+    if record_dt is None:  # no trajectory: stop once every member of the batch has failed
+        return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, early_exit=True, **rig.sim_kwargs()).validate()
     save_every = max(1, int(round(record_dt / dt)))
     return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, save_every=save_every, **rig.sim_kwargs()).validate()
 
@@ -127,37 +142,66 @@ def _to_numpy(result):
     return jax.tree_util.tree_map(np.asarray, result)
 
 
-def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None) -> dict[Hashable, Any]:
+def _batches(members, opts) -> list[tuple]:
+    """The simulate_batch calls of one group: (cases, stacked controller, plants, z0, disturbance, config, axes)."""
+    record = any(c.record for c, _ in members)
+    config = _config(opts, members[0][0], opts.record_dt if record else None)
+    size = len(members) if record else _EXIT_BATCH
+    out = []
+    for start in range(0, len(members), size):
+        part = members[start:start + size]
+        cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
+        stacked = _stack(controllers)
+        out.append((cases_[:len(part)], stacked, _stack([c.plant for c in cases_]),
+                    np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance for c in cases_]),
+                    config, jax.tree_util.tree_map(lambda _: 0, stacked)))
+    return out
+
+
+def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None,
+              before_run: Callable[[], None] | None = None) -> dict[Hashable, Any]:
     """Simulate every case (trajectories recorded every ``opts.record_dt``); returns
-    {key: SimResult of that case, NumPy leaves, no batch axis}."""
+    {key: SimResult of that case, NumPy leaves, no batch axis}.
+
+    Every batch's inputs are checked first (``ValueError`` naming the setting, e.g. a step
+    the solver's rule rejects); then ``before_run()`` is called and the batches run."""
     groups: dict[tuple, list[tuple[Case, Any]]] = {}
     for case in cases:
         controller = _canonical(case)
         groups.setdefault(_group_key(case, controller), []).append((case, controller))
+    # The largest groups first: their compilation and run overlap the others'.
+    order = [_batches(members, opts) for members in sorted(groups.values(), key=len, reverse=True)]
+    for batches in order:
+        _, stacked, plants, z0, _, config, axes = batches[0]
+        validate_inputs(stacked, plants, z0, config, axes)
+    if before_run:
+        before_run()
     devices = jax.devices()
 
-    def run(i, members):
-        cases_, controllers = zip(*members)
-        config = _config(opts, cases_[0], opts.record_dt)
-        stacked = _stack(controllers)
-        plants = _stack([c.plant for c in cases_])
-        z0 = np.stack([np.asarray(c.z0, float) for c in cases_])
-        axes = jax.tree_util.tree_map(lambda _: 0, stacked)
+    def run(i, batches):
+        out = {}
         with jax.default_device(devices[i % len(devices)]):
-            result = simulate_batch(stacked, plants, z0, config, disturbance=np.array([c.disturbance for c in cases_]),
-                                    controller_axes=axes)
-            result = _to_numpy(result)
-        return {c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)}
+            for cases_, stacked, plants, z0, disturbance, config, axes in batches:
+                result = _to_numpy(simulate_batch(stacked, plants, z0, config, disturbance=disturbance, controller_axes=axes))
+                out.update({c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)})
+        return out
 
-    # The largest groups first: their compilation and run overlap the others'.
-    order = sorted(groups.values(), key=len, reverse=True)
     if log:
-        log(f"{len(cases)} runs in {len(order)} batched calls on {len(devices)} device(s) ...")
+        log(f"{len(cases)} runs in {sum(map(len, order))} batched calls on {len(devices)} device(s) ...")
     out: dict[Hashable, Any] = {}
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices)))) as pool:
         for part in pool.map(lambda im: run(*im), enumerate(order)):
             out.update(part)
     return {case.key: out[case.key] for case in cases}  # in the order of ``cases``
+
+
+def error_coordinates(result):
+    """A sampled NDO-SMC result with its observer state [z2hat, d1hat, z4hat, d2hat] in the
+    continuous runs' error coordinates [e2, d1hat, e4, d2hat] (what the figures read)."""
+    tr = result.trajectory
+    z = np.asarray(tr.z)
+    xc = np.asarray(tr.xc) - np.stack([z[..., 1], 0 * z[..., 0], z[..., 3], 0 * z[..., 0]], -1)
+    return result._replace(trajectory=tr._replace(xc=xc))
 
 
 def stack_results(results: dict, keys) -> Any:
