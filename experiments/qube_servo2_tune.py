@@ -1,27 +1,35 @@
 """Tune the redesigned NDO-SMC's observer and switching gains (p1..p4, c1, c2, gamma) on the
-QUBE-Servo 2 preset with every rig part on: DC motor with the 10 V limit, viscous friction,
-2048-count encoders, Ts = 1 ms with a one-sample delay, 1e-3 rad angle noise (seed 0),
-filtered velocities; K stays the preset's K_LQR.
+QUBE-Servo 2 preset; K stays the preset's K_LQR.
 
-    PYTHONPATH=. python experiments/qube_servo2_tune.py
+    PYTHONPATH=. python experiments/qube_servo2_tune.py              # smooth rig model (default)
+    PYTHONPATH=. python experiments/qube_servo2_tune.py --all-parts  # every rig part on
+
+Default (``qube_servo2``): the rig model without its non-smooth sensor parts: DC motor with the
+10 V limit, viscous friction, Ts = 1 ms with a one-sample delay, filtered velocities, but
+no angle noise and encoders of 2^30 counts per revolution (no quantization to speak of).
+With every rig part on (``--all-parts``, ``qube_servo2_allparts``: 2048-count encoders and
+1e-3 rad noise added) the objective is not a smooth function of the gains: the same gains
+perturbed at 1e-15 (the round trip through the optimiser's log-gain parameters) change a
+case's ITSE by a few per cent, and the tuner follows that noise (docs/presets.md). Compare
+the result on held-out cases with every part on with ``furuta-jax evaluate`` (docs/presets.md).
 
 Cases are sized for the rig (its torque is 0.05 N m): |phi1(0)| <= 0.5 rad,
 |phi2(0)| <= 0.25 rad, rates <= 0.5 rad/s, the paper's parameter variations in both
 directions around the preset's plant, the paper's disturbance sinusoids; the paper's IC-(1)
 and IC-(2) (|phi2| up to 1.1 rad) are left out: no gain set catches them with 0.05 N m.
-Writes experiments/results/qube_servo2_{tuned.json,comparison.md,loss.png} (run files in
-out/tune/qube_servo2/); docs/presets.md reports the numbers.
+Writes experiments/results/qube_servo2[_allparts]_{tuned.json,comparison.md,loss.png} (run files
+in out/tune/qube_servo2[_allparts]/); docs/presets.md reports the numbers.
 """
 
 import sys
 
 from tuning.experiment import run_experiment
 
+SMOOTH = {"encoder_counts": 2**30, "noise_std": 0.0}
+ALL_PARTS = {"noise_std": 1e-3, "noise_seed": 0}
 SETTINGS = {
     "preset": "qube_servo2",
     "delay": True,
-    "noise_std": 1e-3,
-    "noise_seed": 0,
     "tune": ["p1", "p2", "p3", "p4", "c1", "c2", "gamma"],
     "optimizer": "adam",
     "learning_rate": 0.05,
@@ -40,4 +48,8 @@ SETTINGS = {
 }
 
 if __name__ == "__main__":
-    sys.exit(run_experiment("qube_servo2", SETTINGS, sys.argv[1:]))
+    argv = sys.argv[1:]
+    all_parts = "--all-parts" in argv
+    argv = [a for a in argv if a != "--all-parts"]
+    name = "qube_servo2_allparts" if all_parts else "qube_servo2"
+    sys.exit(run_experiment(name, {**SETTINGS, **(ALL_PARTS if all_parts else SMOOTH)}, argv))

@@ -56,7 +56,8 @@ def summary(res, t_stop=None):
     return {"status": fj.STATUS_NAMES[int(res.status)], "t_handover_s": None if k is None else float(t[k]),
             "switches": int(np.count_nonzero(np.diff(handed.astype(int)))), "peak_abs_u_Nm": float(np.max(np.abs(u))),
             "max_abs_phi1_rad": float(np.max(np.abs(z[:, 0]))), "final_z_wrapped": [float(v) for v in final],
-            "late_max_abs_phi2_rad": float(np.max(np.abs(np.asarray(wrap_angle(z[late, 2])))))}
+            "late_max_abs_phi2_rad": float(np.max(np.abs(np.asarray(wrap_angle(z[late, 2]))))),
+            "late_rms_u_Nm": float(np.sqrt(np.mean(u[late] ** 2)))}
 
 
 def figure(res, ctrl, path, title):
@@ -122,7 +123,8 @@ def qube_run():
                           **rig.sim_kwargs()).validate()
     res = fj.simulate(ctrl, p.params, HANGING, config)
     figure(res, ctrl, ROOT / "docs/img/swing_up_qube.png",
-           f"QUBE-Servo 2 preset, every rig part on ({rig.describe().lstrip(', ')}, delay, noise 1e-3 rad)")
+           "QUBE-Servo 2 preset, every rig part on: 10 V motor, friction, 2048 counts/rev,\n"
+           "Ts = 1 ms, one-sample delay, 1e-3 rad noise, filtered velocities")
     return {"rig": rig.to_json(), "tau_max_Nm": p.tau_max, **summary(res),
             "catch_box": catch_box_check(ctrl, p.params, config)}
 

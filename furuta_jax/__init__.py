@@ -22,6 +22,7 @@ from furuta_jax.linear import care_residual, linearize, lqr, lyap, paper_lqr_gai
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.observer import observer_matrix, observer_poles
 from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback, SwingUp
+from furuta_jax.controllers.swing_up import swing_up_criteria
 from furuta_jax.disturbances import (
     BandLimitedNoise, Disturbance, NoDisturbance, Scaled, Sinusoids, Step, Sum, SumOfSines, TimeFunction,
 )
@@ -49,7 +50,7 @@ __all__ = [
     "paper", "pytree_dataclass", "static_field", "coriolis_matrix", "dynamics", "dynamics_lagrangian",
     "dynamics_matrix_form", "energy", "gravity_vector", "lagrangian", "mass_matrix", "care_residual", "linearize",
     "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
-    "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "SwingUp", "Disturbance",
+    "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "SwingUp", "swing_up_criteria", "Disturbance",
     "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named",
     "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
     "unregister_controller",

@@ -80,3 +80,26 @@ def test_cli_evaluate_with_the_preset(tmp_path):
     (rec,) = doc["results"]
     assert rec["status"] in STATUS_NAMES
     assert rec["max_abs_u"] is not None and rec["max_abs_u"] <= 0.06  # within the motor's few-percent torque
+
+
+def test_tuner_keeps_the_sensor_noise_seed_an_integer():
+    """tune --preset: the tuner's canonical cast made the noise seed a float, which
+    jax.random.PRNGKey refuses; integer leaves stay integers, floats become float64."""
+    import jax
+
+    from furuta_jax.sampled import Sampling, Sensors
+    from tuning.objective import _canonical
+
+    sampling = _canonical(Sampling(Ts=1e-3, sensors=Sensors(encoder_counts=2048, noise_std=1e-3, seed=3)))
+    assert np.issubdtype(sampling.sensors.seed.dtype, np.integer)
+    assert sampling.sensors.noise_std.dtype == np.float64
+    jax.random.PRNGKey(sampling.sensors.seed)  # raised TypeError before the fix
+
+
+def test_preset_swing_up_is_redesigned_for_the_preset():
+    ctrl = make_controller("swing_up", "qube_servo2", u_limit=0.05)
+    ndo = design_options("ndo_smc", "qube_servo2")
+    np.testing.assert_allclose(ctrl.balance.K, ndo["K"])
+    np.testing.assert_allclose(ctrl.balance.A, ndo["A"])
+    assert float(ctrl.params.m2) == float(QUBE.params.m2)
+    assert float(ctrl.k_energy) == 20.0 and float(ctrl.u_limit) == 0.05

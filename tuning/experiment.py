@@ -20,7 +20,12 @@ RESULTS = Path(__file__).resolve().parent.parent / "experiments" / "results"
 
 
 def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] | None = None) -> int:
-    """Run one experiment; ``argv`` may override ``--steps``, ``--out`` and add ``--resume``/``--no-progress``."""
+    """Run one experiment; ``argv`` may override ``--steps``, ``--out`` and add ``--resume``/``--no-progress``.
+
+    Turns on float64 (``jax_enable_x64``) as the CLI does: without it the run would be float32."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
     from tuning.optimize import TuneConfig, tune
 
     parser = argparse.ArgumentParser(prog=f"experiments/{name}.py", description=f"tuning experiment {name}")

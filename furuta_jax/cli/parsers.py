@@ -36,9 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
                                     "and write one JSON object to OUT.json: schema_version, furuta_jax_version, inputs, "
                                     "config and results (one record per case with every metric).")
     ev.add_argument("--gains", required=True, type=_text("--gains"), metavar="GAINS.json",
-                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr"} and the keys that apply to it: '
-                         'ndo_smc "p1","p2","p3","p4","c1","c2","gamma" (required), "K", "Omega", "assignment", '
-                         '"compensation"; lqr "K"; coupled_smc none')
+                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr" | "swing_up"} and the keys that '
+                         'apply to it: ndo_smc "p1","p2","p3","p4","c1","c2","gamma" (required), "K", "Omega", '
+                         '"assignment", "compensation"; lqr "K"; coupled_smc none; swing_up (from hanging, phi2 = pi) '
+                         '"u_limit" (N m), "k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", '
+                         '"catch_arm_rate", "observer" and optionally the ndo_smc keys of its balancing law')
     ev.add_argument("--cases", required=True, type=_text("--cases"), metavar="CASES.json",
                     help='list of {"ic": [phi1, phi1dot, phi2, phi2dot] (rad, rad/s), "scale": {"m2": 1.5, ...} '
                          '(factors of the nominal plant; default 1), "disturbance": true (default)}')
