@@ -1,12 +1,16 @@
 """Tune the redesigned NDO-SMC's observer and switching gains (p1..p4, c1, c2, gamma) on the
 QUBE-Servo 2 preset; K stays the preset's K_LQR.
 
-    PYTHONPATH=. python experiments/qube_servo2_tune.py              # smooth rig model (default)
-    PYTHONPATH=. python experiments/qube_servo2_tune.py --all-parts  # every rig part on
+    PYTHONPATH=. python experiments/qube_servo2_tune.py              # smooth rig model, chattering weighted
+    PYTHONPATH=. python experiments/qube_servo2_tune.py --itse-only  # the same, ITSE only
+    PYTHONPATH=. python experiments/qube_servo2_tune.py --all-parts  # every rig part on, ITSE only
 
 Default (``qube_servo2``): the rig model without its non-smooth sensor parts: DC motor with the
 10 V limit, viscous friction, Ts = 1 ms with a one-sample delay, filtered velocities, but
-no angle noise and encoders of 2^30 counts per revolution (no quantization to speak of).
+no angle noise and encoders of 2^30 counts per revolution (no quantization to speak of);
+objective ITSE(phi1) + ITSE(phi2) + 0.01 chattering (N m/s). With ITSE alone
+(``--itse-only``, ``qube_servo2_itse``) the tuner raises the gains into a chattering limit
+cycle (TV(u)/T from 0.013 to 4.5 N m/s) that ends most runs outside the settle box.
 With every rig part on (``--all-parts``, ``qube_servo2_allparts``: 2048-count encoders and
 1e-3 rad noise added) the objective is not a smooth function of the gains: the same gains
 perturbed at 1e-15 (the round trip through the optimiser's log-gain parameters) change a
@@ -49,7 +53,11 @@ SETTINGS = {
 
 if __name__ == "__main__":
     argv = sys.argv[1:]
-    all_parts = "--all-parts" in argv
-    argv = [a for a in argv if a != "--all-parts"]
-    name = "qube_servo2_allparts" if all_parts else "qube_servo2"
-    sys.exit(run_experiment(name, {**SETTINGS, **(ALL_PARTS if all_parts else SMOOTH)}, argv))
+    if "--all-parts" in argv:
+        name, extra = "qube_servo2_allparts", ALL_PARTS
+    elif "--itse-only" in argv:
+        name, extra = "qube_servo2_itse", SMOOTH
+    else:
+        name, extra = "qube_servo2", {**SMOOTH, "weights": {"phi1": 1.0, "phi2": 1.0, "chattering": 0.01}}
+    argv = [a for a in argv if a not in ("--all-parts", "--itse-only")]
+    sys.exit(run_experiment(name, {**SETTINGS, **extra}, argv))
