@@ -103,3 +103,24 @@ def test_preset_swing_up_is_redesigned_for_the_preset():
     np.testing.assert_allclose(ctrl.balance.A, ndo["A"])
     assert float(ctrl.params.m2) == float(QUBE.params.m2)
     assert float(ctrl.k_energy) == 20.0 and float(ctrl.u_limit) == 0.05
+
+
+def test_tuned_controller_keeps_the_preset_model():
+    """tune --preset compared the tuned gains on the paper's (A, B) (NdoSmc.paper's default)
+    instead of the preset's: the tuned controller keeps the starting controller's model."""
+    import jax.numpy as jnp
+
+    from tuning.config import TuneConfig
+    from tuning.loop import tuned_controller
+    from tuning.parametrization import to_unconstrained
+
+    cfg = TuneConfig.from_dict({"preset": "qube_servo2"}, where="test")
+    param = cfg.parametrization()
+    base = cfg.start_controller()
+    theta = jnp.asarray(to_unconstrained(cfg.start_values(), param)) + 0.1  # every tuned gain x e^0.1
+    ctrl = tuned_controller(cfg, param, base, theta)
+    design = design_options("ndo_smc", "qube_servo2")
+    np.testing.assert_allclose(ctrl.A, design["A"])
+    np.testing.assert_allclose(ctrl.B, design["B"])
+    np.testing.assert_allclose(ctrl.K, design["K"])
+    np.testing.assert_allclose(ctrl.p, np.asarray(design["p"]) * np.exp(0.1), rtol=1e-12)

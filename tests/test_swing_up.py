@@ -101,6 +101,26 @@ def test_swing_up_is_jit_and_grad_safe(nominal):
                                ctrl.balance.control(xc[:4], jnp.array([0.0, 0.0, -0.1, 0.0]), 0.0), rtol=1e-12)
 
 
+def test_sampled_form_latches_once_and_resets_the_ndo_at_the_hand_over(nominal):
+    ctrl = _swing_up(nominal)
+    aux = ctrl.sampled_prepare(1e-3)
+    hanging, inside, outside = (jnp.array(v) for v in ([0.0, 0.0, math.pi, 1.0], [0.0, 0.0, 0.1, -1.0],
+                                                          [0.0, 0.0, 0.5, 2.0]))
+    s = ctrl.sampled_init(hanging)
+    s = ctrl.sampled_update(s, hanging, 0.1, aux)
+    assert float(s[4]) == 0.0
+    np.testing.assert_array_equal(s[:4], ctrl.balance.sampled_init(hanging))  # held at its start while swinging
+    np.testing.assert_allclose(ctrl.sampled_control(s, hanging, 0.0), ctrl.swing_torque(hanging))
+    # At the hand-over sample the NDO starts from the reading, as the NDO-SMC's own first sample.
+    np.testing.assert_allclose(ctrl.sampled_control(s, inside, 0.0),
+                               ctrl.balance.sampled_control(ctrl.balance.sampled_init(inside), inside, 0.0))
+    s = ctrl.sampled_update(s, inside, 0.1, aux)
+    assert float(s[4]) == 1.0
+    s = ctrl.sampled_update(s, outside, 0.1, aux)
+    assert float(s[4]) == 1.0  # latched: leaving the catch set does not switch back
+    np.testing.assert_allclose(ctrl.sampled_control(s, outside, 0.0), ctrl.balance.sampled_control(s[:4], outside, 0.0))
+
+
 @pytest.mark.parametrize("field, value", [("k_energy", 0.0), ("a_max", -1.0), ("catch_angle", 0.0),
                                           ("catch_rate", float("nan")), ("u_limit", -0.5), ("k_p", -1.0),
                                           ("e_target", float("inf"))])

@@ -42,7 +42,7 @@ from tuning.config import RESUME_MUTABLE, TuneConfig
 from tuning.objective import Weights, make_problem, value_and_grad
 from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
 
-__all__ = ["make_optimizer", "guard_rejects", "build_problem", "tune", "TuneResult", "ALL_FAIL_WARNING",
+__all__ = ["make_optimizer", "guard_rejects", "build_problem", "tuned_controller", "tune", "TuneResult", "ALL_FAIL_WARNING",
            "COMPILE_SECONDS"]
 
 ALL_FAIL_WARNING = ("warning: every training case fails at the start: the loss is only the failure penalty; "
@@ -92,6 +92,16 @@ class TuneResult:
 def _gain_record(theta, param: Parametrization) -> dict[str, float]:
     """The gains (paper units) at unconstrained ``theta`` (for log.jsonl)."""
     return {k: float(v) for k, v in from_unconstrained(jnp.asarray(theta), param).items()}
+
+
+def tuned_controller(cfg: TuneConfig, param: Parametrization, base: NdoSmc, theta) -> NdoSmc:
+    """The NDO-SMC of the unconstrained gains ``theta`` (concrete, validated), its nominal
+    model (A, B) and the gains not tuned from ``base`` (with ``--preset``: the preset's design)."""
+    Q, R = cfg.start_Q()
+    ctrl = jax.tree_util.tree_map(lambda a: np.asarray(a), build_controller(theta, param, base, Q, R))
+    return NdoSmc.paper(K=ctrl.K, A=ctrl.A, B=ctrl.B, p=ctrl.p, c1=float(ctrl.c1), c2=float(ctrl.c2),
+                        gamma=float(ctrl.gamma), Omega=float(ctrl.Omega), assignment=cfg.assignment,
+                        compensation=cfg.compensation)
 
 
 def build_problem(cfg: TuneConfig, cases):
@@ -216,12 +226,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
 
     if best["loss"] is None:
         raise ValueError(f"no step gave a finite loss (see {log_path}); try other starting gains or a smaller learning rate")
-    best_theta = jnp.asarray(np.array(best["theta"], dtype=float))
-    Q, R = cfg.start_Q()
-    tuned_ctrl = jax.tree_util.tree_map(lambda a: np.asarray(a), build_controller(best_theta, param, problem.base, Q, R))
-    tuned_ctrl = NdoSmc.paper(K=tuned_ctrl.K, p=tuned_ctrl.p, c1=float(tuned_ctrl.c1), c2=float(tuned_ctrl.c2),
-                              gamma=float(tuned_ctrl.gamma), Omega=float(tuned_ctrl.Omega), assignment=cfg.assignment,
-                              compensation=cfg.compensation)
+    tuned_ctrl = tuned_controller(cfg, param, problem.base, jnp.asarray(np.array(best["theta"], dtype=float)))
     log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
                                  command=command)
