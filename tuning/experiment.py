@@ -90,10 +90,12 @@ def _parser(name: str) -> argparse.ArgumentParser:
 
 
 def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] | None = None) -> int:
-    """Run one experiment (exit status: 0, or 2 with one line on stderr for bad settings)."""
+    """Run one experiment; ``argv`` may override ``--steps``, ``--out`` and add ``--resume``/``--no-progress``.
+
+    Turns on float64 (``jax_enable_x64``) as the CLI does: without it the run would be float32."""
     import jax
 
-    jax.config.update("jax_enable_x64", True)  # float64, as the CLI (furuta-jax evaluate reproduces the numbers)
+    jax.config.update("jax_enable_x64", True)
     from tuning.optimize import TuneConfig, tune
 
     args = _parser(name).parse_args(argv)
