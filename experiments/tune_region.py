@@ -62,12 +62,13 @@ def cli_fraction(grid: int) -> float:
     from furuta_jax.cli import main
 
     with tempfile.TemporaryDirectory() as tmp:
-        code = main(["map", "--out", tmp, "--axes", "phi2,phi2dot", "--grid", str(grid), "--u-max", str(U_MAX),
+        out = Path(tmp) / "map"
+        code = main(["map", "--out", str(out), "--axes", "phi2,phi2dot", "--grid", str(grid), "--u-max", str(U_MAX),
                      "--no-progress"])
         if code:
             raise RuntimeError(f"furuta-jax map failed ({code})")
-        summary = json.loads((Path(tmp) / "summary.json").read_text())
-    return summary
+        summary = json.loads((out / "summary.json").read_text())
+    return float(summary["stabilized_fraction"]["ndo_smc"])
 
 
 def main(argv=None) -> int:
@@ -162,8 +163,8 @@ def summary_md(doc) -> str:
             f"tuned {h['tuned']['stabilized']}; mean ITSE phi1 over the {h['common']} both stabilize: paper "
             f"{h['paper']['mean_itse_phi1']:.4g}, tuned {h['tuned']['mean_itse_phi1']:.4g} rad^2 s^2.\n"
             f"Coarse-grid check ({doc['coarse_check']['grid']} x {doc['coarse_check']['grid']}): this script "
-            f"{doc['coarse_check']['paper_fraction_here']:.4f}, furuta-jax map --u-max 2 summary: "
-            f"{json.dumps(doc['coarse_check']['furuta_jax_map'])[:400]}\n"
+            f"{doc['coarse_check']['paper_fraction_here']:.4f}, furuta-jax map --u-max 2: "
+            f"{doc['coarse_check']['furuta_jax_map']:.4f} (paper's gains).\n"
             f"Best step {doc['best_step']} of {len(doc['history']) - 1}; surrogate area "
             f"{doc['history'][0]['surrogate_area']:.3f} -> {doc['history'][doc['best_step']]['surrogate_area']:.3f}.\n")
 

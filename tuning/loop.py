@@ -69,7 +69,8 @@ def penalty_warning(step: int, streak: int, n_failed: int, n_cases: int) -> str 
 
 
 def steady_rate(seconds) -> float | None:
-    """Steps/s of a session's step times (s) without its first step (the compilation), ``None`` before two steps."""
+    """Steps/s of a session's step times (s) without its first step (the compilation), ``None`` before two steps
+    (the progress line then shows ``ETA ?``)."""
     rest = list(seconds)[1:]
     return len(rest) / sum(rest) if rest and sum(rest) > 0 else None
 COMPILE_SECONDS = {"reverse": 25.0, "forward": 15.0}
@@ -223,7 +224,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             logf.write(json.dumps(record, allow_nan=False) + "\n")
             logf.flush()
             times.append(time.perf_counter() - t0)
-            bar.update(step + 1, step + 1 - start, final=step == cfg.steps, rate=steady_rate(times),
+            bar.update(step + 1, step + 1 - start, final=step == cfg.steps, rate=steady_rate(times) or math.nan,
                        tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}/{len(failed_cases)}")
             if step == cfg.steps:
                 break  # the final gains are evaluated, not updated

@@ -46,8 +46,8 @@ def region_term(controller, params, z0, config: SimConfig, disturbance: float = 
     def one(p, z):
         return rollout(controller, p, z, config, disturbance_scale=disturbance).final_z
 
-    axes = jax.tree_util.tree_map(lambda a: 0 if jnp.ndim(a) else None, params)
-    final = jax.vmap(one, in_axes=(axes, 0))(params, z0)
+    batched = any(jnp.ndim(a) for a in jax.tree_util.tree_leaves(params))
+    final = jax.vmap(one, in_axes=(0 if batched else None, 0))(params, z0)
     c = caught(final, config.criteria)
     return jnp.mean(c), c
 
