@@ -46,7 +46,7 @@ def main() -> int:
     jax.config.update("jax_enable_x64", True)
     from tuning.config import TuneConfig
     from tuning.experiment import COMMON
-    from tuning.report import evaluate_controller
+    from tuning.report import evaluate_controller, worst_case
 
     t0 = time.perf_counter()
     _, heldout = TuneConfig.from_dict(COMMON).case_sets()
@@ -62,7 +62,8 @@ def main() -> int:
         rows[key] = {n: {"stabilized": int(sum(ok[n])),
                          "mean_itse_phi1_own": float(np.mean([r["itse_phi1"] for r, s in zip(v, ok[n]) if s])) if any(ok[n]) else None,
                          "mean_itse_phi1_common": float(np.mean([v[i]["itse_phi1"] for i in common])) if common else None,
-                         "max_abs_u": float(max(r["max_abs_u"] for r in v))}
+                         "max_abs_u": float(max(r["max_abs_u"] for r in v)),
+                         **{k: w for k, w in worst_case(v).items() if k in ("worst_case", "worst_itse_phi1", "failed_cases")}}
                      for n, v in recs.items()}
         rows[key]["_common"] = len(common)
         print(f"u_max {key}: done ({time.perf_counter() - t0:.0f} s)", file=sys.stderr)
@@ -92,11 +93,15 @@ def markdown(doc) -> str:
             cells.append(f"{r['stabilized']}/{n}; {own} / {com}")
         body.append([name, *cells])
     head = ["gains"] + [f"u_max {k}" + ("" if k == "unlimited" else " N m") for k in front]
+    worst = [[name, *(("-" if row[name]["worst_case"] is None else f"#{row[name]['worst_case']}: {row[name]['worst_itse_phi1']:.4g}")
+                      for row in front.values())] for name in names]
     return ("# Torque-performance front (held-out cases)\n\n"
             "Each cell: stabilized count; mean ITSE phi1 (rad^2 s^2) over the cases it stabilizes / over the cases "
             "every controller stabilizes at that budget (" + ", ".join(f"{k}: {row['_common']}" for k, row in front.items())
             + f" cases). {n} held-out cases (16 broad, 8 hard around IC-(2)), Lawson RK4, dt = 1e-3 s, 20 s, "
-            "actuator saturated at u_max inside the loop.\n\n" + table(head, body) + "\n")
+            "actuator saturated at u_max inside the loop.\n\n" + table(head, body) + "\n\n"
+            "Worst held-out case each controller stabilizes (largest ITSE phi1 + ITSE phi2; case: ITSE phi1 in rad^2 s^2):\n\n"
+            + table(head, worst) + "\n")
 
 
 def plot(doc, path) -> None:
