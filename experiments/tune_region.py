@@ -77,6 +77,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=12, help="Adam steps (default 12)")
     p.add_argument("--grid", type=int, default=24, help="points per axis of the before/after maps (default 24)")
     p.add_argument("--band", type=int, default=24, help="initial states in the band around the edge (default 24)")
+    p.add_argument("--w-region", type=float, default=W_REGION,
+                   help=f"weight of (1 - surrogate area) in units of J (rad^2 s^2; default {W_REGION:g})")
+    p.add_argument("--lr", type=float, default=0.05, help="Adam learning rate in log-gain units (default 0.05)")
     args = p.parse_args(argv)
     import optax
 
@@ -91,7 +94,7 @@ def main(argv=None) -> int:
     from tuning.report import evaluate_controller, grid_status, summarize, tuned_gains
 
     t0 = time.perf_counter()
-    cfg = TuneConfig.from_dict(settings(args.steps))
+    cfg = TuneConfig.from_dict({**settings(args.steps), "learning_rate": args.lr})
     train, heldout = cfg.case_sets()
     problem = build_problem(cfg, train)
     param = cfg.parametrization()
@@ -107,7 +110,7 @@ def main(argv=None) -> int:
     def total(theta):
         itse, aux = objective(theta, problem, param)
         area, _ = region_term(build_controller(theta, param, problem.base, problem.Q, problem.R), varied, band, mcfg)
-        return itse + W_REGION * (1.0 - area), (itse, area, aux.status)
+        return itse + args.w_region * (1.0 - area), (itse, area, aux.status)
 
     vg = jax.jit(jax.value_and_grad(total, has_aux=True))
     opt = make_optimizer(cfg)
@@ -139,8 +142,8 @@ def main(argv=None) -> int:
     records = {n: evaluate_controller(k, heldout, cfg.sim_config(), cfg.weights) for n, k in ctrls.items()}
     held = summarize(records)
     doc = {**tuned_gains(tuned, cfg, param),
-           "config": {**cfg.as_dict(), "command": "python experiments/tune_region.py" + (f" --steps {args.steps}" if args.steps != 12 else ""),
-                      "W_REGION": W_REGION, "band": args.band, "map_grid": args.grid, "map_t_final": 10.0,
+           "config": {**cfg.as_dict(), "command": "python experiments/tune_region.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+                      "W_REGION": args.w_region, "band": args.band, "map_grid": args.grid, "map_t_final": 10.0,
                       "map_axes": ["phi2", "phi2dot"]},
            "history": history, "best_step": best[1],
            "map_fraction": fractions, "coarse_check": {"grid": COARSE, "paper_fraction_here": coarse_mine, "furuta_jax_map": cli},

@@ -13,8 +13,8 @@ from tuning.experiment import BUDGET_EFFORT, COMMON, budget_overrides, experimen
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
-BUDGETED = sorted(RESULTS.glob("*_umax2_tuned.json"))
 EXPERIMENTS = ("tune_fixed_K", "tune_joint_K", "tune_lqr_weights")
+BUDGETED = [RESULTS / f"{name}_umax2_tuned.json" for name in EXPERIMENTS]
 
 
 def _settings(name):
@@ -48,8 +48,7 @@ def test_unlimited_experiments_keep_their_committed_configs(name):
 
 
 def test_budgeted_results_are_committed_with_their_budget_in_the_config():
-    assert BUDGETED, f"no *_umax2_tuned.json in {RESULTS}"
-    for path in BUDGETED:
+    for path in BUDGETED:  # a missing file fails here
         tuned = json.loads(path.read_text())
         config = dict(tuned["config"])
         assert config.pop("command").endswith("--u-max 2")
