@@ -62,12 +62,13 @@ def cli_fraction(grid: int) -> float:
     from furuta_jax.cli import main
 
     with tempfile.TemporaryDirectory() as tmp:
-        code = main(["map", "--out", tmp, "--axes", "phi2,phi2dot", "--grid", str(grid), "--u-max", str(U_MAX),
+        out = Path(tmp) / "map"
+        code = main(["map", "--out", str(out), "--axes", "phi2,phi2dot", "--grid", str(grid), "--u-max", str(U_MAX),
                      "--no-progress"])
         if code:
             raise RuntimeError(f"furuta-jax map failed ({code})")
-        summary = json.loads((Path(tmp) / "summary.json").read_text())
-    return summary
+        summary = json.loads((out / "summary.json").read_text())
+    return float(summary["stabilized_fraction"]["ndo_smc"])
 
 
 def main(argv=None) -> int:
@@ -76,6 +77,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=12, help="Adam steps (default 12)")
     p.add_argument("--grid", type=int, default=24, help="points per axis of the before/after maps (default 24)")
     p.add_argument("--band", type=int, default=24, help="initial states in the band around the edge (default 24)")
+    p.add_argument("--w-region", type=float, default=W_REGION,
+                   help=f"weight of (1 - surrogate area) in units of J (rad^2 s^2; default {W_REGION:g})")
+    p.add_argument("--lr", type=float, default=0.05, help="Adam learning rate in log-gain units (default 0.05)")
     args = p.parse_args(argv)
     import optax
 
@@ -90,7 +94,7 @@ def main(argv=None) -> int:
     from tuning.report import evaluate_controller, grid_status, summarize, tuned_gains
 
     t0 = time.perf_counter()
-    cfg = TuneConfig.from_dict(settings(args.steps))
+    cfg = TuneConfig.from_dict({**settings(args.steps), "learning_rate": args.lr})
     train, heldout = cfg.case_sets()
     problem = build_problem(cfg, train)
     param = cfg.parametrization()
@@ -106,7 +110,7 @@ def main(argv=None) -> int:
     def total(theta):
         itse, aux = objective(theta, problem, param)
         area, _ = region_term(build_controller(theta, param, problem.base, problem.Q, problem.R), varied, band, mcfg)
-        return itse + W_REGION * (1.0 - area), (itse, area, aux.status)
+        return itse + args.w_region * (1.0 - area), (itse, area, aux.status)
 
     vg = jax.jit(jax.value_and_grad(total, has_aux=True))
     opt = make_optimizer(cfg)
@@ -138,8 +142,8 @@ def main(argv=None) -> int:
     records = {n: evaluate_controller(k, heldout, cfg.sim_config(), cfg.weights) for n, k in ctrls.items()}
     held = summarize(records)
     doc = {**tuned_gains(tuned, cfg, param),
-           "config": {**cfg.as_dict(), "command": "python experiments/tune_region.py" + (f" --steps {args.steps}" if args.steps != 12 else ""),
-                      "W_REGION": W_REGION, "band": args.band, "map_grid": args.grid, "map_t_final": 10.0,
+           "config": {**cfg.as_dict(), "command": "python experiments/tune_region.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+                      "W_REGION": args.w_region, "band": args.band, "map_grid": args.grid, "map_t_final": 10.0,
                       "map_axes": ["phi2", "phi2dot"]},
            "history": history, "best_step": best[1],
            "map_fraction": fractions, "coarse_check": {"grid": COARSE, "paper_fraction_here": coarse_mine, "furuta_jax_map": cli},
@@ -162,8 +166,8 @@ def summary_md(doc) -> str:
             f"tuned {h['tuned']['stabilized']}; mean ITSE phi1 over the {h['common']} both stabilize: paper "
             f"{h['paper']['mean_itse_phi1']:.4g}, tuned {h['tuned']['mean_itse_phi1']:.4g} rad^2 s^2.\n"
             f"Coarse-grid check ({doc['coarse_check']['grid']} x {doc['coarse_check']['grid']}): this script "
-            f"{doc['coarse_check']['paper_fraction_here']:.4f}, furuta-jax map --u-max 2 summary: "
-            f"{json.dumps(doc['coarse_check']['furuta_jax_map'])[:400]}\n"
+            f"{doc['coarse_check']['paper_fraction_here']:.4f}, furuta-jax map --u-max 2: "
+            f"{doc['coarse_check']['furuta_jax_map']:.4f} (paper's gains).\n"
             f"Best step {doc['best_step']} of {len(doc['history']) - 1}; surrogate area "
             f"{doc['history'][0]['surrogate_area']:.3f} -> {doc['history'][doc['best_step']]['surrogate_area']:.3f}.\n")
 
