@@ -62,6 +62,11 @@ def run_task(name: str, devices: int, args: dict, log) -> dict:
     if devices > 1:
         flags.append(f"--xla_force_host_platform_device_count={devices}")
     env["XLA_FLAGS"] = " ".join(flags)
+    if env.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":  # as the furuta-jax command runs (furuta_jax.xla_setup)
+        from furuta_jax.xla_setup import _with_option, fast_loops_enabled
+
+        if not fast_loops_enabled(env["XLA_FLAGS"]):
+            env["XLA_FLAGS"] = _with_option(env["XLA_FLAGS"])
     env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
     cmd = [sys.executable, "-m", "benchmarks.tasks", name, json.dumps(args)]
     t0 = time.perf_counter()

@@ -74,12 +74,20 @@ def task_references(a):
         t0 = time.perf_counter()
         numba_ref.run(c, W.throughput_ics(2), 1.0, W.REFERENCE_DT, 5)
         compile_s = time.perf_counter() - t0
-        for n in a["sizes"]:
-            steps = W.steps_for(n / numba_ref.threads(), 3.5e-7, a["target_s"], lo=50, hi=20000)
+        numba_ref.run(c, W.throughput_ics(2), 1.0, W.FAST_DT, 5, solver="lawson_rk4")
+        all_threads = numba_ref.threads()
+        # RK4 at the reference step on every core, then the same Lawson RK4 step as furuta-jax's
+        # fast setting (like-for-like per-step cost) on one thread and on every core.
+        plan = [("rk4", W.REFERENCE_DT, all_threads, n) for n in a["sizes"]]
+        plan += [("lawson_rk4", W.FAST_DT, th, n) for th in sorted({1, all_threads}) for n in a["sizes"]]
+        for solver, dt, th, n in plan:
+            numba_ref.numba.set_num_threads(th)
+            steps = W.steps_for(n / th, 3.5e-7, a["target_s"], lo=50, hi=20000)
             z0 = W.throughput_ics(n)
-            t = W.timed(lambda: numba_ref.run(c, z0, 1.0, W.REFERENCE_DT, steps, early_exit=False), a["reps"])
-            rows.append(W.rate_row("numba", "rk4", W.REFERENCE_DT, "float64", n, numba_ref.threads(), steps, t))
-        numba_info = {"threads": numba_ref.threads(), "compile_s": compile_s, "version": __import__("numba").__version__}
+            t = W.timed(lambda: numba_ref.run(c, z0, 1.0, dt, steps, early_exit=False, solver=solver), a["reps"])
+            rows.append(W.rate_row("numba", solver, dt, "float64", n, th, steps, t))
+        numba_ref.numba.set_num_threads(all_threads)
+        numba_info = {"threads": all_threads, "compile_s": compile_s, "version": __import__("numba").__version__}
     else:
         numba_info = {"error": numba_error}
     for n in a["numpy_sizes"]:

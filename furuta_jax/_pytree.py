@@ -151,7 +151,11 @@ def cast_floats(tree: Any, dtype: Any) -> Any:
     """``tree`` with every floating leaf (arrays and Python floats) cast to ``dtype``."""
     import jax.numpy as jnp
 
+    dtype = jnp.dtype(dtype)
+
     def cast(leaf):
+        if isinstance(leaf, jax.Array) and leaf.dtype == dtype and not leaf.weak_type:
+            return leaf  # already strongly typed in dtype: no conversion dispatched (per-call cost)
         if isinstance(leaf, float) or (hasattr(leaf, "dtype") and jnp.issubdtype(leaf.dtype, jnp.floating)):
             return jnp.asarray(leaf, dtype)
         return leaf

@@ -232,12 +232,45 @@ def _member(tree, axes):
                                   axes, tree, is_leaf=lambda a: a is None)
 
 
+_STEP_CHECKED: dict = {}
+"""Fingerprints of the (controller, plant, config) triples that passed :func:`check_step`."""
+_STEP_CHECKED_MAX = 256
+
+
+def _fingerprint(tree):
+    """A hashable key of a concrete pytree: its structure (static fields included) and leaf bytes."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    arrays = [np.asarray(leaf) for leaf in leaves]
+    return treedef, tuple((a.dtype.str, a.shape, a.tobytes()) for a in arrays)
+
+
 def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
     """Raise ``ValueError`` if ``config.dt`` breaks the solver's step-size rule for this
-    controller on this plant (a batch is checked at its first controller and its mean plant)."""
+    controller on this plant (a batch is checked at its first controller and its mean plant).
+
+    A triple that passed is remembered (by value), so repeated calls of :func:`simulate` with
+    the same inputs skip the Jacobian and its eigenvalues."""
     if not (is_concrete(controller, params)):
         return
     plant = jax.tree_util.tree_map(lambda a: np.mean(np.asarray(a)), params)
+    try:
+        key = _fingerprint((controller, plant, config))
+        hash(key)
+    except TypeError:  # an unhashable static field: check every time
+        key = None
+    if key is not None and key in _STEP_CHECKED:
+        return
+    _check_step(controller, plant, config)
+    if key is not None:
+        if len(_STEP_CHECKED) >= _STEP_CHECKED_MAX:
+            _STEP_CHECKED.pop(next(iter(_STEP_CHECKED)))
+        _STEP_CHECKED[key] = True
+
+
+def step_limit(controller, plant, config: SimConfig) -> float:
+    """The largest step (s) the solver's step-size rule allows for this controller on this
+    (scalar) plant with ``config``'s actuator, friction and sampling (``config.dt`` is not
+    used); ``inf`` where the Jacobian is not finite (nothing to size the step by)."""
     solver = config.solver
     if config.sampling is not None:  # only the plant is integrated between samples, by RK4
         from furuta_jax.sampled import _Hold
@@ -245,8 +278,13 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
         controller, solver = _Hold(), RK4(config.dt)
     jacobian = closed_loop_jacobian(controller, plant, config.actuator, config.friction)
     if not np.all(np.isfinite(jacobian)):
-        return  # nothing to size the step by; the run labels itself nonfinite
-    limit = solver.max_dt(config.actuator.extend(controller), jacobian)
+        return np.inf
+    return float(solver.max_dt(config.actuator.extend(controller), jacobian))
+
+
+def _check_step(controller, plant, config: SimConfig) -> None:
+    solver = config.solver if config.sampling is None else RK4(config.dt)
+    limit = step_limit(controller, plant, config)
     if config.dt > limit:
         raise ValueError(f"dt must be at most {limit:.3g} s for the {solver.name} solver with this "
                          f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples); "

@@ -104,7 +104,11 @@ def _cache_dir() -> str | None:
 def _configure_process() -> None:
     """Settings of a ``furuta-jax`` process, made before JAX starts its backend: every CPU core as
     a JAX device (maps shard over them; ``JAX_NUM_CPU_DEVICES`` overrides) and a persistent
-    compilation cache, so a second run of the same command skips XLA compilation."""
+    compilation cache, so a second run of the same command skips XLA compilation; simulation
+    loops compiled as one function each (:mod:`furuta_jax.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``: off)."""
+    from furuta_jax.xla_setup import enable_fast_loops
+
+    enable_fast_loops()
     import jax
 
     if "JAX_NUM_CPU_DEVICES" not in os.environ and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):

@@ -1,0 +1,68 @@
+"""XLA settings that make the simulator's time loops fast on CPU, applied before JAX starts.
+
+XLA:CPU runs every fused kernel of a loop body as a separate task (a "thunk"), at a fixed
+cost of about 0.1 us each; one closed-loop step has some 180 of them, so a single
+trajectory pays about 20 us per step in that overhead alone. XLA compiles a ``while``
+loop whose one iteration touches fewer bytes than a threshold into one native function
+instead (its "small while loop" hoisting, 1024 bytes by default). Raising the threshold
+puts the whole simulation loop into one function: one trajectory of 20 s (Lawson RK4,
+dt = 1e-3) takes about 20 ms instead of 0.4 s, with the same results to rounding.
+
+Importing :mod:`furuta_jax` changes nothing; the ``furuta-jax`` command and the benchmarks
+call :func:`enable_fast_loops` before JAX starts. From Python, call it first thing (before
+any JAX computation), or set the flag yourself::
+
+    XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000
+
+``FURUTA_JAX_FAST_LOOPS=0`` turns it off for the command and the benchmarks. GPUs ignore the
+option (it is an XLA:CPU one).
+"""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "enable_fast_loops", "fast_loops_enabled"]
+
+SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
+"""The XLA:CPU backend option (of ``--xla_backend_extra_options``) that this module sets."""
+SMALL_LOOP_BYTES = 1_000_000_000
+"""Threshold (bytes per iteration) below which XLA:CPU compiles a loop as one function."""
+
+
+def fast_loops_enabled(flags: str | None = None) -> bool:
+    """True if ``flags`` (default: ``$XLA_FLAGS``) already set the small-loop threshold."""
+    return SMALL_LOOP_OPTION in (os.environ.get("XLA_FLAGS", "") if flags is None else flags)
+
+
+def _with_option(flags: str) -> str:
+    """``flags`` with the small-loop option added (to an existing --xla_backend_extra_options if any)."""
+    option = f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}"
+    parts = flags.split()
+    for i, part in enumerate(parts):
+        if part.startswith("--xla_backend_extra_options="):
+            parts[i] = f"{part},{option}" if part.split("=", 1)[1] else f"{part}{option}"
+            return " ".join(parts)
+    return " ".join(parts + [f"--xla_backend_extra_options={option}"])
+
+
+def enable_fast_loops() -> bool:
+    """Add the small-loop option to ``$XLA_FLAGS`` unless JAX's backend already started.
+
+    Returns True if the option is in effect for the backends JAX starts from now on (or it
+    was already set), False if it is switched off by ``FURUTA_JAX_FAST_LOOPS=0`` or came too
+    late (a backend already runs: the setting is then left unchanged).
+    """
+    if os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") == "0":
+        return False
+    if fast_loops_enabled():
+        return True
+    try:
+        from jax._src import xla_bridge
+
+        if xla_bridge.backends_are_initialized():
+            return False
+    except (ImportError, AttributeError):  # a JAX without the check: set it anyway
+        pass
+    os.environ["XLA_FLAGS"] = _with_option(os.environ.get("XLA_FLAGS", ""))
+    return True

@@ -1,0 +1,99 @@
+"""The single-trajectory fast paths: the XLA:CPU small-loop option (furuta_jax.xla_setup) gives
+the same results, and simulate()'s per-call work (step-size check, dtype casts) is skipped
+only where it may be."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import furuta_jax as fj
+from furuta_jax import simulation, xla_setup
+from furuta_jax._pytree import cast_floats
+
+ROOT = Path(__file__).resolve().parents[1]
+CFG = fj.SimConfig.fast(t_final=0.5)
+ICS = np.array([fj.paper.IC1, fj.paper.IC2, [0.0, 0.0, 1.5, 0.0]])
+
+_CHILD = """
+import json, sys
+import jax, numpy as np
+jax.config.update("jax_enable_x64", True)
+from furuta_jax import xla_setup
+applied = xla_setup.enable_fast_loops()
+import furuta_jax as fj
+ctrl, plant = fj.NdoSmc.paper(), fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)
+cfg = fj.SimConfig.fast(t_final=0.5)
+z = np.array(json.loads(sys.argv[1]))
+r = fj.simulate_batch(ctrl, plant, z, cfg)
+one = fj.simulate(ctrl, plant, z[0], cfg)
+f = jax.jit(lambda z0: fj.rollout(ctrl, plant, z0, cfg).metrics)
+text = f.lower(jax.numpy.asarray(z[0])).compile().as_text()
+print("RESULT " + json.dumps({"applied": applied, "status": np.asarray(r.status).tolist(),
+      "metrics": np.asarray(r.metrics).tolist(), "one": np.asarray(one.metrics).tolist(),
+      "hoisted": "xla_cpu_small_call" in text, "late": xla_setup.enable_fast_loops()}))
+"""
+
+
+def test_option_is_added_to_existing_flags():
+    opt = f"{xla_setup.SMALL_LOOP_OPTION}={xla_setup.SMALL_LOOP_BYTES}"
+    assert xla_setup._with_option("") == f"--xla_backend_extra_options={opt}"
+    merged = xla_setup._with_option("--xla_force_host_platform_device_count=2 --xla_backend_extra_options=a=1")
+    assert merged == f"--xla_force_host_platform_device_count=2 --xla_backend_extra_options=a=1,{opt}"
+    assert xla_setup.fast_loops_enabled(merged) and not xla_setup.fast_loops_enabled("--xla_cpu_enable_fast_math=false")
+
+
+def test_fast_loops_give_the_same_results(varied):
+    # A fresh process with the option (this one started without it): same statuses, metrics
+    # to rounding, the simulation loop compiled as one XLA "small call".
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS")}
+    env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu")
+    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(ICS.tolist())], env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = json.loads([line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:])
+    assert out["applied"] and out["hoisted"] and not out["late"]  # too late once the backend runs
+    ref = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, CFG)
+    np.testing.assert_array_equal(out["status"], np.asarray(ref.status))
+    np.testing.assert_allclose(out["metrics"], np.asarray(ref.metrics), rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(out["one"], np.asarray(ref.metrics)[0], rtol=1e-12)
+
+
+def test_switched_off_or_too_late(monkeypatch):
+    monkeypatch.setenv("FURUTA_JAX_FAST_LOOPS", "0")
+    monkeypatch.setenv("XLA_FLAGS", "")
+    assert xla_setup.enable_fast_loops() is False and os.environ["XLA_FLAGS"] == ""
+    monkeypatch.delenv("FURUTA_JAX_FAST_LOOPS")
+    jnp.zeros(1).block_until_ready()  # the backend runs in this process
+    assert xla_setup.enable_fast_loops() is False and os.environ["XLA_FLAGS"] == ""
+
+
+def test_step_check_is_remembered_but_still_catches_a_bad_step(varied):
+    ctrl = fj.NdoSmc.paper()
+    simulation._STEP_CHECKED.clear()
+    fj.simulate(ctrl, varied, fj.paper.IC1, CFG)
+    assert len(simulation._STEP_CHECKED) == 1
+    fj.simulate(ctrl, varied, fj.paper.IC2, CFG)  # same controller, plant, config: no new entry
+    assert len(simulation._STEP_CHECKED) == 1
+    # RK4 at the Lawson step breaks the rule: raised, also after the good triple was remembered.
+    with pytest.raises(ValueError, match="dt must be at most"):
+        fj.simulate(ctrl, varied, fj.paper.IC1, fj.SimConfig(t_final=0.5, dt=1e-3))
+    # A changed plant is a new triple: checked again.
+    fj.simulate(ctrl, varied.scaled(m2=1.1), fj.paper.IC1, CFG)
+    assert len(simulation._STEP_CHECKED) == 2
+
+
+def test_cast_floats_keeps_strong_arrays_and_casts_the_rest():
+    strong = jnp.asarray([1.0, 2.0], jnp.float64)
+    tree = {"a": strong, "b": 3.0, "c": jnp.asarray(1.0), "d": np.float32(2.0), "n": 4}
+    out = cast_floats(tree, jnp.float64)
+    assert out["a"] is strong
+    assert out["b"].dtype == jnp.float64 and not out["b"].weak_type
+    assert out["d"].dtype == jnp.float64 and out["n"] == 4
+    assert cast_floats(tree, jnp.float32)["a"].dtype == jnp.float32
