@@ -182,7 +182,7 @@ def run(c, z0, enabled, dt, n_steps, early_exit=True, solver="rk4"):
     z0 = np.ascontiguousarray(z0, dtype=np.float64)
     enabled = np.ascontiguousarray(np.broadcast_to(np.asarray(enabled, dtype=np.float64), (z0.shape[0],)))
     waves = disturbance_table(c, float(dt), int(n_steps))
-    H, F = propagators(c, float(dt))
+    H, F = propagators(c, float(dt)) if solver == "lawson_rk4" else (np.zeros(8), np.zeros(8))
     st, m, fz = simulate(c, waves, z0, enabled, float(dt), int(n_steps), bool(early_exit), solver == "lawson_rk4", H, F)
     return st, m.reshape(-1, 2, 4), fz
 

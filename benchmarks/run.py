@@ -56,21 +56,27 @@ def plan(quick: bool, n_cores: int, work: str):
     ]
 
 
-def run_task(name: str, devices: int, args: dict, log) -> dict:
+def run_task(name: str, devices: int, args: dict, log, *, fast_loops: bool = True, code: str | None = None) -> dict:
+    """Run one task in a fresh process. ``fast_loops``: with the XLA:CPU small-loop option
+    (:mod:`furuta_jax.xla_setup`, as the furuta-jax command runs); ``code``: a folder whose
+    ``furuta_jax`` package replaces this checkout's (an earlier commit, for before/after)."""
     env = dict(os.environ)
     flags = [f for f in env.get("XLA_FLAGS", "").split() if "xla_force_host_platform_device_count" not in f]
     if devices > 1:
         flags.append(f"--xla_force_host_platform_device_count={devices}")
     env["XLA_FLAGS"] = " ".join(flags)
-    if env.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":  # as the furuta-jax command runs (furuta_jax.xla_setup)
+    if fast_loops and env.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":
         from furuta_jax.xla_setup import _with_option, fast_loops_enabled
 
         if not fast_loops_enabled(env["XLA_FLAGS"]):
             env["XLA_FLAGS"] = _with_option(env["XLA_FLAGS"])
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    elif not fast_loops:
+        env["XLA_FLAGS"] = " ".join(f for f in flags if "small_while_loop" not in f)
+    env["PYTHONPATH"] = os.pathsep.join([*([code] if code else []), str(ROOT), env.get("PYTHONPATH", "")])
     cmd = [sys.executable, "-m", "benchmarks.tasks", name, json.dumps(args)]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    # From a neutral folder when another furuta_jax is to be imported (python -m puts the cwd first).
+    proc = subprocess.run(cmd, cwd=tempfile.gettempdir() if code else ROOT, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
     if proc.returncode != 0 or not lines:

@@ -37,7 +37,8 @@ def task_throughput(a):
                     continue
                 steps = W.steps_for(n / ndev, 3e-7, a["target_s"])
                 cfg = W.config(steps * dt, solver, dt)
-                f = W.batched_function(ctrl, plant, cfg, ndev, block=1024 if n / ndev > 1024 else None)
+                block = W.default_block()
+                f = W.batched_function(ctrl, plant, cfg, ndev, block=block if block and n / ndev > block else None)
                 z0 = jnp.asarray(W.throughput_ics(n), dtype)
                 en = jnp.ones(n, dtype)
                 t0 = time.perf_counter()
@@ -210,6 +211,7 @@ def task_scipy(a):
 
 
 from benchmarks.tasks_cost import task_baseline, task_compile, task_grad, task_map  # noqa: E402,F401
+from benchmarks.tasks_fast import task_fine_labels, task_map_dt, task_single  # noqa: E402,F401
 
 TASKS = {name[5:]: fn for name, fn in globals().items() if name.startswith("task_")}
 
@@ -222,6 +224,7 @@ def main(argv=None):
     result["task_wall_s"] = time.perf_counter() - t0
     result["load_average_end"] = W.load_average()
     result.setdefault("peak_rss_mb", W.peak_rss_mb())
+    result.setdefault("jax_devices", W.device_info())
     print(RESULT_PREFIX + json.dumps(result), flush=True)
 
 

@@ -199,7 +199,7 @@ def task_map(a):
         cfg = W.config(a["t_final"], early_exit=True)
         zz, en = jnp.asarray(z, dtype), jnp.ones(n, dtype)
         t0 = time.perf_counter()
-        f = W.batched_function(ctrl, plant, cfg, ndev, block=1024)
+        f = W.batched_function(ctrl, plant, cfg, ndev, block=W.default_block())
         compiled = f.lower(zz, en).compile()
         t1 = time.perf_counter()
         st = np.asarray(compiled(*f.args(zz, en))[0])

@@ -76,6 +76,22 @@ def tuning_ics(n: int, seed: int = 0) -> np.ndarray:
     return z
 
 
+def default_block() -> int | None:
+    """Trajectories per vmapped block inside a device: 1024 on CPU (the working set stays in
+    cache), ``None`` (the device's whole share in one vmap) on a GPU or TPU."""
+    import jax
+
+    return 1024 if jax.default_backend() == "cpu" else None
+
+
+def device_info() -> dict:
+    """The platform, kind and number of the JAX devices the task ran on."""
+    import jax
+
+    devices = jax.devices()
+    return {"platform": devices[0].platform, "kind": devices[0].device_kind, "count": len(devices)}
+
+
 def batched_function(controller, plant, cfg, n_devices: int, block: int | None = None):
     """jit(shard_map(vmap(rollout))) over the first n_devices devices.
 

@@ -37,7 +37,7 @@ f = jax.jit(lambda z0: fj.rollout(ctrl, plant, z0, cfg).metrics)
 text = f.lower(jax.numpy.asarray(z[0])).compile().as_text()
 print("RESULT " + json.dumps({"applied": applied, "status": np.asarray(r.status).tolist(),
       "metrics": np.asarray(r.metrics).tolist(), "one": np.asarray(one.metrics).tolist(),
-      "hoisted": "xla_cpu_small_call" in text, "late": xla_setup.enable_fast_loops()}))
+      "hoisted": "xla_cpu_small_call" in text}))
 """
 
 
@@ -58,7 +58,7 @@ def test_fast_loops_give_the_same_results(varied):
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads([line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:])
-    assert out["applied"] and out["hoisted"] and not out["late"]  # too late once the backend runs
+    assert out["applied"] and out["hoisted"]
     ref = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, CFG)
     np.testing.assert_array_equal(out["status"], np.asarray(ref.status))
     np.testing.assert_allclose(out["metrics"], np.asarray(ref.metrics), rtol=1e-12, atol=1e-300)

@@ -85,6 +85,15 @@ def _map(args) -> None:
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
     ).validate()
+    if args.dt is None and args.solver == "lawson_rk4":  # the step the physics allows (furuta_jax.stepsize)
+        import dataclasses
+
+        from furuta_jax.stepsize import auto_dt
+
+        dt = auto_dt([spec.build_controller(n) for n in spec.controller_names()], spec.plant(), spec.solver,
+                     spec.t_final, **rig.sim_kwargs())
+        spec = dataclasses.replace(spec, dt=dt).validate()
+        config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"

@@ -156,6 +156,9 @@ def prepare(spec: MapSpec, controller: str, disturbance: Disturbance | None = No
     ctrl = spec.build_controller(controller)
     factors, params = spec.draws()
     config = spec.sim_config()
+    # Blocks whose trajectories have all had their event stop at the end of a chunk (tenths of
+    # the horizon); results are the same (SimConfig.early_exit).
+    config = dataclasses.replace(config, early_exit=True, chunk=max(1, config.n_steps // 10))
     if disturbance is not None:
         config = dataclasses.replace(config, disturbance=disturbance)
     ics = spec.initial_conditions()
