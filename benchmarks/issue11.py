@@ -22,7 +22,7 @@ from pathlib import Path
 
 from benchmarks.run import REPORT, ROOT, _cpu_name, run_task
 
-BEFORE_COMMIT = "dd2e87400c83aa8a5a5326b85b1e1418a9e46c32"
+BEFORE_COMMIT = "dd2e8743f3d899df8a0336b4f22b70cca5cad031"
 """main before issue 11's performance work."""
 RESULTS = ROOT / "benchmarks" / "results_issue11.json"
 BEGIN, END = "<!-- issue11:begin -->", "<!-- issue11:end -->"

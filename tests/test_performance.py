@@ -83,6 +83,21 @@ def test_numba_reference_agrees_with_furuta_jax(varied, reference_run):
         np.testing.assert_allclose(m, metrics, rtol=1e-9)
 
 
+def test_numba_lawson_step_agrees_with_furuta_jax(varied):
+    # The like-for-like per-step reference: numba's Lawson RK4 against furuta_jax's fast setting.
+    pytest.importorskip("numba")
+    from benchmarks import numba_ref, numpy_ref
+
+    ctrl, cfg = fj.NdoSmc.paper(), fj.SimConfig.fast(t_final=0.5)
+    r = fj.simulate_batch(ctrl, varied, REF_ICS, cfg, disturbance=REF_DIST)
+    c = numpy_ref.constants(ctrl, varied, cfg)
+    st, m, _ = numba_ref.run(c, REF_ICS, REF_DIST, cfg.dt, cfg.n_steps, early_exit=False, solver="lawson_rk4")
+    np.testing.assert_array_equal(st, np.asarray(r.status))
+    np.testing.assert_allclose(m, np.asarray(r.metrics), rtol=1e-9)
+    rk4, _, _ = numba_ref.run(c, REF_ICS, REF_DIST, cfg.dt, cfg.n_steps, early_exit=False)
+    assert not np.array_equal(rk4, st)  # plain RK4 at the Lawson step is not the same integrator
+
+
 def test_vectorised_sincos_matches_libm():
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.uniform(-4, 4, 20000), rng.uniform(-1e5, 1e5, 20000),

@@ -1,0 +1,43 @@
+"""The map's step rule (furuta_jax.stepsize): what it picks, checked against the stability
+polynomial independently, and labels at its step against a 10x smaller one."""
+
+import numpy as np
+import pytest
+
+import furuta_jax as fj
+from furuta_jax.simulation import closed_loop_jacobian
+from furuta_jax.solvers import rk4_stable
+from furuta_jax.stepsize import AUTO_MARGIN, MAX_AUTO_DT, auto_dt
+
+
+def test_rule_picks_the_largest_fitting_step(varied):
+    ctrl = fj.NdoSmc.paper()
+    assert auto_dt([ctrl], varied) == MAX_AUTO_DT  # Lawson: limit 5.4e-2 s / 2, capped
+    assert auto_dt([ctrl], varied, "rk4") == 4e-5  # RK4: the observer pole, 9.9e-5 s / 2 -> 4e-5 on the ladder
+    assert auto_dt([ctrl], varied, t_final=0.015) == 5e-3  # divides the horizon
+    assert auto_dt([ctrl], varied, sampling=fj.Sampling(Ts=2e-3)) <= 2e-3
+    with pytest.raises(ValueError, match="margin"):
+        auto_dt([ctrl], varied, margin=0.5)
+
+
+def test_rule_step_is_stable_with_margin_on_the_sampled_rates(varied):
+    # Independent of Solver.max_dt: RK4's amplification on the eigenvalues the step samples.
+    ctrl = fj.NdoSmc.paper()
+    dt = auto_dt([ctrl], varied, "rk4")
+    rates = np.linalg.eigvals(closed_loop_jacobian(ctrl, varied))
+    assert rk4_stable(rates, AUTO_MARGIN * dt)
+    assert not rk4_stable(rates, 3 * AUTO_MARGIN * dt)  # and not far from the limit
+
+
+def test_labels_and_metrics_at_the_rule_step(varied):
+    ctrl = fj.NdoSmc.paper()
+    x, y = np.meshgrid(np.linspace(-3.0, 3.0, 4), np.linspace(-1.5, 1.5, 4))
+    z0 = np.zeros((16, 4))
+    z0[:, 0], z0[:, 2] = x.ravel(), y.ravel()
+    dt = auto_dt([ctrl], varied, t_final=2.0)
+    coarse = fj.simulate_batch(ctrl, varied, z0, fj.SimConfig.fast(t_final=2.0, dt=dt))
+    fine = fj.simulate_batch(ctrl, varied, z0, fj.SimConfig.fast(t_final=2.0, dt=dt / 10))
+    np.testing.assert_array_equal(np.asarray(coarse.status), np.asarray(fine.status))
+    ok = np.asarray(fine.status) == fj.STABILIZED
+    assert ok.sum() >= 4  # the comparison covers stabilized runs
+    np.testing.assert_allclose(np.asarray(coarse.metrics)[ok], np.asarray(fine.metrics)[ok], rtol=2e-3)
