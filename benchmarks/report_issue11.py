@@ -112,4 +112,46 @@ def render(results) -> str:
         nrows = [[r["solver"], _f(r["dt"]), r["devices"], r["n"], _mmm(r["ns_per_traj_step"])] for r in ref["rows"] if r["impl"] == "numba"]
         out += ["", "numba (`benchmarks/numba_ref.py`, one trajectory per thread, state in registers), RK4 and the same Lawson "
                 "RK4 step as furuta-jax's fast setting:", "", table(["solver", "dt (s)", "threads", "N", "ns per traj-step"], nrows)]
+    out += ["", NOTES]
     return "\n".join(out)
+
+
+NOTES = """### What changed, what was tried (issue 11)
+
+- **Loops compiled as one function.** XLA:CPU runs each fused kernel of a loop body as a separate
+  task (about 180 per closed-loop step, each at a fixed cost of the order of 0.1 us), which is
+  what a single trajectory paid. Its small-loop hoisting pass compiles a `while` loop whose
+  iteration touches fewer bytes than a threshold (backend option
+  `xla_cpu_small_while_loop_byte_threshold`, default 1024) into one native function;
+  `furuta_jax.xla_setup.enable_fast_loops` raises it to 1e9 before JAX starts (the `furuta-jax`
+  command and the benchmarks do; `FURUTA_JAX_FAST_LOOPS=0` turns it off), so the whole time loop
+  becomes one function. Results are unchanged to rounding (test: statuses equal, metrics within
+  1e-12 relative, `tests/test_fast_loops.py`). It is a process-wide XLA flag, so importing the
+  package still changes nothing.
+- **Per-call work of `simulate()`.** The step-size check (Jacobian, eigenvalues, the observer
+  matrix built by eager scatters) ran on every call; a triple (controller, plant, config) that
+  passed is now remembered by value, and leaves already strongly typed in the simulation dtype
+  are no longer re-cast.
+- **Tried for single trajectories before that** (ad-hoc runs on the loaded machine, same-run
+  comparisons): unrolling the 4-stage loop halved the single-trajectory time without the option
+  and gained nothing with it (kept as a loop); stacking the state into one vector at the stage
+  boundaries changed no kernel count (XLA's simplifier folds the slice-of-concatenate pairs away);
+  `--xla_cpu_use_thunk_runtime=false` is no longer supported by this XLA, and there is no
+  multi-output-fusion flag for CPU.
+- **The map's step.** `furuta-jax map` without `--dt` takes `furuta_jax.stepsize.auto_dt`: the
+  solvers' stability rule on the rates the solver samples, divided by 2, at most 1e-2 s, from a
+  ladder of steps dividing the horizon (and the sample period with `--ts`). For the paper's
+  NDO-SMC (Lawson RK4) the rule's limit is 5.4e-2 s, so 1e-2 s; labels are compared with RK4 at
+  1e-5 above. Maps also stop a block at the end of a tenth of the horizon once all its
+  trajectories had their event (`SimConfig.early_exit`, results unchanged).
+- **Gradients.** The option speeds up the reverse pass as well, but the forward pass more, so the
+  ratio does not fall; custom VJPs for the Lawson propagators and other checkpoint policies were
+  not tried in this round.
+- **numba's Lawson step.** `benchmarks/numba_ref.py` runs the same Lawson RK4 step (propagators
+  exp(L dt/2), exp(L dt) per observer channel; agreement with furuta_jax to 1e-9 relative is a
+  test), so the per-step distance to a compiled loop is like-for-like.
+- **GPU.** The benchmark blocks are sized by platform (`workload.default_block`: 1024 per vmapped
+  block on CPU, the whole share on a GPU), the map's chunks already were
+  (`DEFAULT_CHUNK_ACCELERATOR`), and each task records its devices (platform, kind, count). The
+  small-loop option is an XLA:CPU one. No GPU was available to this work: the suite was not run
+  on one, and the 1,000,000-point GPU map was not recorded."""

@@ -217,6 +217,11 @@ TASKS = {name[5:]: fn for name, fn in globals().items() if name.startswith("task
 
 
 def main(argv=None):
+    import jax
+
+    # float64 as the furuta-jax command runs (importing furuta_jax no longer turns it on; a
+    # task that wants float32 passes float32 arrays).
+    jax.config.update("jax_enable_x64", True)
     argv = sys.argv[1:] if argv is None else argv
     name, args = argv[0], json.loads(argv[1]) if len(argv) > 1 else {}
     t0 = time.perf_counter()
