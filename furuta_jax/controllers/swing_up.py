@@ -17,9 +17,10 @@ of the nominal model (``params``) that gives that arm acceleration, clipped to +
 Hand-over: the first time the measured state, phi2 wrapped to (-pi, pi], lies in the catch
 set, the half of the box |phi2| <= ``catch_angle``, |phi2dot| <= ``catch_rate``,
 |phi1dot| <= ``catch_arm_rate`` in which the pendulum moves towards upright (phi2 phi2dot <= 0;
-the maps under a torque limit lose the corners moving away first), the law latches to the wrapped NDO-SMC for good (``jnp.where``: jit, vmap and grad safe).
-The latch is the controller state's last entry m, m' = 1 inside the box (m > 0: handed over;
-m never decreases). The NDO is reset at the hand-over (``observer="reset"``, default): it is
+the maps under a torque limit lose the corners moving away first), the law latches to the
+NDO-SMC on the wrapped state for good (``jnp.where``: jit, vmap and grad safe). The latch is the
+controller state's last entry m, m' = 1 inside the catch set (m > 0: handed over; m never
+decreases); the sampled-data form keeps it as a 0/1 flag. The NDO is reset at the hand-over (``observer="reset"``, default): it is
 held at its start state (e = 0, dhat = 0) during the swing-up and starts at the hand-over as it
 starts in every map run, so the catch region the maps measure applies; ``"running"`` runs it
 from t = 0 on the swing (its estimate then enters the catch with the lag of the swing).
@@ -56,7 +57,7 @@ def pendulum_energy(params: FurutaParams, z: jnp.ndarray) -> jnp.ndarray:
 
 @pytree_dataclass
 class SwingUp(Controller):
-    """Energy-based swing-up that latches to an NDO-SMC in the catch box (module docstring).
+    """Energy-based swing-up that latches to an NDO-SMC in the catch set (module docstring).
 
     Attributes:
         balance: the NDO-SMC used after the hand-over (:class:`NdoSmc`).
