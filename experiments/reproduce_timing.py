@@ -7,7 +7,8 @@ Runs the command in a fresh process with the persistent compilation cache off
 time of the process (user + sys) and the load average before and after (the machine may be
 shared). With ``--reference`` it also runs ``reproduce --reference`` (RK4 at 5e-5 s for every
 run) and reports the largest relative difference of every Table 1, budget, sensitivity and
-J2 index of the fast default from it, and whether every status agrees.
+J2 index of the fast default from it, and whether every status agrees. With ``--warm`` it
+also times a second run whose compiled programs come from the persistent cache.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ import time
 from pathlib import Path
 
 
-def _run(out: Path, *flags: str) -> dict:
-    env = {**os.environ, "FURUTA_JAX_CACHE_DIR": ""}
+def _run(out: Path, *flags: str, cache: str = "") -> dict:
+    env = {**os.environ, "FURUTA_JAX_CACHE_DIR": cache}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     load0 = os.getloadavg()
     t0 = time.perf_counter()
@@ -33,7 +34,7 @@ def _run(out: Path, *flags: str) -> dict:
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"flags": list(flags), "wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "load_before": load0,
+    return {"flags": list(flags), "cache": "warm" if cache else "off", "wall_s": round(wall, 2), "cpu_s": round(cpu, 2), "load_before": load0,
             "load_after": os.getloadavg()}
 
 
@@ -62,6 +63,8 @@ def _indices(r) -> dict:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reference", action="store_true", help="also run reproduce --reference and compare")
+    parser.add_argument("--warm", action="store_true",
+                        help="also time a second run with a persistent compilation cache filled by a first one")
     parser.add_argument("--out", default="experiments/results/reproduce_timing.json", help="result JSON")
     args = parser.parse_args(argv)
     result = {"nproc": os.cpu_count()}
@@ -69,6 +72,11 @@ def main(argv=None) -> None:
         fast = Path(tmp) / "fast"
         result["fast"] = _run(fast)
         print(json.dumps(result["fast"]), flush=True)
+        if args.warm:
+            cache = str(Path(tmp) / "xla-cache")
+            _run(Path(tmp) / "fill", cache=cache)
+            result["warm"] = _run(Path(tmp) / "warm", cache=cache)
+            print(json.dumps(result["warm"]), flush=True)
         if args.reference:
             ref = Path(tmp) / "reference"
             result["reference"] = _run(ref, "--reference")

@@ -31,8 +31,8 @@ from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estima
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
-from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, COUPLED_DT, TOLERANCE, Case, error_coordinates, run_cases, solver_plan,
-                                      stack_results)
+from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, SAMPLED_DT, TOLERANCE, Case,
+                                      error_coordinates, run_cases, solver_plan, stack_results)
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import SimConfig
 
@@ -94,7 +94,7 @@ class ReproduceOptions:
         """The simulation settings of ``name``'s Table 1 runs (``record``: save the trajectories every ``record_dt``)."""
         solver, dt = solver_plan(name, self.compensation, self.solver, self.dt, self.reference)
         if self.rig.ts is not None and not self.reference and self.dt is None:
-            dt = self.rig.ts / np.ceil(self.rig.ts / 1e-3 - 1e-9)
+            dt = self.rig.ts / np.ceil(self.rig.ts / SAMPLED_DT - 1e-9)
         save_every = max(1, int(round(self.record_dt / dt))) if record else None
         self.rig.validate(dt=dt, t_final=self.t_final)
         return SimConfig(t_final=self.t_final, dt=dt, solver=solver, save_every=save_every,
@@ -380,7 +380,11 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
         ndo_ic1 = next(r for r in rows if r["controller"] == "ndo_smc" and r["ic"] == "IC1")
         report.append(text.offset_section(opts.plant(), opts.config().disturbance, opts.t_final, surfaces, ndo_ic1, late))
     if budget_rows:
-        report.append(text.budget_section(rows, budget_rows, BUDGET))
+        fast = not (opts.reference or opts.solver or opts.dt)
+        note = (f"The plant is integrated by RK4 at {SAMPLED_DT:g} s between samples; the indices are within "
+                + ", ".join(f"{controller_label(k)} {v:g}" for k, v in BUDGET_TOLERANCE.items())
+                + " of `--reference` (encoder rounding and sgn() switching amplify step differences)") if fast else ""
+        report.append(text.budget_section(rows, budget_rows, BUDGET, note + "." if note else ""))
     report.append(text.design_section(opts.K, opts.assignment))
     sens = _sensitivity_rows(results)
     if sens:

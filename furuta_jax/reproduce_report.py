@@ -74,15 +74,16 @@ def nodist_section(rows, nodist) -> str:
                       comparison_markdown(rows, nodist, "no disturbance")])
 
 
-def budget_section(rows, budget_rows, budget) -> str:
-    """Table 1 next to the same runs at the stated ``budget`` (:class:`~furuta_jax.rig.RigSettings`)."""
+def budget_section(rows, budget_rows, budget, note: str = "") -> str:
+    """Table 1 next to the same runs at the stated ``budget`` (:class:`~furuta_jax.rig.RigSettings`);
+    ``note``: a sentence on the accuracy of the runs."""
     return "\n".join(["## Table 1 at a stated budget", "",
                       f"Torque limit u_max = {budget.u_max:g} N m, sampled-data control at Ts = {budget.ts * 1e3:g} ms "
                       f"(zero-order hold), encoders of {budget.encoder_counts} counts per revolution, Gaussian angle "
                       f"noise of std {budget.noise_std:.3g} rad (one count, seed {budget.noise_seed}), velocities from "
                       "the filtered difference of the readings; everything else as above. Files: "
                       "table1_budget.{json,csv,md}, fig3_ic1_budget.png ... fig6_phase_budget.png. Max abs u is the "
-                      "applied torque.", "", comparison_markdown(rows, budget_rows, "budget")])
+                      f"applied torque.{' ' + note if note else ''}", "", comparison_markdown(rows, budget_rows, "budget")])
 
 
 def csv_rows(rows):

@@ -31,7 +31,7 @@ from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
-           "COUPLED_DT", "AS_PRINTED_DT", "TOLERANCE"]
+           "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
@@ -40,6 +40,8 @@ AS_PRINTED_DT = 8e-5
 """RK4 step for ``compensation="as_printed"`` in the fast plan (s): below the 9.9e-5 s limit of the
 observer's -28000 rad/s pole; its Table 1 indices are within 1.1e-7 of RK4 at 5e-5 s (IC-(1), IC-(2),
 20 s), while Lawson RK4 is 6.4 % and 32 % off at 1e-3 s and still 0.07 % and 0.5 % off at 1e-4 s."""
+SAMPLED_DT = 1e-3
+"""Largest plant step of sampled-data runs in the fast plan (s; a divisor of the sample period is used)."""
 BUDGET_NOISE_STD = 2.0 * math.pi / 4096
 """Noise std of the budget runs (rad): one count of a 4096-count encoder, 1.53e-3 rad."""
 BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_NOISE_STD, noise_seed=0)
@@ -47,6 +49,11 @@ BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_N
 TOLERANCE = {"ndo_smc": 1e-3, "coupled_smc": 2e-3, "lqr": 1e-4}
 """Largest relative difference of a Table 1 index (IAE, ITAE, ISE, ITSE of phi1 and phi2) of the
 fast plan from the RK4 reference, per controller (tests/test_reproduce_fast.py checks it)."""
+BUDGET_TOLERANCE = {"ndo_smc": 5e-3, "coupled_smc": 5e-2, "lqr": 3e-4}
+"""Largest relative difference of a budget Table 1 index (20 s) from the reference, measured: the
+sampled runs round encoder readings and the coupled SMC switches sgn() at each sample, so tiny
+differences of the plant step grow; a finer plant step does not shrink it (2.5e-4 s: 3.6e-3,
+4.6e-2, 2.3e-4, and the coupled SMC's IC-(1) then ends unsettled instead of stabilized)."""
 _EXIT_BATCH = 6
 """Batch size of the groups run without trajectories: under ``vmap`` early exit waits for the
 whole batch, so small batches let the runs that fail at once (swapped gains with the printed
@@ -130,7 +137,7 @@ def _config(opts, case: Case, record_dt: float | None) -> SimConfig:
     compensation = getattr(case.controller, "compensation", None)
     solver, dt = solver_plan(case.name, compensation, opts.solver, opts.dt, opts.reference)
     if rig.ts is not None and not opts.reference and opts.dt is None:
-        dt = rig.ts / math.ceil(rig.ts / FAST_DT - 1e-9)  # sampled: only the plant is integrated, at <= 1 ms
+        dt = rig.ts / math.ceil(rig.ts / SAMPLED_DT - 1e-9)  # sampled: only the plant is integrated
     rig.validate(dt=dt, t_final=opts.t_final)
     if record_dt is None:  # no trajectory: stop once every member of the batch has failed
         return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, early_exit=True, **rig.sim_kwargs()).validate()
