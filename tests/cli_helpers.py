@@ -26,7 +26,7 @@ def captured_config(command, monkeypatch, tmp_path, flags, gains=None, tune_sett
     import tuning
 
     seen = {}
-    monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, log=None: seen.update(config=opts.config()))
+    monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, **kw: seen.update(config=opts.config()))
     monkeypatch.setattr(furuta_jax.evaluate, "evaluate_cases",
                         lambda c, cases, config, **kw: seen.update(config=config) or [])
     monkeypatch.setattr(furuta_jax.maps, "run_map", lambda out, spec, **kw: seen.update(config=spec.sim_config()) or {

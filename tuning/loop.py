@@ -41,13 +41,38 @@ from tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, save_chec
 from tuning.config import RESUME_MUTABLE, TuneConfig
 from tuning.objective import Weights, make_problem, value_and_grad
 from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
+from tuning.reductions import REDUCTIONS
 
-__all__ = ["make_optimizer", "guard_rejects", "build_problem", "tune", "TuneResult", "ALL_FAIL_WARNING",
-           "COMPILE_SECONDS"]
+__all__ = ["make_optimizer", "guard_rejects", "build_problem", "tuned_controller", "tune", "TuneResult", "ALL_FAIL_WARNING",
+           "PENALTY_STEPS", "penalty_warning", "steady_rate", "COMPILE_SECONDS"]
 
 ALL_FAIL_WARNING = ("warning: every training case fails at the start: the loss is only the failure penalty; "
                     "lengthen --t-final or check the gains")
 """Logged when no training case is stabilized at step 0 (the gradient then only pushes the end state)."""
+PENALTY_STEPS = 5
+"""Consecutive steps with every training case failed before :func:`penalty_warning` is logged."""
+
+
+def penalty_warning(step: int, streak: int, n_failed: int, n_cases: int) -> str | None:
+    """The warning for a step whose loss sits at the failure penalty (every training case failed for
+    ``streak`` consecutive steps up to ``step``), or ``None``: logged at step 0 and once the streak reaches
+    :data:`PENALTY_STEPS`."""
+    if n_cases == 0 or n_failed < n_cases:
+        return None
+    if step == 0 and streak == 1:
+        return ALL_FAIL_WARNING
+    if streak == PENALTY_STEPS:
+        return (f"warning: the loss has sat at the failure penalty for {streak} steps (step {step}: all {n_cases} "
+                "training cases fail); the gradient only pulls the end states; lower --learning-rate, lengthen "
+                "--t-final or start from other gains")
+    return None
+
+
+def steady_rate(seconds) -> float | None:
+    """Steps/s of a session's step times (s) without its first step (the compilation), ``None`` before two steps
+    (the progress line then shows ``ETA ?``)."""
+    rest = list(seconds)[1:]
+    return len(rest) / sum(rest) if rest and sum(rest) > 0 else None
 COMPILE_SECONDS = {"reverse": 25.0, "forward": 15.0}
 """Rough XLA compile time (s; measured on a shared 2-core CPU) of the objective and its gradient per
 ``grad_mode``, for the notice before it."""
@@ -94,12 +119,23 @@ def _gain_record(theta, param: Parametrization) -> dict[str, float]:
     return {k: float(v) for k, v in from_unconstrained(jnp.asarray(theta), param).items()}
 
 
+def tuned_controller(cfg: TuneConfig, param: Parametrization, base: NdoSmc, theta) -> NdoSmc:
+    """The NDO-SMC of the unconstrained gains ``theta`` (concrete, validated), its nominal
+    model (A, B) and the gains not tuned from ``base`` (with ``--preset``: the preset's design)."""
+    Q, R = cfg.start_Q()
+    ctrl = jax.tree_util.tree_map(lambda a: np.asarray(a), build_controller(theta, param, base, Q, R))
+    return NdoSmc.paper(K=ctrl.K, A=ctrl.A, B=ctrl.B, p=ctrl.p, c1=float(ctrl.c1), c2=float(ctrl.c2),
+                        gamma=float(ctrl.gamma), Omega=float(ctrl.Omega), assignment=cfg.assignment,
+                        compensation=cfg.compensation)
+
+
 def build_problem(cfg: TuneConfig, cases):
     """The objective over ``cases`` with the run's starting controller, weights and simulation settings."""
     params, z0, dist = as_arrays(cases, cfg.nominal())
     Q, R = cfg.start_Q()
     w = cfg.weights
-    weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty)
+    weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty,
+                      reduction=float(REDUCTIONS.index(cfg.objective)), alpha=cfg.alpha, temperature=cfg.temperature)
     return make_problem(cfg.start_controller(), params, z0, dist, cfg.sim_config(), weights, Q=Q, R=R)
 
 
@@ -130,7 +166,7 @@ def _keep_log_before(log_path: Path, start: int) -> None:
 
 
 def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = True,
-         log: Callable[[str], None] | None = None, command: str | None = None) -> TuneResult:
+         log: Callable[[str], None] | None = None, command: str | None = None, figure=None) -> TuneResult:
     """Run the optimiser, write results into ``out_dir`` and return them.
 
     Args:
@@ -139,6 +175,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             except ``steps`` and ``checkpoint_every``; a malformed checkpoint is a
             ``ValueError`` naming it). progress: progress bar and compile notice on stderr.
         log: receives one-line messages. command: recorded in the outputs.
+        figure: format and dpi of the loss figure (:class:`furuta_jax._figure.FigureOptions`; default PNG).
     """
     from tuning import report
 
@@ -173,6 +210,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     compile_notice(("tune", cfg.grad_mode, param, len(train), sim.n_steps, sim.chunk, cfg.solver),
                    f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
                    enabled=progress)
+    streak, times = 0, []
     with open(log_path, "a", encoding="utf-8") as logf:
         for step in range(start, cfg.steps + 1):
             t0 = time.perf_counter()
@@ -182,8 +220,10 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             finite = bool(np.all(np.isfinite(grad)))
             failed_cases = [bool(f) for f in np.asarray(aux.status) != STABILIZED]
             failed = int(sum(failed_cases))
-            if step == 0 and failed_cases and all(failed_cases):
-                log(ALL_FAIL_WARNING)
+            streak = streak + 1 if failed_cases and all(failed_cases) else 0
+            warning = penalty_warning(step, streak, failed, len(failed_cases))
+            if warning:
+                log(warning)
             # The guard: a step that makes a training case fail that the last accepted point
             # stabilizes is taken back and retried with half the step (no optimiser update).
             rejected = bool(cfg.guard and accepted is not None and guard_rejects(failed_cases, accepted["failed_cases"]))
@@ -194,8 +234,9 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
                 best = {"step": step, "loss": loss, "theta": np.asarray(theta).tolist()}
             logf.write(json.dumps(record, allow_nan=False) + "\n")
             logf.flush()
-            bar.update(step + 1, step + 1 - start, final=step == cfg.steps,
-                       tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}")
+            times.append(time.perf_counter() - t0)
+            bar.update(step + 1, step + 1 - start, final=step == cfg.steps, rate=steady_rate(times) or math.nan,
+                       tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}/{len(failed_cases)}")
             if step == cfg.steps:
                 break  # the final gains are evaluated, not updated
             if rejected:
@@ -216,13 +257,8 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
 
     if best["loss"] is None:
         raise ValueError(f"no step gave a finite loss (see {log_path}); try other starting gains or a smaller learning rate")
-    best_theta = jnp.asarray(np.array(best["theta"], dtype=float))
-    Q, R = cfg.start_Q()
-    tuned_ctrl = jax.tree_util.tree_map(lambda a: np.asarray(a), build_controller(best_theta, param, problem.base, Q, R))
-    tuned_ctrl = NdoSmc.paper(K=tuned_ctrl.K, p=tuned_ctrl.p, c1=float(tuned_ctrl.c1), c2=float(tuned_ctrl.c2),
-                              gamma=float(tuned_ctrl.gamma), Omega=float(tuned_ctrl.Omega), assignment=cfg.assignment,
-                              compensation=cfg.compensation)
+    tuned_ctrl = tuned_controller(cfg, param, problem.base, jnp.asarray(np.array(best["theta"], dtype=float)))
     log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
-                                 command=command)
+                                 command=command, figure=figure)
     return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)

@@ -1,4 +1,4 @@
-"""The four commands: reproduce, evaluate, map, tune (parsed arguments -> files)."""
+"""The commands: reproduce, evaluate, map, tune, animate (parsed arguments -> files)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
 from furuta_jax.rig import RIG_KEYS, rig_from_args
-from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS
+from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
@@ -23,7 +23,7 @@ def _reproduce(args) -> None:
         sim_config(t_final=args.t_final, dt=config.dt, solver=config.solver.name, rig=rig)
         warn_accuracy([controller], config)  # the step rule is checked by the batched runs, before any file
     check_out(args.out, kind="dir")
-    reproduce(args.out, opts, log=_log(args))
+    reproduce(args.out, opts, log=_log(args), figure=_figure_options(args))
 
 
 def _evaluate(args) -> None:
@@ -85,6 +85,15 @@ def _map(args) -> None:
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
     ).validate()
+    if args.dt is None and args.solver == "lawson_rk4":  # the step the physics allows (furuta_jax.stepsize)
+        import dataclasses
+
+        from furuta_jax.stepsize import auto_dt
+
+        dt = auto_dt([spec.build_controller(n) for n in spec.controller_names()], spec.plant(), spec.solver,
+                     spec.t_final, **rig.sim_kwargs())
+        spec = dataclasses.replace(spec, dt=dt).validate()
+        config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"
@@ -95,7 +104,8 @@ def _map(args) -> None:
     if args.resume:
         _check_map_resume(spec, Path(args.out))
     log = _log(args)
-    summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log)
+    summary = maps.run_map(args.out, spec, resume=args.resume, progress=not args.no_progress, log=log,
+                           figure=_figure_options(args))
     fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
     if summary["written"]:  # several hosts: process 0 writes
         log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
@@ -124,6 +134,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
                "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
                "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
+               "objective": "objective", "alpha": "alpha", "temperature": "temperature",
                **{key: key for key in RIG_KEYS if key != "motor"}}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 
@@ -184,8 +195,66 @@ def _tune(args) -> None:
     check_out(args.out, kind="dir")
     log = _log(args)
     command = "furuta-jax tune " + " ".join(args.argv) if getattr(args, "argv", None) else None
-    tune(cfg, args.out, resume=args.resume, progress=not args.no_progress, log=log, command=command)
-    log(f"wrote {Path(args.out) / 'tuned.json'}, comparison.md, loss.png")
+    figure = _figure_options(args)
+    tune(cfg, args.out, resume=args.resume, progress=not args.no_progress, log=log, command=command, figure=figure)
+    log(f"wrote {Path(args.out) / 'tuned.json'}, comparison.md, loss.{figure.format}")
 
 
-COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune}
+def _animate(args) -> None:
+    import numpy as np
+
+    from furuta_jax import animation
+    from furuta_jax.maps import parse_ic
+    from furuta_jax.params import PAPER_VARIATION, FurutaParams
+    from furuta_jax.presets import make_controller
+    from furuta_jax.registry import controller_label
+    from furuta_jax.simulation import simulate_batch
+
+    from furuta_jax.registry import controller_names
+
+    given = [n.strip() for item in args.controller for n in item.split(",") if n.strip()]
+    for name in given:
+        if name not in controller_names():
+            raise CliError(f"--controller must be one of {list(controller_names())}; got {name!r}")
+    names = list(dict.fromkeys(given))
+    if len(names) != len(given):
+        raise CliError(f"--controller: each controller at most once; got {' '.join(given)}")
+    if len(names) > animation.MAX_PANELS:
+        raise CliError(f"--controller: at most {animation.MAX_PANELS} controllers side by side; got {len(names)}")
+    z0 = np.asarray(parse_ic(args.ic, "--ic"), dtype=float)
+    dt = args.dt if args.dt is not None else _default_dt(args.solver)
+    check_horizon(args.t_final, dt)
+    # Record often enough for every frame and for smooth u and sigma curves (at most every 0.01 s).
+    save_every = max(1, int(round(min(0.01, args.speed / args.fps) / dt)))
+    rig = rig_from_args(args)
+    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig, save_every=save_every)
+    nominal = rig.plant(FurutaParams.paper())
+    plant = nominal if args.nominal else nominal.scaled(PAPER_VARIATION)
+    controllers = {name: make_controller(name, rig.preset) for name in names}
+    try:
+        animation.check_output(args.out, what="--out")
+    except ValueError as e:
+        raise CliError(str(e)) from None
+    check_out(args.out, kind="file")
+    if len(animation.frame_times(args.t_final, args.fps, args.speed)) > animation.MAX_FRAMES:
+        raise CliError(f"--t-final: {args.t_final:g} s at --fps {args.fps} and --speed {args.speed:g} is more than "
+                       f"{animation.MAX_FRAMES} frames; shorten --t-final, lower --fps or raise --speed")
+    _precheck(controllers.values(), config, plant)
+    log = _log(args)
+    log(f"simulating {', '.join(names)} from z(0) = [{', '.join(f'{v:.3g}' for v in z0)}] "
+        f"({args.t_final:g} s, {args.solver} dt = {dt:g} s) ...")
+    import jax
+
+    results = {}
+    for name, controller in controllers.items():
+        batch = simulate_batch(controller, plant, z0[None], config, disturbance=np.array([0.0 if args.no_disturbance else 1.0]))
+        results[controller_label(name)] = jax.tree_util.tree_map(lambda a: a[0], batch)
+    t_end = max(float(r.trajectory.t[-1]) for r in results.values())
+    n_frames = len(animation.frame_times(t_end, args.fps, args.speed))
+    log(f"drawing {n_frames} frames ...")
+    animation.animate(results, args.out, params=plant, fps=args.fps, dpi=args.dpi, speed=args.speed)
+    status = ", ".join(f"{label} {r.status_names()}" for label, r in results.items())
+    log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
+
+
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}

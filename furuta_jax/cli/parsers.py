@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 
-from furuta_jax.cli.options import MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser, _T_FINAL, _add_common, _choice, _integer, _number, _text
+from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
+                                    _T_FINAL, _add_common, _add_figure_options, _choice, _integer, _number, _text)
 
 def build_parser() -> argparse.ArgumentParser:
-    """The ``furuta-jax`` argument parser (four sub-commands)."""
+    """The ``furuta-jax`` argument parser (one sub-command per command)."""
     from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
     from furuta_jax.io import package_version
     from furuta_jax.observer import ASSIGNMENTS
@@ -20,7 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="reproduce the paper's Table 1 and Figs. 3-6 with a claims report",
                          description="Simulate NDO-SMC, coupled SMC and LQR on IC-(1) and IC-(2) (batched; the fast plan by default, "
                                      "--reference for RK4 at 5e-05 s everywhere) and write table1.{json,csv,md}, fig3_ic1.png, "
-                                     "fig4_ic2.png, fig5_estimates.png, fig6_phase.png, the same at the stated budget "
+                                     "fig4_ic2.png, fig5_estimates.png, fig6_phase.png (or .svg/.pdf with --format), the same at the stated budget "
                                      "(table1_budget.*, fig*_budget.png) and report.md.")
     _add_common(rep, out="DIR", t_final=_T_FINAL, solver_default="rk4",
                 solver_help="one integrator for every run: lawson_rk4 (dt ~1e-3 s) or rk4 (dt <= 5e-5 s) (default: the "
@@ -38,21 +39,25 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
     rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice and J2-closure sensitivity tables (default: computed)")
     rep.add_argument("--no-budget", action="store_true", help="skip Table 1 and Figs. 3-6 at the stated budget (2 N m, 1 ms, 4096 counts, noise; default: computed)")
+    _add_figure_options(rep)
 
     ev = sub.add_parser("evaluate", help="evaluate a gain set on user-given cases (batched)",
                         description="Evaluate a controller configuration (GAINS.json) on cases (CASES.json) in one vmapped run "
                                     "and write one JSON object to OUT.json: schema_version, furuta_jax_version, inputs, "
                                     "config and results (one record per case with every metric).")
     ev.add_argument("--gains", required=True, type=_text("--gains"), metavar="GAINS.json",
-                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr"} and the keys that apply to it: '
-                         'ndo_smc "p1","p2","p3","p4","c1","c2","gamma" (required), "K", "Omega", "assignment", '
-                         '"compensation"; lqr "K"; coupled_smc none')
+                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr" | "swing_up"} and the keys that '
+                         'apply to it: ndo_smc "p1","p2","p3","p4","c1","c2","gamma" (required), "K", "Omega", '
+                         '"assignment", "compensation"; lqr "K"; coupled_smc none; swing_up (from hanging, phi2 = pi) '
+                         '"u_limit" (N m), "k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", '
+                         '"catch_arm_rate", "observer" and optionally the ndo_smc keys of its balancing law')
     ev.add_argument("--cases", required=True, type=_text("--cases"), metavar="CASES.json",
                     help='list of {"ic": [phi1, phi1dot, phi2, phi2dot] (rad, rad/s), "scale": {"m2": 1.5, ...} '
                          '(factors of the nominal plant; default 1), "disturbance": true (default)}')
     _add_common(ev, out="OUT.json", t_final=_T_FINAL, dtype=True)
     _add_map_parser(sub)
     _add_tune_parser(sub)
+    _add_animate_parser(sub)
     return parser
 
 
@@ -63,8 +68,9 @@ def _add_map_parser(sub) -> None:
 
     mp = sub.add_parser("map", help="stability-region map over a grid of initial conditions (batched, sharded)",
                         description="Label a grid over two initial states with the simulator status (stabilized, diverged, "
-                                    "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png and DIR/summary.json.")
+                                    "singular, nonfinite) and ITSE; write DIR/<controller>/map.npz and map.png (or .svg/.pdf with --format) and DIR/summary.json.")
     _add_common(mp, out="DIR", t_final=_MAP_T_FINAL, seed="seed of the plant draws of --param-samples")
+    _add_figure_options(mp)
     mp.add_argument("--axes", default="phi1,phi2", metavar="X,Y", help=f"two of {', '.join(AXIS_NAMES)} (default: phi1,phi2)")
     mp.add_argument("--range", action="append", metavar="NAME=LO:HI",
                     help="axis range override in rad or rad/s, repeatable, e.g. phi2=-pi/2:pi/2 "
@@ -93,14 +99,20 @@ def _add_map_parser(sub) -> None:
 
 def _add_tune_parser(sub) -> None:
     from tuning import GRAD_MODES, OPTIMIZERS, SCHEDULES
+    from tuning.reductions import REDUCTIONS
 
     tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
-                        description="Minimise the mean weighted ITSE over training cases (initial conditions x parameter draws) "
+                        description="Minimise a reduction (mean, CVaR or smooth max; --objective) over training cases (initial "
+                                    "conditions x parameter draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
+                                    "ITSE(phi2) [rad^2 s^2] + w_effort int u^2 dt [N^2 m^2 s] + w_chattering TV(u)/T [N m/s] "
+                                    "(--weight) when the case is stabilized, penalty (1 + log(1 + |z_end / z_settle|^2)) when "
+                                    "not (--penalty; z_end: the state where it stopped, z_settle: the settle box), "
                                     "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
                                     "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
-                                    "comparison.md and loss.png into DIR. Settings: --config (TOML or JSON; option names "
+                                    "comparison.md and loss.png (or .svg/.pdf with --format) into DIR. Settings: --config (TOML or JSON; option names "
                                     "or tuning.TuneConfig keys), then flags.")
     _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
+    _add_figure_options(tp)
     tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json; only --steps and --checkpoint-every may change (default: start afresh)")
     tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
                                                     "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")
@@ -113,8 +125,17 @@ def _add_tune_parser(sub) -> None:
     tp.add_argument("--clip", type=_number("--clip"), metavar="X", help="clip_by_global_norm threshold, > 0 (default: 10)")
     tp.add_argument("--grad-mode", type=_choice("--grad-mode", GRAD_MODES), metavar="NAME", help=f"differentiation mode: one of {', '.join(GRAD_MODES)} (default: reverse)")
     tp.add_argument("--weight", action="append", metavar="NAME=X",
-                    help="objective weight: phi1, phi2 (> 0), effort, chattering (>= 0); repeatable (default: phi1=1, phi2=1)")
-    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X", help="loss of a failed case, > 0 (default: 1e4)")
+                    help="objective weight; per case J = phi1 ITSE(phi1) + phi2 ITSE(phi2) (rad^2 s^2) + effort int u^2 dt "
+                         "(N^2 m^2 s) + chattering TV(u)/T (N m/s); phi1, phi2 > 0, effort, chattering >= 0; repeatable "
+                         "(default: phi1=1, phi2=1, effort=0, chattering=0)")
+    tp.add_argument("--penalty", type=_number("--penalty"), metavar="X",
+                    help="loss of a failed case: X (1 + log(1 + |z_end / z_settle|^2)), in the units of J, > 0 (default: 1e4)")
+    tp.add_argument("--objective", type=_choice("--objective", REDUCTIONS), metavar="NAME",
+                    help="reduction of the per-case losses: mean, cvar (mean of the worst --alpha fraction) or smoothmax "
+                         "(T log mean exp(loss / T), T = --temperature) (default: mean)")
+    tp.add_argument("--alpha", type=_number("--alpha"), metavar="A", help="CVaR fraction of worst cases, in (0, 1] (default: 0.25)")
+    tp.add_argument("--temperature", type=_number("--temperature"), metavar="T",
+                    help="smoothmax temperature in loss units (rad^2 s^2), > 0 (default: 100)")
     tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
                     help="training cases (default: 12, IC-(1) and IC-(2) included)")
     tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")
@@ -130,3 +151,29 @@ def _add_tune_parser(sub) -> None:
 
 
 # ----------------------------------------------------------------------------- --config
+
+
+_ANIMATE_T_FINAL = 5.0
+
+
+def _add_animate_parser(sub) -> None:
+    from furuta_jax.animation import MAX_PANELS
+    from furuta_jax.registry import controller_names
+
+    an = sub.add_parser("animate", help="animate the arm and pendulum in 3D, several controllers side by side (GIF/MP4)",
+                        description="Simulate each controller from one initial state and write an animation (GIF with Pillow, "
+                                    "or MP4 when ffmpeg is installed; chosen by the suffix of --out) of the arm and pendulum "
+                                    "in 3D side by side, with the time, torque u and sliding variable sigma.")
+    _add_common(an, out="FILE.gif", t_final=_ANIMATE_T_FINAL)
+    an.add_argument("--ic", default="IC2", metavar="IC",
+                    help="initial state: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (default: IC2)")
+    an.add_argument("--controller", nargs="+", type=_text("--controller"), default=["ndo_smc", "coupled_smc"],
+                    metavar="NAME", help=f"one to {MAX_PANELS} controllers side by side (space- or comma-separated), "
+                                         f"of {', '.join(controller_names())} (default: ndo_smc coupled_smc)")
+    an.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
+    an.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
+    an.add_argument("--fps", type=_integer("--fps", 1, 100), default=25, metavar="N", help="frames per second, 1 to 100 (default: 25)")
+    an.add_argument("--dpi", type=_integer("--dpi", 10, 600), default=80, metavar="N",
+                    help="resolution in dots per inch, 10 to 600 (default: 80; about 540 x 450 pixels for two controllers)")
+    an.add_argument("--speed", type=_number("--speed"), default=1.0, metavar="X",
+                    help="simulated seconds per second of video, > 0 (default: 1, real time)")
