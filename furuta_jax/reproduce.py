@@ -26,20 +26,20 @@ from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
 from furuta_jax.linear import sliding_surface
-from furuta_jax.metrics import result_records
 from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
-from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, SAMPLED_DT, TOLERANCE, Case,
-                                      error_coordinates, run_cases, solver_plan, stack_results)
+from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, IC_NAMES, SAMPLED_DT, TOLERANCE,
+                                      Case, error_coordinates, run_cases, solver_plan)
+from furuta_jax.reproduce_runs import by_controller as _by_controller, j2_rows as _j2_rows, rows as _rows
+from furuta_jax.reproduce_runs import sensitivity_rows as _sensitivity_rows, stack_results
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import SimConfig, simulate_batch
 
 __all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "cases", "CONTROLLER_LABELS", "J2_RATIOS"]
 
 CONTROLLER_LABELS = {name: controller_label(name) for name in BUILTIN_CONTROLLERS}
-IC_NAMES = ("IC1", "IC2")
 SENSITIVITY_OMEGAS = (0.01, 0.05, 0.2)
 J2_RATIOS = (0.02, 0.05, 0.1, 0.15, 0.2, 1.0 / 3.0, 0.5, 1.0)
 """Closures J2 / (m2 l2^2) of the J2 sensitivity table (1/3: the default uniform rod)."""
@@ -178,36 +178,12 @@ def _sensitivity_cases(opts: ReproduceOptions) -> list[Case]:
     return out
 
 
-def _rows(results, kind: str, names, with_paper: bool = True) -> list[dict[str, Any]]:
-    rows = []
-    for name in names:
-        for ic in IC_NAMES:
-            if (kind, name, ic) in results:
-                rec = result_records(results[(kind, name, ic)])[0]
-                rows.append({"controller": name, "ic": ic, **rec, "paper": paper.TABLE1.get((name, ic)) if with_paper else None})
-    return rows
-
-
-def _by_controller(results, kind: str, names) -> dict[str, Any]:
-    return {n: stack_results(results, [(kind, n, ic) for ic in IC_NAMES]) for n in names if (kind, n, IC_NAMES[0]) in results}
-
-
 def table1(opts: ReproduceOptions):
     """Simulate every controller on IC-(1), IC-(2); returns (rows, results by controller)."""
     picked = [c for c in cases(dataclasses.replace(opts, sensitivity=False, budget=False)) if c.key[0] == "table"]
     results = run_cases(picked, opts)
     names = list(opts.controllers())
     return _rows(results, "table", names), _by_controller(results, "table", names)
-
-
-def _sensitivity_rows(results) -> list[dict[str, Any]]:
-    return [{"assignment": k[1], "compensation": k[2], "Omega": float(k[3]), "ic": k[4], **result_records(r)[0]}
-            for k, r in results.items() if k[0] == "sens"]
-
-
-def _j2_rows(results) -> list[dict[str, Any]]:
-    return [{"J2_ratio": float(k[1]), "J2": float(FurutaParams.paper(J2_ratio=k[1]).J2), "ic": k[2], **result_records(r)[0]}
-            for k, r in results.items() if k[0] == "j2"]
 
 
 def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
@@ -337,8 +313,6 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows, figure=None, phas
     fig.tight_layout()
     save(fig, "fig6_phase")
     return written
-
-
 
 
 def _budget_figures(out: Path, opts: ReproduceOptions, results, rows, figure=None, suffix: str = "_budget") -> list[str]:

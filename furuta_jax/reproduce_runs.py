@@ -24,14 +24,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax import paper
 from furuta_jax._pytree import pytree_dataclass
 from furuta_jax.controllers import NdoSmc
+from furuta_jax.metrics import result_records
 from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
-           "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE"]
+           "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE", "IC_NAMES", "rows", "by_controller",
+           "sensitivity_rows", "j2_rows"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
@@ -54,6 +57,8 @@ BUDGET_TOLERANCE = {"ndo_smc": 5e-3, "coupled_smc": 5e-2, "lqr": 3e-4}
 sampled runs round encoder readings and the coupled SMC switches sgn() at each sample, so tiny
 differences of the plant step grow; a finer plant step does not shrink it (2.5e-4 s: 3.6e-3,
 4.6e-2, 2.3e-4, and the coupled SMC's IC-(1) then ends unsettled instead of stabilized)."""
+IC_NAMES = ("IC1", "IC2")
+"""The paper's initial conditions, in the order of every table."""
 _EXIT_BATCH = 6
 """Batch size of the groups run without trajectories: under ``vmap`` early exit waits for the
 whole batch, so small batches let the runs that fail at once (swapped gains with the printed
@@ -214,3 +219,31 @@ def error_coordinates(result):
 def stack_results(results: dict, keys) -> Any:
     """One SimResult with a leading axis over ``keys`` (e.g. IC-(1), IC-(2) of a controller)."""
     return jax.tree_util.tree_map(lambda *a: np.stack(a), *(results[k] for k in keys))
+
+
+def rows(results, kind: str, names, with_paper: bool = True) -> list[dict[str, Any]]:
+    """Table rows (controller, ic, records, the paper's row) of the cases (kind, name, ic) in ``results``."""
+    out = []
+    for name in names:
+        for ic in IC_NAMES:
+            if (kind, name, ic) in results:
+                rec = result_records(results[(kind, name, ic)])[0]
+                out.append({"controller": name, "ic": ic, **rec, "paper": paper.TABLE1.get((name, ic)) if with_paper else None})
+    return out
+
+
+def by_controller(results, kind: str, names) -> dict[str, Any]:
+    """{name: SimResult over IC-(1), IC-(2)} of the cases (kind, name, ic) in ``results``."""
+    return {n: stack_results(results, [(kind, n, ic) for ic in IC_NAMES]) for n in names if (kind, n, IC_NAMES[0]) in results}
+
+
+def sensitivity_rows(results) -> list[dict[str, Any]]:
+    """Rows of the interpretation sensitivity (cases ("sens", assignment, compensation, Omega, ic))."""
+    return [{"assignment": k[1], "compensation": k[2], "Omega": float(k[3]), "ic": k[4], **result_records(r)[0]}
+            for k, r in results.items() if k[0] == "sens"]
+
+
+def j2_rows(results) -> list[dict[str, Any]]:
+    """Rows of the J2-closure sensitivity (cases ("j2", ratio, ic))."""
+    return [{"J2_ratio": float(k[1]), "J2": float(FurutaParams.paper(J2_ratio=k[1]).J2), "ic": k[2], **result_records(r)[0]}
+            for k, r in results.items() if k[0] == "j2"]
