@@ -31,7 +31,7 @@ from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
 from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, IC_NAMES, SAMPLED_DT, TOLERANCE,
-                                      Case, error_coordinates, run_cases, solver_plan)
+                                      Case, error_coordinates, resampled, run_cases, solver_plan)
 from furuta_jax.reproduce_runs import by_controller as _by_controller, j2_rows as _j2_rows, rows as _rows
 from furuta_jax.reproduce_runs import sensitivity_rows as _sensitivity_rows, stack_results
 from furuta_jax.rig import RigSettings
@@ -148,8 +148,9 @@ def cases(opts: ReproduceOptions, *, table: bool = True) -> list[Case]:
     out = []
     for name, controller in controllers.items():
         for ic, z0 in zip(IC_NAMES, _ics()):
-            if table:
-                out.append(Case(("table", name, ic), name, controller, z0, plant, dist))
+            if table:  # the phase portraits (fig6) want (nearly) every step of the two SMCs
+                every = _phase_stride(opts.config(name=name).n_steps) if name in ("ndo_smc", "coupled_smc") else None
+                out.append(Case(("table", name, ic), name, controller, z0, plant, dist, record_every=every))
                 out.append(Case(("nodist", name, ic), name, controller, z0, plant, 0.0, record=False))
                 if opts.rig.preset is None:  # both sliding surfaces, for the offset section
                     if name == "ndo_smc":
@@ -351,14 +352,15 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
 
     results = run_cases(cases(opts), opts, log=log, before_run=before_run)
     names = list(opts.controllers())
-    rows, by_name = _rows(results, "table", names), _by_controller(results, "table", names)
+    rows, phase = _rows(results, "table", names), _by_controller(results, "table", ("ndo_smc", "coupled_smc"))
+    by_name = {n: resampled(r, opts.record_dt) for n, r in _by_controller(results, "table", names).items()}
     config = {**{k: v for k, v in dataclasses.asdict(opts).items() if k != "rig"}, **opts.rig.to_json(),
               "plant": opts.plant().as_dict(), "nominal": opts.nominal().as_dict(),
               "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
     table = {"config": config, "rows": [{k: r[k] for k in ("controller", "ic", "status", "t_event", "phi1", "phi2", "max_abs_u", "paper")} for r in rows]}
     _write_table(out, "table1", config, rows)
     log("drawing figures ...")
-    _figures(out, opts, by_name, rows, figure)
+    _figures(out, opts, by_name, rows, figure, phase=phase)
     budget_rows = _rows(results, "budget", names, with_paper=False)
     if budget_rows:
         _write_table(out, "table1_budget", {**config, "budget": BUDGET.to_json()}, budget_rows)

@@ -34,7 +34,7 @@ from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
            "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE", "IC_NAMES", "rows", "by_controller",
-           "sensitivity_rows", "j2_rows"]
+           "sensitivity_rows", "j2_rows", "resampled"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
@@ -89,6 +89,8 @@ class Case:
         budget: simulate with :data:`BUDGET` (on top of the run's rig) instead of the run's rig.
         record: the trajectory is needed (figures, late arm angle). A group with no such case
             runs without recording, with early exit, in batches of :data:`_EXIT_BATCH`.
+        record_every: record every this many steps instead of every ``record_dt`` (the phase
+            portraits); a group records at the finest any of its cases asks for.
     """
 
     key: Hashable
@@ -99,6 +101,7 @@ class Case:
     disturbance: float = 1.0
     budget: bool = False
     record: bool = True
+    record_every: int | None = None
 
 
 def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
@@ -136,7 +139,7 @@ def _stack(trees):
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(v, float) for v in leaves]), *trees)
 
 
-def _config(opts, case: Case, record_dt: float | None) -> SimConfig:
+def _config(opts, case: Case, record_dt: float | None, every: int | None = None) -> SimConfig:
     rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
                                                                             "noise_seed")}) if case.budget else opts.rig
     compensation = getattr(case.controller, "compensation", None)
@@ -146,7 +149,7 @@ def _config(opts, case: Case, record_dt: float | None) -> SimConfig:
     rig.validate(dt=dt, t_final=opts.t_final)
     if record_dt is None:  # no trajectory: stop once every member of the batch has failed
         return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, early_exit=True, **rig.sim_kwargs()).validate()
-    save_every = max(1, int(round(record_dt / dt)))
+    save_every = every or max(1, int(round(record_dt / dt)))
     return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, save_every=save_every, **rig.sim_kwargs()).validate()
 
 
@@ -157,7 +160,8 @@ def _to_numpy(result):
 def _batches(members, opts) -> list[tuple]:
     """The simulate_batch calls of one group: (cases, stacked controller, plants, z0, disturbance, config, axes)."""
     record = any(c.record for c, _ in members)
-    config = _config(opts, members[0][0], opts.record_dt if record else None)
+    every = min((c.record_every for c, _ in members if c.record_every), default=None)
+    config = _config(opts, members[0][0], opts.record_dt if record else None, every)
     size = len(members) if record else _EXIT_BATCH
     out = []
     for start in range(0, len(members), size):
@@ -214,6 +218,16 @@ def error_coordinates(result):
     z = np.asarray(tr.z)
     xc = np.asarray(tr.xc) - np.stack([z[..., 1], 0 * z[..., 0], z[..., 3], 0 * z[..., 0]], -1)
     return result._replace(trajectory=tr._replace(xc=xc))
+
+
+def resampled(result, record_dt: float):
+    """``result`` with its trajectory thinned to about one sample per ``record_dt`` (s)."""
+    tr = result.trajectory
+    axis = np.ndim(tr.t) - 1  # the time axis of every leaf (after the batch axes)
+    t = np.asarray(tr.t).reshape(-1, np.shape(tr.t)[-1])[0]
+    k = max(1, int(round(record_dt / (t[1] - t[0])))) if t.size > 1 else 1
+    index = (slice(None),) * axis + (slice(None, None, k),)
+    return result._replace(trajectory=jax.tree_util.tree_map(lambda a: np.asarray(a)[index], tr))
 
 
 def stack_results(results: dict, keys) -> Any:
