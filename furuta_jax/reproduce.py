@@ -26,20 +26,20 @@ from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.dynamics import dynamics
 from furuta_jax.io import write_csv, write_json, write_text
 from furuta_jax.linear import sliding_surface
-from furuta_jax.metrics import result_records
 from furuta_jax.observer import ASSIGNMENTS, lumped_disturbance, observer_estimates
 from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
-from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, COUPLED_DT, TOLERANCE, Case, error_coordinates, run_cases, solver_plan,
-                                      stack_results)
+from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, IC_NAMES, SAMPLED_DT, TOLERANCE,
+                                      Case, error_coordinates, resampled, run_cases, solver_plan)
+from furuta_jax.reproduce_runs import by_controller as _by_controller, j2_rows as _j2_rows, rows as _rows
+from furuta_jax.reproduce_runs import sensitivity_rows as _sensitivity_rows, stack_results
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import SimConfig, simulate_batch
 
 __all__ = ["ReproduceOptions", "reproduce", "table1", "sensitivity", "cases", "CONTROLLER_LABELS", "J2_RATIOS"]
 
 CONTROLLER_LABELS = {name: controller_label(name) for name in BUILTIN_CONTROLLERS}
-IC_NAMES = ("IC1", "IC2")
 SENSITIVITY_OMEGAS = (0.01, 0.05, 0.2)
 J2_RATIOS = (0.02, 0.05, 0.1, 0.15, 0.2, 1.0 / 3.0, 0.5, 1.0)
 """Closures J2 / (m2 l2^2) of the J2 sensitivity table (1/3: the default uniform rod)."""
@@ -94,7 +94,7 @@ class ReproduceOptions:
         """The simulation settings of ``name``'s Table 1 runs (``record``: save the trajectories every ``record_dt``)."""
         solver, dt = solver_plan(name, self.compensation, self.solver, self.dt, self.reference)
         if self.rig.ts is not None and not self.reference and self.dt is None:
-            dt = self.rig.ts / np.ceil(self.rig.ts / 1e-3 - 1e-9)
+            dt = self.rig.ts / np.ceil(self.rig.ts / SAMPLED_DT - 1e-9)
         save_every = max(1, int(round(self.record_dt / dt))) if record else None
         self.rig.validate(dt=dt, t_final=self.t_final)
         return SimConfig(t_final=self.t_final, dt=dt, solver=solver, save_every=save_every,
@@ -148,8 +148,9 @@ def cases(opts: ReproduceOptions, *, table: bool = True) -> list[Case]:
     out = []
     for name, controller in controllers.items():
         for ic, z0 in zip(IC_NAMES, _ics()):
-            if table:
-                out.append(Case(("table", name, ic), name, controller, z0, plant, dist))
+            if table:  # the phase portraits (fig6) want (nearly) every step of the two SMCs
+                every = _phase_stride(opts.config(name=name).n_steps) if name in ("ndo_smc", "coupled_smc") else None
+                out.append(Case(("table", name, ic), name, controller, z0, plant, dist, record_every=every))
                 out.append(Case(("nodist", name, ic), name, controller, z0, plant, 0.0, record=False))
                 if opts.rig.preset is None:  # both sliding surfaces, for the offset section
                     if name == "ndo_smc":
@@ -178,36 +179,12 @@ def _sensitivity_cases(opts: ReproduceOptions) -> list[Case]:
     return out
 
 
-def _rows(results, kind: str, names, with_paper: bool = True) -> list[dict[str, Any]]:
-    rows = []
-    for name in names:
-        for ic in IC_NAMES:
-            if (kind, name, ic) in results:
-                rec = result_records(results[(kind, name, ic)])[0]
-                rows.append({"controller": name, "ic": ic, **rec, "paper": paper.TABLE1.get((name, ic)) if with_paper else None})
-    return rows
-
-
-def _by_controller(results, kind: str, names) -> dict[str, Any]:
-    return {n: stack_results(results, [(kind, n, ic) for ic in IC_NAMES]) for n in names if (kind, n, IC_NAMES[0]) in results}
-
-
 def table1(opts: ReproduceOptions):
     """Simulate every controller on IC-(1), IC-(2); returns (rows, results by controller)."""
     picked = [c for c in cases(dataclasses.replace(opts, sensitivity=False, budget=False)) if c.key[0] == "table"]
     results = run_cases(picked, opts)
     names = list(opts.controllers())
     return _rows(results, "table", names), _by_controller(results, "table", names)
-
-
-def _sensitivity_rows(results) -> list[dict[str, Any]]:
-    return [{"assignment": k[1], "compensation": k[2], "Omega": float(k[3]), "ic": k[4], **result_records(r)[0]}
-            for k, r in results.items() if k[0] == "sens"]
-
-
-def _j2_rows(results) -> list[dict[str, Any]]:
-    return [{"J2_ratio": float(k[1]), "J2": float(FurutaParams.paper(J2_ratio=k[1]).J2), "ic": k[2], **result_records(r)[0]}
-            for k, r in results.items() if k[0] == "j2"]
 
 
 def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
@@ -339,8 +316,6 @@ def _figures(out: Path, opts: ReproduceOptions, results, rows, figure=None, phas
     return written
 
 
-
-
 def _budget_figures(out: Path, opts: ReproduceOptions, results, rows, figure=None, suffix: str = "_budget") -> list[str]:
     """Figs. 3-6 of the budget runs, as ``fig3_ic1{suffix}.png`` and so on (the phase portraits from the
     budget runs' own recorded samples)."""
@@ -377,14 +352,15 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
 
     results = run_cases(cases(opts), opts, log=log, before_run=before_run)
     names = list(opts.controllers())
-    rows, by_name = _rows(results, "table", names), _by_controller(results, "table", names)
+    rows, phase = _rows(results, "table", names), _by_controller(results, "table", ("ndo_smc", "coupled_smc"))
+    by_name = {n: resampled(r, opts.record_dt) for n, r in _by_controller(results, "table", names).items()}
     config = {**{k: v for k, v in dataclasses.asdict(opts).items() if k != "rig"}, **opts.rig.to_json(),
               "plant": opts.plant().as_dict(), "nominal": opts.nominal().as_dict(),
               "K_ndo_smc": [float(k) for k in opts.sliding_surface()]}
     table = {"config": config, "rows": [{k: r[k] for k in ("controller", "ic", "status", "t_event", "phi1", "phi2", "max_abs_u", "paper")} for r in rows]}
     _write_table(out, "table1", config, rows)
     log("drawing figures ...")
-    _figures(out, opts, by_name, rows, figure)
+    _figures(out, opts, by_name, rows, figure, phase=phase)
     budget_rows = _rows(results, "budget", names, with_paper=False)
     if budget_rows:
         _write_table(out, "table1_budget", {**config, "budget": BUDGET.to_json()}, budget_rows)
@@ -405,7 +381,11 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
         ndo_ic1 = next(r for r in rows if r["controller"] == "ndo_smc" and r["ic"] == "IC1")
         report.append(text.offset_section(opts.plant(), opts.config().disturbance, opts.t_final, surfaces, ndo_ic1, late))
     if budget_rows:
-        report.append(text.budget_section(rows, budget_rows, BUDGET))
+        fast = not (opts.reference or opts.solver or opts.dt)
+        note = (f"The plant is integrated by RK4 at {SAMPLED_DT:g} s between samples; the indices are within "
+                + ", ".join(f"{controller_label(k)} {v:g}" for k, v in BUDGET_TOLERANCE.items())
+                + " of `--reference` (encoder rounding and sgn() switching amplify step differences)") if fast else ""
+        report.append(text.budget_section(rows, budget_rows, BUDGET, note + "." if note else ""))
     report.append(text.design_section(opts.K, opts.assignment))
     sens = _sensitivity_rows(results)
     if sens:

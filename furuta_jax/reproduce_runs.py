@@ -24,14 +24,17 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax import paper
 from furuta_jax._pytree import pytree_dataclass
 from furuta_jax.controllers import NdoSmc
+from furuta_jax.metrics import result_records
 from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
-           "COUPLED_DT", "AS_PRINTED_DT", "TOLERANCE"]
+           "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE", "IC_NAMES", "rows", "by_controller",
+           "sensitivity_rows", "j2_rows", "resampled"]
 
 COUPLED_DT = 1e-4
 """RK4 step of the coupled SMC in the fast plan (s): its Table 1 indices are within 8.5e-4 of
@@ -40,6 +43,8 @@ AS_PRINTED_DT = 8e-5
 """RK4 step for ``compensation="as_printed"`` in the fast plan (s): below the 9.9e-5 s limit of the
 observer's -28000 rad/s pole; its Table 1 indices are within 1.1e-7 of RK4 at 5e-5 s (IC-(1), IC-(2),
 20 s), while Lawson RK4 is 6.4 % and 32 % off at 1e-3 s and still 0.07 % and 0.5 % off at 1e-4 s."""
+SAMPLED_DT = 1e-3
+"""Largest plant step of sampled-data runs in the fast plan (s; a divisor of the sample period is used)."""
 BUDGET_NOISE_STD = 2.0 * math.pi / 4096
 """Noise std of the budget runs (rad): one count of a 4096-count encoder, 1.53e-3 rad."""
 BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_NOISE_STD, noise_seed=0)
@@ -47,6 +52,13 @@ BUDGET = RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096, noise_std=BUDGET_N
 TOLERANCE = {"ndo_smc": 1e-3, "coupled_smc": 2e-3, "lqr": 1e-4}
 """Largest relative difference of a Table 1 index (IAE, ITAE, ISE, ITSE of phi1 and phi2) of the
 fast plan from the RK4 reference, per controller (tests/test_reproduce_fast.py checks it)."""
+BUDGET_TOLERANCE = {"ndo_smc": 5e-3, "coupled_smc": 5e-2, "lqr": 3e-4}
+"""Largest relative difference of a budget Table 1 index (20 s) from the reference, measured: the
+sampled runs round encoder readings and the coupled SMC switches sgn() at each sample, so tiny
+differences of the plant step grow; a finer plant step does not shrink it (2.5e-4 s: 3.6e-3,
+4.6e-2, 2.3e-4, and the coupled SMC's IC-(1) then ends unsettled instead of stabilized)."""
+IC_NAMES = ("IC1", "IC2")
+"""The paper's initial conditions, in the order of every table."""
 _EXIT_BATCH = 6
 """Batch size of the groups run without trajectories: under ``vmap`` early exit waits for the
 whole batch, so small batches let the runs that fail at once (swapped gains with the printed
@@ -77,6 +89,8 @@ class Case:
         budget: simulate with :data:`BUDGET` (on top of the run's rig) instead of the run's rig.
         record: the trajectory is needed (figures, late arm angle). A group with no such case
             runs without recording, with early exit, in batches of :data:`_EXIT_BATCH`.
+        record_every: record every this many steps instead of every ``record_dt`` (the phase
+            portraits); a group records at the finest any of its cases asks for.
     """
 
     key: Hashable
@@ -87,6 +101,7 @@ class Case:
     disturbance: float = 1.0
     budget: bool = False
     record: bool = True
+    record_every: int | None = None
 
 
 def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
@@ -124,17 +139,17 @@ def _stack(trees):
     return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(v, float) for v in leaves]), *trees)
 
 
-def _config(opts, case: Case, record_dt: float | None) -> SimConfig:
+def _config(opts, case: Case, record_dt: float | None, every: int | None = None) -> SimConfig:
     rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
                                                                             "noise_seed")}) if case.budget else opts.rig
     compensation = getattr(case.controller, "compensation", None)
     solver, dt = solver_plan(case.name, compensation, opts.solver, opts.dt, opts.reference)
     if rig.ts is not None and not opts.reference and opts.dt is None:
-        dt = rig.ts / math.ceil(rig.ts / FAST_DT - 1e-9)  # sampled: only the plant is integrated, at <= 1 ms
+        dt = rig.ts / math.ceil(rig.ts / SAMPLED_DT - 1e-9)  # sampled: only the plant is integrated
     rig.validate(dt=dt, t_final=opts.t_final)
     if record_dt is None:  # no trajectory: stop once every member of the batch has failed
         return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, early_exit=True, **rig.sim_kwargs()).validate()
-    save_every = max(1, int(round(record_dt / dt)))
+    save_every = every or max(1, int(round(record_dt / dt)))
     return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, save_every=save_every, **rig.sim_kwargs()).validate()
 
 
@@ -145,7 +160,8 @@ def _to_numpy(result):
 def _batches(members, opts) -> list[tuple]:
     """The simulate_batch calls of one group: (cases, stacked controller, plants, z0, disturbance, config, axes)."""
     record = any(c.record for c, _ in members)
-    config = _config(opts, members[0][0], opts.record_dt if record else None)
+    every = min((c.record_every for c, _ in members if c.record_every), default=None)
+    config = _config(opts, members[0][0], opts.record_dt if record else None, every)
     size = len(members) if record else _EXIT_BATCH
     out = []
     for start in range(0, len(members), size):
@@ -204,6 +220,44 @@ def error_coordinates(result):
     return result._replace(trajectory=tr._replace(xc=xc))
 
 
+def resampled(result, record_dt: float):
+    """``result`` with its trajectory thinned to about one sample per ``record_dt`` (s)."""
+    tr = result.trajectory
+    axis = np.ndim(tr.t) - 1  # the time axis of every leaf (after the batch axes)
+    t = np.asarray(tr.t).reshape(-1, np.shape(tr.t)[-1])[0]
+    k = max(1, int(round(record_dt / (t[1] - t[0])))) if t.size > 1 else 1
+    index = (slice(None),) * axis + (slice(None, None, k),)
+    return result._replace(trajectory=jax.tree_util.tree_map(lambda a: np.asarray(a)[index], tr))
+
+
 def stack_results(results: dict, keys) -> Any:
     """One SimResult with a leading axis over ``keys`` (e.g. IC-(1), IC-(2) of a controller)."""
     return jax.tree_util.tree_map(lambda *a: np.stack(a), *(results[k] for k in keys))
+
+
+def rows(results, kind: str, names, with_paper: bool = True) -> list[dict[str, Any]]:
+    """Table rows (controller, ic, records, the paper's row) of the cases (kind, name, ic) in ``results``."""
+    out = []
+    for name in names:
+        for ic in IC_NAMES:
+            if (kind, name, ic) in results:
+                rec = result_records(results[(kind, name, ic)])[0]
+                out.append({"controller": name, "ic": ic, **rec, "paper": paper.TABLE1.get((name, ic)) if with_paper else None})
+    return out
+
+
+def by_controller(results, kind: str, names) -> dict[str, Any]:
+    """{name: SimResult over IC-(1), IC-(2)} of the cases (kind, name, ic) in ``results``."""
+    return {n: stack_results(results, [(kind, n, ic) for ic in IC_NAMES]) for n in names if (kind, n, IC_NAMES[0]) in results}
+
+
+def sensitivity_rows(results) -> list[dict[str, Any]]:
+    """Rows of the interpretation sensitivity (cases ("sens", assignment, compensation, Omega, ic))."""
+    return [{"assignment": k[1], "compensation": k[2], "Omega": float(k[3]), "ic": k[4], **result_records(r)[0]}
+            for k, r in results.items() if k[0] == "sens"]
+
+
+def j2_rows(results) -> list[dict[str, Any]]:
+    """Rows of the J2-closure sensitivity (cases ("j2", ratio, ic))."""
+    return [{"J2_ratio": float(k[1]), "J2": float(FurutaParams.paper(J2_ratio=k[1]).J2), "ic": k[2], **result_records(r)[0]}
+            for k, r in results.items() if k[0] == "j2"]
