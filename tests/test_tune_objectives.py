@@ -108,17 +108,18 @@ def test_objective_value_uses_the_reduction():
 
     param = Parametrization.create("ndo_smc", K_start=paper.K)
     theta = to_unconstrained(gains_of(fj.NdoSmc.paper()), param)
-    z0 = np.stack([paper.IC1, paper.IC2])
+    # three cases: a batch shape no other test file compiles (test_tuning counts the traces of its shapes)
+    z0 = np.stack([paper.IC1, paper.IC2, 0.5 * np.asarray(paper.IC1)])
     values = {}
     for code, name in enumerate(REDUCTIONS):
-        w = obj.Weights(reduction=float(code), alpha=0.5, temperature=5.0)
-        problem = obj.make_problem(fj.NdoSmc.paper(), varied, z0, [1.0, 1.0], config, w)
+        w = obj.Weights(reduction=float(code), alpha=1 / 3, temperature=5.0)
+        problem = obj.make_problem(fj.NdoSmc.paper(), varied, z0, [1.0, 1.0, 1.0], config, w)
         value, aux = obj.objective_value(theta, problem, param)
         values[name], loss = float(value), np.asarray(aux.loss)
     assert values["mean"] == pytest.approx(np.mean(loss), rel=1e-12)
     assert values["cvar"] == pytest.approx(np.max(loss), rel=1e-12)  # alpha N = 1: the worst case
-    assert values["smoothmax"] == pytest.approx(5.0 * (logsumexp(loss / 5.0) - math.log(2)), rel=1e-12)
-    assert obj.TRACES["value"] >= 1 and loss[0] != loss[1]
+    assert values["smoothmax"] == pytest.approx(5.0 * (logsumexp(loss / 5.0) - math.log(3)), rel=1e-12)
+    assert obj.TRACES["value"] >= 1 and len(set(np.round(loss, 9))) == 3
 
 
 def test_penalty_warning_and_steady_eta():
