@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     from tuning.loop import build_problem
     from tuning.objective import objective_value, value_and_grad
     from tuning.parametrization import build_controller, to_unconstrained
-    from tuning.report import evaluate_controller, summarize
+    from tuning.report import evaluate_controller, summarize, tuned_gains
 
     t0 = time.perf_counter()
     tuned = json.loads((ROOT / "experiments" / "results" / "tune_joint_K_tuned.json").read_text())
@@ -102,7 +102,7 @@ def main(argv=None) -> int:
                       "committed_best_loss": tuned["history"]["best_loss"]},
            "history": history, "heldout": {n: {k: s[n][k] for k in ("stabilized", "mean_itse_phi1", "lost_vs_paper")}
                                            for n in ctrls},
-           "heldout_common": s["common"], "wall_s": round(time.perf_counter() - t0, 1)}
+           "heldout_common": s["common"], "gains": tuned_gains(result, cfg, param), "wall_s": round(time.perf_counter() - t0, 1)}
     out = ROOT / "experiments" / "results" / ("tune_ic2_stall_projected.json" if args.project else "tune_ic2_stall.json")
     out.write_text(json.dumps(doc, indent=1) + "\n")
     print(json.dumps(doc["heldout"]), f"loss {history[0]['loss']:.6g} -> {history[-1]['loss']:.6g}", file=sys.stderr)
