@@ -71,7 +71,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", help="comma-separated task names (single, references, map_dt, fine_labels, grad)")
     ap.add_argument("--no-write", action="store_true", help="print the section instead of writing files")
+    ap.add_argument("--render-only", action="store_true", help="rewrite the section from benchmarks/results_issue11.json")
     opts = ap.parse_args(argv)
+    if opts.render_only:
+        _write_section(json.loads(RESULTS.read_text()))
+        return 0
     only = set(opts.only.split(",")) if opts.only else None
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     n_cores = os.cpu_count() or 1
@@ -97,6 +101,16 @@ def main(argv=None) -> int:
         print(text)
         return 0
     RESULTS.write_text(json.dumps(results, indent=1) + "\n")
+    _write_section(results)
+    log(f"wrote {REPORT} and {RESULTS} ({results['meta']['wall_s']:.0f} s)")
+    return 0
+
+
+def _write_section(results: dict) -> None:
+    """Put the rendered section between the markers of BENCHMARKS.md (before the issue-5 targets)."""
+    from benchmarks.report_issue11 import render
+
+    text = render(results)
     report = REPORT.read_text()
     section = f"{BEGIN}\n{text}\n{END}"
     if BEGIN in report:
@@ -104,8 +118,6 @@ def main(argv=None) -> int:
     else:
         report = report.replace("\n## Targets\n", f"\n{section}\n\n## Targets (issue 5)\n", 1)
     REPORT.write_text(report)
-    log(f"wrote {REPORT} and {RESULTS} ({results['meta']['wall_s']:.0f} s)")
-    return 0
 
 
 if __name__ == "__main__":

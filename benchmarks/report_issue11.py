@@ -141,12 +141,32 @@ NOTES = """### What changed, what was tried (issue 11)
 - **The map's step.** `furuta-jax map` without `--dt` takes `furuta_jax.stepsize.auto_dt`: the
   solvers' stability rule on the rates the solver samples, divided by 2, at most 1e-2 s, from a
   ladder of steps dividing the horizon (and the sample period with `--ts`). For the paper's
-  NDO-SMC (Lawson RK4) the rule's limit is 5.4e-2 s, so 1e-2 s; labels are compared with RK4 at
-  1e-5 above. Maps also stop a block at the end of a tenth of the horizon once all its
-  trajectories had their event (`SimConfig.early_exit`, results unchanged).
-- **Gradients.** The option speeds up the reverse pass as well, but the forward pass more, so the
-  ratio does not fall; custom VJPs for the Lawson propagators and other checkpoint policies were
-  not tried in this round.
+  NDO-SMC (Lawson RK4) the rule's limit is 5.4e-2 s, so 1e-2 s: every label of the 16 x 16
+  sub-grid equals RK4 at 1e-5 and every label of the full map equals the 1e-3 map (tables above).
+  Maps also stop a block at the end of a tenth of the horizon once all its trajectories had their
+  event (`SimConfig.early_exit`, results unchanged). **Target 4 missed on this loaded machine:**
+  the map itself runs in about 6-8 s at the rule's step, but tracing and XLA compilation of the
+  map program (some 10-20 s under this load; the loop compiled as one function takes longer to
+  compile) come on top. Not done: a persistent compilation cache for maps from Python (the CLI
+  has one), a smaller map program. At dt = 1e-3 the map ran slower with the small-loop option in
+  the float64 run above (71 s against 37 s for the second run) but faster in an earlier float32
+  run of the same tasks (59 s against 85 s); the load moved a lot, so this one is unresolved. At
+  the rule's step, a separate comparison in one go (threshold off / 1e6 / 1e9 bytes) gave 24.3 /
+  24.1 / 17.0 s to map and 7.6 / 7.5 / 6.3 s for the second run.
+- **Small batches (target 2b missed).** With the loop compiled as one function, a batch of 8
+  costs about 3.5x one trajectory (before: 1.6x, at 16x the time): one trajectory keeps its state
+  in registers, the 8-lane batch still writes every intermediate (8,) array to memory between
+  the fused loops inside the function. Unrolling the stage loop made N = 8 slower (tried).
+- **Gradients (target 6 missed).** The option makes `value_and_grad` 2.4x faster at 64 x 20 s
+  (9.0 s to 3.8 s, memory under 1 GB), but the forward pass 3.7x faster, so the ratio rises
+  (7.6x to 11.8x); the XLA compile of the gradient also grows (44 s to 66 s under this load).
+  Custom VJPs for the Lawson propagators and other checkpoint policies were not tried in this
+  round.
+- **Per step against numba (item 7).** One trajectory (one thread / one device): furuta-jax's
+  Lawson step cost about 0.9 us against numba's 4 us for the same step in the run above; at
+  N = 1024 per trajectory-step, 320 ns against 580 ns. numba's figures moved most with the load
+  (its RK4 figure at N = 1 was 348 ns in the issue-5 run on a quieter machine, 4.4 us here), so
+  these ratios are not stable numbers; the two ran one after the other.
 - **numba's Lawson step.** `benchmarks/numba_ref.py` runs the same Lawson RK4 step (propagators
   exp(L dt/2), exp(L dt) per observer channel; agreement with furuta_jax to 1e-9 relative is a
   test), so the per-step distance to a compiled loop is like-for-like.

@@ -100,6 +100,7 @@ def main(argv=None) -> int:
         from benchmarks.report import render
 
         opts.report.write_text(render(json.loads(opts.results.read_text())))
+        _keep_issue11_section(opts.report)
         return 0
     n_cores = os.cpu_count() or 1
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
@@ -132,8 +133,17 @@ def main(argv=None) -> int:
     else:
         opts.results.write_text(json.dumps(results, indent=1) + "\n")
         opts.report.write_text(text)
+        _keep_issue11_section(opts.report)
         log(f"wrote {opts.report} and {opts.results} ({results['meta']['wall_s']:.0f} s)")
     return 0
+
+
+def _keep_issue11_section(report: Path) -> None:
+    """Re-insert the section of ``benchmarks.issue11`` (from its results file) into a rewritten report."""
+    from benchmarks import issue11
+
+    if report == REPORT and issue11.RESULTS.exists():
+        issue11._write_section(json.loads(issue11.RESULTS.read_text()))
 
 
 def _label_agreement(results: dict, work: Path) -> None:
