@@ -38,6 +38,7 @@ def test_labels_and_metrics_at_the_rule_step(varied):
     coarse = fj.simulate_batch(ctrl, varied, z0, fj.SimConfig.fast(t_final=2.0, dt=dt))
     fine = fj.simulate_batch(ctrl, varied, z0, fj.SimConfig.fast(t_final=2.0, dt=dt / 10))
     np.testing.assert_array_equal(np.asarray(coarse.status), np.asarray(fine.status))
-    ok = np.asarray(fine.status) == fj.STABILIZED
-    assert ok.sum() >= 4  # the comparison covers stabilized runs
+    alive = [fj.STATUS_NAMES.index("stabilized"), fj.STATUS_NAMES.index("unsettled")]
+    ok = np.isin(np.asarray(fine.status), alive)  # ran the whole horizon
+    assert ok.sum() >= 4 and (~ok).sum() >= 1  # both kinds of label are covered
     np.testing.assert_allclose(np.asarray(coarse.metrics)[ok], np.asarray(fine.metrics)[ok], rtol=2e-3)
