@@ -8,7 +8,10 @@
 - :mod:`tuning.config`: :class:`TuneConfig`, settings files and flags;
 - :mod:`tuning.loop` and :mod:`tuning.checkpoint`: the optax loop (JSON-lines log,
   checkpoints, resume); :mod:`tuning.optimize` re-exports them and runs the command;
-- :mod:`tuning.report`: ``tuned.json``, ``comparison.md`` and ``loss.png``.
+- :mod:`tuning.reductions`: mean, CVaR and smooth-max reductions of the per-case losses;
+- :mod:`tuning.region`: a differentiable surrogate of the stabilized region (band around a map edge);
+- :mod:`tuning.report` and :mod:`tuning.comparison`: ``tuned.json``, ``comparison.md`` and ``loss.png``;
+- :mod:`tuning.experiment`: the shared driver of ``experiments/tune_*.py`` (settings, ``--u-max`` variants).
 """
 
 from tuning.cases import CaseSpec, paper_cases, random_cases, training_and_heldout
