@@ -69,9 +69,7 @@ def _evaluate(args) -> None:
 def _map(args) -> None:
     from furuta_jax import maps
 
-    dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
-    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     grid = maps.parse_grid(args.grid)
     for n in (grid if isinstance(grid, tuple) else (grid,)):
         if n > MAX_GRID:
@@ -80,20 +78,12 @@ def _map(args) -> None:
         axes=tuple(a.strip() for a in args.axes.split(",")), ranges=maps.parse_ranges(args.range),
         fixed=maps.parse_fixed(args.fixed), grid=grid,
         ics=tuple(maps.parse_ic(t) for t in args.ic) if args.ic else None, controller=args.controller,
-        variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=dt,
+        variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=args.dt,
         solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
-    ).validate()
-    if args.dt is None and args.solver == "lawson_rk4":  # the step the physics allows (furuta_jax.stepsize)
-        import dataclasses
-
-        from furuta_jax.stepsize import auto_dt
-
-        dt = auto_dt([spec.build_controller(n) for n in spec.controller_names()], spec.plant(), spec.solver,
-                     spec.t_final, **rig.sim_kwargs())
-        spec = dataclasses.replace(spec, dt=dt).validate()
-        config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
+    ).validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.stepsize) or 5e-5 (rk4)
+    config = sim_config(t_final=args.t_final, dt=spec.dt, solver=args.solver, rig=rig)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"

@@ -23,7 +23,7 @@ from furuta_jax.rig import RIG_KEYS, RigSettings
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.rundir import fingerprint as run_fingerprint
-from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
+from furuta_jax.simulation import DEFAULT_DT, SOLVERS, SimConfig
 
 __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CONTROLLERS", "CONTROLLER_CHOICES",
            "DRAW_FIELDS", "DEFAULT_CHUNK", "DEFAULT_CHUNK_ACCELERATOR", "MapSpec", "parse_number", "parse_ranges",
@@ -161,7 +161,10 @@ class MapSpec:
         controller: ``"ndo_smc"``, ``"coupled_smc"``, ``"lqr"`` or ``"all"``.
         variations: simulate the plant with the paper's variations (else the nominal one).
         disturbance: switch the paper's external disturbances on.
-        t_final, dt, solver: horizon (s), step (s) and integrator (see ``SimConfig``).
+        t_final, dt, solver: horizon (s), step (s) and integrator (see ``SimConfig``); ``dt=None``:
+            the step-size rule's step for ``lawson_rk4`` (:func:`furuta_jax.stepsize.auto_dt` over
+            the controllers mapped, 1e-2 s for the paper's setup), ``DEFAULT_DT`` for ``rk4``
+            (resolved by :meth:`validate`).
         Omega, assignment, compensation, K: NDO-SMC settings as in ``reproduce``.
         param_samples: Monte-Carlo draws M >= 1 per point (``None``: no draws, the base plant only).
         spread: maximum relative change of each field in ``DRAW_FIELDS`` (percent, in [0, 100)).
@@ -181,7 +184,7 @@ class MapSpec:
     variations: bool = True
     disturbance: bool = True
     t_final: float = 10.0
-    dt: float = FAST_DT
+    dt: float | None = None
     solver: str = "lawson_rk4"
     Omega: float = DEFAULT_OMEGA
     assignment: str = "as_printed"
@@ -247,6 +250,8 @@ class MapSpec:
         if not (math.isfinite(self.Omega) and self.Omega > 0):
             _fail("--omega", f"must be finite and > 0; got {self.Omega!r}")
         for option, value in (("--t-final", self.t_final), ("--dt", self.dt)):
+            if option == "--dt" and value is None:
+                continue
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 _fail(option, f"must be finite and > 0 (s); got {value!r}")
         m = self.param_samples
@@ -264,11 +269,26 @@ class MapSpec:
         if not isinstance(self.rig, RigSettings):
             _fail("rig", f"must be a RigSettings; got {type(self.rig).__name__}")
         self.rig.validate(dt=self.dt, t_final=self.t_final)  # its messages name the options
+        spec = dataclasses.replace(self, axes=axes)
+        if spec.dt is None:
+            spec = dataclasses.replace(spec, dt=spec._rule_dt())
         try:
-            self.sim_config()
+            spec.sim_config()
         except ValueError as e:
             _fail("--dt", str(e))
-        return dataclasses.replace(self, axes=axes)
+        return spec
+
+    def _rule_dt(self) -> float:
+        """The step of ``dt=None``: the step-size rule's (Lawson RK4) or the RK4 reference's."""
+        if self.solver != "lawson_rk4":
+            return DEFAULT_DT
+        from furuta_jax.stepsize import auto_dt
+
+        try:
+            return auto_dt([self.build_controller(n) for n in self.controller_names()], self.plant(), self.solver,
+                           float(self.t_final), **self.rig.sim_kwargs())
+        except ValueError as e:
+            _fail("--dt", str(e))
 
     # -- derived pieces
     @property
@@ -293,7 +313,8 @@ class MapSpec:
 
     def sim_config(self) -> SimConfig:
         """The simulation settings (horizon, step, solver, disturbance switch)."""
-        return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver,
+        dt = self.dt if self.dt is not None else self._rule_dt()
+        return SimConfig(t_final=float(self.t_final), dt=float(dt), solver=self.solver,
                          disturbance=Sinusoids() if self.disturbance else NoDisturbance(),
                          **self.rig.sim_kwargs()).validate()
 
@@ -366,7 +387,7 @@ class MapSpec:
             "grid": [int(nx), int(ny)], "fixed": {n: float(dict(self.fixed).get(n, 0.0)) for n in AXIS_NAMES if n not in self.axes},
             "ics": None if self.ics is None else np.asarray(self.ics, dtype=float).tolist(),
             "controller": self.controller, "variations": bool(self.variations), "disturbance": bool(self.disturbance),
-            "t_final": float(self.t_final), "dt": float(self.dt), "solver": self.solver, "Omega": float(self.Omega),
+            "t_final": float(self.t_final), "dt": float(self.dt if self.dt is not None else self._rule_dt()), "solver": self.solver, "Omega": float(self.Omega),
             "assignment": self.assignment, "compensation": self.compensation, "K": self.K,
             "param_samples": None if self.param_samples is None else int(self.param_samples), "spread": float(self.spread), "seed": int(self.seed),
             "chunk_size": None if self.chunk_size is None else int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
