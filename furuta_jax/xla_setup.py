@@ -6,7 +6,7 @@ trajectory pays about 20 us per step in that overhead alone. XLA compiles a ``wh
 loop whose one iteration touches fewer bytes than a threshold into one native function
 instead (its "small while loop" hoisting, 1024 bytes by default). Raising the threshold
 puts the whole simulation loop into one function: one trajectory of 20 s (Lawson RK4,
-dt = 1e-3) takes about 20 ms instead of 0.4 s, with the same results to rounding.
+dt = 1e-3) took 20 ms instead of 0.32 s in BENCHMARKS.md, with the same results to rounding.
 
 Importing :mod:`furuta_jax` changes nothing; the ``furuta-jax`` command and the benchmarks
 call :func:`enable_fast_loops` before JAX starts. From Python, call it first thing (before
