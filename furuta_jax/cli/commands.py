@@ -70,6 +70,8 @@ def _map(args) -> None:
     from furuta_jax import maps
 
     rig = rig_from_args(args)
+    # Checked first at the solver's default step: messages name --ts, --t-final, --dt.
+    sim_config(t_final=args.t_final, dt=args.dt if args.dt is not None else _default_dt(args.solver), solver=args.solver, rig=rig)
     grid = maps.parse_grid(args.grid)
     for n in (grid if isinstance(grid, tuple) else (grid,)):
         if n > MAX_GRID:

@@ -23,7 +23,7 @@ from furuta_jax.rig import RIG_KEYS, RigSettings
 from furuta_jax.observer import ASSIGNMENTS
 from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.rundir import fingerprint as run_fingerprint
-from furuta_jax.simulation import DEFAULT_DT, SOLVERS, SimConfig
+from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SOLVERS, SimConfig
 
 __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CONTROLLERS", "CONTROLLER_CHOICES",
            "DRAW_FIELDS", "DEFAULT_CHUNK", "DEFAULT_CHUNK_ACCELERATOR", "MapSpec", "parse_number", "parse_ranges",
@@ -287,8 +287,8 @@ class MapSpec:
         try:
             return auto_dt([self.build_controller(n) for n in self.controller_names()], self.plant(), self.solver,
                            float(self.t_final), **self.rig.sim_kwargs())
-        except ValueError as e:
-            _fail("--dt", str(e))
+        except ValueError:  # no step fits (a bad --ts or --t-final): the checks at FAST_DT name the option
+            return FAST_DT
 
     # -- derived pieces
     @property
