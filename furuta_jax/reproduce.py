@@ -33,7 +33,7 @@ from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
 from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, IC_NAMES, SAMPLED_DT, TOLERANCE,
                                       Case, error_coordinates, resampled, run_cases, solver_plan)
 from furuta_jax.reproduce_runs import by_controller as _by_controller, j2_rows as _j2_rows, rows as _rows
-from furuta_jax.reproduce_runs import sensitivity_rows as _sensitivity_rows, stack_results
+from furuta_jax.reproduce_runs import _to_numpy, sensitivity_rows as _sensitivity_rows, stack_results
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import SimConfig, simulate_batch
 
@@ -191,10 +191,6 @@ def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
     """NDO-SMC Table 1 for every assignment x compensation x Omega in SENSITIVITY_OMEGAS."""
     picked = [c for c in _sensitivity_cases(opts) if c.key[0] == "sens"]
     return _sensitivity_rows(run_cases(picked, opts))
-
-
-def _to_numpy(tree):
-    return jax.tree_util.tree_map(np.asarray, tree)
 
 
 def _lumped(opts: ReproduceOptions, traj, controller) -> np.ndarray:

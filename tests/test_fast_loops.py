@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import simulation, xla_setup
+from furuta_jax import step_checks, xla_setup
 from furuta_jax._pytree import cast_floats
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,17 +76,17 @@ def test_switched_off_or_too_late(monkeypatch):
 
 def test_step_check_is_remembered_but_still_catches_a_bad_step(varied):
     ctrl = fj.NdoSmc.paper()
-    simulation._STEP_CHECKED.clear()
+    step_checks._STEP_CHECKED.clear()
     fj.simulate(ctrl, varied, fj.paper.IC1, CFG)
-    assert len(simulation._STEP_CHECKED) == 1
+    assert len(step_checks._STEP_CHECKED) == 1
     fj.simulate(ctrl, varied, fj.paper.IC2, CFG)  # same controller, plant, config: no new entry
-    assert len(simulation._STEP_CHECKED) == 1
+    assert len(step_checks._STEP_CHECKED) == 1
     # RK4 at the Lawson step breaks the rule: raised, also after the good triple was remembered.
     with pytest.raises(ValueError, match="dt must be at most"):
         fj.simulate(ctrl, varied, fj.paper.IC1, fj.SimConfig(t_final=0.5, dt=1e-3))
     # A changed plant is a new triple: checked again.
     fj.simulate(ctrl, varied.scaled(m2=1.1), fj.paper.IC1, CFG)
-    assert len(simulation._STEP_CHECKED) == 2
+    assert len(step_checks._STEP_CHECKED) == 2
 
 
 def test_cast_floats_keeps_strong_arrays_and_casts_the_rest():
