@@ -180,11 +180,13 @@ def _sensitivity_cases(opts: ReproduceOptions) -> list[Case]:
 
 
 def table1(opts: ReproduceOptions):
-    """Simulate every controller on IC-(1), IC-(2); returns (rows, results by controller)."""
+    """Simulate every controller on IC-(1), IC-(2); returns (rows, results by controller), the
+    trajectories recorded every ``opts.record_dt``."""
     picked = [c for c in cases(dataclasses.replace(opts, sensitivity=False, budget=False)) if c.key[0] == "table"]
     results = run_cases(picked, opts)
     names = list(opts.controllers())
-    return _rows(results, "table", names), _by_controller(results, "table", names)
+    by_name = {k: resampled(v, opts.record_dt) for k, v in _by_controller(results, "table", names).items()}
+    return _rows(results, "table", names), by_name
 
 
 def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
