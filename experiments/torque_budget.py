@@ -1,6 +1,6 @@
 """Experiment: what each controller needs from the actuator (issue "The real rig in the loop").
 
-    .venv/bin/python experiments/torque_budget.py [--grid 32]
+    .venv/bin/python experiments/torque_budget.py [--grid 128]
 
 For NDO-SMC, coupled SMC and LQR (the paper's designs, varied plant, disturbances on, the
 fast solver, float64):
@@ -71,7 +71,7 @@ def least_limit(controller, plant, z0, config, lo=0.02, hi=50.0, rounds=4, k=16)
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--grid", type=int, default=32, help="map points per axis (default: 32)")
+    parser.add_argument("--grid", type=int, default=128, help="map points per axis (default: 128, the default map)")
     args = parser.parse_args(argv)
     start = time.perf_counter()
     plant = fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)
@@ -80,7 +80,7 @@ def main(argv=None) -> int:
     ics = spec.initial_conditions()
     map_config = dataclasses.replace(spec.sim_config(), actuator=fj.Actuator())
     out = {"config": {"plant": "paper varied", "solver": "lawson_rk4", "dt": config.dt, "t_final_ic": 20.0,
-                      "t_final_map": spec.t_final, "grid": args.grid, "limits_N_m": [None if math.isinf(u) else u for u in LIMITS]},
+                      "t_final_map": spec.t_final, "dt_map": float(map_config.dt), "grid": args.grid, "limits_N_m": [None if math.isinf(u) else u for u in LIMITS]},
            "least_u_max": {}, "map_fraction": {}}
     for name in CONTROLLERS:
         controller = fj.make_controller(name)
