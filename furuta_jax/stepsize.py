@@ -6,7 +6,9 @@ samples (the upright equilibrium's Jacobian less the part integrated exactly). T
 here takes that limit for every controller of the run, divides it by a further ``margin``
 (default 2) for accuracy, caps it at ``MAX_AUTO_DT`` and picks the largest step of
 ``LADDER`` below it that divides the horizon (and, with sampled-data control, the sample
-period). With the paper's NDO-SMC and varied plant it gives Lawson RK4 dt = 1e-2 s (the
+period), and at most the smallest ``auto_dt_cap`` (s) a controller class declares: the
+rule sizes the step by stability at the upright state, which says nothing about a switching
+term (the coupled SMC's sgn(): its labels need dt <= 1e-3 s). With the paper's NDO-SMC and varied plant it gives Lawson RK4 dt = 1e-2 s (the
 rule's limit is 5.4e-2 s) and plain RK4 4e-5 s (limit 9.9e-5 s, the observer pole).
 
 Validated on the default map (128 x 128, 10 s): every label of a sub-grid equal to RK4 at
@@ -65,7 +67,8 @@ def auto_dt(controllers: Iterable, params, solver: str = "lawson_rk4", t_final: 
             continue
         if limit is None:  # the rule's limit does not depend on dt
             limit = min(step_limit(c, params, config) for c in controllers)
-            checked = min(limit / margin, MAX_AUTO_DT)
+            cap = min([MAX_AUTO_DT] + [getattr(c, "auto_dt_cap", MAX_AUTO_DT) for c in controllers])
+            checked = min(limit / margin, cap)
         if dt <= checked * (1 + 1e-12):
             return dt
     raise ValueError(f"dt: no step of {LADDER[-1]:g} s or more fits the step-size rule and divides t_final = {t_final:g} s")

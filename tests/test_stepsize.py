@@ -42,3 +42,12 @@ def test_labels_and_metrics_at_the_rule_step(varied):
     ok = np.isin(np.asarray(fine.status), alive)  # ran the whole horizon
     assert ok.sum() >= 4 and (~ok).sum() >= 1  # both kinds of label are covered
     np.testing.assert_allclose(np.asarray(coarse.metrics)[ok], np.asarray(fine.metrics)[ok], rtol=2e-3)
+
+
+def test_rule_respects_the_coupled_smc_cap(varied):
+    """The stability rule alone would give the coupled SMC 1e-2 s, where its sgn() switching
+    flips map labels; its class cap holds the step at 1e-3 s, also in a run with other laws."""
+    coupled = fj.CoupledSmc.paper()
+    assert auto_dt([coupled], varied, t_final=10.0) == pytest.approx(fj.CoupledSmc.auto_dt_cap)
+    assert auto_dt([fj.NdoSmc.paper(), coupled], varied, t_final=10.0) <= fj.CoupledSmc.auto_dt_cap
+    assert auto_dt([fj.NdoSmc.paper()], varied, t_final=10.0) == pytest.approx(MAX_AUTO_DT)

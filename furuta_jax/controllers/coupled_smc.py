@@ -33,6 +33,11 @@ class CoupledSmc(Controller):
             this (1/(kg m^2); about 76 at the upright state with ``FurutaParams.paper()``).
     """
 
+    auto_dt_cap = 1e-3
+    """Largest step (s) :func:`furuta_jax.stepsize.auto_dt` picks for this law: its sgn() switching
+    is not resolved at the stability rule's 1e-2 s (labels of a 24 x 24 default map: 84 % equal to
+    RK4 at 1e-4 s at dt = 1e-2, 97.7 % at 1e-3, Lawson RK4)."""
+
     params: FurutaParams
     c_p: jnp.ndarray = paper.COUPLED_SMC["c_p"]
     c_c: jnp.ndarray = paper.COUPLED_SMC["c_c"]
