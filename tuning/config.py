@@ -29,6 +29,7 @@ from tuning.cases import HARD, CaseSpec, training_and_heldout
 from tuning.objective import GRAD_MODES
 from tuning.parametrization import Parametrization, expand_names, gains_of
 from tuning.reductions import check_reduction
+from tuning.rig_draws import RigDrawSpec
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights",
            "config_from_args"]
@@ -38,6 +39,7 @@ OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")
 SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
 """Learning-rate schedules of ``TuneConfig.schedule``."""
 WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
+_DRAW_KEYS = ("rig_draws", "friction_spread", "noise_seeds")
 RESUME_MUTABLE = ("steps", "checkpoint_every")
 """Settings that may change when a run is resumed."""
 
@@ -87,6 +89,9 @@ class TuneConfig:
         rig: the rig in the loop (:class:`furuta_jax.rig.RigSettings`; default: all off). In
             settings files and config.json its keys (``u_max``, ``ts``, ``preset``, ...) sit at
             the top level, only those that are on; a preset redesigns the starting NDO-SMC.
+        rig_draws, friction_spread, noise_seeds: rig draws per training case (integer >= 0; 0: off),
+            relative friction spread in [0, 1] and per-draw sensor-noise seeds (``tuning.rig_draws``);
+            in config.json and the fingerprint only when ``rig_draws >= 1``.
     """
 
     tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -127,6 +132,9 @@ class TuneConfig:
     guard: bool = True
     reference_check: bool = False
     rig: RigSettings = RigSettings()
+    rig_draws: int = 0
+    friction_spread: float = 0.0
+    noise_seeds: bool = False
 
     # -- construction
     @classmethod
@@ -166,7 +174,11 @@ class TuneConfig:
             if f.name == "rig":
                 out.update(v.to_json())  # only the settings that are on
                 continue
+            if f.name in _DRAW_KEYS:
+                continue  # only when on, below
+
             out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
+        out.update(self.rig_draw_spec().to_json())  # {} when off: runs without draws keep their fingerprints
         return out
 
     # -- checks
@@ -218,6 +230,7 @@ class TuneConfig:
                 raise ValueError(f"{key} must be true or false; got {getattr(self, key)!r}")
         self.case_sets()
         self.sim_config()
+        self.rig_draw_spec().validate(self.rig)
         if self.solver == "rk4" and self.dt > 1e-4:
             raise ValueError(f"dt must be at most 1e-4 s with solver rk4 (the observer's stiff pole); got {self.dt:g}")
         if self.sim_config().n_steps % self.chunk:
@@ -243,6 +256,10 @@ class TuneConfig:
                                     heldout_seed=self.heldout_seed, include_paper=self.include_paper_cases,
                                     spec=self.case_spec(), n_hard_train=self.hard_train_cases,
                                     n_hard_heldout=self.hard_heldout_cases, hard=self.case_spec("hard_cases"))
+
+    def rig_draw_spec(self) -> RigDrawSpec:
+        """The rig draws per training case (``tuning.rig_draws.RigDrawSpec``; not validated)."""
+        return RigDrawSpec(draws=self.rig_draws, friction_spread=self.friction_spread, noise_seeds=self.noise_seeds)
 
     def sim_config(self) -> SimConfig:
         """The simulation settings (checkpointed scan of ``chunk`` steps, for reverse mode)."""
@@ -341,7 +358,8 @@ _FLAG_KEYS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lear
               "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
               "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver", "chunk": "chunk",
               "checkpoint_every": "checkpoint_every", "map_grid": "map_grid", "objective": "objective", "alpha": "alpha",
-              "temperature": "temperature"}
+              "temperature": "temperature", "rig_draws": "rig_draws", "friction_spread": "friction_spread",
+              "noise_seeds": "noise_seeds"}
 
 
 def parse_weights(items) -> dict[str, float]:

@@ -42,6 +42,7 @@ from tuning.config import RESUME_MUTABLE, TuneConfig
 from tuning.objective import Weights, make_problem, value_and_grad
 from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
 from tuning.reductions import REDUCTIONS
+from tuning.rig_draws import draw_rig, expand_cases
 
 __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tuned_controller", "tune", "TuneResult", "ALL_FAIL_WARNING",
            "PENALTY_STEPS", "penalty_warning", "steady_rate", "COMPILE_SECONDS"]
@@ -129,14 +130,20 @@ def tuned_controller(cfg: TuneConfig, param: Parametrization, base: NdoSmc, thet
                         compensation=cfg.compensation)
 
 
-def build_problem(cfg: TuneConfig, cases):
-    """The objective over ``cases`` with the run's starting controller, weights and simulation settings."""
+def build_problem(cfg: TuneConfig, cases, *, rig_draws: bool = True):
+    """The objective over ``cases`` with the run's starting controller, weights and simulation settings;
+    with ``cfg.rig_draws = D >= 1`` (and ``rig_draws``) each case runs on D seeded rig draws
+    (``tuning.rig_draws``: rows case-major, N D in all)."""
     params, z0, dist = as_arrays(cases, cfg.nominal())
+    spec, rig = cfg.rig_draw_spec(), None
+    if rig_draws and spec.active:
+        rig = draw_rig(spec, cfg.rig, len(z0), cfg.train_seed)
+        params, z0, dist = expand_cases(params, z0, dist, spec.draws)
     Q, R = cfg.start_Q()
     w = cfg.weights
     weights = Weights(phi1=w["phi1"], phi2=w["phi2"], effort=w["effort"], chattering=w["chattering"], penalty=cfg.penalty,
                       reduction=float(REDUCTIONS.index(cfg.objective)), alpha=cfg.alpha, temperature=cfg.temperature)
-    return make_problem(cfg.start_controller(), params, z0, dist, cfg.sim_config(), weights, Q=Q, R=R)
+    return make_problem(cfg.start_controller(), params, z0, dist, cfg.sim_config(), weights, Q=Q, R=R, rig=rig)
 
 
 
@@ -207,7 +214,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
 
     bar = Progress(cfg.steps + 1, "tune", unit="steps", enabled=progress)
     sim = cfg.sim_config()
-    compile_notice(("tune", cfg.grad_mode, param, len(train), sim.n_steps, sim.chunk, cfg.solver),
+    compile_notice(("tune", cfg.grad_mode, param, int(problem.cases.z0.shape[0]), sim.n_steps, sim.chunk, cfg.solver),
                    f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
                    enabled=progress)
     streak, times = 0, []

@@ -37,6 +37,7 @@ from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import STABILIZED, SimConfig, rollout, validate_inputs
 from tuning.parametrization import Parametrization, build_controller
 from tuning.reductions import reduce_losses
+from tuning.rig_draws import RigDraws, apply_draw
 
 __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
            "objective_value", "value_and_grad", "memory_estimate"]
@@ -63,11 +64,14 @@ class Weights(NamedTuple):
 
 
 class Cases(NamedTuple):
-    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance switch (N,)."""
+    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance switch (N,),
+    and per-case rig values (:class:`tuning.rig_draws.RigDraws` with leading axis N, or ``None``: the
+    config's rig for every case)."""
 
     params: FurutaParams
     z0: jnp.ndarray
     disturbance: jnp.ndarray
+    rig: Any = None
 
 
 class Problem(NamedTuple):
@@ -112,7 +116,7 @@ def _canonical(tree):
 
 
 def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: SimConfig, weights: Weights = Weights(),
-                 Q=None, R=None) -> Problem:
+                 Q=None, R=None, rig: RigDraws | None = None) -> Problem:
     """Validate the inputs (concrete values) and bundle them into a :class:`Problem`.
 
     Args:
@@ -120,6 +124,7 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
         z0: initial states (N, 4) (rad, rad/s). disturbance: (N,) 0/1 switches or a scalar.
         config: simulation settings (``SimConfig.fast(t_final=20.0, checkpoint=True)`` for tuning).
         weights: :class:`Weights`. Q, R: starting LQR weights (default: the paper's).
+        rig: per-case friction (N, 4) and/or noise seeds (N,) (:class:`tuning.rig_draws.RigDraws`; default: none).
     """
     from furuta_jax import paper
 
@@ -136,8 +141,23 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
     disturbance = np.broadcast_to(np.asarray(disturbance, float), (n,)).copy()
     Q = paper.Q if Q is None else Q
     R = paper.R if R is None else R
-    return _canonical(Problem(base=base, cases=Cases(params, z0, disturbance), config=config, weights=Weights(*weights),
+    if rig is not None:
+        rig = _check_rig(rig, n, config)
+    return _canonical(Problem(base=base, cases=Cases(params, z0, disturbance, rig), config=config, weights=Weights(*weights),
                               Q=np.asarray(Q, float), R=np.asarray(R, float)))
+
+
+def _check_rig(rig: RigDraws, n: int, config: SimConfig) -> RigDraws:
+    friction = None if rig.friction is None else np.asarray(rig.friction, float)
+    if friction is not None and (friction.shape != (n, 4) or not np.all(np.isfinite(friction)) or np.any(friction < 0)):
+        raise ValueError(f"rig.friction must be (N, 4) = ({n}, 4) finite numbers >= 0; got shape {friction.shape}")
+    seed = None if rig.seed is None else np.asarray(rig.seed)
+    if seed is not None:
+        if seed.shape != (n,) or not np.issubdtype(seed.dtype, np.integer) or np.any(seed < 0):
+            raise ValueError(f"rig.seed must be ({n},) integers >= 0; got shape {seed.shape}, dtype {seed.dtype}")
+        if config.sampling is None:
+            raise ValueError("rig.seed needs sampled-data control (config.sampling) for the sensor noise")
+    return RigDraws(friction=friction, seed=seed)
 
 
 def _finite(x, fill=0.0):
@@ -147,10 +167,12 @@ def _finite(x, fill=0.0):
 def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
     """(loss (N,), J (N,), SimResult batch) of a controller on a batch of cases (traceable)."""
 
-    def one(p, z, e):
-        return rollout(controller, p, z, config, disturbance_scale=e)
+    def one(p, z, e, r):
+        cfg = config if r is None else apply_draw(config, r)
+        return rollout(controller, p, z, cfg, disturbance_scale=e)
 
-    res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance)
+    rig = getattr(cases, "rig", None)
+    res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance, rig)
     m = _finite(res.metrics)
     J = weights.phi1 * m[:, 0, 3] + weights.phi2 * m[:, 1, 3]
     J = J + weights.effort * _finite(res.effort) + weights.chattering * _finite(res.chattering)

@@ -8,7 +8,7 @@ from typing import Any
 
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
 from furuta_jax.rig import RIG_KEYS, rig_from_args
-from furuta_jax.cli.options import CliError, MAX_GRID, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
+from furuta_jax.cli.options import CliError, MAX_GRID, MAX_RIG_DRAWS, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
@@ -127,6 +127,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver",
                "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
                "objective": "objective", "alpha": "alpha", "temperature": "temperature",
+               "rig_draws": "rig_draws", "friction_spread": "friction_spread", "noise_seeds": "noise_seeds",
                **{key: key for key in RIG_KEYS if key != "motor"}}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 
@@ -171,7 +172,8 @@ def _tune_config(args):
     for option, value, cap in (("--steps", cfg.steps, MAX_TUNE_STEPS), ("--train-cases", cfg.train_cases, MAX_TUNE_CASES),
                                ("--heldout-cases", cfg.heldout_cases, MAX_TUNE_CASES), ("--map-grid", cfg.map_grid, MAX_GRID),
                                ("--train-cases", cfg.hard_train_cases, MAX_TUNE_CASES),
-                               ("--heldout-cases", cfg.hard_heldout_cases, MAX_TUNE_CASES)):
+                               ("--heldout-cases", cfg.hard_heldout_cases, MAX_TUNE_CASES),
+                               ("--rig-draws", cfg.rig_draws, MAX_RIG_DRAWS)):
         if value > cap:  # the same caps as the flags, for values from --config or --resume
             raise CliError(f"{option} must be at most {cap}; got {value}")
     return cfg

@@ -18,6 +18,8 @@ MAX_SIMULATIONS = 100_000_000
 """Most simulations (points x plant draws) of one map."""
 MAX_TUNE_CASES = 100_000
 """Most training or held-out cases of one tuning run."""
+MAX_RIG_DRAWS = 1000
+"""Most rig draws per training case of one tuning run (``--rig-draws``)."""
 MAX_TUNE_STEPS = 1_000_000
 """Most optimiser steps of one tuning run."""
 MAX_PARAM_SAMPLES = 1_000_000

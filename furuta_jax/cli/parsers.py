@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
+from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_RIG_DRAWS, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
                                     _T_FINAL, _add_common, _add_figure_options, _choice, _integer, _number, _text)
 
 def build_parser() -> argparse.ArgumentParser:
@@ -136,6 +136,15 @@ def _add_tune_parser(sub) -> None:
     tp.add_argument("--alpha", type=_number("--alpha"), metavar="A", help="CVaR fraction of worst cases, in (0, 1] (default: 0.25)")
     tp.add_argument("--temperature", type=_number("--temperature"), metavar="T",
                     help="smoothmax temperature in loss units (rad^2 s^2), > 0 (default: 100)")
+    tp.add_argument("--rig-draws", type=_integer("--rig-draws", 0, MAX_RIG_DRAWS), metavar="D",
+                    help="rig draws per training case: each case runs on D seeded (--seed) variations of the rig, so "
+                         "--objective reduces over cases x rig draws; 0 <= D <= %d (default: 0, off)" % MAX_RIG_DRAWS)
+    tp.add_argument("--friction-spread", type=_number("--friction-spread", positive=False), metavar="S",
+                    help="with --rig-draws: each friction coefficient of --friction (or the preset's) times a factor "
+                         "uniform in [1 - S, 1 + S] per draw, S in [0, 1] (default: 0)")
+    tp.add_argument("--noise-seeds", action="store_true", default=None,
+                    help="with --rig-draws: a sensor-noise seed per draw (needs --ts and --noise-std > 0); the "
+                         "one-sample delay is not drawn (default: the --noise-seed of the run)")
     tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
                     help="training cases (default: 12, IC-(1) and IC-(2) included)")
     tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")
