@@ -103,7 +103,7 @@ def _add_tune_parser(sub) -> None:
 
     tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
                         description="Minimise a reduction (mean, CVaR or smooth max; --objective) over training cases (initial "
-                                    "conditions x parameter draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
+                                    "conditions x parameter draws, x rig draws with --rig-draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
                                     "ITSE(phi2) [rad^2 s^2] + w_effort int u^2 dt [N^2 m^2 s] + w_chattering TV(u)/T [N m/s] "
                                     "(--weight) when the case is stabilized, penalty (1 + log(1 + |z_end / z_settle|^2)) when "
                                     "not (--penalty; z_end: the state where it stopped, z_settle: the settle box), "
