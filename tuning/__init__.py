@@ -9,6 +9,7 @@
 - :mod:`tuning.loop` and :mod:`tuning.checkpoint`: the optax loop (JSON-lines log,
   checkpoints, resume); :mod:`tuning.optimize` re-exports them and runs the command;
 - :mod:`tuning.reductions`: mean, CVaR and smooth-max reductions of the per-case losses;
+- :mod:`tuning.rig_draws`: seeded rig draws per training case (friction spread, sensor-noise seeds);
 - :mod:`tuning.region`: a differentiable surrogate of the stabilized region (band around a map edge);
 - :mod:`tuning.report` and :mod:`tuning.comparison`: ``tuned.json``, ``comparison.md`` and ``loss.png``;
 - :mod:`tuning.experiment`: the shared driver of ``experiments/tune_*.py`` (settings, ``--u-max`` variants).
@@ -18,6 +19,7 @@ from tuning.cases import CaseSpec, paper_cases, random_cases, training_and_heldo
 from tuning.objective import GRAD_MODES, TRACES, Aux, Cases, Problem, Weights, case_losses, make_problem, objective_value, \
     value_and_grad
 from tuning.optimize import OPTIMIZERS, SCHEDULES, TuneConfig, TuneResult, load_config, make_optimizer, tune
+from tuning.rig_draws import RigDraws, RigDrawSpec, draw_rig
 from tuning.parametrization import GAINS, GROUPS, Parametrization, build_controller, expand_names, from_unconstrained, \
     gains_of, to_unconstrained
 
@@ -27,5 +29,5 @@ __all__ = [
     "value_and_grad",
     "OPTIMIZERS", "SCHEDULES", "TuneConfig", "TuneResult", "load_config", "make_optimizer", "tune",
     "GAINS", "GROUPS", "Parametrization", "build_controller", "expand_names", "from_unconstrained", "gains_of",
-    "to_unconstrained",
+    "to_unconstrained", "RigDraws", "RigDrawSpec", "draw_rig",
 ]
