@@ -86,16 +86,27 @@ def test_gradient_with_friction_draws_matches_central_differences():
     assert np.all(np.abs(np.asarray(grad)) > 0)
 
 
-def test_noise_seed_draws_change_the_sampled_loop():
-    config = fj.SimConfig.fast(t_final=0.2, checkpoint=True, chunk=100, criteria=CRIT,
-                               **RigSettings(ts=1e-3, noise_std=2e-3).sim_kwargs())
-    rig = draw_rig(RigDrawSpec(draws=2, noise_seeds=True), RigSettings(ts=1e-3, noise_std=2e-3), 1, seed=3)
-    params, z0, dist = expand_cases(_batch(1), paper.IC1[None], np.ones(1), 2)
-    drawn = obj.make_problem(fj.NdoSmc.paper(), params, z0, dist, config, rig=rig)
-    same = obj.make_problem(fj.NdoSmc.paper(), params, z0, dist, config, rig=RigDraws(seed=np.array([5, 5])))
-    j = np.asarray(obj.objective_value(THETA, drawn, PARAM)[1].J)
-    j_same = np.asarray(obj.objective_value(THETA, same, PARAM)[1].J)
-    assert j[0] != j[1] and j_same[0] == j_same[1]
+def test_noise_seed_and_delay_draws_in_the_sampled_loop():
+    """Noise seeds move J; rows with the drawn delay equal the all-delayed run and the others the undelayed
+    one, in row order (4 rows of one case, 0.2 s; three compiles)."""
+    rig = RigSettings(ts=1e-3, noise_std=2e-3)
+    config = fj.SimConfig.fast(t_final=0.2, checkpoint=True, chunk=100, criteria=CRIT, **rig.sim_kwargs())
+    spec = RigDrawSpec(draws=4, noise_seeds=True, delay_fraction=0.5)
+    draws = draw_rig(spec, rig, 1, seed=0)
+    assert draws.delay.any() and not draws.delay.all()  # this seed splits the rows
+    assert np.array_equal(draws.delay, draw_rig(spec, rig, 1, seed=0).delay)
+    params, z0, dist = expand_cases(_batch(1), paper.IC1[None], np.ones(1), 4)
+
+    def j(seed, delay):
+        problem = obj.make_problem(fj.NdoSmc.paper(), params, z0, dist, config, rig=RigDraws(seed=seed, delay=delay))
+        return np.asarray(obj.objective_value(THETA, problem, PARAM)[1].J)
+
+    on_time, late = j(draws.seed, np.zeros(4, bool)), j(draws.seed, np.ones(4, bool))
+    assert len(set(on_time.tolist())) == 4  # every seed its own noise, so a wrong row order shows
+    same = j(np.full(4, 5, np.int64), np.zeros(4, bool))
+    assert np.all(same == same[0])
+    np.testing.assert_allclose(j(draws.seed, draws.delay), np.where(draws.delay, late, on_time), rtol=1e-12)
+    assert np.all(late != on_time)  # the delay matters on every row
 
 
 def test_config_records_draws_only_when_on_and_build_problem_expands():
@@ -106,6 +117,7 @@ def test_config_records_draws_only_when_on_and_build_problem_expands():
     assert on.as_dict()["rig_draws"] == 2 and on.fingerprint() != base.fingerprint()
     assert TuneConfig.from_dict(json.loads(json.dumps(on.as_dict()))) == on
     assert on.replace(friction_spread=0.3).fingerprint() != on.fingerprint()
+    assert "delay_fraction" not in on.as_dict()  # runs with draws but no delay draws keep their fingerprints
     small = on.replace(train_cases=3, t_final=1.0, chunk=500)
     train, _ = small.case_sets()
     problem = build_problem(small, train)
@@ -122,7 +134,10 @@ def test_config_records_draws_only_when_on_and_build_problem_expands():
     ({"friction_spread": 0.2, "friction": list(FRICTION)}, "need --rig-draws >= 1"),
     ({"rig_draws": 2, "friction_spread": 0.2}, "--friction-spread needs rig friction"),
     ({"rig_draws": 2, "noise_seeds": True}, "--noise-seeds needs sensor noise"),
-    ({"rig_draws": 2, "noise_seeds": "yes"}, "--noise-seeds (noise_seeds) must be true or false")])
+    ({"rig_draws": 2, "noise_seeds": "yes"}, "--noise-seeds (noise_seeds) must be true or false"),
+    ({"rig_draws": 2, "delay_fraction": 2.0, "ts": 1e-3}, "--delay-fraction (delay_fraction) must be a number in [0, 1]"),
+    ({"rig_draws": 2, "delay_fraction": 0.5}, "--delay-fraction needs sampled-data control"),
+    ({"rig_draws": 2, "delay_fraction": 0.5, "ts": 1e-3, "delay": True}, "without --delay")])
 def test_bad_draw_settings_name_the_option(settings, message):
     with pytest.raises(ValueError) as e:
         TuneConfig.from_dict(settings)

@@ -39,7 +39,7 @@ OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")
 SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
 """Learning-rate schedules of ``TuneConfig.schedule``."""
 WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
-_DRAW_KEYS = ("rig_draws", "friction_spread", "noise_seeds")
+_DRAW_KEYS = ("rig_draws", "friction_spread", "noise_seeds", "delay_fraction")
 RESUME_MUTABLE = ("steps", "checkpoint_every")
 """Settings that may change when a run is resumed."""
 
@@ -89,9 +89,10 @@ class TuneConfig:
         rig: the rig in the loop (:class:`furuta_jax.rig.RigSettings`; default: all off). In
             settings files and config.json its keys (``u_max``, ``ts``, ``preset``, ...) sit at
             the top level, only those that are on; a preset redesigns the starting NDO-SMC.
-        rig_draws, friction_spread, noise_seeds: rig draws per training case (integer >= 0; 0: off),
-            relative friction spread in [0, 1] and per-draw sensor-noise seeds (``tuning.rig_draws``);
-            in config.json and the fingerprint only when ``rig_draws >= 1``.
+        rig_draws, friction_spread, noise_seeds, delay_fraction: rig draws per training case (integer
+            >= 0; 0: off), relative friction spread in [0, 1], per-draw sensor-noise seeds and the
+            probability in [0, 1] that a draw has the one-sample delay (``tuning.rig_draws``); in
+            config.json and the fingerprint only when ``rig_draws >= 1``.
     """
 
     tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -135,6 +136,7 @@ class TuneConfig:
     rig_draws: int = 0
     friction_spread: float = 0.0
     noise_seeds: bool = False
+    delay_fraction: float = 0.0
 
     # -- construction
     @classmethod
@@ -259,7 +261,8 @@ class TuneConfig:
 
     def rig_draw_spec(self) -> RigDrawSpec:
         """The rig draws per training case (``tuning.rig_draws.RigDrawSpec``; not validated)."""
-        return RigDrawSpec(draws=self.rig_draws, friction_spread=self.friction_spread, noise_seeds=self.noise_seeds)
+        return RigDrawSpec(draws=self.rig_draws, friction_spread=self.friction_spread, noise_seeds=self.noise_seeds,
+                           delay_fraction=self.delay_fraction)
 
     def sim_config(self) -> SimConfig:
         """The simulation settings (checkpointed scan of ``chunk`` steps, for reverse mode)."""
@@ -359,7 +362,7 @@ _FLAG_KEYS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lear
               "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver", "chunk": "chunk",
               "checkpoint_every": "checkpoint_every", "map_grid": "map_grid", "objective": "objective", "alpha": "alpha",
               "temperature": "temperature", "rig_draws": "rig_draws", "friction_spread": "friction_spread",
-              "noise_seeds": "noise_seeds"}
+              "noise_seeds": "noise_seeds", "delay_fraction": "delay_fraction"}
 
 
 def parse_weights(items) -> dict[str, float]:

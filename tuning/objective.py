@@ -37,7 +37,7 @@ from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import STABILIZED, SimConfig, rollout, validate_inputs
 from tuning.parametrization import Parametrization, build_controller
 from tuning.reductions import reduce_losses
-from tuning.rig_draws import RigDraws, apply_draw
+from tuning.rig_draws import RigDraws, apply_draw, delayed_config
 
 __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
            "objective_value", "value_and_grad", "memory_estimate"]
@@ -81,6 +81,9 @@ class Problem(NamedTuple):
         base: controller supplying untuned gains, model and modes.
         cases: the batch. config: simulation settings. weights: :class:`Weights`.
         Q, R: starting LQR weights (used when the LQR weights are tuned).
+        delayed: rows run with the one-sample delay (:class:`Cases`; ``None``: none), when rig draws
+            split the batch (``cases`` then holds the undelayed rows).
+        order: (N,) integers: row i of the batch is row ``order[i]`` of ``cases`` followed by ``delayed``.
     """
 
     base: NdoSmc
@@ -89,6 +92,8 @@ class Problem(NamedTuple):
     weights: Weights
     Q: jnp.ndarray
     R: jnp.ndarray
+    delayed: Any = None
+    order: Any = None
 
 
 class Aux(NamedTuple):
@@ -141,10 +146,19 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
     disturbance = np.broadcast_to(np.asarray(disturbance, float), (n,)).copy()
     Q = paper.Q if Q is None else Q
     R = paper.R if R is None else R
+    cases, delayed, order = Cases(params, z0, disturbance, None), None, None
     if rig is not None:
         rig = _check_rig(rig, n, config)
-    return _canonical(Problem(base=base, cases=Cases(params, z0, disturbance, rig), config=config, weights=Weights(*weights),
-                              Q=np.asarray(Q, float), R=np.asarray(R, float)))
+        cases = cases._replace(rig=rig._replace(delay=None))
+        if rig.delay is not None and rig.delay.all():
+            config = delayed_config(config)
+        elif rig.delay is not None and rig.delay.any():
+            rows = np.arange(n)
+            first, second = rows[~rig.delay], rows[rig.delay]
+            cases, delayed = (jax.tree_util.tree_map(lambda a, idx=idx: np.asarray(a)[idx], cases) for idx in (first, second))
+            order = np.argsort(np.concatenate([first, second])).astype(np.int64)
+    return _canonical(Problem(base=base, cases=cases, config=config, weights=Weights(*weights),
+                              Q=np.asarray(Q, float), R=np.asarray(R, float), delayed=delayed, order=order))
 
 
 def _check_rig(rig: RigDraws, n: int, config: SimConfig) -> RigDraws:
@@ -157,7 +171,13 @@ def _check_rig(rig: RigDraws, n: int, config: SimConfig) -> RigDraws:
             raise ValueError(f"rig.seed must be ({n},) integers >= 0; got shape {seed.shape}, dtype {seed.dtype}")
         if config.sampling is None:
             raise ValueError("rig.seed needs sampled-data control (config.sampling) for the sensor noise")
-    return RigDraws(friction=friction, seed=seed)
+    delay = None if rig.delay is None else np.asarray(rig.delay)
+    if delay is not None:
+        if delay.shape != (n,) or delay.dtype != bool:
+            raise ValueError(f"rig.delay must be ({n},) booleans; got shape {delay.shape}, dtype {delay.dtype}")
+        if delay.any() and (config.sampling is None or config.sampling.delay):
+            raise ValueError("rig.delay needs sampled-data control (config.sampling) without its delay")
+    return RigDraws(friction=friction, seed=seed, delay=delay)
 
 
 def _finite(x, fill=0.0):
@@ -189,8 +209,16 @@ def objective(theta, problem: Problem, param: Parametrization):
     """(loss reduced over the cases (the mean by default), :class:`Aux`) at unconstrained gains theta
     (traceable, not jitted)."""
     controller = build_controller(theta, param, problem.base, problem.Q, problem.R)
-    loss, J, res = case_losses(controller, problem.cases, problem.config, problem.weights)
-    aux = Aux(loss=loss, J=J, status=res.status, metrics=res.metrics, max_abs_u=res.max_abs_u, chattering=res.chattering)
+
+    def group(cases, config):
+        loss, J, res = case_losses(controller, cases, config, problem.weights)
+        return Aux(loss=loss, J=J, status=res.status, metrics=res.metrics, max_abs_u=res.max_abs_u, chattering=res.chattering)
+
+    aux = group(problem.cases, problem.config)
+    if problem.delayed is not None:  # rig draws with the delay: a second (static) program, back in row order
+        late = group(problem.delayed, delayed_config(problem.config))
+        aux = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b])[problem.order], aux, late)
+    loss = aux.loss
     w = problem.weights
     return reduce_losses(loss, w.reduction, w.alpha, w.temperature), aux
 

@@ -128,6 +128,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "chunk_steps": "chunk", "checkpoint_every": "checkpoint_every", "map_grid": "map_grid",
                "objective": "objective", "alpha": "alpha", "temperature": "temperature",
                "rig_draws": "rig_draws", "friction_spread": "friction_spread", "noise_seeds": "noise_seeds",
+               "delay_fraction": "delay_fraction",
                **{key: key for key in RIG_KEYS if key != "motor"}}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 

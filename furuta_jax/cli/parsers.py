@@ -144,7 +144,10 @@ def _add_tune_parser(sub) -> None:
                          "uniform in [1 - S, 1 + S] per draw, S in [0, 1] (default: 0)")
     tp.add_argument("--noise-seeds", action="store_true", default=None,
                     help="with --rig-draws: a sensor-noise seed per draw (needs --ts and --noise-std > 0); the "
-                         "one-sample delay is not drawn (default: the --noise-seed of the run)")
+                         "one-sample delay is drawn by --delay-fraction (default: the --noise-seed of the run)")
+    tp.add_argument("--delay-fraction", type=_number("--delay-fraction", positive=False), metavar="P",
+                    help="with --rig-draws: probability in [0, 1] that a draw applies each torque one sample late "
+                         "(needs --ts, not --delay) (default: 0)")
     tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
                     help="training cases (default: 12, IC-(1) and IC-(2) included)")
     tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")
