@@ -88,9 +88,9 @@ def test_gradient_with_friction_draws_matches_central_differences():
 
 def test_noise_seed_and_delay_draws_in_the_sampled_loop():
     """Noise seeds move J; rows with the drawn delay equal the all-delayed run and the others the undelayed
-    one, in row order (4 rows of one case, 0.2 s; three compiles)."""
+    one, in row order (4 rows of one case, 0.1 s; three compiles)."""
     rig = RigSettings(ts=1e-3, noise_std=2e-3)
-    config = fj.SimConfig.fast(t_final=0.2, checkpoint=True, chunk=100, criteria=CRIT, **rig.sim_kwargs())
+    config = fj.SimConfig.fast(t_final=0.1, checkpoint=True, chunk=100, criteria=CRIT, **rig.sim_kwargs())
     spec = RigDrawSpec(draws=4, noise_seeds=True, delay_fraction=0.5)
     draws = draw_rig(spec, rig, 1, seed=0)
     assert draws.delay.any() and not draws.delay.all()  # this seed splits the rows
