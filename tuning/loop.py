@@ -214,7 +214,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
 
     bar = Progress(cfg.steps + 1, "tune", unit="steps", enabled=progress)
     sim = cfg.sim_config()
-    compile_notice(("tune", cfg.grad_mode, param, int(problem.cases.z0.shape[0]), sim.n_steps, sim.chunk, cfg.solver),
+    compile_notice(("tune", cfg.grad_mode, param, len(train) * max(1, cfg.rig_draws), sim.n_steps, sim.chunk, cfg.solver),
                    f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
                    enabled=progress)
     streak, times = 0, []
