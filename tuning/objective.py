@@ -37,6 +37,7 @@ from furuta_jax.params import FIELDS, FurutaParams
 from furuta_jax.simulation import STABILIZED, SimConfig, rollout, validate_inputs
 from tuning.parametrization import Parametrization, build_controller
 from tuning.reductions import reduce_losses
+from tuning.rig_draws import RigDraws, apply_draw, delayed_config
 
 __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
            "objective_value", "value_and_grad", "memory_estimate"]
@@ -63,11 +64,14 @@ class Weights(NamedTuple):
 
 
 class Cases(NamedTuple):
-    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance switch (N,)."""
+    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance switch (N,),
+    and per-case rig values (:class:`tuning.rig_draws.RigDraws` with leading axis N, or ``None``: the
+    config's rig for every case)."""
 
     params: FurutaParams
     z0: jnp.ndarray
     disturbance: jnp.ndarray
+    rig: Any = None
 
 
 class Problem(NamedTuple):
@@ -77,6 +81,9 @@ class Problem(NamedTuple):
         base: controller supplying untuned gains, model and modes.
         cases: the batch. config: simulation settings. weights: :class:`Weights`.
         Q, R: starting LQR weights (used when the LQR weights are tuned).
+        delayed: rows run with the one-sample delay (:class:`Cases`; ``None``: none), when rig draws
+            split the batch (``cases`` then holds the undelayed rows).
+        order: (N,) integers: row i of the batch is row ``order[i]`` of ``cases`` followed by ``delayed``.
     """
 
     base: NdoSmc
@@ -85,6 +92,8 @@ class Problem(NamedTuple):
     weights: Weights
     Q: jnp.ndarray
     R: jnp.ndarray
+    delayed: Any = None
+    order: Any = None
 
 
 class Aux(NamedTuple):
@@ -112,7 +121,7 @@ def _canonical(tree):
 
 
 def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: SimConfig, weights: Weights = Weights(),
-                 Q=None, R=None) -> Problem:
+                 Q=None, R=None, rig: RigDraws | None = None) -> Problem:
     """Validate the inputs (concrete values) and bundle them into a :class:`Problem`.
 
     Args:
@@ -120,6 +129,8 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
         z0: initial states (N, 4) (rad, rad/s). disturbance: (N,) 0/1 switches or a scalar.
         config: simulation settings (``SimConfig.fast(t_final=20.0, checkpoint=True)`` for tuning).
         weights: :class:`Weights`. Q, R: starting LQR weights (default: the paper's).
+        rig: per-case friction (N, 4), noise seeds (N,) and/or delay switches (N,) booleans
+            (:class:`tuning.rig_draws.RigDraws`; default: none); delayed rows go to ``Problem.delayed``.
     """
     from furuta_jax import paper
 
@@ -136,8 +147,38 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
     disturbance = np.broadcast_to(np.asarray(disturbance, float), (n,)).copy()
     Q = paper.Q if Q is None else Q
     R = paper.R if R is None else R
-    return _canonical(Problem(base=base, cases=Cases(params, z0, disturbance), config=config, weights=Weights(*weights),
-                              Q=np.asarray(Q, float), R=np.asarray(R, float)))
+    cases, delayed, order = Cases(params, z0, disturbance, None), None, None
+    if rig is not None:
+        rig = _check_rig(rig, n, config)
+        cases = cases._replace(rig=rig._replace(delay=None))
+        if rig.delay is not None and rig.delay.all():
+            config = delayed_config(config)
+        elif rig.delay is not None and rig.delay.any():
+            rows = np.arange(n)
+            first, second = rows[~rig.delay], rows[rig.delay]
+            cases, delayed = (jax.tree_util.tree_map(lambda a, idx=idx: np.asarray(a)[idx], cases) for idx in (first, second))
+            order = np.argsort(np.concatenate([first, second])).astype(np.int64)
+    return _canonical(Problem(base=base, cases=cases, config=config, weights=Weights(*weights),
+                              Q=np.asarray(Q, float), R=np.asarray(R, float), delayed=delayed, order=order))
+
+
+def _check_rig(rig: RigDraws, n: int, config: SimConfig) -> RigDraws:
+    friction = None if rig.friction is None else np.asarray(rig.friction, float)
+    if friction is not None and (friction.shape != (n, 4) or not np.all(np.isfinite(friction)) or np.any(friction < 0)):
+        raise ValueError(f"rig.friction must be (N, 4) = ({n}, 4) finite numbers >= 0; got shape {friction.shape}")
+    seed = None if rig.seed is None else np.asarray(rig.seed)
+    if seed is not None:
+        if seed.shape != (n,) or not np.issubdtype(seed.dtype, np.integer) or np.any(seed < 0):
+            raise ValueError(f"rig.seed must be ({n},) integers >= 0; got shape {seed.shape}, dtype {seed.dtype}")
+        if config.sampling is None:
+            raise ValueError("rig.seed needs sampled-data control (config.sampling) for the sensor noise")
+    delay = None if rig.delay is None else np.asarray(rig.delay)
+    if delay is not None:
+        if delay.shape != (n,) or delay.dtype != bool:
+            raise ValueError(f"rig.delay must be ({n},) booleans; got shape {delay.shape}, dtype {delay.dtype}")
+        if delay.any() and (config.sampling is None or config.sampling.delay):
+            raise ValueError("rig.delay needs sampled-data control (config.sampling) without its delay")
+    return RigDraws(friction=friction, seed=seed, delay=delay)
 
 
 def _finite(x, fill=0.0):
@@ -147,10 +188,12 @@ def _finite(x, fill=0.0):
 def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
     """(loss (N,), J (N,), SimResult batch) of a controller on a batch of cases (traceable)."""
 
-    def one(p, z, e):
-        return rollout(controller, p, z, config, disturbance_scale=e)
+    def one(p, z, e, r):
+        cfg = config if r is None else apply_draw(config, r)
+        return rollout(controller, p, z, cfg, disturbance_scale=e)
 
-    res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance)
+    rig = getattr(cases, "rig", None)
+    res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance, rig)
     m = _finite(res.metrics)
     J = weights.phi1 * m[:, 0, 3] + weights.phi2 * m[:, 1, 3]
     J = J + weights.effort * _finite(res.effort) + weights.chattering * _finite(res.chattering)
@@ -167,8 +210,16 @@ def objective(theta, problem: Problem, param: Parametrization):
     """(loss reduced over the cases (the mean by default), :class:`Aux`) at unconstrained gains theta
     (traceable, not jitted)."""
     controller = build_controller(theta, param, problem.base, problem.Q, problem.R)
-    loss, J, res = case_losses(controller, problem.cases, problem.config, problem.weights)
-    aux = Aux(loss=loss, J=J, status=res.status, metrics=res.metrics, max_abs_u=res.max_abs_u, chattering=res.chattering)
+
+    def group(cases, config):
+        loss, J, res = case_losses(controller, cases, config, problem.weights)
+        return Aux(loss=loss, J=J, status=res.status, metrics=res.metrics, max_abs_u=res.max_abs_u, chattering=res.chattering)
+
+    aux = group(problem.cases, problem.config)
+    if problem.delayed is not None:  # rig draws with the delay: a second (static) program, back in row order
+        late = group(problem.delayed, delayed_config(problem.config))
+        aux = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b])[problem.order], aux, late)
+    loss = aux.loss
     w = problem.weights
     return reduce_losses(loss, w.reduction, w.alpha, w.temperature), aux
 

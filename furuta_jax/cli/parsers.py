@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
+from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_RIG_DRAWS, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
                                     _T_FINAL, _add_common, _add_figure_options, _choice, _integer, _number, _text)
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,7 +103,7 @@ def _add_tune_parser(sub) -> None:
 
     tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
                         description="Minimise a reduction (mean, CVaR or smooth max; --objective) over training cases (initial "
-                                    "conditions x parameter draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
+                                    "conditions x parameter draws, x rig draws with --rig-draws) of the per-case loss: J = w_phi1 ITSE(phi1) + w_phi2 "
                                     "ITSE(phi2) [rad^2 s^2] + w_effort int u^2 dt [N^2 m^2 s] + w_chattering TV(u)/T [N m/s] "
                                     "(--weight) when the case is stabilized, penalty (1 + log(1 + |z_end / z_settle|^2)) when "
                                     "not (--penalty; z_end: the state where it stopped, z_settle: the settle box), "
@@ -136,6 +136,18 @@ def _add_tune_parser(sub) -> None:
     tp.add_argument("--alpha", type=_number("--alpha"), metavar="A", help="CVaR fraction of worst cases, in (0, 1] (default: 0.25)")
     tp.add_argument("--temperature", type=_number("--temperature"), metavar="T",
                     help="smoothmax temperature in loss units (rad^2 s^2), > 0 (default: 100)")
+    tp.add_argument("--rig-draws", type=_integer("--rig-draws", 0, MAX_RIG_DRAWS), metavar="D",
+                    help="rig draws per training case: each case runs on D seeded (--seed) variations of the rig, so "
+                         "--objective reduces over cases x rig draws; 0 <= D <= %d (default: 0, off)" % MAX_RIG_DRAWS)
+    tp.add_argument("--friction-spread", type=_number("--friction-spread", positive=False), metavar="S",
+                    help="with --rig-draws: each friction coefficient of --friction (or the preset's) times a factor "
+                         "uniform in [1 - S, 1 + S] per draw, S in [0, 1] (default: 0)")
+    tp.add_argument("--noise-seeds", action="store_true", default=None,
+                    help="with --rig-draws: a sensor-noise seed per draw (needs --ts and --noise-std > 0); the "
+                         "one-sample delay is drawn by --delay-fraction (default: the --noise-seed of the run)")
+    tp.add_argument("--delay-fraction", type=_number("--delay-fraction", positive=False), metavar="P",
+                    help="with --rig-draws: probability in [0, 1] that a draw applies each torque one sample late "
+                         "(needs --ts, not --delay) (default: 0)")
     tp.add_argument("--train-cases", type=_integer("--train-cases", 1, MAX_TUNE_CASES), metavar="N",
                     help="training cases (default: 12, IC-(1) and IC-(2) included)")
     tp.add_argument("--heldout-cases", type=_integer("--heldout-cases", 1, MAX_TUNE_CASES), metavar="N", help="held-out cases (default: 16)")
