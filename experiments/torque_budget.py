@@ -78,9 +78,12 @@ def main(argv=None) -> int:
     config = fj.SimConfig.fast(t_final=20.0)
     spec = MapSpec(grid=args.grid).validate()
     ics = spec.initial_conditions()
-    map_config = dataclasses.replace(spec.sim_config(), actuator=fj.Actuator())
+
+    def map_config(name):  # each controller at its own step of the step-size rule (furuta_jax.stepsize)
+        return dataclasses.replace(MapSpec(grid=args.grid, controller=name).validate().sim_config(), actuator=fj.Actuator())
+
     out = {"config": {"plant": "paper varied", "solver": "lawson_rk4", "dt": config.dt, "t_final_ic": 20.0,
-                      "t_final_map": spec.t_final, "dt_map": float(map_config.dt), "grid": args.grid, "limits_N_m": [None if math.isinf(u) else u for u in LIMITS]},
+                      "t_final_map": spec.t_final, "dt_map": {name: float(map_config(name).dt) for name in CONTROLLERS}, "grid": args.grid, "limits_N_m": [None if math.isinf(u) else u for u in LIMITS]},
            "least_u_max": {}, "map_fraction": {}}
     for name in CONTROLLERS:
         controller = fj.make_controller(name)
@@ -89,7 +92,7 @@ def main(argv=None) -> int:
             value, monotone = least_limit(controller, plant, fj.paper.INITIAL_CONDITIONS[ic], config)
             out["least_u_max"][name][ic] = {"u_max": value, "monotone": monotone}
             print(f"{name} {ic}: least u_max {value} N m (monotone on the grid: {monotone})", file=sys.stderr)
-        codes = _statuses(controller, plant, ics, map_config, LIMITS)
+        codes = _statuses(controller, plant, ics, map_config(name), LIMITS)
         out["map_fraction"][name] = [float(np.mean(c == fj.status.STABILIZED)) for c in codes]
         print(f"{name}: stabilized fraction {out['map_fraction'][name]}", file=sys.stderr)
     out["wall_s"] = time.perf_counter() - start
