@@ -36,7 +36,7 @@ class CoupledSmc(Controller):
     auto_dt_cap = 1e-3
     """Largest step (s) :func:`furuta_jax.stepsize.auto_dt` picks for this law: its sgn() switching
     is not resolved at the stability rule's 1e-2 s (labels of a 24 x 24 default map: 84 % equal to
-    RK4 at 1e-4 s at dt = 1e-2, 97.7 % at 1e-3, Lawson RK4)."""
+    RK4 at 1e-4 s at dt = 1e-2, 97.7 % at 1e-3, Lawson RK4; ``experiments/coupled_smc_step.py``)."""
 
     params: FurutaParams
     c_p: jnp.ndarray = paper.COUPLED_SMC["c_p"]
