@@ -4,16 +4,17 @@ The solvers' step-size rule (:meth:`furuta_jax.solvers.Solver.max_dt`) gives the
 for which RK4 stays stable, with the solver's safety factor, on the closed-loop rates it
 samples (the upright equilibrium's Jacobian less the part integrated exactly). The rule
 here takes that limit for every controller of the run, divides it by a further ``margin``
-(default 2) for accuracy, caps it at ``MAX_AUTO_DT`` and picks the largest step of
-``LADDER`` below it that divides the horizon (and, with sampled-data control, the sample
-period), and at most the smallest ``auto_dt_cap`` (s) a controller class declares: the
-rule sizes the step by stability at the upright state, which says nothing about a switching
-term (the coupled SMC's sgn(): its labels need dt <= 1e-3 s). With the paper's NDO-SMC and varied plant it gives Lawson RK4 dt = 1e-2 s (the
-rule's limit is 5.4e-2 s) and plain RK4 4e-5 s (limit 9.9e-5 s, the observer pole).
+(default 2) for accuracy, caps it at ``MAX_AUTO_DT`` and at the smallest ``auto_dt_cap`` (s)
+a controller class declares, and picks the largest step of ``LADDER`` below it that divides
+the horizon (and, with sampled-data control, the sample period). The cap exists because
+stability at the upright state says nothing about a switching term: the coupled SMC's sgn()
+needs dt <= 1e-3 s for its labels (``experiments/coupled_smc_step.py``). With the paper's
+NDO-SMC and varied plant the rule gives Lawson RK4 dt = 1e-2 s (the rule's limit is 5.4e-2 s)
+and plain RK4 4e-5 s (limit 9.9e-5 s, the observer pole).
 
-Validated on the default map (128 x 128, 10 s): every label of a sub-grid equal to RK4 at
-dt = 1e-5 (see BENCHMARKS.md, ``benchmarks`` task ``map_dt``; a unit test checks labels on
-a small grid against dt = 1e-3).
+Validated for the NDO-SMC on the default map (128 x 128, 10 s): every label of a sub-grid
+equal to RK4 at dt = 1e-5 (see BENCHMARKS.md, ``benchmarks`` task ``map_dt``; a unit test
+checks labels on a small grid against a step 10x smaller).
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def auto_dt(controllers: Iterable, params, solver: str = "lawson_rk4", t_final: 
     """The rule's step (s) for ``controllers`` on the (scalar) plant ``params``.
 
     Args:
-        controllers: the controllers the run simulates (the smallest limit counts).
+        controllers: the controllers the run simulates (the smallest limit and the smallest
+            ``auto_dt_cap`` attribute count).
         params: the plant (:class:`~furuta_jax.params.FurutaParams`, scalar fields).
         solver: ``"lawson_rk4"`` or ``"rk4"``.
         t_final: horizon (s); the step divides it.
