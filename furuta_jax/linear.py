@@ -24,6 +24,7 @@ __all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual", "paper_
 UPRIGHT = np.zeros(4)  # NumPy: importing the package must not start a JAX backend
 
 
+@jax.jit  # one compiled program per process; op by op it would compile some 50 small ones
 def linearize(params: FurutaParams, z0: jnp.ndarray | None = None, u0: float = 0.0):
     """Jacobians (A, B) of :func:`dynamics` at (z0, u0), upright equilibrium by default.
 
@@ -102,6 +103,7 @@ def care_residual(A, B, Q, R, P) -> jnp.ndarray:
     return A.T @ P + P @ A - P @ B2 @ jnp.linalg.solve(R2, B2.T @ P) + Q
 
 
+@jax.jit
 def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray:
     """Poles of the ideal sliding motion on sigma = K z = 0 (n - 1 of them).
 

@@ -25,8 +25,10 @@ disturbance, a plant-rate signal, instead of by p2 z2, which is what lets
 
 from __future__ import annotations
 
+import functools
 from typing import Literal
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -43,11 +45,13 @@ def channel_gains(p: jnp.ndarray, assignment: Assignment = "as_printed") -> tupl
     """(k_d, k_z), each shape (..., 2), for the two channels from p = [p1, p2, p3, p4] (..., 4)."""
     if assignment not in ASSIGNMENTS:
         raise ValueError(f"assignment must be one of {ASSIGNMENTS}; got {assignment!r}")
-    p = jnp.asarray(p)
-    printed = (jnp.stack([p[..., 0], p[..., 2]], -1), jnp.stack([p[..., 1], p[..., 3]], -1))
+    xp = np if isinstance(p, np.ndarray) else jnp
+    p = xp.asarray(p)
+    printed = (xp.stack([p[..., 0], p[..., 2]], -1), xp.stack([p[..., 1], p[..., 3]], -1))
     return printed if assignment == "as_printed" else printed[::-1]
 
 
+@functools.partial(jax.jit, static_argnames="assignment")  # called on the host by the step-size rules
 def observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
     """The observer's linear self-coupling L (..., 4, 4): xhat' = L xhat + (terms in z, u, z').
 
@@ -67,7 +71,7 @@ def observer_poles(p, assignment: Assignment = "as_printed") -> np.ndarray:
 
     Returns a complex array of shape (4,): channel 1 (arm) poles, then channel 2 (pendulum).
     """
-    kd, kz = (np.asarray(g, dtype=float) for g in channel_gains(jnp.asarray(p, dtype=float), assignment))
+    kd, kz = (np.asarray(g, dtype=float) for g in channel_gains(np.asarray(p, dtype=float), assignment))
     return np.concatenate([np.roots([1.0, kz[j], kd[j]]).astype(complex) for j in range(2)])
 
 
@@ -78,8 +82,8 @@ def observer_init(z0: jnp.ndarray) -> jnp.ndarray:
 
 def observer_estimates(xhat: jnp.ndarray, z: jnp.ndarray) -> jnp.ndarray:
     """[z2hat, d1hat, z4hat, d2hat] from the observer state and the measured state."""
-    return jnp.stack([z[1] + xhat[0], xhat[1], z[3] + xhat[2], xhat[3]], axis=-1) if xhat.ndim == 1 else \
-        jnp.stack([z[..., 1] + xhat[..., 0], xhat[..., 1], z[..., 3] + xhat[..., 2], xhat[..., 3]], axis=-1)
+    xp = np if isinstance(xhat, np.ndarray) and isinstance(z, np.ndarray) else jnp  # NumPy in, NumPy out (figures)
+    return xp.stack([z[..., 1] + xhat[..., 0], xhat[..., 1], z[..., 3] + xhat[..., 2], xhat[..., 3]], axis=-1)
 
 
 def observer_rhs(xhat, z, u, zdot, A, B, p, assignment: Assignment = "as_printed") -> jnp.ndarray:

@@ -195,17 +195,23 @@ def sensitivity(opts: ReproduceOptions) -> list[dict[str, Any]]:
     return _sensitivity_rows(run_cases(picked, opts))
 
 
+@jax.jit
+def _lumped_along(plant, disturbance, scale, A, B, t, z, u):
+    def one(t, z, u):
+        d = scale * disturbance(t)
+        zdot = dynamics(plant, z, u) + jnp.stack([0.0 * d[0], d[0], 0.0 * d[0], d[1]])
+        return lumped_disturbance(zdot, z, u, A, B)
+
+    return jax.vmap(one)(t, z, u)
+
+
 def _lumped(opts: ReproduceOptions, traj, controller) -> np.ndarray:
     """True lumped disturbances [d1, d2] along a recorded trajectory, (n, 2)."""
-    plant, dist = opts.plant(), opts.config().disturbance
-    scale = 1.0 if opts.disturbance else 0.0
-
-    def one(t, z, u):
-        d = scale * dist(t)
-        zdot = dynamics(plant, z, u) + jnp.stack([0.0 * d[0], d[0], 0.0 * d[0], d[1]])
-        return lumped_disturbance(zdot, z, u, controller.A, controller.B)
-
-    return np.asarray(jax.vmap(one)(jnp.asarray(traj.t), jnp.asarray(traj.z), jnp.asarray(traj.u)))
+    n = np.shape(traj.t)[0]
+    padded = 1 << max(0, n - 1).bit_length()  # a few lengths, a few compiled programs
+    t, z, u = (np.concatenate([a, np.repeat(a[-1:], padded - n, 0)]) for a in (traj.t, traj.z, traj.u))
+    return np.asarray(_lumped_along(opts.plant(), opts.config().disturbance, 1.0 if opts.disturbance else 0.0,
+                                    controller.A, controller.B, t, z, u))[:n]
 
 
 PHASE_SAMPLES = 200_000

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import jax
 import numpy as np
 
 from furuta_jax import paper
@@ -174,6 +175,9 @@ def design_section(K_name: str, assignment: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+_sample = jax.jit(lambda disturbance, t: disturbance(t))  # one program, not one per operation
+
+
 def offset_section(plant: FurutaParams, disturbance, t_final: float, surfaces: dict[str, Any], ndo_row_ic1,
                    late: dict[str, np.ndarray]) -> str:
     """Why the arm does not come back: the static ratio of a steady disturbance.
@@ -183,7 +187,7 @@ def offset_section(plant: FurutaParams, disturbance, t_final: float, surfaces: d
     ``ndo_row_ic1``: the NDO-SMC's IC-(1) row of Table 1.
     """
     t = np.linspace(0.0, t_final, 20001)
-    d = np.asarray(disturbance(t))  # (n, 2) rad/s^2
+    d = np.asarray(_sample(disturbance, t))  # (n, 2) rad/s^2
     body, iae_floor = [], {}
     for name, K in surfaces.items():
         s = static_offset(plant, K)

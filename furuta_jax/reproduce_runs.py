@@ -21,7 +21,6 @@ import math
 from typing import Any, Callable, Hashable
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
@@ -135,8 +134,8 @@ def _group_key(case: Case, controller) -> tuple:
             jax.tree_util.tree_structure(controller))  # the record flag is a group's: any case that needs it
 
 
-def _stack(trees):
-    return jax.tree_util.tree_map(lambda *leaves: jnp.stack([jnp.asarray(v, float) for v in leaves]), *trees)
+def _stack(trees):  # NumPy: a JAX stack per leaf would compile a program each
+    return jax.tree_util.tree_map(lambda *leaves: np.stack([np.asarray(v, float) for v in leaves]), *trees)
 
 
 def _config(opts, case: Case, record_dt: float | None, every: int | None = None) -> SimConfig:

@@ -231,8 +231,12 @@ def _member(tree, axes):
     """The first member of a batched tree (axes: a vmap in_axes prefix, None: unbatched)."""
     if axes is None:
         return tree
-    return jax.tree_util.tree_map(lambda ax, leaf: leaf if ax is None else jnp.take(leaf, 0, axis=ax),
-                                  axes, tree, is_leaf=lambda a: a is None)
+    def first(ax, leaf):  # NumPy for values: an eager jnp.take compiles a program per shape
+        if ax is None:
+            return leaf
+        return jnp.take(leaf, 0, axis=ax) if isinstance(leaf, jax.core.Tracer) else np.take(np.asarray(leaf), 0, axis=ax)
+
+    return jax.tree_util.tree_map(first, axes, tree, is_leaf=lambda a: a is None)
 
 
 _X64_WARNED = []
