@@ -31,7 +31,7 @@ from furuta_jax.params import PAPER_VARIATION, FurutaParams
 from furuta_jax.presets import design_options, make_controller
 from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_label
 from furuta_jax.reproduce_runs import (AS_PRINTED_DT, BUDGET, BUDGET_TOLERANCE, COUPLED_DT, IC_NAMES, SAMPLED_DT, TOLERANCE,
-                                      Case, error_coordinates, resampled, run_cases, solver_plan)
+                                      Case, error_coordinates, resampled, run_cases, solver_plan, start_cases)
 from furuta_jax.reproduce_runs import by_controller as _by_controller, j2_rows as _j2_rows, rows as _rows
 from furuta_jax.reproduce_runs import _to_numpy, sensitivity_rows as _sensitivity_rows, stack_results
 from furuta_jax.rig import RigSettings
@@ -354,7 +354,10 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
         log(f"simulating Table 1, the sensitivity and budget runs ({opts.t_final:g} s horizon, "
             f"{opts.plan_text().split(';')[0]}) ...")
 
-    results = run_cases(cases(opts), opts, log=log, before_run=before_run)
+    planned = cases(opts)
+    pending = start_cases(planned, opts, log=log, before_run=before_run, first=lambda c: c.key[0] == "table")
+    # Table 1 and its figures as soon as their runs are done, while the other batches still compile and run.
+    results = pending.get(c.key for c in planned if c.key[0] == "table")
     names = list(opts.controllers())
     rows, phase = _rows(results, "table", names), _by_controller(results, "table", ("ndo_smc", "coupled_smc"))
     by_name = {n: resampled(r, opts.record_dt) for n, r in _by_controller(results, "table", names).items()}
@@ -365,6 +368,7 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     _write_table(out, "table1", config, rows)
     log("drawing figures ...")
     _figures(out, opts, by_name, rows, figure, phase=phase)
+    results = pending.all()
     budget_rows = _rows(results, "budget", names, with_paper=False)
     if budget_rows:
         _write_table(out, "table1_budget", {**config, "budget": BUDGET.to_json()}, budget_rows)

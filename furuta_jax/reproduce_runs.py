@@ -173,19 +173,47 @@ def _batches(members, opts) -> list[tuple]:
     return out
 
 
-def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None,
-              before_run: Callable[[], None] | None = None) -> dict[Hashable, Any]:
-    """Simulate every case (trajectories recorded every ``opts.record_dt``); returns
-    {key: SimResult of that case, NumPy leaves, no batch axis}.
+class PendingRuns:
+    """The batched calls of :func:`start_cases`, running on worker threads (one per device).
 
-    Every batch's inputs are checked first (``ValueError`` naming the setting, e.g. a step
-    the solver's rule rejects); then ``before_run()`` is called and the batches run."""
+    :meth:`get` blocks only for the calls that hold the asked-for cases, so a caller can draw
+    from finished runs while the others still compile and run; :meth:`all` waits for every call.
+    """
+
+    def __init__(self, cases: list[Case], futures: list[tuple[set, concurrent.futures.Future]], pool):
+        self._order = [c.key for c in cases]
+        self._futures = futures
+        self._pool = pool
+        self._done: dict[Hashable, Any] = {}
+
+    def get(self, keys) -> dict[Hashable, Any]:
+        """{key: SimResult} of the cases ``keys`` (NumPy leaves, no batch axis)."""
+        keys = set(keys)
+        for members, future in self._futures:
+            if members & keys:
+                self._done.update(future.result())
+        return {k: self._done[k] for k in self._order if k in keys}
+
+    def all(self) -> dict[Hashable, Any]:
+        """Every case's result, in the order of the cases; shuts the worker threads down."""
+        try:
+            return self.get(self._order)
+        finally:
+            self._pool.shutdown(wait=True)
+
+
+def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None,
+                before_run: Callable[[], None] | None = None, first: Callable[[Case], bool] | None = None) -> PendingRuns:
+    """Check every batch's inputs (``ValueError`` naming the setting, e.g. a step the solver's
+    rule rejects), call ``before_run()``, and start the batched calls on worker threads; the
+    groups holding a case for which ``first(case)`` is true start first, then the largest."""
     groups: dict[tuple, list[tuple[Case, Any]]] = {}
     for case in cases:
         controller = _canonical(case)
         groups.setdefault(_group_key(case, controller), []).append((case, controller))
-    # The largest groups first: their compilation and run overlap the others'.
-    order = [_batches(members, opts) for members in sorted(groups.values(), key=len, reverse=True)]
+    urgent = first or (lambda _c: False)
+    members = sorted(groups.values(), key=lambda m: (not any(urgent(c) for c, _ in m), -len(m)))
+    order = [_batches(m, opts) for m in members]
     for batches in order:
         _, stacked, plants, z0, _, config, axes = batches[0]
         validate_inputs(stacked, plants, z0, config, axes)
@@ -203,11 +231,17 @@ def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = No
 
     if log:
         log(f"{len(cases)} runs in {sum(map(len, order))} batched calls on {len(devices)} device(s) ...")
-    out: dict[Hashable, Any] = {}
-    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices)))) as pool:
-        for part in pool.map(lambda im: run(*im), enumerate(order)):
-            out.update(part)
-    return {case.key: out[case.key] for case in cases}  # in the order of ``cases``
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices))))
+    futures = [({c.key for b in batches for c in b[0]}, pool.submit(run, i, batches)) for i, batches in enumerate(order)]
+    return PendingRuns(cases, futures, pool)
+
+
+def run_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None,
+              before_run: Callable[[], None] | None = None) -> dict[Hashable, Any]:
+    """Simulate every case (trajectories recorded every ``opts.record_dt``); returns
+    {key: SimResult of that case, NumPy leaves, no batch axis}, in the order of ``cases``
+    (:func:`start_cases`, then :meth:`PendingRuns.all`)."""
+    return start_cases(cases, opts, log=log, before_run=before_run).all()
 
 
 def error_coordinates(result):

@@ -125,7 +125,7 @@ def _configure_process() -> None:
         except OSError:
             return  # no cache rather than a failure
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)  # the step checks' Jacobians too
 
 
 @contextlib.contextmanager
