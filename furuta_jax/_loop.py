@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
+from furuta_jax._batching import filled_like
 from furuta_jax.closed_loop import unstack
 from furuta_jax.result import SimResult
 from furuta_jax.status import DIVERGED, NONFINITE, SINGULAR, STABILIZED, UNSETTLED, StatusCriteria
@@ -49,9 +50,10 @@ def _advance(carry: _Carry, x_new: tuple, u, margin, first, t_end, criteria: Sta
 
 def _start(x0) -> _Carry:
     """The carry at t = 0 from the flat initial closed-loop state x0."""
-    zero = jnp.zeros((), x0.dtype)
-    return _Carry(unstack(x0, x0.shape[0]), jnp.array(True), jnp.array(STABILIZED, jnp.int32), zero + jnp.nan, zero,
-                  zero, zero)
+    x = unstack(x0, x0.shape[0])
+    zero = filled_like(x[0], 0.0, x0.dtype)  # batched from the start under vmap (see furuta_jax._batching)
+    return _Carry(x, filled_like(x[0], True), filled_like(x[0], STABILIZED, jnp.int32),
+                  filled_like(x[0], jnp.nan, x0.dtype), zero, zero, zero)
 
 
 def _finish(carry: _Carry, n_state: int, config, trajectory) -> SimResult:

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._batching import filled_like
 from furuta_jax._pytree import check, pytree_dataclass, static_field
 
 __all__ = ["Solver", "RK4", "LawsonRK4", "SOLVERS", "solver_named", "rk4_stable", "DEFAULT_DT", "FAST_DT"]
@@ -82,8 +83,8 @@ def _stage_inputs(t, dt, d):
 # stage inputs.
 def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
     """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)``."""
-    zero = jnp.zeros_like(x[0])
-    init = (x[:n_dynamic], tuple(zero for _ in x), zero, jnp.full_like(x[0], jnp.inf))
+    zero = filled_like(x[0], 0.0, x[0].dtype)
+    init = (x[:n_dynamic], tuple(zero for _ in x), zero, filled_like(x[0], jnp.inf, x[0].dtype))
 
     def body(s, c):
         y, acc, u0, m = c
