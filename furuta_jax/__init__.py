@@ -41,6 +41,7 @@ from furuta_jax.simulation import (
     batch_axes,
     check_step,
     rollout,
+    rollout_batch,
     simulate,
     simulate_batch,
 )
@@ -56,7 +57,7 @@ __all__ = [
     "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named",
     "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
     "unregister_controller",
-    "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "simulate", "simulate_batch",
+    "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "rollout_batch", "simulate", "simulate_batch",
     "AccuracyWarning", "accuracy_warning", "batch_summary", "metrics_dict", "result_records", "RigSettings", "PRESETS", "preset",
     "Step", "Sum", "SumOfSines", "BandLimitedNoise", "TimeFunction",
 ]

@@ -30,7 +30,8 @@ from furuta_jax.step_checks import AccuracyWarning, accuracy_warning, check_step
 from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
 
 __all__ = [
-    "SimConfig", "SimResult", "Trajectory", "simulate", "simulate_batch", "batch_axes", "rollout", "validate_inputs",
+    "SimConfig", "SimResult", "Trajectory", "simulate", "simulate_batch", "batch_axes", "rollout", "rollout_batch",
+    "validate_inputs",
     "closed_loop_rhs", "initial_state", "rk4_stable", "STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR",
     "NONFINITE", "UNSETTLED", "DEFAULT_DT", "FAST_DT", "N_INTEGRALS", "MAX_STEPS", "Disturbance", "StatusCriteria",
     "AccuracyWarning", "accuracy_warning",
@@ -151,7 +152,20 @@ def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d
     return _advance(carry, x_new, u, margin, k == 0, t + dt, config.criteria)
 
 
-def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
+_SINGLE = object()
+"""``controller_axes`` of :func:`_run` for one trajectory (no batch axis)."""
+
+
+def _is_batched(axes) -> bool:
+    return bool(jax.tree_util.tree_leaves(axes))
+
+
+def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_SINGLE) -> SimResult:
+    # One trajectory (controller_axes=_SINGLE), or N lanes with the time loops at the batch
+    # level and only the per-step work vmapped (params leaves (N,), z0 (N, 4), scale (N,);
+    # the controller shared or batched along controller_axes): under a vmap of the whole
+    # run JAX traces each loop body several times over (see furuta_jax._batching).
+    lanes = controller_axes is not _SINGLE
     # The initial state's dtype is the simulation's: float32 runs stay float32 throughout.
     dtype = jnp.result_type(z0)
     controller, params, config = cast_floats((controller, params, config), dtype)
@@ -159,41 +173,51 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
     if config.sampling is not None:
         from furuta_jax.sampled import run_sampled
 
+        if lanes:
+            return jax.vmap(run_sampled, in_axes=(controller_axes, 0, 0, None, 0))(controller, params, z0, config, scale)
         return run_sampled(controller, params, z0, config, scale)
     controller = config.actuator.extend(controller)  # a slew-limited drive's state joins the controller's
+    c_axes = config.actuator.extend(controller_axes) if lanes and _is_batched(controller_axes) else None
+
+    def per(f, *in_axes):  # f per lane (vmapped) or as it is for one trajectory
+        return jax.vmap(f, in_axes=in_axes) if lanes else f
+
     n_steps = config.n_steps
     n = controller.state_size
-    carry = _start(initial_state(controller, z0))
+    carry = per(lambda c, z: _start(initial_state(c, z)), c_axes, 0)(controller, z0)
     x0 = carry.x
     chunk = config.save_every or min(config.chunk, n_steps)
     n_chunks, remainder = divmod(n_steps, chunk)
-    aux = config.solver.prepare(controller)
+    aux = per(config.solver.prepare, c_axes)(controller) if c_axes is not None else config.solver.prepare(controller)
+    step = per(_step, c_axes, 0, None, None if c_axes is None else 0, 0, 0, None, None)
 
     def steps(carry, k0, count):
         # The disturbance depends on t only: its values at every stage time of the chunk
         # are computed up front, outside the loop, not once per trajectory and stage.
         t = jnp.asarray((k0 + jnp.arange(count)) * config.dt, dtype)
         table = config.disturbance(jnp.stack([t, t + config.dt / 2, t + config.dt], axis=-1))  # (count, 3, 2)
-        body = lambda i, c: _step(controller, params, config, aux, scale, c, k0 + i, table[i])  # noqa: E731
+        body = lambda i, c: step(controller, params, config, aux, scale, c, k0 + i, table[i])  # noqa: E731
         return jax.lax.fori_loop(0, count, body, carry)
 
-    def sample(carry, k):
+    def sample_one(controller, carry, k):
         z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
         u = config.actuator.recorded_torque(controller, xc, z, t)
         return Trajectory(t, z, xc, u, controller.sliding_variable(z))
 
+    sample = per(sample_one, c_axes, 0, None)
+
     def chunk_body(carry, k0):
         carry = steps(carry, k0, chunk)
-        return carry, (sample(carry, k0 + chunk) if config.save_every else None)
+        return carry, (sample(controller, carry, k0 + chunk) if config.save_every else None)
 
     if config.checkpoint:
         chunk_body = jax.checkpoint(chunk_body)
     if config.early_exit and not config.save_every:
-        # Under vmap the loop runs while any member is alive; finished members are masked.
+        # Lanes: the loop runs while any lane is alive; a finished lane's state is frozen by _advance.
         def more(state):
             c, i = state
-            return c.alive & (i < n_chunks)
+            return (jnp.any(c.alive) if lanes else c.alive) & (i < n_chunks)
 
         def advance(state):
             c, i = state
@@ -208,10 +232,13 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0) -> SimResult:
 
     trajectory = None
     if config.save_every:
-        first = sample(_Carry(x0, *carry[1:]), 0)
+        first = sample(controller, _Carry(x0, *carry[1:]), 0)
         trajectory = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, samples)
+        if lanes:  # (T, N, ...) -> (N, T, ...), as a vmap of single runs returns it
+            trajectory = jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, 1), trajectory)
 
-    return _finish(carry, n, config, trajectory)
+    result = per(lambda c: _finish(c, n, config, None), 0)(carry)
+    return result._replace(trajectory=trajectory)
 
 
 def rollout(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), disturbance_scale=1.0) -> SimResult:
@@ -219,9 +246,29 @@ def rollout(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(
 
     Use it inside your own ``jit``/``vmap``/``grad``/``shard_map``; call
     ``validate_inputs`` once on concrete values first. ``disturbance_scale`` multiplies
-    the configured disturbance (a leaf: 0/1 switches it per case under ``vmap``).
+    the configured disturbance (a leaf: 0/1 switches it per case under ``vmap``). For many
+    trajectories :func:`rollout_batch` traces and compiles faster than a ``vmap`` of this.
     """
     return _run(controller, params, z0, config, disturbance_scale)
+
+
+def rollout_batch(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), disturbance_scale=1.0,
+                  controller_axes=None) -> SimResult:
+    """The pure, traceable simulation behind :func:`simulate_batch`: N trajectories, no validation, no jit.
+
+    Args:
+        controller: shared, or batched along axis 0 in the fields named by ``controller_axes``
+            (a ``vmap`` ``in_axes`` prefix, see :func:`batch_axes`).
+        params: plant parameters, every leaf of shape (N,).
+        z0: initial states (N, 4). disturbance_scale: scalar or (N,).
+
+    Returns the same as ``jax.vmap`` of :func:`rollout` (leading axis N), computed with the
+    time loops over the whole batch and only the step vmapped, so each loop body is traced
+    once; a lane whose trajectory had its event stays frozen while the others run on.
+    """
+    z0 = jnp.asarray(z0)
+    scale = jnp.broadcast_to(jnp.asarray(disturbance_scale, z0.dtype), z0.shape[:1])
+    return _run(controller, params, z0, config, scale, controller_axes)
 
 
 _run_jit = jax.jit(_run)
@@ -277,7 +324,7 @@ def _as_state(z0, name: str = "z0") -> jnp.ndarray:
 
 
 def _run_batch(controller, params, z0, config: SimConfig, scale, controller_axes):
-    return jax.vmap(_run, in_axes=(controller_axes, 0, 0, None, 0))(controller, params, z0, config, scale)
+    return _run(controller, params, z0, config, scale, controller_axes)
 
 
 _run_batch_jit = jax.jit(_run_batch, static_argnames="controller_axes")

@@ -24,7 +24,7 @@ from furuta_jax.rundir import fingerprint
 from furuta_jax.maps.spec import MapSpec
 from furuta_jax.maps.store import CHUNK_ARRAYS, ChunkStore, chunk_shapes
 from furuta_jax.progress import Progress, compile_notice
-from furuta_jax.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout, validate_inputs
+from furuta_jax.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout_batch, validate_inputs
 
 __all__ = ["MapResult", "Prepared", "prepare", "compute_map", "COMPILE_SECONDS"]
 
@@ -34,16 +34,16 @@ notice before it."""
 
 
 def _block(controller, params, z0, config):
-    """(P, 4) initial states x M plants -> status (P, M) int8, ITSE (P, M, 2), final z (P, M, 4), t_event (P, M)."""
+    """(P, 4) initial states x M plants -> status (P, M) int8, ITSE (P, M, 2), final z (P, M, 4), t_event (P, M).
 
-    def per_point(z):
-        def per_draw(p):
-            r = rollout(controller, p, z, config)
-            return r.status.astype(jnp.int8), r.metrics[:, 3], r.final_z, r.t_event
-
-        return jax.vmap(per_draw)(params)
-
-    return jax.vmap(per_point)(z0)
+    The P x M runs are one batch of lanes (:func:`~furuta_jax.simulation.rollout_batch`), point-major."""
+    n_points = z0.shape[0]
+    n_draws = jax.tree_util.tree_leaves(params)[0].shape[0]
+    lanes = jax.tree_util.tree_map(lambda a: jnp.tile(a, n_points), params)
+    r = rollout_batch(controller, lanes, jnp.repeat(z0, n_draws, axis=0), config)
+    per_point = lambda a: a.reshape((n_points, n_draws) + a.shape[1:])  # noqa: E731
+    return (per_point(r.status.astype(jnp.int8)), per_point(r.metrics[:, :, 3]), per_point(r.final_z),
+            per_point(r.t_event))
 
 
 @lru_cache(maxsize=8)
