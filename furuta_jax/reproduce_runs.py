@@ -214,11 +214,6 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
     urgent = first or (lambda _c: False)
     members = sorted(groups.values(), key=lambda m: (not any(urgent(c) for c, _ in m), -len(m)))
     order = [_batches(m, opts) for m in members]
-    for batches in order:
-        _, stacked, plants, z0, _, config, axes = batches[0]
-        validate_inputs(stacked, plants, z0, config, axes)
-    if before_run:
-        before_run()
     devices = jax.devices()
 
     def run(i, batches):
@@ -229,10 +224,23 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
                 out.update({c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)})
         return out
 
+    # One worker more than devices: a call that is tracing (Python) leaves a core to the others'
+    # compilation and runs. Each call starts as soon as its inputs are checked (it writes nothing);
+    # before_run() comes once all are.
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices) + 1)))
+    futures = []
+    try:
+        for i, batches in enumerate(order):
+            _, stacked, plants, z0, _, config, axes = batches[0]
+            validate_inputs(stacked, plants, z0, config, axes)
+            futures.append(({c.key for b in batches for c in b[0]}, pool.submit(run, i, batches)))
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    if before_run:
+        before_run()
     if log:
         log(f"{len(cases)} runs in {sum(map(len, order))} batched calls on {len(devices)} device(s) ...")
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices))))
-    futures = [({c.key for b in batches for c in b[0]}, pool.submit(run, i, batches)) for i, batches in enumerate(order)]
     return PendingRuns(cases, futures, pool)
 
 
