@@ -16,7 +16,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from benchmarks.numpy_ref import DIVERGED, NONFINITE, UNSETTLED, disturbance_table, rhs as _rhs_py
+from benchmarks.numpy_ref import DIVERGED, NONFINITE, UNSETTLED, disturbance_table, propagators, rhs as _rhs_py  # noqa: F401
 
 _rhs = njit(inline="always")(_rhs_py)
 
@@ -160,18 +160,6 @@ def simulate(c, waves, z0, enabled, dt, n_steps, early_exit, lawson, H, F):
         for j in range(4):
             final[i, j] = x[j]
     return status, metrics, final
-
-
-def propagators(c, dt):
-    """(H, F) = (exp(L dt/2), exp(L dt)) of the observer's linear part, each as (8,): the two
-    2 x 2 channel blocks row-major, from the same constants as :func:`numpy_ref.rhs`."""
-    from scipy.linalg import expm
-
-    out = []
-    for h in (dt / 2, dt):
-        blocks = [expm(np.array([[-c[kz], -1.0], [c[kd], 0.0]]) * h).ravel() for kd, kz in ((25, 26), (27, 28))]
-        out.append(np.ascontiguousarray(np.concatenate(blocks)))
-    return tuple(out)
 
 
 def run(c, z0, enabled, dt, n_steps, early_exit=True, solver="rk4"):

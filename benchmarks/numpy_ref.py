@@ -99,6 +99,19 @@ def disturbance_table(c, dt: float, n_steps: int) -> np.ndarray:
     return np.sin(c[35] * times[..., None] + np.array([c[36], c[37]]))
 
 
+def propagators(c, dt):
+    """(H, F) = (exp(L dt/2), exp(L dt)) of the observer's linear part, each as (8,): the two
+    2 x 2 channel blocks row-major, from the same constants as :func:`rhs` (the Lawson RK4 step of
+    ``numba_ref`` and ``c_ref``; needs scipy)."""
+    from scipy.linalg import expm
+
+    out = []
+    for h in (dt / 2, dt):
+        blocks = [expm(np.array([[-c[kz], -1.0], [c[kd], 0.0]]) * h).ravel() for kd, kz in ((25, 26), (27, 28))]
+        out.append(np.ascontiguousarray(np.concatenate(blocks)))
+    return tuple(out)
+
+
 def _integrands(t, z0, z2, u):
     a1, a2 = np.abs(z0), np.abs(z2)
     s1, s2 = z0 * z0, z2 * z2
