@@ -1,8 +1,9 @@
 """The brute-force C reference (``benchmarks/c_ref/furuta_ref.c``): build it, run it on initial states.
 
 The C program is the closed loop of ``numpy_ref`` / ``numba_ref`` (same constants vector, statuses,
-metrics, early stop, RK4 and Lawson RK4 steps), one trajectory per OpenMP thread task with its
-state in locals, compiled with ``cc -O3 -march=native -fopenmp``. :func:`build` compiles it into a
+metrics, early stop, RK4 and Lawson RK4 steps), one trajectory per OpenMP loop iteration with its
+state in locals (or, ``simd=True``, eight per iteration in one SIMD vector), compiled with
+``cc -O3 -march=native -fopenmp``. :func:`build` compiles it into a
 cache folder (``$FURUTA_C_REF_CACHE``, else ``$XDG_CACHE_HOME/furuta-jax/c_ref`` or
 ``~/.cache/furuta-jax/c_ref``) under a name carrying the hash of the source and the command, so an
 edited source is rebuilt; :func:`run` writes the inputs to a file, runs the program as a fresh
@@ -30,6 +31,7 @@ from benchmarks.numpy_ref import N_CONSTANTS, propagators
 
 SOURCE = Path(__file__).resolve().parent / "c_ref" / "furuta_ref.c"
 FLAGS = ("-O3", "-march=native", "-fopenmp", "-std=c99")
+LIBS = ("-lmvec", "-lm")
 SOLVERS = ("rk4", "lawson_rk4")
 
 
@@ -43,18 +45,23 @@ class CResult:
 
     status: (N,) int64 codes of ``numpy_ref`` (0 stabilized, 1 diverged, 3 non-finite, 4 unsettled).
     metrics: (N, 2, 4) [phi1, phi2] x [IAE, ITAE, ISE, ITSE]. final_z: (N, 4) last good plant state.
-    compute_s: wall seconds of the trajectory loop alone (disturbance table included), measured inside
-    the program; program_s: its main() from start to output written; process_s: the process from
-    spawn to exit, seen from Python (file writing and reading excluded); threads: OpenMP threads used.
+    compute_s: wall seconds of the trajectory loop alone, measured inside the program; table_s: of
+    its disturbance table; program_s: its main() from start to output written; process_s: the
+    process from spawn to exit, seen from Python (file writing and reading excluded); threads:
+    OpenMP threads used; lanes: trajectories per SIMD vector (1: scalar); mvec: glibc's vector
+    math was used for the lanes.
     """
 
     status: np.ndarray
     metrics: np.ndarray
     final_z: np.ndarray
     compute_s: float
+    table_s: float
     program_s: float
     process_s: float
     threads: int
+    lanes: int
+    mvec: bool
 
 
 def cache_dir() -> Path:
@@ -78,11 +85,12 @@ def compiler() -> str:
 def build() -> Path:
     """The compiled program, built now if the source or the command changed since the last build.
 
-    Raises :class:`CompilerMissing` without a compiler, ``RuntimeError`` with the compiler's
-    message when the build fails (e.g. no OpenMP support)."""
+    Links glibc's vector math (``-lmvec``) for the SIMD lanes where it exists, else builds without
+    it (``-DFURUTA_NO_MVEC``: the lanes then call scalar libm). Raises :class:`CompilerMissing`
+    without a compiler, ``RuntimeError`` with the compiler's message when the build fails (e.g. no
+    OpenMP support)."""
     cc = compiler()
-    cmd = [cc, *FLAGS, str(SOURCE), "-lm"]
-    key = hashlib.sha256(SOURCE.read_bytes() + "\0".join(cmd).encode()).hexdigest()[:16]
+    key = hashlib.sha256(SOURCE.read_bytes() + "\0".join([cc, *FLAGS, *LIBS]).encode()).hexdigest()[:16]
     folder = cache_dir()
     exe = folder / f"furuta_ref-{key}"
     if exe.exists():
@@ -90,21 +98,26 @@ def build() -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".build-")
     os.close(fd)
-    proc = subprocess.run([*cmd[:-1], "-o", tmp, cmd[-1]], capture_output=True, text=True)
-    if proc.returncode != 0:
-        os.unlink(tmp)
-        raise RuntimeError(f"building {SOURCE.name} failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
-    os.replace(tmp, exe)  # atomic: a parallel build never sees a half-written program
-    return exe
+    errors = []
+    for extra, libs in (((), LIBS), (("-DFURUTA_NO_MVEC",), ("-lm",))):
+        cmd = [cc, *FLAGS, *extra, str(SOURCE), "-o", tmp, *libs]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode == 0:
+            os.replace(tmp, exe)  # atomic: a parallel build never sees a half-written program
+            return exe
+        errors.append(f"{' '.join(cmd)}:\n{proc.stderr.strip()}")
+    os.unlink(tmp)
+    raise RuntimeError(f"building {SOURCE.name} failed:\n" + "\n".join(errors))
 
 
 def run(c, z0, enabled, dt: float, n_steps: int, *, early_exit: bool = True, solver: str = "rk4",
-        threads: int | None = None) -> CResult:
+        threads: int | None = None, simd: bool = False) -> CResult:
     """Run the C program on the (N, 4) initial states ``z0`` for ``n_steps`` steps of ``dt`` (s).
 
     c: the (44,) constants of ``numpy_ref.constants``. enabled: disturbance switch, scalar or (N,).
     solver: ``"rk4"`` or ``"lawson_rk4"``. threads: OpenMP threads (``None``: OpenMP's default,
-    ``$OMP_NUM_THREADS`` or every core).
+    ``$OMP_NUM_THREADS`` or every core). simd: 8 trajectories per SIMD vector (vector math of
+    libmvec, ulp-level differences to the scalar libm) instead of one trajectory per loop iteration.
     """
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {list(SOLVERS)}; got {solver!r}")
@@ -124,7 +137,8 @@ def run(c, z0, enabled, dt: float, n_steps: int, *, early_exit: bool = True, sol
         raise ValueError(f"threads must be >= 1 or None; got {threads!r}")
     H, F = propagators(c, float(dt)) if solver == "lawson_rk4" else (np.zeros(8), np.zeros(8))
     exe = build()
-    header = np.array([n, int(n_steps), SOLVERS.index(solver), int(bool(early_exit)), int(threads or 0), N_CONSTANTS], np.int64)
+    header = np.array([n, int(n_steps), SOLVERS.index(solver), int(bool(early_exit)), int(threads or 0), N_CONSTANTS,
+                       8 if simd else 1], np.int64)
     with tempfile.TemporaryDirectory() as work:
         src, dst = Path(work) / "in.bin", Path(work) / "out.bin"
         src.write_bytes(header.tobytes() + np.array([dt], np.float64).tobytes() + c.tobytes() + H.tobytes()
@@ -139,4 +153,5 @@ def run(c, z0, enabled, dt: float, n_steps: int, *, early_exit: bool = True, sol
     rest = np.frombuffer(raw, np.float64, offset=8 * n)
     times = dict(item.split("=") for item in proc.stdout.split())
     return CResult(status, rest[: 8 * n].reshape(n, 2, 4).copy(), rest[8 * n: 12 * n].reshape(n, 4).copy(),
-                   float(times["compute_s"]), float(times["total_s"]), process_s, int(times["threads"]))
+                   float(times["compute_s"]), float(times["table_s"]), float(times["total_s"]), process_s,
+                   int(times["threads"]), int(times["lanes"]), times["mvec"] == "1")

@@ -1,6 +1,6 @@
-"""The brute-force C reference (benchmarks/c_ref) agrees with the NumPy reference (RK4) and with
-furuta_jax's Lawson RK4 fast setting: same labels, metrics to 1e-9 relative; it is rebuilt when
-its source changes and refuses bad input. Skipped without a C compiler."""
+"""The brute-force C reference (benchmarks/c_ref), scalar and SIMD lanes, agrees with the NumPy
+reference (RK4) and with furuta_jax's Lawson RK4 fast setting: same labels, metrics to 1e-9
+relative; it is rebuilt when its source changes and refuses bad input. Skipped without a C compiler."""
 
 import os
 import shutil
@@ -44,28 +44,46 @@ def _close(got, want):
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-300)
 
 
-def test_rk4_agrees_with_numpy_reference(exe, varied):
+@pytest.fixture(scope="module")
+def numpy_rk4(varied):
     cfg = fj.SimConfig(t_final=0.1)  # RK4 at 5e-5 s, 2000 steps
     c = _constants(varied, cfg)
     st, m, fz = numpy_ref.simulate(c, ICS, DIST, cfg.dt, cfg.n_steps)
     assert set(st.tolist()) >= {numpy_ref.DIVERGED, numpy_ref.UNSETTLED}  # both kinds of label are exercised
+    return c, cfg, st, m, fz
+
+
+@pytest.mark.parametrize("simd", [False, True], ids=["scalar", "simd"])
+def test_rk4_agrees_with_numpy_reference(exe, numpy_rk4, simd):
+    c, cfg, st, m, fz = numpy_rk4
     for early_exit in (True, False):
-        r = c_ref.run(c, ICS, DIST, cfg.dt, cfg.n_steps, early_exit=early_exit, threads=2)
+        # 6 trajectories: one SIMD block with 2 padding lanes.
+        r = c_ref.run(c, ICS, DIST, cfg.dt, cfg.n_steps, early_exit=early_exit, threads=2, simd=simd)
         np.testing.assert_array_equal(r.status, st)
         _close(r.metrics, m)
         _close(r.final_z, fz)
-        assert r.threads == 2 and 0 < r.compute_s <= r.program_s < r.process_s
+        assert r.threads == 2 and r.lanes == (8 if simd else 1)
+        assert 0 < r.compute_s <= r.program_s < r.process_s
 
 
-def test_lawson_step_agrees_with_furuta_jax(exe, varied):
+@pytest.fixture(scope="module")
+def jax_lawson(varied):
     cfg = fj.SimConfig.fast(t_final=0.5)  # Lawson RK4 at 1e-3 s
     res = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, cfg, disturbance=DIST)
-    c = _constants(varied, cfg)
-    r = c_ref.run(c, ICS, DIST, cfg.dt, cfg.n_steps, solver="lawson_rk4", early_exit=False, threads=1)
-    np.testing.assert_array_equal(r.status, np.asarray(res.status))
-    _close(r.metrics, np.asarray(res.metrics))
-    rk4 = c_ref.run(c, ICS, DIST, cfg.dt, cfg.n_steps, solver="rk4")
-    assert not np.array_equal(rk4.metrics, r.metrics)  # the solver switch reaches the program
+    return _constants(varied, cfg), cfg, np.asarray(res.status), np.asarray(res.metrics)
+
+
+@pytest.mark.parametrize("simd", [False, True], ids=["scalar", "simd"])
+def test_lawson_step_agrees_with_furuta_jax(exe, jax_lawson, simd):
+    c, cfg, status, metrics = jax_lawson
+    # 17 trajectories: two full SIMD blocks and one lane of a third.
+    many = np.concatenate([ICS, ICS, ICS[:5]])
+    r = c_ref.run(c, many, np.concatenate([DIST, DIST, DIST[:5]]), cfg.dt, cfg.n_steps, solver="lawson_rk4",
+                  early_exit=False, threads=1, simd=simd)
+    np.testing.assert_array_equal(r.status, np.concatenate([status, status, status[:5]]))
+    _close(r.metrics, np.concatenate([metrics, metrics, metrics[:5]]))
+    rk4 = c_ref.run(c, ICS, DIST, cfg.dt, cfg.n_steps, solver="rk4", simd=simd)
+    assert not np.array_equal(rk4.metrics, r.metrics[: len(ICS)])  # the solver switch reaches the program
 
 
 def test_rebuilt_when_the_source_changes(exe, tmp_path, monkeypatch):
@@ -86,6 +104,6 @@ def test_bad_input_is_refused(exe, varied, tmp_path):
     with pytest.raises(ValueError, match="dt"):
         c_ref.run(c, ICS, 1.0, -1e-3, 10)
     short = tmp_path / "in.bin"
-    short.write_bytes(np.array([1, 10, 0], np.int64).tobytes())
+    short.write_bytes(np.array([1, 10, 0], np.int64).tobytes())  # a header cut short
     proc = subprocess.run([str(exe), str(short), str(tmp_path / "out.bin")], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "too short" in proc.stderr
