@@ -1,8 +1,9 @@
-"""The benchmarks of issue 11 (items 2, 4, 6, 7, 8), before and after side by side.
+"""The benchmarks of issue 11 (items 2, 4, 5, 6, 7, 8), before and after side by side.
 
     python -m benchmarks.issue11                 # writes benchmarks/results_issue11.json and the
                                                  # "Issue 11" section of BENCHMARKS.md
     python -m benchmarks.issue11 --only single,references --no-write
+    python -m benchmarks.issue11 --only startup,references --no-write   # item 5 and the C step costs
 
 "Before" is the furuta_jax of ``BEFORE_COMMIT`` (exported with ``git archive``) without the
 XLA:CPU small-loop option; "after" is this checkout as the furuta-jax command runs it. Every
@@ -47,6 +48,8 @@ def plan(n_cores: int, work: str):
         ("map_dt", n_cores, {"grid": grid, "t_final": t_map, "dt": None, "label": "after_auto", "work": work}, "after"),
         ("fine_labels", n_cores, {"grid": grid, "t_final": t_map, "stride": 8, "work": work}, "after"),
         ("grad", 1, grad, "before"), ("grad", 1, grad, "after"),
+        ("startup", 1, {"grid": 32, "reps": 3, "threads": n_cores, "sizes": [1, 1024], "steps_n1": 100_000,
+                        "steps_batch": 2000, "work": work}, "after"),
     ]
 
 
@@ -69,7 +72,7 @@ def _labels(work: Path, stride: int = 8) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", help="comma-separated task names (single, references, map_dt, fine_labels, grad)")
+    ap.add_argument("--only", help="comma-separated task names (single, references, map_dt, fine_labels, grad, startup)")
     ap.add_argument("--no-write", action="store_true", help="print the section instead of writing files")
     ap.add_argument("--render-only", action="store_true", help="rewrite the section from benchmarks/results_issue11.json")
     opts = ap.parse_args(argv)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from furuta_jax.markdown import table
 
+from benchmarks import report_startup
 from benchmarks.report import _f, _mmm
 
 
@@ -38,6 +39,7 @@ def render(results) -> str:
     b8 = lambda s: s and _ratio(s["batch8_s"]["min"], s["simulate_s"]["min"])  # noqa: E731
     grow = lambda g: g and g["rows"][0]  # noqa: E731
     lab = labels.get("after_auto_vs_rk4_1e-5")
+    su = _get(results, "startup")
     rows = [
         ["2. one 20 s trajectory (Lawson RK4, dt 1e-3), warm, <= 0.1 s", f"{_f(sim(sb))} s", f"{_f(sim(sa))} s",
          "yes" if sim(sa) is not None and sim(sa) <= 0.1 else "**no**"],
@@ -54,8 +56,11 @@ def render(results) -> str:
         ["7. per-step cost next to numba's Lawson RK4 step (ns, 1 thread / 1 device, N = 1 and N = 1024)",
          f"{_f(sb and sb['ns_per_step_single'])} / {_f(sb and sb['n1024']['ns_per_traj_step']['min'])}",
          f"{_f(sa and sa['ns_per_step_single'])} / {_f(sa and sa['n1024']['ns_per_traj_step']['min'])}; numba "
-         f"{_f(_numba(results, 'lawson_rk4', 1))} / {_f(_numba(results, 'lawson_rk4', 1024))}", "measured"],
+         f"{_f(_numba(results, 'lawson_rk4', 1))} / {_f(_numba(results, 'lawson_rk4', 1024))}"
+         + (report_startup.step_summary(su) if su else ""), "measured"],
     ]
+    if su:
+        rows.insert(3, report_startup.target_row(su))
     out = [
         "## Issue 11: single trajectories, the step the physics allows, gradients (before / after)",
         "",
@@ -112,6 +117,8 @@ def render(results) -> str:
         nrows = [[r["solver"], _f(r["dt"]), r["devices"], r["n"], _mmm(r["ns_per_traj_step"])] for r in ref["rows"] if r["impl"] == "numba"]
         out += ["", "numba (`benchmarks/numba_ref.py`, one trajectory per thread, state in registers), RK4 and the same Lawson "
                 "RK4 step as furuta-jax's fast setting:", "", table(["solver", "dt (s)", "threads", "N", "ns per traj-step"], nrows)]
+    if su:
+        out += report_startup.render(su, lambda solver, n, threads: _numba(results, solver, n, threads))
     out += ["", NOTES]
     return "\n".join(out)
 

@@ -1,0 +1,132 @@
+"""Benchmark task of issue 11, items 5 and 7 (run by ``benchmarks.issue11`` through ``benchmarks.tasks``):
+a small map end to end, ``furuta-jax map`` as a fresh process with an empty and with a warm compilation
+cache, next to the brute-force C reference (``benchmarks.c_ref``) on the same initial states, import
+times, and the C step's cost per trajectory-step.
+
+Every timing is the wall time of a fresh process seen from this one (spawn to exit), repeated
+``a["reps"]`` times in rounds (CLI cold, CLI warm, each C run, then the next round), so all see the
+same machine load; the report takes the minimum.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks import workload as W
+
+ROOT = Path(__file__).resolve().parents[1]
+C_RUNS = (("rk4", "reference"), ("lawson_rk4", "map"))
+"""The C runs on the map's points: RK4 at the reference step, Lawson RK4 at the step the map used."""
+
+
+def _env(**extra) -> dict:
+    """This process's environment for a fresh ``python``: the checkout first on PYTHONPATH, and no
+    XLA_FLAGS (the benchmark runner adds its own; the furuta-jax command sets its options itself,
+    as it does for a user)."""
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])])
+    env.update(extra)
+    return env
+
+
+def _process_s(cmd, env) -> float:
+    """Wall seconds of ``cmd`` as a fresh process; ``RuntimeError`` with its stderr if it fails."""
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, cwd=tempfile.gettempdir(), capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))} failed (exit {proc.returncode}):\n{proc.stderr[-2000:]}")
+    return wall
+
+
+def _folder_size(path: Path) -> dict:
+    files = [p for p in path.rglob("*") if p.is_file()]
+    return {"files": len(files), "bytes": int(sum(p.stat().st_size for p in files))}
+
+
+def _agree(a, b) -> dict:
+    a, b = np.asarray(a).ravel(), np.asarray(b).ravel()
+    return {"points": int(a.size), "equal_fraction": float(np.mean(a == b)), "differ": int(np.sum(a != b))}
+
+
+def _step_costs(c_ref, c, a) -> list[dict]:
+    """ns per trajectory-step of the C loop alone (no early stop, ICs that stay alive), RK4 at the
+    reference step and Lawson RK4 at furuta-jax's fast step, scalar and SIMD lanes."""
+    rows = []
+    for solver, dt in (("rk4", W.REFERENCE_DT), ("lawson_rk4", W.FAST_DT)):
+        for simd in (False, True):
+            for threads in sorted({1, a["threads"]}):
+                for n in a["sizes"]:
+                    steps = a["steps_n1"] if n == 1 else a["steps_batch"]
+                    z0 = W.throughput_ics(n)
+                    runs = [c_ref.run(c, z0, 1.0, dt, steps, early_exit=False, solver=solver, threads=threads, simd=simd)
+                            for _ in range(a["reps"])]
+                    loop = W.stats([r.compute_s for r in runs])
+                    rows.append({"impl": "c", "layout": "simd" if simd else "scalar", "solver": solver, "dt": dt,
+                                 "threads": threads, "n": n, "steps": steps, "loop_s": loop,
+                                 "process_s": W.stats([r.process_s for r in runs]), "mvec": runs[0].mvec,
+                                 "ns_per_traj_step": {k: loop[k] / (n * steps) * 1e9 for k in ("median", "min", "max")}})
+    return rows
+
+
+def task_startup(a):
+    from benchmarks import c_ref, numpy_ref
+    from furuta_jax.maps import MapSpec
+    from furuta_jax.maps.store import load_map
+
+    py = sys.executable
+    out = {"grid": a["grid"], "threads": a["threads"], "reps": a["reps"], "python": py}
+    imports = {"python -c pass": [py, "-c", "pass"], "python -c 'import jax'": [py, "-c", "import jax"],
+               "python -c 'import furuta_jax'": [py, "-c", "import furuta_jax"]}
+    out["imports_s"] = {name: W.stats([_process_s(cmd, _env()) for _ in range(a["reps"])]) for name, cmd in imports.items()}
+    t0 = time.perf_counter()
+    c_ref.build()
+    out["c_build_s"] = time.perf_counter() - t0  # 0 when the program was already in its cache folder
+
+    spec = MapSpec(grid=a["grid"]).validate()
+    c = numpy_ref.constants(spec.build_controller("ndo_smc"), spec.plant(), spec.sim_config())
+    cli = [py, "-m", "furuta_jax.cli", "map", "--grid", str(a["grid"]), "--no-progress"]
+    times = {"cli_cold": [], "cli_warm": []}
+    c_times: dict[str, dict[str, list]] = {}
+    labels, work = {}, Path(a["work"]) / "startup"
+    for r in range(a["reps"]):
+        cache = work / f"cache_{r}"  # empty: a fresh folder every round
+        for name in ("cli_cold", "cli_warm"):
+            folder = work / f"{name}_{r}"
+            times[name].append(_process_s([*cli, "--out", str(folder)], _env(FURUTA_JAX_CACHE_DIR=str(cache))))
+            m = load_map(folder / "ndo_smc" / "map.npz")
+            labels.setdefault(name, m["status"])
+            if r == 0 and name == "cli_cold":
+                out["cache_after_cold"] = _folder_size(cache)
+                ics, map_dt = m["ics"], float(m["config"]["dt"])
+                out["map"] = {"points": int(len(ics)), "dt": map_dt, "solver": m["config"]["solver"],
+                              "t_final": float(m["config"]["t_final"]), "ics_equal_spec": bool(np.array_equal(ics, spec.initial_conditions())),
+                              "stabilized_fraction": float(np.mean(m["status"] == 0))}
+        for solver, which in C_RUNS:
+            dt = W.REFERENCE_DT if which == "reference" else map_dt
+            n_steps = int(round(spec.t_final / dt))
+            for simd in (False, True):
+                key = f"{solver}_{dt:g}_{'simd' if simd else 'scalar'}"
+                t0 = time.perf_counter()
+                res = c_ref.run(c, ics, 1.0, dt, n_steps, early_exit=True, solver=solver, threads=a["threads"], simd=simd)
+                wrapped = time.perf_counter() - t0
+                rec = c_times.setdefault(key, {"process_s": [], "loop_s": [], "wrapper_s": [], "solver": solver, "dt": dt,
+                                               "steps": n_steps, "layout": "simd" if simd else "scalar", "threads": res.threads})
+                rec["process_s"].append(res.process_s)
+                rec["loop_s"].append(res.compute_s)
+                rec["wrapper_s"].append(wrapped)
+                labels.setdefault(key, res.status.reshape(labels["cli_cold"].shape))
+    out["cli_s"] = {k: W.stats(v) for k, v in times.items()}
+    out["c_map"] = {k: {**{f: v[f] for f in ("solver", "dt", "steps", "layout", "threads")},
+                        **{f: W.stats(v[f]) for f in ("process_s", "loop_s", "wrapper_s")}} for k, v in c_times.items()}
+    ref = labels["cli_cold"]
+    out["labels"] = {f"{k}_vs_furuta_jax_map": _agree(v, ref) for k, v in labels.items() if k != "cli_cold"}
+    out["step_costs"] = _step_costs(c_ref, c, a)
+    return out
