@@ -81,6 +81,15 @@ def render(s, numba) -> list[str]:
            f"From these minima: compilation and cache writing cost the first run {_f(cold - warm)} s (cold less warm); the "
            f"warm run spends {_f(warm - fj if fj is not None else None)} s after what `import furuta_jax` alone takes. "
            f"The cache held {cache.get('files', '-')} files ({_f(cache.get('bytes', 0) / 1e6)} MB) after the first run."]
+    ph = s.get("warm_phases", {})
+    if "run_map" in ph:
+        v, r = ph["validate"], ph["run_map"]
+        out += ["", f"A warm run phase by phase (`benchmarks.tasks_startup.phases`, one fresh process with the CLI's settings, "
+                f"seconds JAX reports through `jax.monitoring`): imports and set-up {_f(ph['imports_s'])} s; `MapSpec.validate` "
+                f"(the step-size rule) {_f(v['wall_s'])} s, of which XLA compilation {_f(v['xla_compile_s'])} s and tracing and "
+                f"lowering {_f(v['trace_s'] + v['lower_s'])} s; `run_map` {_f(r['wall_s'])} s: tracing {_f(r['trace_s'])} s, "
+                f"lowering {_f(r['lower_s'])} s, XLA compilation {_f(r['xla_compile_s'])} s, cache reads {_f(r['cache_read_s'])} s, "
+                f"the rest (simulation, files, figure) {_f(r['rest_s'])} s."]
     srows = []
     for r in s["step_costs"]:
         nb = numba(r["solver"], r["n"], r["threads"]) if r["layout"] == "scalar" else None

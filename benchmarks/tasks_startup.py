@@ -10,6 +10,7 @@ same machine load; the report takes the minimum.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -76,6 +77,43 @@ def _step_costs(c_ref, c, a) -> list[dict]:
     return rows
 
 
+_PHASE_EVENTS = {"trace_s": "/jax/core/compile/jaxpr_trace_duration", "lower_s": "/jax/core/compile/jaxpr_to_mlir_module_duration",
+                 "xla_compile_s": "/jax/core/compile/backend_compile_duration",
+                 "cache_read_s": "/jax/compilation_cache/cache_retrieval_time_sec"}
+
+
+def phases(out_dir: str, grid: int) -> dict:
+    """Where a ``furuta-jax map --grid GRID`` process spends its time, phase by phase, with the CLI's
+    process settings (run in a fresh process by :func:`task_startup`, after a cold run filled the
+    cache): imports, ``MapSpec.validate`` (the step-size rule), ``run_map``; in each, the seconds JAX
+    reports for tracing, lowering, XLA compilation and cache reads (``jax.monitoring``)."""
+    import collections
+    import importlib
+
+    t0 = time.perf_counter()
+    importlib.import_module("furuta_jax.cli.main")._configure_process()
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from furuta_jax.maps import MapSpec, run_map
+
+    out = {"imports_s": time.perf_counter() - t0}
+    seen = collections.defaultdict(float)
+    jax.monitoring.register_event_duration_secs_listener(lambda event, secs, **kw: seen.__setitem__(event, seen[event] + secs))
+    def phase(name, fn):
+        before = dict(seen)
+        t0 = time.perf_counter()
+        value = fn()
+        wall = time.perf_counter() - t0
+        parts = {k: seen[e] - before.get(e, 0.0) for k, e in _PHASE_EVENTS.items()}
+        out[name] = {"wall_s": wall, **parts, "rest_s": wall - sum(parts.values())}
+        return value
+
+    spec = phase("validate", lambda: MapSpec(grid=grid).validate())
+    phase("run_map", lambda: run_map(out_dir, spec, progress=False))
+    return out
+
+
 def task_startup(a):
     from benchmarks import c_ref, numpy_ref
     from furuta_jax.maps import MapSpec
@@ -124,9 +162,18 @@ def task_startup(a):
                 rec["wrapper_s"].append(wrapped)
                 labels.setdefault(key, res.status.reshape(labels["cli_cold"].shape))
     out["cli_s"] = {k: W.stats(v) for k, v in times.items()}
+    # The phases of a warm run (the last round's cache), in a fresh process.
+    proc = subprocess.run([py, "-m", "benchmarks.tasks_startup", str(work / "phases"), str(a["grid"])], env=_env(FURUTA_JAX_CACHE_DIR=str(cache)),
+                          cwd=tempfile.gettempdir(), capture_output=True, text=True)
+    lines = [l for l in proc.stdout.splitlines() if l.startswith("PHASES ")]
+    out["warm_phases"] = json.loads(lines[-1][len("PHASES "):]) if lines else {"error": proc.stderr[-2000:]}
     out["c_map"] = {k: {**{f: v[f] for f in ("solver", "dt", "steps", "layout", "threads")},
                         **{f: W.stats(v[f]) for f in ("process_s", "loop_s", "wrapper_s")}} for k, v in c_times.items()}
     ref = labels["cli_cold"]
     out["labels"] = {f"{k}_vs_furuta_jax_map": _agree(v, ref) for k, v in labels.items() if k != "cli_cold"}
     out["step_costs"] = _step_costs(c_ref, c, a)
     return out
+
+
+if __name__ == "__main__":
+    print("PHASES " + json.dumps(phases(sys.argv[1], int(sys.argv[2]))), flush=True)
