@@ -80,7 +80,7 @@ def render(s, numba) -> list[str]:
                  rows), "",
            f"From these minima: compilation and cache writing cost the first run {_f(cold - warm)} s (cold less warm); the "
            f"warm run spends {_f(warm - fj if fj is not None else None)} s after what `import furuta_jax` alone takes. "
-           f"The cache held {cache.get('files', '-')} files ({_f(cache.get('bytes', 0) / 1e6)} MB) after the first run."]
+           f"The cache held {cache.get('files', '-')} file(s) ({_f(cache.get('bytes', 0) / 1e6)} MB) after the first run."]
     ph = s.get("warm_phases", {})
     if "run_map" in ph:
         v, r = ph["validate"], ph["run_map"]
@@ -96,6 +96,6 @@ def render(s, numba) -> list[str]:
         srows.append([r["solver"], _f(r["dt"]), r["layout"], r["threads"], r["n"], r["steps"], _mmm(r["ns_per_traj_step"]), _f(nb)])
     out += ["", "Per-step cost of the C loop (item 7): ns per trajectory-step of the loop alone (no early stop, initial states "
             "that stay alive), next to numba's (`benchmarks/numba_ref.py`, same step, from the `references` task of this run, "
-            "where it ran: RK4 on all threads only). A SIMD block of 8 lanes computes all 8 even for N = 1.", "",
+            "numba ran RK4 on all threads only). A SIMD block of 8 lanes computes all 8 even for N = 1.", "",
             table(["solver", "dt (s)", "C layout", "threads", "N", "steps", "C ns per traj-step", "numba ns (min)"], srows)]
     return out

@@ -33,6 +33,10 @@ def exe(tmp_path_factory):
             path = c_ref.build()
         except c_ref.CompilerMissing as e:
             pytest.skip(str(e))
+        except RuntimeError as e:  # a compiler without OpenMP: skip; any other build failure fails
+            if "omp" not in str(e).lower():
+                raise
+            pytest.skip(f"the C compiler has no OpenMP: {str(e)[:200]}")
         yield path
 
 
