@@ -125,7 +125,7 @@ def _configure_process() -> None:
         except OSError:
             return  # no cache rather than a failure
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)  # the step checks' Jacobians too
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.05)  # the step checks' small programs too
 
 
 @contextlib.contextmanager
@@ -160,6 +160,7 @@ def _run(argv: list[str], interrupts: _Interrupts) -> int:
         return int(e.code or 0) if not isinstance(e.code, str) else 2
     args.settings = settings
     args.argv = list(argv[1:])
+
     sub = _subparser(parser, args.command)
     try:
         from furuta_jax.io import stamped
