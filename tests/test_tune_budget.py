@@ -43,8 +43,10 @@ def test_unlimited_experiments_keep_their_committed_configs(name):
     """Factoring the settings into tuning.experiment changed no setting of the committed runs."""
     committed = json.loads((RESULTS / f"{name}_tuned.json").read_text())["config"]
     committed.pop("command", None)
-    cfg = TuneConfig.from_dict(_settings(name))
-    assert cfg.as_dict() == TuneConfig.from_dict(committed).as_dict()
+    cfg, then = TuneConfig.from_dict(_settings(name)), TuneConfig.from_dict(committed)
+    # The checkpoint chunk only sets how the gradient is computed (default 1000 then, 100 now).
+    assert {**cfg.as_dict(), "chunk": None} == {**then.as_dict(), "chunk": None}
+    assert cfg.fingerprint() == then.fingerprint()
 
 
 def test_budgeted_results_are_committed_with_their_budget_in_the_config():

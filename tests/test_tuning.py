@@ -158,6 +158,17 @@ def test_gradient_matches_finite_differences_lawson(ic1_problem, theta0, grad0):
     assert np.all(relerr(grad, fd) < 1e-4), dict(zip(PARAM.names, relerr(grad, fd)))
 
 
+def test_checkpoint_chunk_changes_neither_loss_nor_gradient(varied, theta0, grad0):
+    """Why TuneConfig's fingerprint ignores chunk: 100-step chunks give the 500-step run's numbers."""
+    value, _, grad = grad0
+    config = dataclasses.replace(LAWSON_1S, chunk=100)
+    problem = obj.make_problem(fj.NdoSmc.paper(), varied, paper.IC1[None], [1.0], config)
+    (v100, _), g100 = obj.value_and_grad(theta0, problem, PARAM)
+    np.testing.assert_allclose(float(v100), value, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(g100), grad, rtol=1e-9, atol=1e-12)
+    assert TuneConfig(chunk=100).fingerprint() == TuneConfig(chunk=1000).fingerprint()
+
+
 def test_gradient_matches_finite_differences_rk4(varied, theta0):
     """The RK4 reference solver (dt = 5e-5 s), forward mode, over 0.1 s."""
     config = fj.SimConfig(t_final=0.1, dt=5e-5, chunk=1000, checkpoint=True, criteria=LOOSE)

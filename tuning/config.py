@@ -42,6 +42,7 @@ WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
 _DRAW_KEYS = ("rig_draws", "friction_spread", "noise_seeds", "delay_fraction")
 RESUME_MUTABLE = ("steps", "checkpoint_every")
 """Settings that may change when a run is resumed."""
+_FINGERPRINT_CHUNK = 1000
 
 
 def _is_number(v) -> bool:
@@ -128,7 +129,7 @@ class TuneConfig:
     t_final: float = 20.0
     dt: float = FAST_DT
     solver: str = "lawson_rk4"
-    chunk: int = 1000
+    chunk: int = 100
     map_grid: int = 0
     guard: bool = True
     reference_check: bool = False
@@ -324,7 +325,9 @@ class TuneConfig:
         # Rig settings that are off are not in as_dict: runs made before them keep their fingerprints.
         # Likewise the reduction settings at their defaults (runs made before them keep their fingerprints).
         defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0}
-        return run_fingerprint({k: v for k, v in self.as_dict().items()
+        # chunk only sets how the gradient is checkpointed (the losses are the same): every run
+        # is fingerprinted with the 1000 that was the default before it moved to 100.
+        return run_fingerprint({k: (_FINGERPRINT_CHUNK if k == "chunk" else v) for k, v in self.as_dict().items()
                                 if k not in RESUME_MUTABLE and not (k in defaults and v == defaults[k])})
 
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from furuta_jax.controllers import NdoSmc
 from furuta_jax.params import FIELDS, FurutaParams
-from furuta_jax.simulation import STABILIZED, SimConfig, rollout, validate_inputs
+from furuta_jax.simulation import STABILIZED, SimConfig, rollout, rollout_batch, validate_inputs
 from tuning.parametrization import Parametrization, build_controller
 from tuning.reductions import reduce_losses
 from tuning.rig_draws import RigDraws, apply_draw, delayed_config
@@ -193,7 +193,10 @@ def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
         return rollout(controller, p, z, cfg, disturbance_scale=e)
 
     rig = getattr(cases, "rig", None)
-    res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance, rig)
+    if rig is None:  # one configuration: the batch's time loops traced once (rollout_batch)
+        res = rollout_batch(controller, cases.params, cases.z0, config, cases.disturbance)
+    else:  # a configuration per rig draw
+        res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance, rig)
     m = _finite(res.metrics)
     J = weights.phi1 * m[:, 0, 3] + weights.phi2 * m[:, 1, 3]
     J = J + weights.effort * _finite(res.effort) + weights.chattering * _finite(res.chattering)

@@ -155,7 +155,7 @@ def _add_tune_parser(sub) -> None:
                     help="seed of the held-out cases (default: 1; must differ from --seed)")
     tp.add_argument("--chunk-steps", "--chunk", dest="chunk_steps", type=_integer("--chunk-steps", 1), metavar="N",
                     help="time steps per checkpointed chunk of a simulation; must divide t_final / dt "
-                         "(default: 1000; --chunk is an alias)")
+                         "(default: 100; --chunk is an alias)")
     tp.add_argument("--checkpoint-every", type=_integer("--checkpoint-every", 1), metavar="N",
                     help="optimiser steps between checkpoints (default: 10)")
     tp.add_argument("--map-grid", type=_integer("--map-grid", 0, MAX_GRID), metavar="N",
