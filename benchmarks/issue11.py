@@ -47,7 +47,7 @@ def plan(n_cores: int, work: str):
         ("map_dt", n_cores, {"grid": grid, "t_final": t_map, "dt": 1e-3, "label": "after_1e-3", "work": work}, "after"),
         ("map_dt", n_cores, {"grid": grid, "t_final": t_map, "dt": None, "label": "after_auto", "work": work}, "after"),
         ("fine_labels", n_cores, {"grid": grid, "t_final": t_map, "stride": 8, "work": work}, "after"),
-        ("grad", 1, grad, "before"), ("grad", 1, grad, "after"),
+        ("grad", 1, grad, "before"), ("grad", 1, {**grad, "chunk": 100}, "after"),
         ("startup", 1, {"grid": 32, "reps": 3, "threads": n_cores, "sizes": [1, 1024], "steps_n1": 100_000,
                         "steps_batch": 2000, "work": work}, "after"),
     ]

@@ -106,11 +106,12 @@ def render(results) -> str:
     for name, g in (("before", gb), ("after", ga)):
         if g:
             r = grow(g)
-            grows.append([name, r["rollouts"], r["t_final"], _mmm(r["forward_s"]), _mmm(r["value_and_grad_s"]), _f(r["ratio"]),
+            grows.append([name, r.get("chunk"), r["rollouts"], r["t_final"], _mmm(r["forward_s"]), _mmm(r["value_and_grad_s"]), _f(r["ratio"]),
                           f"{_f(r['forward_first_call_s'])} / {_f(r['grad_first_call_s'])}", _f(r["peak_rss_mb"])])
     if grows:
-        out += ["", "Gradients (`benchmarks.tasks_cost.task_grad`, checkpointed chunks of 2000 steps):", "",
-                table(["code", "rollouts", "horizon (s)", "forward (s)", "value_and_grad (s)", "ratio", "first call fwd / grad (s)",
+        out += ["", "Gradients (`benchmarks.tasks_cost.task_grad`, checkpointed chunks of the given steps; *after* with "
+                "`rollout_batch`, as `tuning` runs it):", "",
+                table(["code", "chunk (steps)", "rollouts", "horizon (s)", "forward (s)", "value_and_grad (s)", "ratio", "first call fwd / grad (s)",
                        "peak RSS (MB)"], grows)]
     ref = _get(results, "references")
     if ref:

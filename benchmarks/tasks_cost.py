@@ -20,11 +20,19 @@ def _objective_factory(ctrl, plant, z0, cfg):
 
     from furuta_jax import rollout
 
+    try:  # the batch-level time loops where the code has them (tuning.objective uses them too)
+        from furuta_jax import rollout_batch
+    except ImportError:
+        rollout_batch = None
     z0 = jnp.asarray(z0)
+    lanes = jax.tree_util.tree_map(lambda a: jnp.full(z0.shape[:1], a, z0.dtype), plant)
 
     def objective(theta):
         c = dataclasses.replace(ctrl, p=theta["p"], c1=theta["c1"], c2=theta["c2"], gamma=theta["gamma"])
-        r = jax.vmap(lambda z: rollout(c, plant, z, cfg))(z0)
+        if rollout_batch is not None:
+            r = rollout_batch(c, lanes, z0, cfg)
+        else:
+            r = jax.vmap(lambda z: rollout(c, plant, z, cfg))(z0)
         return jnp.mean(r.metrics[:, 0, 3] + r.metrics[:, 1, 3])
 
     theta = {"p": ctrl.p, "c1": ctrl.c1, "c2": ctrl.c2, "gamma": ctrl.gamma}
