@@ -38,7 +38,7 @@ def export(commit: str, dest: Path) -> str:
 
 def plan(n_cores: int, work: str):
     grid, t_map = 128, 10.0
-    single = {"t_final": 20.0, "reps": 5, "big_steps": 200}
+    single = {"t_final": 20.0, "reps": 5, "big_steps": 200, "batch_sizes": [2, 4, 8, 16]}
     grad = {"checkpoint": True, "chunk": 2000, "reps": 3, "cases": [[64, 20.0]]}
     return [
         ("single", 1, single, "before"), ("single", 1, single, "after"),
@@ -50,6 +50,7 @@ def plan(n_cores: int, work: str):
         ("grad", 1, grad, "before"), ("grad", 1, {**grad, "chunk": 100}, "after"),
         ("startup", 1, {"grid": 32, "reps": 3, "threads": n_cores, "sizes": [1, 1024], "steps_n1": 100_000,
                         "steps_batch": 2000, "work": work}, "after"),
+        ("reproduce", 1, {"reps": 2}, "after"),
     ]
 
 
@@ -72,7 +73,7 @@ def _labels(work: Path, stride: int = 8) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--only", help="comma-separated task names (single, references, map_dt, fine_labels, grad, startup)")
+    ap.add_argument("--only", help="comma-separated task names (single, references, map_dt, fine_labels, grad, startup, reproduce)")
     ap.add_argument("--no-write", action="store_true", help="print the section instead of writing files")
     ap.add_argument("--render-only", action="store_true", help="rewrite the section from benchmarks/results_issue11.json")
     opts = ap.parse_args(argv)

@@ -40,7 +40,13 @@ def render(results) -> str:
     grow = lambda g: g and g["rows"][0]  # noqa: E731
     lab = labels.get("after_auto_vs_rk4_1e-5")
     su = _get(results, "startup")
+    rep = _get(results, "reproduce")
     rows = [
+        ["1. `furuta-jax reproduce` <= 20 s from a cold start, compile included (empty compilation cache; "
+         "warm: the cache of the first run)", "86-112 s (issue); 32 s cold, 23 s warm (last round)",
+         f"{_f(rep and rep['cold_s']['min'])} s cold, {_f(rep and rep['warm_s']['min'])} s warm"
+         + ("" if not rep else "; Table 1 equal" if rep["tables_equal"] else "; **Table 1 differs**"),
+         "yes" if rep and rep["cold_s"]["min"] <= 20 and rep["tables_equal"] else "**no**"],
         ["2. one 20 s trajectory (Lawson RK4, dt 1e-3), warm, <= 0.1 s", f"{_f(sim(sb))} s", f"{_f(sim(sa))} s",
          "yes" if sim(sa) is not None and sim(sa) <= 0.1 else "**no**"],
         ["2. batch of 8 <= 2x one trajectory", f"{_f(b8(sb))}x", f"{_f(b8(sa))}x", "yes" if b8(sa) and b8(sa) <= 2 else "**no**"],
@@ -87,6 +93,12 @@ def render(results) -> str:
         out += ["", "Single trajectory, 20 s, IC-(1), Lawson RK4 at dt = 1e-3 (20,000 steps), one device:", "",
                 table(["code", "simulate() (s)", "jit(rollout) (s)", "simulate_batch N = 8 (s)", "ns per step (rollout)",
                        "ns per traj-step N = 1024", "fused kernels / loops compiled as one function"], srows)]
+        brows = [[name, *(_f(_ratio(s["batch_s"][k]["min"], s["simulate_s"]["min"])) + "x" for k in sorted(s["batch_s"], key=int))]
+                 for name, s in (("before", sb), ("after", sa)) if s and "batch_s" in s]
+        if brows:
+            sizes = sorted((sa or sb)["batch_s"], key=int)
+            out += ["", "`simulate_batch` of N trajectories (the same 20 s runs) over one trajectory's `simulate()`, minimum times:",
+                    "", table(["code", *(f"N = {k}" for k in sizes)], brows)]
         if sb and sa:
             import numpy as np
 

@@ -212,7 +212,7 @@ def task_scipy(a):
 
 from benchmarks.tasks_cost import task_baseline, task_compile, task_grad, task_map  # noqa: E402,F401
 from benchmarks.tasks_fast import task_fine_labels, task_map_dt, task_single  # noqa: E402,F401
-from benchmarks.tasks_startup import task_startup  # noqa: E402,F401
+from benchmarks.tasks_startup import task_reproduce, task_startup  # noqa: E402,F401
 
 TASKS = {name[5:]: fn for name, fn in globals().items() if name.startswith("task_")}
 

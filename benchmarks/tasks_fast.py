@@ -40,9 +40,12 @@ def task_single(a):
     compiled = f.lower(z).compile()
     out["kernels"] = _loop_kernels(compiled.as_text())
     out["rollout_s"] = W.timed(lambda: compiled(z).block_until_ready(), a["reps"])
-    zb = jnp.asarray(W.tuning_ics(8))
-    fj.simulate_batch(ctrl, plant, zb, cfg).status.block_until_ready()
-    out["batch8_s"] = W.timed(lambda: fj.simulate_batch(ctrl, plant, zb, cfg).status.block_until_ready(), a["reps"])
+    out["batch_s"] = {}
+    for size in a.get("batch_sizes", [8]):  # small batches against one trajectory (item 2)
+        zb = jnp.asarray(W.tuning_ics(size))
+        fj.simulate_batch(ctrl, plant, zb, cfg).status.block_until_ready()
+        out["batch_s"][str(size)] = W.timed(lambda: fj.simulate_batch(ctrl, plant, zb, cfg).status.block_until_ready(), a["reps"])
+    out["batch8_s"] = out["batch_s"]["8"]
     n, steps = 1024, a["big_steps"]
     cfg_b = W.config(steps * W.FAST_DT)
     g = W.batched_function(ctrl, plant, cfg_b, 1, block=None)

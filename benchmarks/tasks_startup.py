@@ -177,3 +177,27 @@ def task_startup(a):
 
 if __name__ == "__main__":
     print("PHASES " + json.dumps(phases(sys.argv[1], int(sys.argv[2]))), flush=True)
+
+
+def task_reproduce(a):
+    """Item 1: ``furuta-jax reproduce`` end to end as a fresh process, with an empty compilation cache
+    (cold: every program traced and compiled) and again with that cache warm, ``a["reps"]`` rounds;
+    the two runs' Table 1 must agree (same numbers, the cache only skips compilation)."""
+    import shutil
+
+    py = sys.executable
+    rounds = []
+    tables = []
+    for _ in range(a["reps"]):
+        with tempfile.TemporaryDirectory() as tmp:
+            env = _env(FURUTA_JAX_CACHE_DIR=str(Path(tmp) / "cache"))
+            row = {}
+            for kind in ("cold", "warm"):
+                out = Path(tmp) / kind
+                row[kind] = _process_s([py, "-m", "furuta_jax.cli", "reproduce", "--out", str(out), "--no-progress"], env)
+                tables.append(json.loads((out / "table1.json").read_text())["rows"])
+                shutil.rmtree(out)
+            rounds.append(row)
+    same = all(t == tables[0] for t in tables)
+    return {"reps": a["reps"], "cold_s": W.stats([r["cold"] for r in rounds]), "warm_s": W.stats([r["warm"] for r in rounds]),
+            "tables_equal": same}
