@@ -164,24 +164,48 @@ NOTES = """### What changed, what was tried (issue 11)
   NDO-SMC (Lawson RK4) the rule's limit is 5.4e-2 s, so 1e-2 s: every label of the 16 x 16
   sub-grid equals RK4 at 1e-5 and every label of the full map equals the 1e-3 map (tables above).
   Maps also stop a block at the end of a tenth of the horizon once all its trajectories had their
-  event (`SimConfig.early_exit`, results unchanged). **Target 4 missed on this loaded machine:**
-  the map itself runs in about 6-8 s at the rule's step, but tracing and XLA compilation of the
-  map program (some 10-20 s under this load; the loop compiled as one function takes longer to
-  compile) come on top. Not done: a persistent compilation cache for maps from Python (the CLI
-  has one), a smaller map program. At dt = 1e-3 the map ran slower with the small-loop option in
-  the float64 run above (71 s against 37 s for the second run) but faster in an earlier float32
-  run of the same tasks (59 s against 85 s); the load moved a lot, so this one is unresolved. At
-  the rule's step, a separate comparison in one go (threshold off / 1e6 / 1e9 bytes) gave 24.3 /
-  24.1 / 17.0 s to map and 7.6 / 7.5 / 6.3 s for the second run.
+  event (`SimConfig.early_exit`, results unchanged). With the batch-level loops below the default
+  map now takes 6.8 s from a fresh Python process (compile included, no persistent cache), and
+  `furuta-jax map` 8.4 s cold / 6.9 s with its cache filled (ad-hoc, idle machine; 10.4 / 8.6 s
+  before them).
+- **Batch-level time loops (`rollout_batch`).** `simulate_batch`, maps and the tuning objective
+  used to `vmap` the whole single-trajectory run. JAX batches a `while_loop`/`scan` by tracing its
+  body, and traces it again whenever a carry that started unbatched (a flag, a zero) comes out
+  batched; with the loops nested three deep (chunks, steps, Runge-Kutta stages) most of the time
+  to trace a map went there. Now loop carries start batched (`furuta_jax._batching.filled_like`)
+  and `furuta_jax.rollout_batch` runs the loops over the whole batch with only the step vmapped,
+  so each body is traced once: tracing the 32 x 32 map's program went from 0.92 s to 0.32 s
+  (ad-hoc, idle). The early-exit loop runs while any lane is alive, and a finished lane is frozen
+  by the step's own event logic, so the results are those of the vmap (equal to 1e-12 in
+  `tests/test_rollout_batch.py`, bit-identical map labels and ITSE to 1e-13 on the default map);
+  at N = 1024 over 10 s with early exit it also ran faster (1.80 s against 2.49 s, one ad-hoc
+  side-by-side run).
+- **reproduce (target 1, missed by a few seconds on this machine).** Host-side analysis ran as
+  JAX operations one by one, each compiling its own small program (228 XLA compilations in a
+  cold run): the lumped disturbance of fig. 5, `linearize`, `sliding_poles`, the observer
+  matrix of the step-size rule, the stacking of the batches and the first batch member. They
+  are now compiled programs or NumPy (50 compilations, 7 of them the simulations). Each batched
+  call starts as soon as its inputs are checked, on one worker more than there are devices, and
+  Table 1's figures are drawn while the other calls still compile and run; the CLI caches
+  programs that took 0.05 s or more to compile. Measured: 24 s cold and 16 s warm in the run
+  above (load average 1-2), 18.6-20.6 s cold and 12.5-15.7 s warm in ad-hoc runs; Table 1 is
+  unchanged. What is left is mostly XLA compiling the 7 simulation programs (2-5 s each, 2
+  cores) and about 5 s of matplotlib; with 2 cores the cold run cannot go much below the CPU
+  time it needs (about 29 s).
 - **Small batches (target 2b missed).** With the loop compiled as one function, a batch of 8
-  costs about 3.5x one trajectory (before: 1.6x, at 16x the time): one trajectory keeps its state
-  in registers, the 8-lane batch still writes every intermediate (8,) array to memory between
-  the fused loops inside the function. Unrolling the stage loop made N = 8 slower (tried).
-- **Gradients (target 6 missed).** The option makes `value_and_grad` 2.4x faster at 64 x 20 s
-  (9.0 s to 3.8 s, memory under 1 GB), but the forward pass 3.7x faster, so the ratio rises
-  (7.6x to 11.8x); the XLA compile of the gradient also grows (44 s to 66 s under this load).
-  Custom VJPs for the Lawson propagators and other checkpoint policies were not tried in this
-  round.
+  costs 3-5x one trajectory (table above; before: 1.2-1.6x, but each run took 10x longer): one trajectory keeps
+  its state in registers, the 8-lane batch writes every intermediate (8,) array to memory between
+  the fused loops inside the function, which costs about as much per lane-step as a batch of 1024
+  (about 290 ns against 200-320 ns), while the C program's 8-lane SIMD step costs about 43 ns.
+  Unrolling the stage loop made N = 8 slower (tried); sharding 8 trajectories over the 2 devices
+  does not help since 4 lanes cost about what 8 do.
+- **Gradients (target 6 missed).** The option made `value_and_grad` faster but the forward pass
+  faster still. Checkpointing every 100 steps instead of 2000 (now the `tune` default; the
+  losses do not depend on it, tested) and the batch-level loops bring 64 x 20 s to 1.35-1.8 s
+  against a 0.19 s forward pass: 7-9x (11.8x in the last round, 6.5x before the option), peak
+  664 MB. Tried: no checkpointing (2.9 s, 2.5 GB: memory-bound), chunks of 20-200 steps (all
+  within 7.1 +- 0.3x), forward mode over the 7 gains (`--grad-mode forward`: 16x). A hand-written
+  adjoint of the Lawson step was not attempted.
 - **Per step against numba (item 7).** One trajectory (one thread / one device): furuta-jax's
   Lawson step cost about 0.9 us against numba's 4 us for the same step in the run above; at
   N = 1024 per trajectory-step, 320 ns against 580 ns. numba's figures moved most with the load
@@ -190,6 +214,15 @@ NOTES = """### What changed, what was tried (issue 11)
 - **numba's Lawson step.** `benchmarks/numba_ref.py` runs the same Lawson RK4 step (propagators
   exp(L dt/2), exp(L dt) per observer channel; agreement with furuta_jax to 1e-9 relative is a
   test), so the per-step distance to a compiled loop is like-for-like.
+- **C reference (items 5 and 7).** `benchmarks/c_ref/furuta_ref.c` is the same closed loop in
+  C99 + OpenMP, one trajectory per iteration (*scalar*) or 8 per AVX-512 vector (*SIMD*, glibc's
+  vector maths), tested against `numpy_ref` and furuta_jax to 1e-9. The issue's 3.6 s program
+  must have been vectorised: the scalar one takes 15.5 s for the 32 x 32 map at RK4 5e-5, the SIMD
+  one 3.06 s. furuta-jax's warm 32 x 32 map (4.4 s here, 3.3-3.8 s ad hoc on an idle machine)
+  spends 1.1 s importing, about 0.8 s tracing and lowering the map program (the persistent cache
+  skips only XLA compilation) and 0.7 s on files and the figure (importing matplotlib alone is
+  0.5 s). Not done: exporting the traced program (`jax.export`) to skip tracing on a second run.
+  Importing matplotlib on a background thread made the command slower (GIL), so it was dropped.
 - **GPU.** The benchmark blocks are sized by platform (`workload.default_block`: 1024 per vmapped
   block on CPU, the whole share on a GPU), the map's chunks already were
   (`DEFAULT_CHUNK_ACCELERATOR`), and each task records its devices (platform, kind, count). The

@@ -103,6 +103,11 @@ class Case:
     record_every: int | None = None
 
 
+def initial_states() -> np.ndarray:
+    """IC-(1), IC-(2) of the paper, (2, 4)."""
+    return np.stack([paper.INITIAL_CONDITIONS[k] for k in IC_NAMES])
+
+
 def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
     """(solver name, dt in s) of a controller's runs: the reference, an explicit choice, or the fast plan."""
     if reference:

@@ -97,14 +97,15 @@ def _recorded(n, t_final=0.1):
 
 def test_reproduce_figures_use_shared_labels_and_the_fine_phase_run(monkeypatch, tmp_path):
     from furuta_jax import reproduce as rep
+    from furuta_jax import reproduce_figures as figs
 
     figures = _capture(monkeypatch, _figure)
     opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4", sensitivity=False)
     coarse = {name: _recorded(11) for name in ("ndo_smc", "coupled_smc")}
     fine = {name: _recorded(101) for name in ("ndo_smc", "coupled_smc")}
-    monkeypatch.setattr(rep, "_phase_results", lambda o, names: {n: fine[n] for n in names})
+    monkeypatch.setattr(figs, "phase_results", lambda o, names: {n: fine[n] for n in names})
     rows = [{"controller": c, "ic": ic, "status": "stabilized", "t_event": None} for c in coarse for ic in rep.IC_NAMES]
-    written = rep._figures(tmp_path, opts, coarse, rows, FigureOptions("svg", 40))
+    written = figs.figures(tmp_path, opts, coarse, rows, FigureOptions("svg", 40))
     assert written == ["fig3_ic1.svg", "fig4_ic2.svg", "fig5_estimates.svg", "fig6_phase.svg"]
     for name in written:
         _check_file(tmp_path / name, "svg")
@@ -121,14 +122,15 @@ def test_reproduce_figures_use_shared_labels_and_the_fine_phase_run(monkeypatch,
 
 def test_phase_run_records_every_step_up_to_the_sample_cap(monkeypatch):
     from furuta_jax import reproduce as rep
+    from furuta_jax import reproduce_figures as figs
 
     opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4")
-    t = np.asarray(rep._phase_results(opts, ("lqr",))["lqr"].trajectory.t)
+    t = np.asarray(figs.phase_results(opts, ("lqr",))["lqr"].trajectory.t)
     assert t.shape == (2, 101)
     np.testing.assert_allclose(np.diff(t[0]), opts.dt, rtol=1e-9)
-    assert rep._phase_stride(400_000) == 2 and rep._phase_stride(rep.PHASE_SAMPLES) == 1
-    monkeypatch.setattr(rep, "PHASE_SAMPLES", 40)
-    assert rep._phase_stride(100) == 3  # 34 samples
+    assert figs.phase_stride(400_000) == 2 and figs.phase_stride(figs.PHASE_SAMPLES) == 1
+    monkeypatch.setattr(figs, "PHASE_SAMPLES", 40)
+    assert figs.phase_stride(100) == 3  # 34 samples
 
 
 @pytest.fixture(scope="module")
