@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax.simulation import SimConfig, rollout
+from furuta_jax.simulation import SimConfig, rollout_batch
 
 __all__ = ["CAUGHT_MISS", "SHARPNESS", "caught", "region_term", "band_around_edge"]
 
@@ -43,11 +43,9 @@ def caught(final_z, criteria, c: float = CAUGHT_MISS, tau: float = SHARPNESS):
 def region_term(controller, params, z0, config: SimConfig, disturbance: float = 1.0):
     """Surrogate area: mean caught over the band z0 (N, 4) on the plant(s) ``params`` (fields scalars or (N,)),
     the paper's disturbances scaled by ``disturbance`` (traceable); and the per-point caught values (N,)."""
-    def one(p, z):
-        return rollout(controller, p, z, config, disturbance_scale=disturbance).final_z
-
-    batched = any(jnp.ndim(a) for a in jax.tree_util.tree_leaves(params))
-    final = jax.vmap(one, in_axes=(0 if batched else None, 0))(params, z0)
+    n = jnp.shape(z0)[0]
+    lanes = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), (n,)), params)
+    final = rollout_batch(controller, lanes, z0, config, disturbance).final_z
     c = caught(final, config.criteria)
     return jnp.mean(c), c
 
