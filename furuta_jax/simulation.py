@@ -247,7 +247,7 @@ def rollout(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(
     Use it inside your own ``jit``/``vmap``/``grad``/``shard_map``; call
     ``validate_inputs`` once on concrete values first. ``disturbance_scale`` multiplies
     the configured disturbance (a leaf: 0/1 switches it per case under ``vmap``). For many
-    trajectories :func:`rollout_batch` traces and compiles faster than a ``vmap`` of this.
+    trajectories :func:`rollout_batch` gives the same and traces faster than a ``vmap`` of this.
     """
     return _run(controller, params, z0, config, disturbance_scale)
 
