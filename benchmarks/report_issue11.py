@@ -200,12 +200,16 @@ NOTES = """### What changed, what was tried (issue 11)
   Unrolling the stage loop made N = 8 slower (tried); sharding 8 trajectories over the 2 devices
   does not help since 4 lanes cost about what 8 do.
 - **Gradients (target 6 missed).** The option made `value_and_grad` faster but the forward pass
-  faster still. Checkpointing every 100 steps instead of 2000 (now the `tune` default; the
-  losses do not depend on it, tested) and the batch-level loops bring 64 x 20 s to 1.35-1.8 s
-  against a 0.19 s forward pass: 7-9x (11.8x in the last round, 6.5x before the option), peak
-  664 MB. Tried: no checkpointing (2.9 s, 2.5 GB: memory-bound), chunks of 20-200 steps (all
-  within 7.1 +- 0.3x), forward mode over the 7 gains (`--grad-mode forward`: 16x). A hand-written
-  adjoint of the Lawson step was not attempted.
+  faster still. Three changes since: checkpointing every 100 steps instead of 2000 (now the `tune`
+  default; the losses do not depend on it, tested), the batch-level loops, and with
+  `SimConfig.checkpoint` each step rematerialised from its carry (`jax.checkpoint` with
+  `nothing_saveable` around the step, inside the checkpointed chunk), so the backward pass reads
+  one step's intermediates at a time instead of a chunk's. The *after* gradient row above was
+  rerun alone after that last change (15 minutes after the rest of the tasks): 1.36-1.82 s against
+  a 0.21 s forward pass, 6.7x on the medians, 621 MB (11.8x in the last round, 6.5x before the
+  small-loop option). Tried: no checkpointing (2.9 s, 2.5 GB: memory-bound), chunks of 20-200
+  steps (all about 7x before the per-step rematerialisation), forward mode over the 7 gains
+  (`--grad-mode forward`: 16x). A hand-written adjoint of the Lawson step was not attempted.
 - **Per step against numba (item 7).** One trajectory (one thread / one device): furuta-jax's
   Lawson step cost about 0.9 us against numba's 4 us for the same step in the run above; at
   N = 1024 per trajectory-step, 320 ns against 580 ns. numba's figures moved most with the load

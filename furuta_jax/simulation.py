@@ -52,7 +52,8 @@ class SimConfig:
             dt = 5e-5 s). ``SimConfig(solver="lawson_rk4", dt=1e-3)`` names one instead.
         save_every: record the trajectory every this many steps (``None``: no trajectory).
         chunk: steps per inner loop when no trajectory is recorded (unit of checkpointing).
-        checkpoint: rematerialise each chunk in reverse mode (bounded memory for gradients).
+        checkpoint: rematerialise each chunk, and within it each step, in reverse mode (memory for
+            gradients bounded by the number of chunks; the values are the same).
         early_exit: stop at the end of a chunk once the trajectory (under ``vmap``: every
             trajectory of the batch) has had its event; results are the same. Forward only
             (a ``while_loop``; ignored with ``save_every``).
@@ -190,6 +191,8 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
     n_chunks, remainder = divmod(n_steps, chunk)
     aux = per(config.solver.prepare, c_axes)(controller) if c_axes is not None else config.solver.prepare(controller)
     step = per(_step, c_axes, 0, None, None if c_axes is None else 0, 0, 0, None, None)
+    if config.checkpoint:  # reverse mode: each step recomputed from its carry, not its every intermediate stored
+        step = jax.checkpoint(step, policy=jax.checkpoint_policies.nothing_saveable)
 
     def steps(carry, k0, count):
         # The disturbance depends on t only: its values at every stage time of the chunk
