@@ -262,7 +262,7 @@ def rollout_batch(controller, params: FurutaParams, z0, config: SimConfig = SimC
     Args:
         controller: shared, or batched along axis 0 in the fields named by ``controller_axes``
             (a ``vmap`` ``in_axes`` prefix, see :func:`batch_axes`).
-        params: plant parameters, every leaf of shape (N,).
+        params: plant parameters, each leaf a scalar (shared) or of shape (N,).
         z0: initial states (N, 4). disturbance_scale: scalar or (N,).
 
     Returns the same as ``jax.vmap`` of :func:`rollout` (leading axis N), computed with the
@@ -270,8 +270,8 @@ def rollout_batch(controller, params: FurutaParams, z0, config: SimConfig = SimC
     once; a lane whose trajectory had its event stays frozen while the others run on.
     """
     z0 = jnp.asarray(z0)
-    scale = jnp.broadcast_to(jnp.asarray(disturbance_scale, z0.dtype), z0.shape[:1])
-    return _run(controller, params, z0, config, scale, controller_axes)
+    lanes = lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), z0.shape[:1])  # noqa: E731
+    return _run(controller, jax.tree_util.tree_map(lanes, params), z0, config, lanes(disturbance_scale), controller_axes)
 
 
 _run_jit = jax.jit(_run)

@@ -59,3 +59,12 @@ def test_sampled_lanes(setup):
     controller, plant = setup
     rig = fj.RigSettings(u_max=2.0, ts=1e-3, encoder_counts=4096)
     _compare(controller, plant, fj.SimConfig(t_final=0.5, solver="rk4", dt=1e-3, **rig.sim_kwargs()))
+
+
+def test_shared_plant_leaves_are_broadcast(setup):
+    """A scalar FurutaParams (one plant for every lane) gives the per-lane result."""
+    controller, plant = setup
+    config = fj.SimConfig(t_final=0.2, solver="lawson_rk4", dt=1e-3)
+    shared = fj.rollout_batch(controller, plant, ICS, config)
+    lanes = fj.rollout_batch(controller, _lanes(plant), ICS, config)
+    np.testing.assert_array_equal(np.asarray(shared.metrics), np.asarray(lanes.metrics))

@@ -43,9 +43,7 @@ def caught(final_z, criteria, c: float = CAUGHT_MISS, tau: float = SHARPNESS):
 def region_term(controller, params, z0, config: SimConfig, disturbance: float = 1.0):
     """Surrogate area: mean caught over the band z0 (N, 4) on the plant(s) ``params`` (fields scalars or (N,)),
     the paper's disturbances scaled by ``disturbance`` (traceable); and the per-point caught values (N,)."""
-    n = jnp.shape(z0)[0]
-    lanes = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), (n,)), params)
-    final = rollout_batch(controller, lanes, z0, config, disturbance).final_z
+    final = rollout_batch(controller, params, z0, config, disturbance).final_z
     c = caught(final, config.criteria)
     return jnp.mean(c), c
 
