@@ -25,12 +25,11 @@ def _objective_factory(ctrl, plant, z0, cfg):
     except ImportError:
         rollout_batch = None
     z0 = jnp.asarray(z0)
-    lanes = jax.tree_util.tree_map(lambda a: jnp.full(z0.shape[:1], a, z0.dtype), plant)
 
     def objective(theta):
         c = dataclasses.replace(ctrl, p=theta["p"], c1=theta["c1"], c2=theta["c2"], gamma=theta["gamma"])
         if rollout_batch is not None:
-            r = rollout_batch(c, lanes, z0, cfg)
+            r = rollout_batch(c, plant, z0, cfg)  # the shared plant's leaves are broadcast to the lanes
         else:
             r = jax.vmap(lambda z: rollout(c, plant, z, cfg))(z0)
         return jnp.mean(r.metrics[:, 0, 3] + r.metrics[:, 1, 3])

@@ -181,7 +181,7 @@ def _batches(members, opts) -> list[tuple]:
 
 
 class PendingRuns:
-    """The batched calls of :func:`start_cases`, running on worker threads (one per device).
+    """The batched calls of :func:`start_cases`, running on worker threads (one more than devices).
 
     :meth:`get` blocks only for the calls that hold the asked-for cases, so a caller can draw
     from finished runs while the others still compile and run; :meth:`all` waits for every call.
