@@ -103,7 +103,7 @@ def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str
         z0 = paper.INITIAL_CONDITIONS[ic]
         fig.suptitle(f"{ic}: $z(0)$ = [{z0[0]:.3g}, {z0[1]:.3g}, {z0[2]:.3g}, {z0[3]:.3g}], "
                      f"{'varied' if opts.variations else 'nominal'} plant, disturbance {'on' if opts.disturbance else 'off'}")
-        fig.tight_layout()
+        fig.subplots_adjust(left=0.11, right=0.98, bottom=0.06, top=0.95, hspace=0.12)
         save(fig, stem)
 
     ctrl = opts.controllers()["ndo_smc"]
@@ -124,7 +124,7 @@ def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str
     for ax in axes[-1]:
         ax.set_xlabel(label("t"))
     fig.suptitle(f"NDO-SMC: states and observer estimates (gain assignment {opts.assignment})")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.09, top=0.9, wspace=0.28, hspace=0.3)
     save(fig, "fig5_estimates")
 
     fine = phase if phase is not None else phase_results(opts, tuple(styles))
@@ -143,7 +143,7 @@ def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str
         axes[i, 0].legend(fontsize=8)
     every = float(fine["ndo_smc"].trajectory.t[0, 1] - fine["ndo_smc"].trajectory.t[0, 0])
     fig.suptitle(f"phase portraits, NDO-SMC sampled every {every:.3g} s", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.92, wspace=0.25, hspace=0.3)
     save(fig, "fig6_phase")
     return written
 
