@@ -88,3 +88,76 @@ def _make_sincos():
 sincos = _make_sincos()
 sincos.__doc__ = """(sin x, cos x), vectorisable; float64 by the fdlibm algorithm (see above),
 other dtypes by ``jnp.sin``/``jnp.cos``. Derivatives are exact (cos, -sin)."""
+
+
+# --- exp and solve of block-diagonal matrices -----------------------------------------
+# jax.scipy.linalg.expm (Pade approximants, scaling and squaring, LU solves) costs about
+# 0.5 s of compilation and more of tracing under vmap in every program that holds it. The
+# observers' linear parts are block-diagonal with 2 x 2 blocks, whose exponential has a
+# closed form: with tau = tr/2 and D = tau^2 - det, exp(M) = c I + s (M - tau I), where
+# c = e^tau cosh(sqrt D), s = e^tau sinh(sqrt D)/sqrt D (cos, sin for D < 0).
+
+_SERIES_D = 1e-2  # |D| below this: Taylor series of cosh(r), sinh(r)/r in D = r^2 (error < 1e-16)
+
+
+def _exp_2x2(M):
+    import jax.numpy as jnp
+
+    a, b, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
+    tau = (a + d) / 2
+    D = ((a - d) / 2) ** 2 + b * c
+    e = jnp.exp(tau)
+    pos, neg = D > _SERIES_D, D < -_SERIES_D
+    # Each branch gets a safe argument, so the unused ones give finite derivatives too.
+    r_pos = jnp.sqrt(jnp.where(pos, D, 1.0))
+    r_neg = jnp.sqrt(jnp.where(neg, -D, 1.0))
+    ep, em = jnp.exp(tau + r_pos), jnp.exp(tau - r_pos)  # no overflow of cosh for a wide eigenvalue spread
+    Ds = jnp.where(pos | neg, 0.0, D)
+    cosh_series = 1 + Ds * (1 / 2 + Ds * (1 / 24 + Ds * (1 / 720 + Ds / 40320)))
+    sinhc_series = 1 + Ds * (1 / 6 + Ds * (1 / 120 + Ds * (1 / 5040 + Ds / 362880)))
+    cs = jnp.where(pos, (ep + em) / 2, jnp.where(neg, e * jnp.cos(r_neg), e * cosh_series))
+    sn = jnp.where(pos, (ep - em) / (2 * r_pos), jnp.where(neg, e * jnp.sin(r_neg) / r_neg, e * sinhc_series))
+    row0 = jnp.stack([cs + sn * (a - tau), sn * b], -1)
+    row1 = jnp.stack([sn * c, cs + sn * (d - tau)], -1)
+    return jnp.stack([row0, row1], -2)
+
+
+def _inv_2x2(M):
+    import jax.numpy as jnp
+
+    a, b, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
+    det = a * d - b * c
+    return jnp.stack([jnp.stack([d, -b], -1), jnp.stack([-c, a], -1)], -2) / det[..., None, None]
+
+
+def _by_blocks(M, blocks, small, general):
+    import jax.numpy as jnp
+
+    n = M.shape[-1]
+    out = jnp.zeros(M.shape, M.dtype)
+    for lo, hi in blocks:
+        block = M[..., lo:hi, lo:hi]
+        out = out.at[..., lo:hi, lo:hi].set(small[hi - lo](block) if hi - lo in small else general(block))
+    return out if n else M
+
+
+def expm_blocks(M, blocks=None):
+    """exp(M) of a square matrix M (..., n, n) that is zero outside the diagonal ``blocks``
+    ((start, stop) index ranges; None: dense). 1 x 1 and 2 x 2 blocks in closed form, larger
+    ones and a dense M by ``jax.scipy.linalg.expm``. Differentiable."""
+    import jax
+    import jax.numpy as jnp
+
+    if blocks is None:
+        return jax.scipy.linalg.expm(M)
+    return _by_blocks(M, blocks, {1: jnp.exp, 2: _exp_2x2}, jax.scipy.linalg.expm)
+
+
+def inv_blocks(M, blocks=None):
+    """M^-1 of a block-diagonal M (..., n, n) (``blocks`` as :func:`expm_blocks`); 1 x 1 and
+    2 x 2 blocks in closed form, others by ``jnp.linalg.inv``. A singular block gives inf/NaN."""
+    import jax.numpy as jnp
+
+    if blocks is None:
+        return jnp.linalg.inv(M)
+    return _by_blocks(M, blocks, {1: lambda m: 1.0 / m, 2: _inv_2x2}, jnp.linalg.inv)

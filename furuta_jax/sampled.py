@@ -125,6 +125,11 @@ class _SampleCarry(NamedTuple):
     pending: jnp.ndarray  # the torque computed at the last sample (for the delay)
 
 
+def _largest_divisor(n: int, limit: int) -> int:
+    """The largest divisor of n that is at most limit (>= 1)."""
+    return next(d for d in range(min(limit, n), 0, -1) if n % d == 0)
+
+
 def run_sampled(controller, params, z0, config, scale):
     """:func:`furuta_jax.simulation.rollout` for ``config.sampling`` set (see the module docstring)."""
 
@@ -154,7 +159,8 @@ def run_sampled(controller, params, z0, config, scale):
             velocity = jnp.where(k == 0, c.velocity, a * c.velocity + (1 - a) * (angles - c.previous) / Ts)
         return jnp.stack([angles[0], velocity[0], angles[1], velocity[1]]), angles, velocity
 
-    def sample(c: _SampleCarry, k):
+    def sample(state, k):
+        c, _ = state
         t = jnp.asarray(k * Ts, dtype)
         z_meas, angles, velocity = measure(c, k)
         u_cmd = controller.sampled_control(c.s, z_meas, t)
@@ -180,25 +186,28 @@ def run_sampled(controller, params, z0, config, scale):
         s = jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), s, c.s)
         return _SampleCarry(loop, s, angles, velocity, u_cmd), Trajectory(t + Ts, jnp.stack(loop.x[:4]), s, u, controller.sliding_variable(z_meas))
 
-    def chunk(c, k0, count):
-        return jax.lax.fori_loop(0, count, lambda i, cc: sample(cc, k0 + i)[0], c)
+    # The state carries the last sample's record, so one loop over the samples of a chunk
+    # holds the only copy of the per-sample program (a chunk's last sample is not traced apart).
+    def chunk(state, k0, count):
+        return jax.lax.fori_loop(0, count, lambda i, st: sample(st, k0 + i), state)
 
+    first = Trajectory(jnp.zeros((), dtype), z0, start.s, jnp.zeros((), dtype), controller.sliding_variable(z0))
     every = max(1, (config.save_every or 0) // n_sub) if config.save_every else None
-    per_chunk = every or max(1, min(config.chunk // n_sub, n_samples))
+    # Without recording the chunk only sets the checkpoint granularity: a divisor of the samples leaves no remainder loop.
+    per_chunk = every or _largest_divisor(n_samples, max(1, min(config.chunk // n_sub, n_samples)))
     n_chunks, remainder = divmod(n_samples, per_chunk)
 
-    def body(c, k0):
-        c = chunk(c, k0, per_chunk - 1) if per_chunk > 1 else c
-        c, rec = sample(c, k0 + per_chunk - 1)
-        return c, (rec if every else None)
+    def body(state, k0):
+        state = chunk(state, k0, per_chunk)
+        return state, (state[1] if every else None)
 
     if config.checkpoint:
         body = jax.checkpoint(body)
-    carry, records = jax.lax.scan(body, start, jnp.arange(n_chunks) * per_chunk)
+    state, records = jax.lax.scan(body, (start, first), jnp.arange(n_chunks) * per_chunk)
     if remainder:
-        carry = chunk(carry, n_chunks * per_chunk, remainder)
+        state = chunk(state, n_chunks * per_chunk, remainder)
+    carry = state[0]
     trajectory = None
     if every:
-        first = Trajectory(jnp.zeros((), dtype), z0, start.s, jnp.zeros((), dtype), controller.sliding_variable(z0))
         trajectory = jax.tree_util.tree_map(lambda x, y: jnp.concatenate([x[None], y]), first, records)
     return _finish(carry.loop, m, config, trajectory)

@@ -24,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._batching import filled_like
+from furuta_jax._linalg import expm_blocks
 from furuta_jax._pytree import check, pytree_dataclass, static_field
 
 __all__ = ["Solver", "RK4", "LawsonRK4", "SOLVERS", "solver_named", "rk4_stable", "DEFAULT_DT", "FAST_DT"]
@@ -213,7 +214,7 @@ class LawsonRK4(Solver):
         if not controller.state_size:
             return None
         L = controller.linear_part()
-        half = jax.scipy.linalg.expm(L * (self.dt / 2))
+        half = expm_blocks(L * (self.dt / 2), controller.linear_blocks)
         return half, half @ half
 
     def step(self, rhs, controller, x: tuple, t, d, aux):

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax._linalg import dot, matvec
+from furuta_jax._linalg import dot, expm_blocks, inv_blocks, matvec
 from furuta_jax._pytree import as_float, check, is_concrete, pytree_dataclass, set_fields, static_field
 from furuta_jax.controllers.base import Controller, safe_power, sat
 from furuta_jax.observer import ASSIGNMENTS, channel_gains, observer_init, observer_matrix, observer_rhs
@@ -142,11 +142,9 @@ class NdoSmc(Controller):
         return jnp.stack([z0[1], zero, z0[3], zero])
 
     def sampled_prepare(self, Ts):
-        import jax
-
         M = self.linear_part()
-        Phi = jax.scipy.linalg.expm(M * Ts)
-        return Phi, jnp.linalg.solve(M, Phi - jnp.eye(4, dtype=M.dtype))
+        Phi = expm_blocks(M * Ts, self.linear_blocks)
+        return Phi, inv_blocks(M, self.linear_blocks) @ (Phi - jnp.eye(4, dtype=M.dtype))
 
     def sampled_control(self, s, z, t):
         return self.control(jnp.stack([s[0] - z[1], s[1], s[2] - z[3], s[3]]), z, t)
