@@ -52,12 +52,13 @@ TOLERANCE = {"ndo_smc": 1e-3, "coupled_smc": 2e-3, "lqr": 1e-4}
 """Largest relative difference of a Table 1 index (IAE, ITAE, ISE, ITSE of phi1 and phi2) of the
 fast plan from the RK4 reference, per controller (tests/test_reproduce_fast.py checks it)."""
 BUDGET_TOLERANCE = {"ndo_smc": 7e-3, "coupled_smc": 0.12, "lqr": 3e-4}
-"""Largest relative difference of a budget Table 1 index (20 s, stabilized runs) from the reference,
-rounded up from the measured 6.1e-3, 0.114 and 1.5e-4 (``python -m experiments.reproduce_timing
---reference``, ``experiments/results/reproduce_timing.json``): the sampled runs round encoder
-readings and the coupled SMC switches sgn() at each sample, so tiny differences of the plant step
-grow; a finer plant step does not shrink it (2.5e-4 s gave 3.6e-3, 4.6e-2, 2.3e-4 in an earlier
-measurement, and the coupled SMC's IC-(1) then ended unsettled instead of stabilized)."""
+"""Largest relative difference of a budget Table 1 index (20 s, stabilized runs) from the reference.
+Measured (``python -m experiments.reproduce_timing --reference``, ``experiments/results/reproduce_timing.json``):
+1.9e-3, 0.114 and 1.5e-4. The sampled runs round encoder readings and the coupled SMC switches
+sgn() at each sample, so tiny differences of the plant step grow: rounding alone moves the NDO-SMC's
+figure (6.1e-3 before the observer's discretisation took its closed form), hence the margin; a finer
+plant step does not shrink it (2.5e-4 s gave 3.6e-3, 4.6e-2, 2.3e-4 in an earlier measurement, and
+the coupled SMC's IC-(1) then ended unsettled instead of stabilized)."""
 IC_NAMES = ("IC1", "IC2")
 """The paper's initial conditions, in the order of every table."""
 _EXIT_BATCH = 6
