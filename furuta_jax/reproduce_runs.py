@@ -26,6 +26,7 @@ import numpy as np
 from furuta_jax import paper
 from furuta_jax._pytree import pytree_dataclass
 from furuta_jax.controllers import NdoSmc
+from furuta_jax.controllers.switched import Switched
 from furuta_jax.metrics import result_records
 from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
@@ -137,9 +138,47 @@ def _canonical(case: Case):
     return _Blend(p=p, w=float(c.compensation == "unweighted"), **fields)
 
 
-def _group_key(case: Case, controller) -> tuple:
-    return (case.budget, case.name if case.name in ("ndo_smc", "coupled_smc", "lqr") else f"user:{case.name}",
-            jax.tree_util.tree_structure(controller))  # the record flag is a group's: any case that needs it
+def _plan(opts, case: Case):
+    """(rig, solver name, dt) of a case: the budget's rig or the run's, and the step of the plan."""
+    rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
+                                                                            "noise_seed")}) if case.budget else opts.rig
+    compensation = getattr(case.controller, "compensation", None)
+    solver, dt = solver_plan(case.name, compensation, opts.solver, opts.dt, opts.reference)
+    if rig.ts is not None:
+        solver = "rk4"  # sampled: only the plant is integrated, by RK4 (one program for every law)
+        if not opts.reference and opts.dt is None:
+            dt = rig.ts / math.ceil(rig.ts / SAMPLED_DT - 1e-9)
+    return rig, solver, dt
+
+
+def _group_key(opts, case: Case) -> tuple:
+    # Built-in laws with the same simulation settings share one program (as one Switched law).
+    _, solver, dt = _plan(opts, case)
+    return (case.budget, solver, dt) + (() if case.name in ("ndo_smc", "coupled_smc", "lqr") else (f"user:{case.name}",))
+
+
+def _switched(controllers: list) -> list:
+    """The controllers as they are if they share one structure, else each as a :class:`Switched`
+    over one law of every structure (its own, the others the first of theirs) with its index."""
+    kinds: dict = {}
+    for c in controllers:
+        kinds.setdefault(jax.tree_util.tree_structure(c), c)
+    if len(kinds) == 1:
+        return controllers
+    order = list(kinds)
+    out = []
+    for c in controllers:
+        i = order.index(jax.tree_util.tree_structure(c))
+        out.append(Switched(tuple(c if j == i else kinds[k] for j, k in enumerate(order)), index=float(i)))
+    return out
+
+
+def _own_state(result, controller):
+    """A case's result with the trajectory's controller state its own law's (a :class:`Switched` run)."""
+    if not isinstance(controller, Switched) or result.trajectory is None:
+        return result
+    tr = result.trajectory
+    return result._replace(trajectory=tr._replace(xc=controller.law_state(tr.xc, int(controller.index))))
 
 
 def _stack(trees):  # NumPy: a JAX stack per leaf would compile a program each
@@ -147,12 +186,7 @@ def _stack(trees):  # NumPy: a JAX stack per leaf would compile a program each
 
 
 def _config(opts, case: Case, record_dt: float | None, every: int | None = None) -> SimConfig:
-    rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
-                                                                            "noise_seed")}) if case.budget else opts.rig
-    compensation = getattr(case.controller, "compensation", None)
-    solver, dt = solver_plan(case.name, compensation, opts.solver, opts.dt, opts.reference)
-    if rig.ts is not None and not opts.reference and opts.dt is None:
-        dt = rig.ts / math.ceil(rig.ts / SAMPLED_DT - 1e-9)  # sampled: only the plant is integrated
+    rig, solver, dt = _plan(opts, case)
     rig.validate(dt=dt, t_final=opts.t_final)
     if record_dt is None:  # no trajectory: stop once every member of the batch has failed
         return SimConfig(t_final=opts.t_final, dt=dt, solver=solver, early_exit=True, **rig.sim_kwargs()).validate()
@@ -175,7 +209,7 @@ def _batches(members, opts) -> list[tuple]:
         part = members[start:start + size]
         cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
         stacked = _stack(controllers)
-        out.append((cases_[:len(part)], stacked, _stack([c.plant for c in cases_]),
+        out.append((part, stacked, _stack([c.plant for c in cases_]),
                     np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance for c in cases_]),
                     config, jax.tree_util.tree_map(lambda _: 0, stacked)))
     return out
@@ -217,8 +251,8 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
     groups holding a case for which ``first(case)`` is true start first, then the largest."""
     groups: dict[tuple, list[tuple[Case, Any]]] = {}
     for case in cases:
-        controller = _canonical(case)
-        groups.setdefault(_group_key(case, controller), []).append((case, controller))
+        groups.setdefault(_group_key(opts, case), []).append(case)
+    groups = {k: list(zip(m, _switched([_canonical(c) for c in m]))) for k, m in groups.items()}
     urgent = first or (lambda _c: False)
     members = sorted(groups.values(), key=lambda m: (not any(urgent(c) for c, _ in m), -len(m)))
     order = [_batches(m, opts) for m in members]
@@ -229,7 +263,8 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
         with jax.default_device(devices[i % len(devices)]):
             for cases_, stacked, plants, z0, disturbance, config, axes in batches:
                 result = _to_numpy(simulate_batch(stacked, plants, z0, config, disturbance=disturbance, controller_axes=axes))
-                out.update({c.key: jax.tree_util.tree_map(lambda a, j=j: a[j], result) for j, c in enumerate(cases_)})
+                for j, (c, controller) in enumerate(cases_):
+                    out[c.key] = _own_state(jax.tree_util.tree_map(lambda a, j=j: a[j], result), controller)
         return out
 
     # One worker more than devices: a call that is tracing (Python) leaves a core to the others'
@@ -241,7 +276,7 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
         for i, batches in enumerate(order):
             _, stacked, plants, z0, _, config, axes = batches[0]
             validate_inputs(stacked, plants, z0, config, axes)
-            futures.append(({c.key for b in batches for c in b[0]}, pool.submit(run, i, batches)))
+            futures.append(({c.key for b in batches for c, _ in b[0]}, pool.submit(run, i, batches)))
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
