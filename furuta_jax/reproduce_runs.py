@@ -246,9 +246,10 @@ class PendingRuns:
 
 def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = None,
                 before_run: Callable[[], None] | None = None, first: Callable[[Case], bool] | None = None) -> PendingRuns:
-    """Check every batch's inputs (``ValueError`` naming the setting, e.g. a step the solver's
-    rule rejects), call ``before_run()``, and start the batched calls on worker threads; the
-    groups holding a case for which ``first(case)`` is true start first, then the largest."""
+    """Check every group's inputs on worker threads; once all passed, call ``before_run()`` and
+    let the batched calls run (else raise the first group's ``ValueError``, naming the setting,
+    e.g. a step the solver's rule rejects). The groups holding a case for which ``first(case)``
+    is true run first, then the largest."""
     groups: dict[tuple, list[tuple[Case, Any]]] = {}
     for case in cases:
         groups.setdefault(_group_key(opts, case), []).append(case)
@@ -259,6 +260,8 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
     devices = jax.devices()
 
     def run(i, batches):
+        if not all(c.exception() is None for c in checks):  # a group's inputs are bad: nothing runs
+            return {}
         out = {}
         with jax.default_device(devices[i % len(devices)]):
             for cases_, stacked, plants, z0, disturbance, config, axes in batches:
@@ -268,15 +271,15 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
         return out
 
     # One worker more than devices: a call that is tracing (Python) leaves a core to the others'
-    # compilation and runs. Each call starts as soon as its inputs are checked (it writes nothing);
-    # before_run() comes once all are.
+    # compilation and runs. The checks (the step-size rule compiles a small program per law)
+    # are queued ahead of the runs, so they run side by side and every run starts once all
+    # have passed; before_run() comes then, and nothing is written before.
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices) + 1)))
-    futures = []
+    checks = [pool.submit(validate_inputs, *(b[0][i] for i in (1, 2, 3, 5, 6))) for b in order]
+    futures = [({c.key for b in batches for c, _ in b[0]}, pool.submit(run, i, batches)) for i, batches in enumerate(order)]
     try:
-        for i, batches in enumerate(order):
-            _, stacked, plants, z0, _, config, axes = batches[0]
-            validate_inputs(stacked, plants, z0, config, axes)
-            futures.append(({c.key for b in batches for c, _ in b[0]}, pool.submit(run, i, batches)))
+        for check in checks:
+            check.result()
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         raise

@@ -84,3 +84,15 @@ def test_offset_section_states_why_the_ic1_row_cannot_be_matched(varied):
     row = {"phi1": {"IAE": 17.7}}
     text = reproduce_report.offset_section(varied, dist, 20.0, {"printed K": paper.K}, row, {})
     assert f"phi1 IAE {iae:.3g} over 20 s" in text and iae > paper.TABLE1[("ndo_smc", "IC1")]["phi1"]["IAE"]
+
+
+def test_a_step_the_rule_rejects_fails_before_anything_is_written(tmp_path):
+    # the checks run on the worker threads; the error still comes before any file or log line
+    from furuta_jax.reproduce import reproduce
+
+    lines = []
+    out = tmp_path / "out"
+    opts = ReproduceOptions(t_final=0.2, solver="rk4", dt=1e-2, sensitivity=False, budget=False)
+    with pytest.raises(ValueError, match="dt must be at most .* s for the rk4 solver"):
+        reproduce(out, opts, log=lines.append)
+    assert not out.exists() and lines == []
