@@ -43,7 +43,7 @@ def render(results) -> str:
     rep = _get(results, "reproduce")
     rows = [
         ["1. `furuta-jax reproduce` <= 20 s from a cold start, compile included (empty compilation cache; "
-         "warm: the cache of the first run)", "86-112 s (issue); 32 s cold, 23 s warm (last round)",
+         "warm: the cache of the first run)", "86-112 s (issue); 24 s cold, 16 s warm (last round)",
          f"{_f(rep and rep['cold_s']['min'])} s cold, {_f(rep and rep['warm_s']['min'])} s warm"
          + ("" if not rep else "; Table 1 equal" if rep["tables_equal"] else "; **Table 1 differs**"),
          "yes" if rep and rep["cold_s"]["min"] <= 20 and rep["tables_equal"] else "**no**"],
