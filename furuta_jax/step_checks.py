@@ -9,6 +9,9 @@ concrete input.
 
 from __future__ import annotations
 
+import functools
+import hashlib
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import jax
@@ -59,10 +62,51 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
         _STEP_CHECKED[key] = True
 
 
+@functools.lru_cache(maxsize=1)
+def _code_version() -> str:
+    """A digest of this package's source files and the JAX version: a stored limit is reused only
+    by the code that computed it."""
+    digest = hashlib.sha256(jax.__version__.encode())
+    for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _stored_limit_path(controller, plant, config) -> Path | None:
+    folder = jax.config.jax_compilation_cache_dir
+    if not folder:
+        return None
+    key = repr(_fingerprint((controller, plant, config))) + _code_version()
+    return Path(folder) / "furuta_jax_step_limits" / f"{hashlib.sha256(key.encode()).hexdigest()}.txt"
+
+
 def step_limit(controller, plant, config: SimConfig) -> float:
     """The largest step (s) the solver's step-size rule allows for this controller on this
     (scalar) plant with ``config``'s actuator, friction and sampling (``config.dt`` is not
-    used); ``inf`` where the Jacobian is not finite (nothing to size the step by)."""
+    used); ``inf`` where the Jacobian is not finite (nothing to size the step by).
+
+    With a persistent compilation cache on (``jax_compilation_cache_dir``, as the CLI sets it)
+    the limit is stored beside the compiled programs, keyed by the inputs' values and this
+    package's code, so a later process skips tracing the Jacobian."""
+    path = _stored_limit_path(controller, plant, config) if is_concrete(controller, plant) else None
+    if path is not None and path.exists():
+        try:
+            return float(path.read_text())
+        except (OSError, ValueError):
+            pass  # unreadable: compute it again
+    limit = _step_limit(controller, plant, config)
+    if path is not None:
+        from furuta_jax.io import atomic_path
+
+        try:
+            with atomic_path(path) as tmp:
+                tmp.write_text(repr(limit))
+        except OSError:
+            pass  # a read-only cache: nothing stored
+    return limit
+
+
+def _step_limit(controller, plant, config: SimConfig) -> float:
     solver = config.solver
     if config.sampling is not None:  # only the plant is integrated between samples, by RK4
         from furuta_jax.sampled import _Hold

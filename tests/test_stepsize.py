@@ -51,3 +51,34 @@ def test_rule_respects_the_coupled_smc_cap(varied):
     assert auto_dt([coupled], varied, t_final=10.0) == pytest.approx(fj.CoupledSmc.auto_dt_cap)
     assert auto_dt([fj.NdoSmc.paper(), coupled], varied, t_final=10.0) <= fj.CoupledSmc.auto_dt_cap
     assert auto_dt([fj.NdoSmc.paper()], varied, t_final=10.0) == pytest.approx(MAX_AUTO_DT)
+
+
+@pytest.fixture
+def compilation_cache_dir():
+    """Sets jax_compilation_cache_dir (yields a setter); restores the previous value."""
+    import jax
+
+    before = jax.config.jax_compilation_cache_dir
+    yield lambda path: jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_compilation_cache_dir", before)
+
+
+def test_limits_are_stored_beside_a_persistent_compilation_cache(varied, tmp_path, monkeypatch, compilation_cache_dir):
+    from furuta_jax import step_checks
+
+    controller, config = fj.NdoSmc.paper(), fj.SimConfig(t_final=1.0, solver="lawson_rk4", dt=1e-2)
+    compilation_cache_dir(None)
+    fresh = step_checks.step_limit(controller, varied, config)
+    compilation_cache_dir(str(tmp_path))
+    assert step_checks.step_limit(controller, varied, config) == fresh
+    (stored,) = (tmp_path / "furuta_jax_step_limits").iterdir()
+    assert float(stored.read_text()) == fresh
+
+    def no_jacobian(*args, **kwargs):
+        raise AssertionError("the stored limit should have been read")
+
+    monkeypatch.setattr(step_checks, "closed_loop_jacobian", no_jacobian)
+    assert step_checks.step_limit(controller, varied, config) == fresh  # read back, no Jacobian
+    other = fj.NdoSmc.paper(Omega=0.02)  # another value: another key, computed again
+    with pytest.raises(AssertionError, match="should have been read"):
+        step_checks.step_limit(other, varied, config)
