@@ -180,18 +180,37 @@ NOTES = """### What changed, what was tried (issue 11)
   `tests/test_rollout_batch.py`, bit-identical map labels and ITSE to 1e-13 on the default map);
   at N = 1024 over 10 s with early exit it also ran faster (1.80 s against 2.49 s, one ad-hoc
   side-by-side run).
-- **reproduce (target 1, missed by a few seconds on this machine).** Host-side analysis ran as
-  JAX operations one by one, each compiling its own small program (228 XLA compilations in a
-  cold run): the lumped disturbance of fig. 5, `linearize`, `sliding_poles`, the observer
-  matrix of the step-size rule, the stacking of the batches and the first batch member. They
-  are now compiled programs or NumPy (50 compilations, 7 of them the simulations). Each batched
-  call starts as soon as its inputs are checked, on one worker more than there are devices, and
-  Table 1's figures are drawn while the other calls still compile and run; the CLI caches
-  programs that took 0.05 s or more to compile. Measured: 24 s cold and 16 s warm in the run
-  above (load average 1-2), 18.6-20.6 s cold and 12.5-15.7 s warm in ad-hoc runs; Table 1 is
-  unchanged. What is left is mostly XLA compiling the 7 simulation programs (2-5 s each, 2
-  cores) and about 5 s of matplotlib; with 2 cores the cold run cannot go much below the CPU
-  time it needs (about 29 s).
+- **reproduce (target 1, met in this round).** The first round removed host-side JAX operations
+  that each compiled a small program (228 XLA compilations in a cold run, 50 after), started each
+  batched call as soon as its inputs were checked and drew Table 1's figures while the other calls
+  ran: 24 s cold and 16 s warm in the last round's run. What was left was about 39 s of CPU for
+  2 cores: 7 simulation programs at 1-3 s of XLA compilation each (2-5 s side by side), 4-7 step
+  checks at 0.3-1.3 s each, about 5 s of figures. This round:
+  - *One program per simulation setting.* `furuta_jax.controllers.switched.Switched` holds one
+    law of each type and, per trajectory, the index of the law applied; every law's state runs
+    alongside, so a trajectory is the one its own law gives alone (to 1e-12 in
+    `tests/test_switched.py`). The three budget laws now share one program, and so do the
+    NDO-SMC's and the LQR's continuous runs: 4 programs instead of 7. Table 1 and the figures are
+    unchanged (largest relative change 7e-16; the figures are pixel-identical).
+  - *Sampled runs traced their per-sample program twice* (the chunk's loop and the recorded last
+    sample of each chunk); the record now rides in the loop state, so it is traced once. A budget
+    program compiled in 2.3-3.4 s, now 1.3-1.8 s (each alone, ad hoc).
+  - *exp of the observer blocks in closed form* (`furuta_jax._linalg.expm_blocks`: 2 x 2 blocks by
+    c I + s (M - tau I), checked against scipy, an exact rational reference and finite
+    differences) instead of `jax.scipy.linalg.expm` (Pade approximants and LU solves, about 0.5 s
+    of compilation and up to 0.4 s of tracing under `vmap` in every Lawson or sampled NDO-SMC
+    program, maps and tuning included). The rounding change moves the sampled budget runs (sgn()
+    switching and encoder rounding amplify it): the NDO-SMC budget row is now 1.9e-3 from the
+    reference instead of 6.1e-3 (`experiments/results/reproduce_timing.json`); everything else
+    moved by at most 1.1e-13 (Table 1).
+  - *Figures with fixed margins* instead of `tight_layout`, whose extra layout pass was 40 % of
+    the drawing: the 8 figures take 2.9 s of CPU instead of 4.8 s (same data, checked by eye).
+  - *Step checks side by side* on the worker threads, queued ahead of the runs (they compiled one
+    after the other in the main thread before); every run starts once all have passed, so a bad
+    input still fails before anything is written (tested).
+  Measured: the table above (17.9 s cold, 12.4 s warm); `experiments.reproduce_timing` 16.2 s cold
+  with 25.5 s of CPU (was 23.8 s and 38.6 s), 10.8 s warm; ad-hoc cold runs 16-21 s depending on
+  the other jobs on the machine. The RK4 reference (`--reference`) takes 29 s.
 - **Small batches (target 2b missed).** With the loop compiled as one function, a batch of 8
   costs 3-5x one trajectory (table above; before: 1.2-1.6x, but each run took 10x longer): one trajectory keeps
   its state in registers, the 8-lane batch writes every intermediate (8,) array to memory between
@@ -200,32 +219,43 @@ NOTES = """### What changed, what was tried (issue 11)
   Unrolling the stage loop made N = 8 slower (tried); sharding 8 trajectories over the 2 devices
   does not help since 4 lanes cost about what 8 do.
 - **Gradients (target 6 missed).** The option made `value_and_grad` faster but the forward pass
-  faster still. Three changes since: checkpointing every 100 steps instead of 2000 (now the `tune`
+  faster still. Changes since: checkpointing every 100 steps instead of 2000 (now the `tune`
   default; the losses do not depend on it, tested), the batch-level loops, and with
   `SimConfig.checkpoint` each step rematerialised from its carry (`jax.checkpoint` with
   `nothing_saveable` around the step, inside the checkpointed chunk), so the backward pass reads
-  one step's intermediates at a time instead of a chunk's. The *after* gradient row above was
-  rerun alone after that last change (15 minutes after the rest of the tasks): 1.36-1.82 s against
-  a 0.21 s forward pass, 6.7x on the medians, 621 MB (11.8x in the last round, 6.5x before the
-  small-loop option). Tried: no checkpointing (2.9 s, 2.5 GB: memory-bound), chunks of 20-200
-  steps (all about 7x before the per-step rematerialisation), forward mode over the 7 gains
-  (`--grad-mode forward`: 16x). A hand-written adjoint of the Lawson step was not attempted.
-- **Per step against numba (item 7).** One trajectory (one thread / one device): furuta-jax's
-  Lawson step cost about 0.9 us against numba's 4 us for the same step in the run above; at
-  N = 1024 per trajectory-step, 320 ns against 580 ns. numba's figures moved most with the load
-  (its RK4 figure at N = 1 was 348 ns in the issue-5 run on a quieter machine, 4.4 us here), so
-  these ratios are not stable numbers; the two ran one after the other.
+  one step's intermediates at a time instead of a chunk's: about 6x the forward pass and under
+  0.6 GB in the table above (11.8x two rounds ago, 6.5x before the small-loop option). Tried: no
+  checkpointing (2.9 s, 2.5 GB: memory-bound); chunks of 20-200 steps (all about 7x before the
+  per-step rematerialisation); the per-step rematerialisation without the chunk-level checkpoint
+  (saves one forward recomputation in theory; 1.24-1.27 s against 1.24-1.35 s, within the noise of
+  the shared machine); the gains broadcast to the lanes before the loop, so that the backward pass
+  accumulates per-lane cotangents instead of reducing over the lanes at every step (slower: 2.1 s
+  against 1.6 s side by side); forward mode over the 7 gains (`--grad-mode forward`: 16x). Of the
+  gradient's time, one forward pass and two recomputations (chunk, step) are about 3 forward passes;
+  the step's reverse pass is the other 3 or so. A hand-written adjoint of the Lawson step was not
+  attempted.
+- **Per step against numba and C (item 7).** The item-7 row of the table: furuta-jax's Lawson step
+  for one trajectory is within about 1.1-1.6x of numba's and the scalar C loop's; at N = 1024 it is
+  at or below numba's per trajectory-step, and about 4x the AVX-512 C loop's (which holds 8 lanes in
+  registers; XLA's fused loops store each intermediate array). numba's figures moved most with the
+  load, so these ratios are not stable numbers; the programs ran one after the other.
 - **numba's Lawson step.** `benchmarks/numba_ref.py` runs the same Lawson RK4 step (propagators
   exp(L dt/2), exp(L dt) per observer channel; agreement with furuta_jax to 1e-9 relative is a
   test), so the per-step distance to a compiled loop is like-for-like.
 - **C reference (items 5 and 7).** `benchmarks/c_ref/furuta_ref.c` is the same closed loop in
   C99 + OpenMP, one trajectory per iteration (*scalar*) or 8 per AVX-512 vector (*SIMD*, glibc's
   vector maths), tested against `numpy_ref` and furuta_jax to 1e-9. The issue's 3.6 s program
-  must have been vectorised: the scalar one takes 15.5 s for the 32 x 32 map at RK4 5e-5, the SIMD
-  one 3.06 s. furuta-jax's warm 32 x 32 map (4.4 s here, 3.3-3.8 s ad hoc on an idle machine)
-  spends 1.1 s importing, about 0.8 s tracing and lowering the map program (the persistent cache
-  skips only XLA compilation) and 0.7 s on files and the figure (importing matplotlib alone is
-  0.5 s). Not done: exporting the traced program (`jax.export`) to skip tracing on a second run.
+  must have been vectorised: the scalar one takes about 15 s for the 32 x 32 map at RK4 5e-5, the
+  SIMD one about 3 s. furuta-jax's warm 32 x 32 map went from 4.4 s in the last round to 3.4 s
+  here (1.1-1.3x the SIMD program; 3.5-3.7 s in other runs of this round): tracing is shorter
+  without the Pade `expm`, and the step-size rule's limit is now stored beside the persistent
+  compilation cache (`furuta_jax.step_checks.step_limit`, keyed by the inputs' values and a digest
+  of the package's source and the JAX version), which removes the 0.35 s `MapSpec.validate` spent
+  tracing the closed-loop Jacobian (0.004 s when stored). What remains: importing JAX (1.2 s, the
+  floor of any furuta-jax process), tracing and lowering the map program (about 0.5 s; the cache
+  skips only XLA compilation), loading the compiled program (about 0.45 s), and 0.7 s on the run,
+  files and figure (importing matplotlib is 0.4-0.5 s of it). Not done: exporting the traced
+  program (`jax.export`) to skip tracing on a second run (at most about 0.4 s, not enough alone).
   Importing matplotlib on a background thread made the command slower (GIL), so it was dropped.
 - **GPU.** The benchmark blocks are sized by platform (`workload.default_block`: 1024 per vmapped
   block on CPU, the whole share on a GPU), the map's chunks already were
