@@ -227,12 +227,11 @@ NOTES = """### What changed, what was tried (issue 11)
   0.6 GB in the table above (11.8x two rounds ago, 6.5x before the small-loop option). Tried: no
   checkpointing (2.9 s, 2.5 GB: memory-bound); chunks of 20-200 steps (all about 7x before the
   per-step rematerialisation); the per-step rematerialisation without the chunk-level checkpoint
-  (saves one forward recomputation in theory; 1.24-1.27 s against 1.24-1.35 s, within the noise of
-  the shared machine); the gains broadcast to the lanes before the loop, so that the backward pass
+  (one forward recomputation fewer in theory; 1.27-1.32 s against 1.23 s, alternated in one
+  process: no gain); the gains broadcast to the lanes before the loop, so that the backward pass
   accumulates per-lane cotangents instead of reducing over the lanes at every step (slower: 2.1 s
-  against 1.6 s side by side); forward mode over the 7 gains (`--grad-mode forward`: 16x). Of the
-  gradient's time, one forward pass and two recomputations (chunk, step) are about 3 forward passes;
-  the step's reverse pass is the other 3 or so. A hand-written adjoint of the Lawson step was not
+  against 1.6 s side by side); forward mode over the 7 gains (`--grad-mode forward`: 16x). So the
+  reverse pass of the step itself is what costs; a hand-written adjoint of the Lawson step was not
   attempted.
 - **Per step against numba and C (item 7).** The item-7 row of the table: furuta-jax's Lawson step
   for one trajectory is within about 1.1-1.6x of numba's and the scalar C loop's; at N = 1024 it is
