@@ -216,8 +216,12 @@ NOTES = """### What changed, what was tried (issue 11)
   its state in registers, the 8-lane batch writes every intermediate (8,) array to memory between
   the fused loops inside the function, which costs about as much per lane-step as a batch of 1024
   (about 290 ns against 200-320 ns), while the C program's 8-lane SIMD step costs about 43 ns.
-  Unrolling the stage loop made N = 8 slower (tried); sharding 8 trajectories over the 2 devices
-  does not help since 4 lanes cost about what 8 do.
+  In one ad-hoc series (20 s, one device, N = 1, 2, 4, 8, 16, 64: 19.9, 44.7, 34.9, 68.3, 102,
+  245 ms) a batched step costs about 2.1 us plus 160 ns per lane: the fixed part is the ~120 fused
+  loops of a step, each with its own loop over the lanes, which the scalar program does not have
+  (1 us per step in all). Meeting 2x at N = 8 would need a batched step below 2 us. Unrolling the
+  stage loop made N = 8 slower (tried); sharding 8 trajectories over the 2 devices does not help
+  since 4 lanes cost about what 8 do.
 - **Gradients (target 6 missed).** The option made `value_and_grad` faster but the forward pass
   faster still. Changes since: checkpointing every 100 steps instead of 2000 (now the `tune`
   default; the losses do not depend on it, tested), the batch-level loops, and with
