@@ -208,7 +208,7 @@ NOTES = """### What changed, what was tried (issue 11)
   - *Step checks side by side* on the worker threads, queued ahead of the runs (they compiled one
     after the other in the main thread before); every run starts once all have passed, so a bad
     input still fails before anything is written (tested).
-  Measured: the table above (17.9 s cold, 12.4 s warm); `experiments.reproduce_timing` 16.2 s cold
+  Measured: the table above (18.6 s cold, 11.3 s warm; 17.9 s and 12.4 s in an earlier run of this round); `experiments.reproduce_timing` 16.2 s cold
   with 25.5 s of CPU (was 23.8 s and 38.6 s), 10.8 s warm; ad-hoc cold runs 16-21 s depending on
   the other jobs on the machine. The RK4 reference (`--reference`) takes 29 s.
 - **Small batches (target 2b missed).** With the loop compiled as one function, a batch of 8
@@ -249,8 +249,9 @@ NOTES = """### What changed, what was tried (issue 11)
   C99 + OpenMP, one trajectory per iteration (*scalar*) or 8 per AVX-512 vector (*SIMD*, glibc's
   vector maths), tested against `numpy_ref` and furuta_jax to 1e-9. The issue's 3.6 s program
   must have been vectorised: the scalar one takes about 15 s for the 32 x 32 map at RK4 5e-5, the
-  SIMD one about 3 s. furuta-jax's warm 32 x 32 map went from 4.4 s in the last round to 3.4 s
-  here (1.1-1.3x the SIMD program; 3.5-3.7 s in other runs of this round): tracing is shorter
+  SIMD one about 3 s. furuta-jax's warm 32 x 32 map went from 4.4 s in the last round to 2.91 s
+  in the run above, 7 ms more than the SIMD program's best (medians 3.18 s against 2.99 s; 3.4-3.7 s
+  in other runs of this round, so the target is missed by a hair to 25 % depending on the run): tracing is shorter
   without the Pade `expm`, and the step-size rule's limit is now stored beside the persistent
   compilation cache (`furuta_jax.step_checks.step_limit`, keyed by the inputs' values and a digest
   of the package's source and the JAX version), which removes the 0.35 s `MapSpec.validate` spent
@@ -258,7 +259,8 @@ NOTES = """### What changed, what was tried (issue 11)
   floor of any furuta-jax process), tracing and lowering the map program (about 0.5 s; the cache
   skips only XLA compilation), loading the compiled program (about 0.45 s), and 0.7 s on the run,
   files and figure (importing matplotlib is 0.4-0.5 s of it). Not done: exporting the traced
-  program (`jax.export`) to skip tracing on a second run (at most about 0.4 s, not enough alone).
+  program (`jax.export`) to skip tracing on a second run: it needs the `flatbuffers` package for
+  its serialisation (another runtime dependency) for at most about 0.4 s.
   Importing matplotlib on a background thread made the command slower (GIL), so it was dropped.
 - **GPU.** The benchmark blocks are sized by platform (`workload.default_block`: 1024 per vmapped
   block on CPU, the whole share on a GPU), the map's chunks already were

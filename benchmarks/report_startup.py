@@ -32,7 +32,7 @@ def target_row(s) -> list[str]:
     cold, warm = s["cli_s"]["cli_cold"]["min"], s["cli_s"]["cli_warm"]["min"]
     scalar, simd = (_c_map(s, "rk4", lay) for lay in ("scalar", "simd"))
     c = min(r["process_s"]["min"] for r in (scalar, simd) if r)
-    met = lambda t: "yes" if t <= c else f"**no** ({t / c:.1f}x)"  # noqa: E731
+    met = lambda t: "yes" if t <= c else f"**no** ({t / c:.2f}x)"  # noqa: E731
     return [f"5. {s['grid']} x {s['grid']} map end to end (fresh process) no slower than the C brute force "
             f"(RK4, dt 5e-5, {s['threads']} threads)", "-",
             f"{_f(cold)} s empty cache, {_f(warm)} s warm cache; C {_f(scalar and scalar['process_s']['min'])} s scalar, "
