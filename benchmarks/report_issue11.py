@@ -186,7 +186,7 @@ NOTES = """### What changed, what was tried (issue 11)
   ran: 24 s cold and 16 s warm in the last round's run. What was left was about 39 s of CPU for
   2 cores: 7 simulation programs at 1-3 s of XLA compilation each (2-5 s side by side), 4-7 step
   checks at 0.3-1.3 s each, about 5 s of figures. This round:
-  - *One program per simulation setting.* `furuta_jax.controllers.switched.Switched` holds one
+  - *One program per simulation setting.* `furuta_jax.controllers.Switched` holds one
     law of each type and, per trajectory, the index of the law applied; every law's state runs
     alongside, so a trajectory is the one its own law gives alone (to 1e-12 in
     `tests/test_switched.py`). The three budget laws now share one program, and so do the

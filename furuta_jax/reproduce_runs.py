@@ -25,8 +25,7 @@ import numpy as np
 
 from furuta_jax import paper
 from furuta_jax._pytree import pytree_dataclass
-from furuta_jax.controllers import NdoSmc
-from furuta_jax.controllers.switched import Switched
+from furuta_jax.controllers import NdoSmc, Switched
 from furuta_jax.metrics import result_records
 from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings

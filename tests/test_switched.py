@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax.controllers.switched import Switched
+from furuta_jax.controllers import Switched
 
 Z0 = np.array([[0.2, 0.0, 0.4, 0.0], [0.0, 0.3, 0.3, -0.5], [-0.1, 0.0, 0.2, 0.2]])
 

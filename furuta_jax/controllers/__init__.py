@@ -5,5 +5,6 @@ from furuta_jax.controllers.coupled_smc import CoupledSmc
 from furuta_jax.controllers.ndo_smc import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
 from furuta_jax.controllers.state_feedback import StateFeedback
 from furuta_jax.controllers.swing_up import SwingUp
+from furuta_jax.controllers.switched import Switched
 
-__all__ = ["Controller", "NdoSmc", "CoupledSmc", "StateFeedback", "SwingUp", "COMPENSATIONS", "DEFAULT_OMEGA", "safe_power", "sat"]
+__all__ = ["Controller", "NdoSmc", "CoupledSmc", "StateFeedback", "SwingUp", "Switched", "COMPENSATIONS", "DEFAULT_OMEGA", "safe_power", "sat"]
