@@ -30,7 +30,7 @@ def _result(cold, warm, c_scalar, c_simd):
 
 def test_item5_is_judged_against_the_faster_c_run():
     row = report_startup.target_row(_result(cold=6.0, warm=2.0, c_scalar=20.0, c_simd=3.0))
-    assert row[-1] == "empty cache **no** (2.0x), warm yes"
+    assert row[-1] == "empty cache **no** (2.00x), warm yes"
     assert "20 s scalar" in row[2] and "3 s SIMD" in row[2]
 
 
