@@ -198,7 +198,8 @@ def _to_numpy(result):
 
 
 def _batches(members, opts) -> list[tuple]:
-    """The simulate_batch calls of one group: (cases, stacked controller, plants, z0, disturbance, config, axes)."""
+    """The simulate_batch calls of one group: ([(case, its controller)], stacked controllers, plants, z0,
+    disturbance, config, axes); ``members``: the group's (case, controller) pairs."""
     record = any(c.record for c, _ in members)
     every = min((c.record_every for c, _ in members if c.record_every), default=None)
     config = _config(opts, members[0][0], opts.record_dt if record else None, every)

@@ -96,11 +96,11 @@ class Switched(Controller):
         return jnp.concatenate(parts + [jnp.zeros((0,), jnp.result_type(xc))])
 
     def linear_part(self):
+        parts = [(lo, jnp.asarray(law.linear_part())) for law, lo in zip(self.laws, self._offsets) if law.state_size]
         n = self.state_size
-        out = jnp.zeros((n, n))
-        for law, lo in zip(self.laws, self._offsets):
-            if law.state_size:
-                out = out.at[lo:lo + law.state_size, lo:lo + law.state_size].set(law.linear_part())
+        out = jnp.zeros((n, n), jnp.result_type(*(L for _, L in parts)) if parts else float)
+        for lo, L in parts:
+            out = out.at[lo:lo + L.shape[0], lo:lo + L.shape[0]].set(L)
         return out
 
     def singularity_margin(self, z):
