@@ -18,7 +18,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import math
-from typing import Any, Callable, Hashable
+from typing import Any, Callable, Hashable, NamedTuple
 
 import jax
 import numpy as np
@@ -197,9 +197,24 @@ def _to_numpy(result):
     return jax.tree_util.tree_map(np.asarray, result)
 
 
-def _batches(members, opts) -> list[tuple]:
-    """The simulate_batch calls of one group: ([(case, its controller)], stacked controllers, plants, z0,
-    disturbance, config, axes); ``members``: the group's (case, controller) pairs."""
+class _Batch(NamedTuple):
+    """One simulate_batch call: its (case, controller) pairs and the stacked inputs (padded lanes included)."""
+
+    members: list
+    controllers: Any
+    plants: FurutaParams
+    z0: np.ndarray
+    disturbance: np.ndarray
+    config: SimConfig
+    axes: Any
+
+    def check(self) -> None:
+        """Raise ``ValueError`` for bad inputs (:func:`~furuta_jax.simulation.validate_inputs`)."""
+        validate_inputs(self.controllers, self.plants, self.z0, self.config, self.axes)
+
+
+def _batches(members, opts) -> list[_Batch]:
+    """The simulate_batch calls of one group; ``members``: the group's (case, controller) pairs."""
     record = any(c.record for c, _ in members)
     every = min((c.record_every for c, _ in members if c.record_every), default=None)
     config = _config(opts, members[0][0], opts.record_dt if record else None, every)
@@ -209,9 +224,9 @@ def _batches(members, opts) -> list[tuple]:
         part = members[start:start + size]
         cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
         stacked = _stack(controllers)
-        out.append((part, stacked, _stack([c.plant for c in cases_]),
-                    np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance for c in cases_]),
-                    config, jax.tree_util.tree_map(lambda _: 0, stacked)))
+        out.append(_Batch(part, stacked, _stack([c.plant for c in cases_]),
+                          np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance for c in cases_]),
+                          config, jax.tree_util.tree_map(lambda _: 0, stacked)))
     return out
 
 
@@ -264,9 +279,10 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
             return {}
         out = {}
         with jax.default_device(devices[i % len(devices)]):
-            for cases_, stacked, plants, z0, disturbance, config, axes in batches:
-                result = _to_numpy(simulate_batch(stacked, plants, z0, config, disturbance=disturbance, controller_axes=axes))
-                for j, (c, controller) in enumerate(cases_):
+            for b in batches:
+                result = _to_numpy(simulate_batch(b.controllers, b.plants, b.z0, b.config, disturbance=b.disturbance,
+                                                  controller_axes=b.axes))
+                for j, (c, controller) in enumerate(b.members):
                     out[c.key] = _own_state(jax.tree_util.tree_map(lambda a, j=j: a[j], result), controller)
         return out
 
@@ -275,8 +291,8 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
     # are queued ahead of the runs, so they run side by side and every run starts once all
     # have passed; before_run() comes then, and nothing is written before.
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(len(order), len(devices) + 1)))
-    checks = [pool.submit(validate_inputs, *(b[0][i] for i in (1, 2, 3, 5, 6))) for b in order]
-    futures = [({c.key for b in batches for c, _ in b[0]}, pool.submit(run, i, batches)) for i, batches in enumerate(order)]
+    checks = [pool.submit(batches[0].check) for batches in order]
+    futures = [({c.key for b in batches for c, _ in b.members}, pool.submit(run, i, batches)) for i, batches in enumerate(order)]
     try:
         for check in checks:
             check.result()
