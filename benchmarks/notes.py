@@ -59,7 +59,7 @@ is over those repetitions. numba's compile time is not counted in its favour. Th
 (numba, RK4 at 1e-5) runs every 8th point."""
 
 BASELINE = """\
-`simulate_batch` of the simulator as it was before this work (`furuta_jax/simulation.py` of
+`simulate_batch` of the simulator as it was before this work (`furuta_jax/sim/simulation.py` of
 commit 7090c07: flat state vector, libm `pow`, straight-line RK4 stages) against the current one,
 same workload, one device, each in its own process. The metrics column compares the first
 trajectory's 8 metrics of the two versions."""
@@ -78,7 +78,7 @@ and `jax.jit(...).lower().compile()` of the same programs, which separates traci
 CLOSING = """\
 ## What changed in the hot loop, what was tried, what is left
 
-The closed-loop step (`furuta_jax/simulation.py`, `_linalg.py`, `dynamics.py`, `NdoSmc`):
+The closed-loop step (`furuta_jax/sim/simulation.py`, `_linalg.py`, `dynamics.py`, `NdoSmc`):
 
 - **Unstacked state.** The integrator carries the closed-loop state as a tuple of scalars; under
   `vmap` each component is a contiguous (N,) array (structure of arrays) instead of columns of

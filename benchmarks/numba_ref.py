@@ -4,7 +4,7 @@ per-step cost next to furuta-jax's fast setting).
 
 Needs the ``bench`` extra (``pip install -e .[bench]``). The right-hand side is
 ``numpy_ref.rhs`` compiled for scalars; the step is the same RK4 and status logic as
-``numpy_ref.simulate`` and ``furuta_jax.simulation``. Each trajectory runs its whole
+``numpy_ref.simulate`` and ``furuta_jax.sim.simulation``. Each trajectory runs its whole
 horizon with its state in registers (tuples of floats), parallel over trajectories on
 all cores. With ``early_exit`` a trajectory stops at its event (its result is final
 then, as in furuta_jax where it is frozen), which a batched per-lane simulator cannot do.
@@ -61,7 +61,7 @@ def _block(M, x):
 def _nonlinear(c, tt, y, d):
     """The Lawson stages' derivative: the closed loop less the observer's linear part L y."""
     k, q, u = _deriv(c, tt, y, d)
-    # L = [[-kz, -1], [kd, 0]] per observer channel (furuta_jax.observer.observer_matrix).
+    # L = [[-kz, -1], [kd, 0]] per observer channel (furuta_jax.controllers.observer.observer_matrix).
     return (k[0], k[1], k[2], k[3], k[4] - (-c[26] * y[4] - y[5]), k[5] - c[25] * y[4],
             k[6] - (-c[28] * y[6] - y[7]), k[7] - c[27] * y[6]), q, u
 

@@ -1,7 +1,7 @@
 """The closed loop of furuta-jax written again in NumPy, vectorised over trajectories.
 
 The same equations as ``furuta_jax`` (``dynamics``, ``observer_rhs``, ``NdoSmc.control``,
-``Disturbance``, the RK4 step and the status rules of ``furuta_jax.simulation``), written
+``Disturbance``, the RK4 step and the status rules of ``furuta_jax.sim.simulation``), written
 from them by hand: the physically consistent Furuta plant (possibly varied), the NDO-SMC
 with consistent compensation and its observer in error coordinates, the paper's external
 disturbances, IAE/ITAE/ISE/ITSE accumulated as extra states, events freezing a trajectory.
@@ -34,7 +34,7 @@ N_CONSTANTS = len(_NAMES)
 def constants(controller, params, config) -> np.ndarray:
     """The float64 constants vector of an ``NdoSmc`` (consistent compensation), a plant
     ``FurutaParams`` and a ``SimConfig`` (disturbance amplitudes and status criteria)."""
-    from furuta_jax.observer import channel_gains
+    from furuta_jax.controllers.observer import channel_gains
 
     if type(controller).__name__ != "NdoSmc" or controller.compensation != "consistent":
         raise ValueError("the references implement the NDO-SMC with consistent compensation only")

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from furuta_jax.markdown import table as md_table
+from furuta_jax.output.markdown import table as md_table
 
 
 def _task(results, name, devices=None):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from furuta_jax.markdown import table
+from furuta_jax.output.markdown import table
 
 from benchmarks import report_startup
 from benchmarks.report import _f, _mmm
@@ -75,7 +75,7 @@ def render(results) -> str:
         f"start and {', '.join(f'{v:.1f}' for v in m['load_average_end'])} at the end (the machine was shared with other "
         "jobs: absolute times are inflated and noisy, before and after ran one after the other in fresh processes). "
         f"*Before*: furuta_jax of commit {m['before_commit'][:7]} (main before this work), without the XLA:CPU "
-        "small-loop option; *after*: this checkout as the `furuta-jax` command runs it (`furuta_jax.xla_setup`). "
+        "small-loop option; *after*: this checkout as the `furuta-jax` command runs it (`furuta_jax.cli.xla_setup`). "
         "Times are the minimum over repetitions; `benchmarks/results_issue11.json` holds every number.",
         "",
         table(["target", "before", "after", "met"], rows),
@@ -143,7 +143,7 @@ NOTES = """### What changed, what was tried (issue 11)
   what a single trajectory paid. Its small-loop hoisting pass compiles a `while` loop whose
   iteration touches fewer bytes than a threshold (backend option
   `xla_cpu_small_while_loop_byte_threshold`, default 1024) into one native function;
-  `furuta_jax.xla_setup.enable_fast_loops` raises it to 1e9 before JAX starts (the `furuta-jax`
+  `furuta_jax.cli.xla_setup.enable_fast_loops` raises it to 1e9 before JAX starts (the `furuta-jax`
   command and the benchmarks do; `FURUTA_JAX_FAST_LOOPS=0` turns it off), so the whole time loop
   becomes one function. Results are unchanged to rounding (test: statuses equal, metrics within
   1e-12 relative, `tests/test_fast_loops.py`). It is a process-wide XLA flag, so importing the
@@ -158,7 +158,7 @@ NOTES = """### What changed, what was tried (issue 11)
   boundaries changed no kernel count (XLA's simplifier folds the slice-of-concatenate pairs away);
   `--xla_cpu_use_thunk_runtime=false` is no longer supported by this XLA, and there is no
   multi-output-fusion flag for CPU.
-- **The map's step.** `furuta-jax map` without `--dt` takes `furuta_jax.stepsize.auto_dt`: the
+- **The map's step.** `furuta-jax map` without `--dt` takes `furuta_jax.sim.stepsize.auto_dt`: the
   solvers' stability rule on the rates the solver samples, divided by 2, at most 1e-2 s, from a
   ladder of steps dividing the horizon (and the sample period with `--ts`). For the paper's
   NDO-SMC (Lawson RK4) the rule's limit is 5.4e-2 s, so 1e-2 s: every label of the 16 x 16
@@ -172,7 +172,7 @@ NOTES = """### What changed, what was tried (issue 11)
   used to `vmap` the whole single-trajectory run. JAX batches a `while_loop`/`scan` by tracing its
   body, and traces it again whenever a carry that started unbatched (a flag, a zero) comes out
   batched; with the loops nested three deep (chunks, steps, Runge-Kutta stages) most of the time
-  to trace a map went there. Now loop carries start batched (`furuta_jax._batching.filled_like`)
+  to trace a map went there. Now loop carries start batched (`furuta_jax._internal.batching.filled_like`)
   and `furuta_jax.rollout_batch` runs the loops over the whole batch with only the step vmapped,
   so each body is traced once: tracing the 32 x 32 map's program went from 0.92 s to 0.32 s
   (ad-hoc, idle). The early-exit loop runs while any lane is alive, and a finished lane is frozen
@@ -195,7 +195,7 @@ NOTES = """### What changed, what was tried (issue 11)
   - *Sampled runs traced their per-sample program twice* (the chunk's loop and the recorded last
     sample of each chunk); the record now rides in the loop state, so it is traced once. A budget
     program compiled in 2.3-3.4 s, now 1.3-1.8 s (each alone, ad hoc).
-  - *exp of the observer blocks in closed form* (`furuta_jax._linalg.expm_blocks`: 2 x 2 blocks by
+  - *exp of the observer blocks in closed form* (`furuta_jax._internal.linalg.expm_blocks`: 2 x 2 blocks by
     c I + s (M - tau I), checked against scipy, an exact rational reference and finite
     differences) instead of `jax.scipy.linalg.expm` (Pade approximants and LU solves, about 0.5 s
     of compilation and up to 0.4 s of tracing under `vmap` in every Lawson or sampled NDO-SMC
@@ -253,7 +253,7 @@ NOTES = """### What changed, what was tried (issue 11)
   in the run above, 7 ms more than the SIMD program's best (medians 3.18 s against 2.99 s; 3.4-3.7 s
   in other runs of this round, so the target is missed by a hair to 25 % depending on the run): tracing is shorter
   without the Pade `expm`, and the step-size rule's limit is now stored beside the persistent
-  compilation cache (`furuta_jax.step_checks.step_limit`, keyed by the inputs' values and a digest
+  compilation cache (`furuta_jax.sim.step_checks.step_limit`, keyed by the inputs' values and a digest
   of the package's source and the JAX version), which removes the 0.35 s `MapSpec.validate` spent
   tracing the closed-loop Jacobian (0.004 s when stored). What remains: importing JAX (1.2 s, the
   floor of any furuta-jax process), tracing and lowering the map program (about 0.5 s; the cache

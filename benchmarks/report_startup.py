@@ -3,7 +3,7 @@ section of BENCHMARKS.md: a row of the targets table, the end-to-end table and t
 
 from __future__ import annotations
 
-from furuta_jax.markdown import table
+from furuta_jax.output.markdown import table
 
 from benchmarks.report import _f, _mmm
 

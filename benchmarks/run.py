@@ -58,7 +58,7 @@ def plan(quick: bool, n_cores: int, work: str):
 
 def run_task(name: str, devices: int, args: dict, log, *, fast_loops: bool = True, code: str | None = None) -> dict:
     """Run one task in a fresh process. ``fast_loops``: with the XLA:CPU small-loop option
-    (:mod:`furuta_jax.xla_setup`, as the furuta-jax command runs); ``code``: a folder whose
+    (:mod:`furuta_jax.cli.xla_setup`, as the furuta-jax command runs); ``code``: a folder whose
     ``furuta_jax`` package replaces this checkout's (an earlier commit, for before/after)."""
     env = dict(os.environ)
     flags = [f for f in env.get("XLA_FLAGS", "").split() if "xla_force_host_platform_device_count" not in f]
@@ -66,7 +66,7 @@ def run_task(name: str, devices: int, args: dict, log, *, fast_loops: bool = Tru
         flags.append(f"--xla_force_host_platform_device_count={devices}")
     env["XLA_FLAGS"] = " ".join(flags)
     if fast_loops and env.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":
-        from furuta_jax.xla_setup import _with_option, fast_loops_enabled
+        from furuta_jax.cli.xla_setup import _with_option, fast_loops_enabled
 
         if not fast_loops_enabled(env["XLA_FLAGS"]):
             env["XLA_FLAGS"] = _with_option(env["XLA_FLAGS"])

@@ -174,7 +174,7 @@ def task_scipy(a):
     from scipy.integrate import solve_ivp
 
     import furuta_jax as fj
-    from furuta_jax.simulation import closed_loop_rhs, initial_state
+    from furuta_jax.sim.simulation import closed_loop_rhs, initial_state
 
     ctrl, plant = W.paper_setup()
     dist = fj.SimConfig().disturbance

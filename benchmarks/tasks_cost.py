@@ -88,7 +88,7 @@ def task_compile(a):
     import jax.numpy as jnp
 
     import furuta_jax as fj
-    from furuta_jax import simulation
+    from furuta_jax.sim import simulation
 
     ctrl, plant = W.paper_setup()
     out = {}
@@ -271,7 +271,7 @@ def task_baseline(a):
 
     if a["variant"] == "before":
         root = Path(__file__).resolve().parents[1]
-        src = subprocess.run(["git", "show", f"{a['commit']}:furuta_jax/simulation.py"], cwd=root, capture_output=True,
+        src = subprocess.run(["git", "show", f"{a['commit']}:furuta_jax/sim/simulation.py"], cwd=root, capture_output=True,
                              text=True, check=True).stdout
         path = Path(tempfile.mkdtemp()) / "simulation_before.py"
         path.write_text(src)
@@ -287,7 +287,7 @@ def task_baseline(a):
 
         controllers.safe_power = safe_power
     else:
-        from furuta_jax import simulation as sim
+        from furuta_jax.sim import simulation as sim
     ctrl, plant = W.paper_setup()
     rows = []
     for solver, dt in (("rk4", W.REFERENCE_DT), ("lawson_rk4", W.FAST_DT)):

@@ -70,7 +70,7 @@ def task_map_dt(a):
     spec = maps.MapSpec(grid=a["grid"], t_final=a["t_final"])
     dt = a["dt"]
     if dt is None:
-        from furuta_jax.stepsize import auto_dt
+        from furuta_jax.sim.stepsize import auto_dt
 
         dt = auto_dt([spec.build_controller("ndo_smc")], spec.plant(), spec.solver, spec.t_final)
     spec = dataclasses.replace(spec, dt=dt).resolved()

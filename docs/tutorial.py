@@ -58,7 +58,8 @@ print(f"float64: {jax.config.jax_enable_x64}, fast: {FAST}, writing into {OUT}/"
 # draws Figs. 3-6 and writes `report.md`, which checks the paper's claims.)
 
 # %%
-from furuta_jax import interop, paper  # noqa: E402
+from furuta_jax.output import interop
+from furuta_jax.model import paper  # noqa: E402
 from furuta_jax.reproduce import ReproduceOptions, table1  # noqa: E402
 
 opts = ReproduceOptions(t_final=T_PAPER, solver="lawson_rk4", dt=1e-3, sensitivity=False)
@@ -71,7 +72,7 @@ for row in rows:
 # %% [markdown]
 # ## 2. Write the results and load them back
 #
-# `furuta_jax.interop` writes a (batched) `SimResult` as a CSV table with one row per trajectory
+# `furuta_jax.output.interop` writes a (batched) `SimResult` as a CSV table with one row per trajectory
 # (status, event time, the IAE, ITAE, ISE and ITSE of phi1 and phi2, torque statistics, final
 # state), and a recorded trajectory with one row per time; both read back with any CSV reader
 # (`pandas.read_csv` too).
@@ -130,7 +131,7 @@ for i, ic in enumerate(("IC-(1)", "IC-(2)")):
 #
 # Registering it under a name makes it available to everything in this process that takes
 # controllers by name: `fj.make_controller("saturated_lqr", u_max=3.0)`, the map driver below,
-# `furuta_jax.evaluate` and `ReproduceOptions(extra_controllers=("saturated_lqr",))`. (A
+# `furuta_jax.sim.evaluate` and `ReproduceOptions(extra_controllers=("saturated_lqr",))`. (A
 # `furuta-jax` command is a new process: it knows the built-in names only.)
 
 # %%
@@ -176,7 +177,7 @@ for y, row in zip(m["y"][::-1], labels[::-1]):  # largest phi2(0) on top, phi1(0
 
 # %%
 import tuning  # noqa: E402
-from tuning.loop import build_problem  # noqa: E402
+from furuta_jax.tuning.loop import build_problem  # noqa: E402
 
 cfg = tuning.TuneConfig(tune=("c1", "c2", "gamma"), t_final=T_PAPER, chunk=1000, train_cases=1, heldout_cases=1,
                         include_paper_cases=True).validate()
@@ -200,18 +201,18 @@ print("gains after the steps:", {k: round(float(v), 4) for k, v in gains.items()
 # %% [markdown]
 # ## 6. Watch it move
 #
-# `furuta_jax.animation.animate` draws the arm and the pendulum in 3D for several controllers side by
+# `furuta_jax.output.animation.animate` draws the arm and the pendulum in 3D for several controllers side by
 # side, with time, u and sigma; each `SimResult` must have been recorded with `save_every`. Here:
 # IC-(2) (phi2(0) = 1.1 rad), which the NDO-SMC catches and the coupled SMC does not.
 
 # %%
 try:
-    import furuta_jax.animation as animation
+    import furuta_jax.output.animation as animation
 except ImportError:  # an older furuta-jax without the animation module
     animation = None
 
 if animation is None:
-    print("furuta_jax.animation is not available in this version: skipping the animation")
+    print("furuta_jax.output.animation is not available in this version: skipping the animation")
 else:
     # The IC-(2) members of the Table 1 batches, recorded every record_dt = 0.01 s: every 4th sample
     # (0.04 s, 25 frames per second in real time) over the first T_ANIM seconds.
@@ -222,6 +223,6 @@ else:
         one = jax.tree_util.tree_map(lambda a: a[1], result)
         return one._replace(trajectory=jax.tree_util.tree_map(lambda a: a[frames], one.trajectory))
 
-    runs = {fj.registry.controller_label(name): ic2_movie_part(results[name]) for name in ("ndo_smc", "coupled_smc")}
+    runs = {fj.controllers.registry.controller_label(name): ic2_movie_part(results[name]) for name in ("ndo_smc", "coupled_smc")}
     movie = animation.animate(runs, OUT / "ic2.gif", params=plant, fps=25, dpi=60 if FAST else 80)
     print(f"wrote {movie}")

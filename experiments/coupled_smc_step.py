@@ -2,7 +2,7 @@
 
     .venv/bin/python experiments/coupled_smc_step.py [--grid 24]
 
-The step-size rule (:mod:`furuta_jax.stepsize`) sizes the step by stability at the upright state,
+The step-size rule (:mod:`furuta_jax.sim.stepsize`) sizes the step by stability at the upright state,
 which gives the coupled SMC 1e-2 s; its sgn() switching needs a smaller one. On a GRID x GRID
 default (phi1, phi2) map (varied plant, disturbances on, 10 s), the labels with Lawson RK4 at
 1e-2 s and 1e-3 s are compared with RK4 at 1e-4 s. Writes experiments/results/coupled_smc_step.json.
@@ -21,9 +21,9 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import furuta_jax as fj  # noqa: E402
-from furuta_jax.io import write_json  # noqa: E402
+from furuta_jax.output.io import write_json  # noqa: E402
 from furuta_jax.maps import MapSpec  # noqa: E402
-from furuta_jax.simulation import STABILIZED  # noqa: E402
+from furuta_jax.sim.simulation import STABILIZED  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 STEPS = ((1e-2, "lawson_rk4"), (1e-3, "lawson_rk4"), (1e-4, "rk4"))

@@ -130,7 +130,7 @@ def full_map_all_cores(grid: int, log) -> dict:
 
 
 def figure(result: dict, path: Path) -> None:
-    from furuta_jax._figure import save_figure, subplots
+    from furuta_jax.output.figure import save_figure, subplots
 
     sweep, devices = result.get("chunk_sweep"), result.get("device_runs")
     fulls = [r for r in (result.get("full_map"), result.get("full_map_all_cores")) if r]
@@ -189,7 +189,7 @@ def main(argv=None) -> int:
 
     import jax
 
-    from furuta_jax.io import write_json
+    from furuta_jax.output.io import write_json
 
     log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     if args.child_full:

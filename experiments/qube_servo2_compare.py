@@ -5,7 +5,7 @@ c1 = 15, c2 = 10, gamma = 0.5). Tuned: experiments/results/qube_servo2_tuned.jso
 model) and qube_servo2_allparts_tuned.json (every part on). Cases: the held-out cases of
 qube_servo2_tuned.json (seed 1, 12 cases). Rig: DC motor 10 V, friction, 2048-count encoders,
 Ts = 1 ms, one-sample delay, 1e-3 rad angle noise (seeds 0, 1, 2), filtered velocities; 10 s.
-The evaluate path (``furuta_jax.evaluate``, the same as ``furuta-jax evaluate --preset
+The evaluate path (``furuta_jax.sim.evaluate``, the same as ``furuta-jax evaluate --preset
 qube_servo2 --delay --noise-std 1e-3 --noise-seed S``).
 
 Also: the untuned gains with p4 = 50 (1 - 2e-16), the round trip through the tuner's log-gain
@@ -24,8 +24,8 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import furuta_jax as fj  # noqa: E402
-from furuta_jax.evaluate import controller_from_gains, evaluate_cases  # noqa: E402
-from furuta_jax.presets import PRESETS, design_options  # noqa: E402
+from furuta_jax.sim.evaluate import controller_from_gains, evaluate_cases  # noqa: E402
+from furuta_jax.rig.presets import PRESETS, design_options  # noqa: E402
 from furuta_jax.rig import RigSettings  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"

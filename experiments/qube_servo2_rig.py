@@ -18,10 +18,10 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 
 import furuta_jax as fj  # noqa: E402
-from furuta_jax import paper  # noqa: E402
-from furuta_jax.presets import PRESETS, design_options, make_controller  # noqa: E402
+from furuta_jax.model import paper  # noqa: E402
+from furuta_jax.rig.presets import PRESETS, design_options, make_controller  # noqa: E402
 from furuta_jax.rig import RigSettings  # noqa: E402
-from furuta_jax.metrics import result_records  # noqa: E402
+from furuta_jax.sim.metrics import result_records  # noqa: E402
 
 T_FINAL = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
 P = PRESETS["qube_servo2"]

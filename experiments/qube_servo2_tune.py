@@ -27,7 +27,7 @@ in out/tune/qube_servo2[_allparts]/); docs/presets.md reports the numbers.
 
 import sys
 
-from tuning.experiment import run_experiment
+from furuta_jax.tuning.experiment import run_experiment
 
 SMOOTH = {"encoder_counts": 2**30, "noise_std": 0.0}
 ALL_PARTS = {"noise_std": 1e-3, "noise_seed": 0}

@@ -30,10 +30,10 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import furuta_jax as fj  # noqa: E402
-from furuta_jax._figure import subplots  # noqa: E402
-from furuta_jax.actuator import Actuator  # noqa: E402
+from furuta_jax.output.figure import subplots  # noqa: E402
+from furuta_jax.rig.actuator import Actuator  # noqa: E402
 from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria, wrap_angle  # noqa: E402
-from furuta_jax.simulation import rollout  # noqa: E402
+from furuta_jax.sim.simulation import rollout  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 U_MAX = 0.5  # N m
@@ -113,7 +113,7 @@ def catch_box_check(ctrl, plant, config):
 
 
 def qube_run():
-    from furuta_jax.presets import PRESETS, make_controller
+    from furuta_jax.rig.presets import PRESETS, make_controller
     from furuta_jax.rig import RigSettings
 
     p = PRESETS["qube_servo2"]

@@ -32,14 +32,14 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 import furuta_jax as fj  # noqa: E402
-from furuta_jax._figure import save_figure, subplots, symbol  # noqa: E402
-from furuta_jax.io import write_json  # noqa: E402
+from furuta_jax.output.figure import save_figure, subplots, symbol  # noqa: E402
+from furuta_jax.output.io import write_json  # noqa: E402
 from furuta_jax.maps import MapSpec  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 LIMITS = (0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 8.0, 12.0, math.inf)
 """Torque limits (N m) of the map fractions; inf: unlimited."""
-CONTROLLERS = fj.registry.BUILTIN_CONTROLLERS
+CONTROLLERS = fj.controllers.registry.BUILTIN_CONTROLLERS
 
 
 def _statuses(controller, plant, z0, config, u_max):
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     spec = MapSpec(grid=args.grid).validate()
     ics = spec.initial_conditions()
 
-    def map_config(name):  # each controller at its own step of the step-size rule (furuta_jax.stepsize)
+    def map_config(name):  # each controller at its own step of the step-size rule (furuta_jax.sim.stepsize)
         return dataclasses.replace(MapSpec(grid=args.grid, controller=name).validate().sim_config(), actuator=fj.Actuator())
 
     out = {"config": {"plant": "paper varied", "solver": "lawson_rk4", "dt": config.dt, "t_final_ic": 20.0,
@@ -101,7 +101,7 @@ def main(argv=None) -> int:
     fig, ax = subplots(figsize=(6.4, 4.2))
     shown = [u if math.isfinite(u) else 2 * LIMITS[-2] for u in LIMITS]
     for name in CONTROLLERS:
-        ax.plot(shown, [100 * f for f in out["map_fraction"][name]], marker="o", label=fj.registry.controller_label(name))
+        ax.plot(shown, [100 * f for f in out["map_fraction"][name]], marker="o", label=fj.controllers.registry.controller_label(name))
     ax.set_xscale("log")
     ax.set_xticks(shown, [f"{u:g}" for u in LIMITS[:-1]] + ["none"])
     ax.set_xlabel(r"torque limit $u_{\max}$ (N m)")

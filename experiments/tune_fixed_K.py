@@ -11,7 +11,7 @@ only the reaching phase and the disturbance compensation can improve (see docs/t
 
 import sys
 
-from tuning.experiment import experiment_settings, run_experiment
+from furuta_jax.tuning.experiment import experiment_settings, run_experiment
 
 SETTINGS = experiment_settings(tune=["p1", "p2", "p3", "p4", "c1", "c2", "gamma"], K="printed")
 

@@ -29,9 +29,9 @@ SETUPS = {"7 gains (K printed)": {"tune": ["ndo_smc"], "K": "printed"},
 
 
 def _problem(settings):
-    from tuning.config import TuneConfig
-    from tuning.loop import build_problem
-    from tuning.parametrization import to_unconstrained
+    from furuta_jax.tuning.config import TuneConfig
+    from furuta_jax.tuning.loop import build_problem
+    from furuta_jax.tuning.parametrization import to_unconstrained
 
     cfg = TuneConfig.from_dict(settings)
     train, _ = cfg.case_sets()
@@ -43,8 +43,8 @@ def run_adam(cfg, problem, param, theta0, n_cases, budget):
     """Adam with the loop's optimiser (no guard), best loss vs (seconds, rollouts)."""
     import optax
 
-    from tuning.loop import make_optimizer
-    from tuning.objective import value_and_grad
+    from furuta_jax.tuning.loop import make_optimizer
+    from furuta_jax.tuning.objective import value_and_grad
 
     opt = make_optimizer(cfg)
     theta, state = jax.numpy.asarray(theta0), opt.init(jax.numpy.asarray(theta0))
@@ -63,7 +63,7 @@ def run_scipy(method, problem, param, theta0, n_cases, budget):
     """scipy.optimize.minimize(method) on the value only, stopped at the wall-time budget."""
     from scipy.optimize import minimize
 
-    from tuning.objective import objective_value
+    from furuta_jax.tuning.objective import objective_value
 
     trace, state = [], {"best": np.inf, "rollouts": 0}
     t0 = time.perf_counter()
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", default=str(ROOT / "experiments" / "results" / "tune_gradient_free.json"))
     p.add_argument("--plot", default=str(ROOT / "docs" / "img" / "tune_gradient_free.png"))
     args = p.parse_args(argv)
-    from tuning.objective import objective_value, value_and_grad
+    from furuta_jax.tuning.objective import objective_value, value_and_grad
 
     common = {"train_cases": args.train_cases, "heldout_cases": 1, "t_final": args.t_final, "dt": 1e-3,
               "solver": "lawson_rk4", "learning_rate": 0.05, "steps": 10**4}
@@ -126,7 +126,7 @@ def main(argv=None) -> int:
 
 def plot(results, path) -> None:
     """Best loss against wall time (left) and rollouts (right), one row per setup."""
-    from furuta_jax._figure import subplots
+    from furuta_jax.output.figure import subplots
 
     setups = list(results["runs"])
     fig, axes = subplots(len(setups), 2, figsize=(10, 3.6 * len(setups)), squeeze=False)

@@ -39,12 +39,12 @@ def main(argv=None) -> int:
     from tune_joint_K import SETTINGS
 
     from furuta_jax.controllers import NdoSmc
-    from furuta_jax.simulation import STABILIZED
-    from tuning.config import TuneConfig
-    from tuning.loop import build_problem
-    from tuning.objective import objective_value, value_and_grad
-    from tuning.parametrization import build_controller, to_unconstrained
-    from tuning.report import evaluate_controller, summarize, tuned_gains
+    from furuta_jax.sim.simulation import STABILIZED
+    from furuta_jax.tuning.config import TuneConfig
+    from furuta_jax.tuning.loop import build_problem
+    from furuta_jax.tuning.objective import objective_value, value_and_grad
+    from furuta_jax.tuning.parametrization import build_controller, to_unconstrained
+    from furuta_jax.tuning.report import evaluate_controller, summarize, tuned_gains
 
     t0 = time.perf_counter()
     tuned = json.loads((ROOT / "experiments" / "results" / "tune_joint_K_tuned.json").read_text())

@@ -11,7 +11,7 @@ and whether the tuned gains beat both on the held-out cases.
 
 import sys
 
-from tuning.experiment import experiment_settings, run_experiment
+from furuta_jax.tuning.experiment import experiment_settings, run_experiment
 
 SETTINGS = experiment_settings(tune=["p1", "p2", "p3", "p4", "c1", "c2", "gamma", "K1", "K2", "K3", "K4"], K="lqr")
 

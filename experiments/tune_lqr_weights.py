@@ -11,7 +11,7 @@ tuned Q, R are in tuned.json's history.lqr_weights. Only Q / R matters for K.
 
 import sys
 
-from tuning.experiment import experiment_settings, run_experiment
+from furuta_jax.tuning.experiment import experiment_settings, run_experiment
 
 SETTINGS = experiment_settings(tune=["p1", "p2", "p3", "p4", "c1", "c2", "gamma", "q1", "q2", "q3", "q4", "r"],
                                K="lqr", learning_rate=0.1)

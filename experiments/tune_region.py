@@ -38,14 +38,14 @@ COARSE = 12
 
 
 def settings(steps: int) -> dict:
-    from tuning.experiment import COMMON
+    from furuta_jax.tuning.experiment import COMMON
 
     return {**COMMON, "tune": ["ndo_smc", "K"], "K": "printed", "u_max": U_MAX, "penalty": 300.0, "train_cases": 6,
             "hard_train_cases": 0, "weights": {"effort": 1.0}, "steps": steps, "map_grid": 0, "reference_check": False}
 
 
 def map_config(cfg):
-    from furuta_jax.simulation import SimConfig
+    from furuta_jax.sim.simulation import SimConfig
 
     return SimConfig(t_final=10.0, dt=cfg.dt, solver=cfg.solver, chunk=1000, checkpoint=True,
                      **cfg.rig.sim_kwargs()).validate()
@@ -84,14 +84,14 @@ def main(argv=None) -> int:
     import optax
 
     from furuta_jax.controllers import NdoSmc
-    from furuta_jax.params import PAPER_VARIATION, FurutaParams
-    from furuta_jax.simulation import STABILIZED
-    from tuning.config import TuneConfig
-    from tuning.loop import build_problem, make_optimizer
-    from tuning.objective import objective
-    from tuning.parametrization import build_controller, to_unconstrained
-    from tuning.region import band_around_edge, region_term
-    from tuning.report import evaluate_controller, grid_status, summarize, tuned_gains
+    from furuta_jax.model.params import PAPER_VARIATION, FurutaParams
+    from furuta_jax.sim.simulation import STABILIZED
+    from furuta_jax.tuning.config import TuneConfig
+    from furuta_jax.tuning.loop import build_problem, make_optimizer
+    from furuta_jax.tuning.objective import objective
+    from furuta_jax.tuning.parametrization import build_controller, to_unconstrained
+    from furuta_jax.tuning.region import band_around_edge, region_term
+    from furuta_jax.tuning.report import evaluate_controller, grid_status, summarize, tuned_gains
 
     t0 = time.perf_counter()
     cfg = TuneConfig.from_dict({**settings(args.steps), "learning_rate": args.lr})
@@ -173,8 +173,8 @@ def summary_md(doc) -> str:
 
 
 def plot(ics, status, fractions, grid, path) -> None:
-    from furuta_jax._figure import subplots
-    from furuta_jax.simulation import STABILIZED
+    from furuta_jax.output.figure import subplots
+    from furuta_jax.sim.simulation import STABILIZED
 
     fig, axes = subplots(1, len(status), figsize=(5 * len(status), 4.2), squeeze=False)
     for ax, (name, s) in zip(axes[0], status.items()):

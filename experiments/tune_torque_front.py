@@ -32,7 +32,7 @@ SETS = ("tune_fixed_K", "tune_joint_K", "tune_lqr_weights", "tune_fixed_K_umax2"
 def controllers():
     """{label: controller}: the paper's gains, K_LQR, and each committed tuned set that exists."""
     from furuta_jax.controllers import NdoSmc
-    from furuta_jax.evaluate import controller_from_gains
+    from furuta_jax.sim.evaluate import controller_from_gains
 
     out = {"paper": NdoSmc.paper(), "K_LQR": NdoSmc.paper(K="lqr")}
     for name in SETS:
@@ -44,9 +44,9 @@ def controllers():
 
 def main() -> int:
     jax.config.update("jax_enable_x64", True)
-    from tuning.config import TuneConfig
-    from tuning.experiment import COMMON
-    from tuning.report import evaluate_controller, worst_case
+    from furuta_jax.tuning.config import TuneConfig
+    from furuta_jax.tuning.experiment import COMMON
+    from furuta_jax.tuning.report import evaluate_controller, worst_case
 
     t0 = time.perf_counter()
     _, heldout = TuneConfig.from_dict(COMMON).case_sets()
@@ -78,7 +78,7 @@ def main() -> int:
 
 
 def markdown(doc) -> str:
-    from furuta_jax.markdown import table
+    from furuta_jax.output.markdown import table
 
     front = doc["front"]
     names = [n for n in next(iter(front.values())) if not n.startswith("_")]
@@ -105,7 +105,7 @@ def markdown(doc) -> str:
 
 
 def plot(doc, path) -> None:
-    from furuta_jax._figure import subplots
+    from furuta_jax.output.figure import subplots
 
     front = doc["front"]
     keys = list(front)

@@ -6,9 +6,10 @@ dtype of the initial state; for float64 (recommended: the observer's stiff pole 
 ``furuta-jax`` command does so itself.
 """
 
-from furuta_jax import paper
-from furuta_jax._pytree import pytree_dataclass, static_field
-from furuta_jax.dynamics import (
+from furuta_jax._internal import moved as _moved
+from furuta_jax.model import paper
+from furuta_jax._internal.pytree import pytree_dataclass, static_field
+from furuta_jax.model.dynamics import (
     coriolis_matrix,
     dynamics,
     dynamics_lagrangian,
@@ -18,21 +19,21 @@ from furuta_jax.dynamics import (
     lagrangian,
     mass_matrix,
 )
-from furuta_jax.linear import care_residual, linearize, lqr, lyap, paper_lqr_gain, sliding_poles, sliding_surface
-from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
-from furuta_jax.observer import observer_matrix, observer_poles
+from furuta_jax.model.linear import care_residual, linearize, lqr, lyap, paper_lqr_gain, sliding_poles, sliding_surface
+from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
+from furuta_jax.controllers.observer import observer_matrix, observer_poles
 from furuta_jax.controllers import Controller, CoupledSmc, NdoSmc, StateFeedback, SwingUp
 from furuta_jax.controllers.swing_up import swing_up_criteria
 from furuta_jax.disturbances import (
     BandLimitedNoise, Disturbance, NoDisturbance, Scaled, Sinusoids, Step, Sum, SumOfSines, TimeFunction,
 )
-from furuta_jax.friction import Friction
-from furuta_jax.actuator import Actuator, DCMotor
+from furuta_jax.rig.friction import Friction
+from furuta_jax.rig.actuator import Actuator, DCMotor
 from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
 from furuta_jax.status import STATUS_NAMES, StatusCriteria
-from furuta_jax.sampled import Sampling, Sensors
-from furuta_jax.registry import controller_names, make_controller, register_controller, unregister_controller
-from furuta_jax.simulation import (
+from furuta_jax.rig.sensors import Sampling, Sensors
+from furuta_jax.controllers.registry import controller_names, make_controller, register_controller, unregister_controller
+from furuta_jax.sim.simulation import (
     AccuracyWarning,
     SimConfig,
     SimResult,
@@ -45,9 +46,21 @@ from furuta_jax.simulation import (
     simulate,
     simulate_batch,
 )
-from furuta_jax.metrics import batch_summary, metrics_dict, result_records
+from furuta_jax.sim.metrics import batch_summary, metrics_dict, result_records
 from furuta_jax.rig import RigSettings
-from furuta_jax.presets import PRESETS, preset
+from furuta_jax.rig.presets import PRESETS, preset
+
+_moved.install()
+
+
+def __getattr__(name: str):
+    # ``furuta_jax.simulation`` and the other old submodule attributes, for one release
+    old = f"{__name__}.{name}"
+    if old in _moved.MOVED:
+        import importlib
+
+        return importlib.import_module(old)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __all__ = [
     "paper", "pytree_dataclass", "static_field", "coriolis_matrix", "dynamics", "dynamics_lagrangian",

@@ -18,7 +18,7 @@ Write your own by subclassing::
             return jnp.stack([jnp.zeros_like(t), self.rate * t], axis=-1)
 
 Fields given as Python numbers and tuples are checked, not converted, so a
-:class:`~furuta_jax.simulation.SimConfig` holding them stays hashable.
+:class:`~furuta_jax.sim.simulation.SimConfig` holding them stays hashable.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import check, pytree_dataclass, set_fields, static_field
+from furuta_jax._internal.pytree import check, pytree_dataclass, set_fields, static_field
 
 __all__ = ["Disturbance", "Sinusoids", "NoDisturbance", "Scaled", "Sum", "Step", "SumOfSines", "BandLimitedNoise",
            "TimeFunction", "MAX_NOISE_TERMS"]

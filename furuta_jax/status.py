@@ -28,7 +28,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import check, pytree_dataclass, static_field
+from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
 
 __all__ = ["STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR", "NONFINITE", "UNSETTLED",
            "StatusCriteria"]

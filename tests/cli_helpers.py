@@ -20,14 +20,13 @@ def captured_config(command, monkeypatch, tmp_path, flags, gains=None, tune_sett
 
     ``gains``: the evaluate GAINS.json (default :data:`GAINS`); ``tune_settings``: a tune
     ``--config`` JSON object (default: none)."""
-    import furuta_jax.evaluate
+    import furuta_jax.sim.evaluate
     import furuta_jax.maps
     import furuta_jax.reproduce
-    import tuning
-
+    from furuta_jax import tuning
     seen = {}
     monkeypatch.setattr(furuta_jax.reproduce, "reproduce", lambda out, opts, **kw: seen.update(config=opts.config()))
-    monkeypatch.setattr(furuta_jax.evaluate, "evaluate_cases",
+    monkeypatch.setattr(furuta_jax.sim.evaluate, "evaluate_cases",
                         lambda c, cases, config, **kw: seen.update(config=config) or [])
     monkeypatch.setattr(furuta_jax.maps, "run_map", lambda out, spec, **kw: seen.update(config=spec.sim_config()) or {
         "written": False, "stabilized_fraction": {}})

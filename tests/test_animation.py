@@ -1,4 +1,4 @@
-"""``furuta_jax.animation`` and ``furuta-jax animate``: the drawn geometry is the model's, GIFs have
+"""``furuta_jax.output.animation`` and ``furuta-jax animate``: the drawn geometry is the model's, GIFs have
 the frames they should, bad input is refused with a message naming it."""
 
 import numpy as np
@@ -6,9 +6,9 @@ import pytest
 from PIL import Image
 
 import furuta_jax as fj
-from furuta_jax.animation import MAX_PANELS, animate, arm_and_pendulum, frame_times
-from furuta_jax.dynamics import mass_matrix
-from furuta_jax.result import SimResult, Trajectory
+from furuta_jax.output.animation import MAX_PANELS, animate, arm_and_pendulum, frame_times
+from furuta_jax.model.dynamics import mass_matrix
+from furuta_jax.sim.result import SimResult, Trajectory
 
 from cli_helpers import run_cli
 

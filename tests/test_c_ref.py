@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the benchmarks package
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.cli import main
-from furuta_jax.evaluate import controller_from_gains
+from furuta_jax.sim.evaluate import controller_from_gains
 
 GAINS = {"p1": 600, "p2": 28000, "p3": 50, "p4": 1500, "c1": 15, "c2": 10, "gamma": 0.5}
 VARIATION = {"m2": 1.5, "l1": 1.1, "l2": 1.1, "J1": 1.05, "J2": 1.05}
@@ -172,7 +172,7 @@ def test_reproduce_writes_every_artifact(tmp_path, capsys):
 
 
 def test_version(capsys):
-    from furuta_jax.io import package_version
+    from furuta_jax.output.io import package_version
 
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"furuta-jax {package_version()}"
@@ -246,7 +246,7 @@ def test_option_names_in_messages():
 
 
 def test_out_is_checked_before_the_run(tmp_path, capsys, monkeypatch):
-    import furuta_jax.evaluate as ev
+    import furuta_jax.sim.evaluate as ev
 
     def boom(*a, **k):
         raise AssertionError("simulated although --out is bad")
@@ -291,7 +291,7 @@ def test_ctrl_c_during_compilation_exits_130(tmp_path):
 
 
 def test_outputs_follow_the_umask(tmp_path):
-    from furuta_jax import io
+    from furuta_jax.output import io
 
     old = os.umask(0o027)
     try:
@@ -320,7 +320,7 @@ def test_map_writes_stamped_summary(tmp_path, capsys):
 
 
 def test_nonfinite_metrics_become_null():
-    from furuta_jax.evaluate import json_safe
+    from furuta_jax.sim.evaluate import json_safe
 
     rec = {"status": "nonfinite", "t_event": 0.1, "phi1": {"IAE": float("nan")}, "max_abs_u": float("inf"), "x": [1.0, float("-inf")]}
     assert json_safe(rec) == {"status": "nonfinite", "t_event": 0.1, "phi1": {"IAE": None}, "max_abs_u": None, "x": [1.0, None]}

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 
 T = jnp.linspace(0.0, 20.0, 4001)
 SHAPES = [(), (7,), (3, 4)]

@@ -12,7 +12,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.registry", "furuta_jax.interop", "furuta_jax.animation", "tuning")
+PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.controllers.registry", "furuta_jax.output.interop", "furuta_jax.output.animation", "tuning")
 
 
 def _hook():
@@ -90,7 +90,7 @@ def test_tutorial_opens_as_a_notebook_with_its_text_and_code_cells():
     assert kinds.count("markdown") >= 7 and kinds.count("code") >= 7
     assert nb.cells[0].cell_type == "markdown" and nb.cells[0].source.startswith("# Tutorial")
     assert any("fj.Controller" in c.source for c in nb.cells if c.cell_type == "code")
-    assert "furuta_jax.animation" in nb.cells[-1].source  # animate is the last cell
+    assert "furuta_jax.output.animation" in nb.cells[-1].source  # animate is the last cell
 
 
 @pytest.mark.skipif(importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("mkdocstrings") is None,

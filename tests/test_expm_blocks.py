@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from furuta_jax._linalg import expm_blocks, inv_blocks
+from furuta_jax._internal.linalg import expm_blocks, inv_blocks
 
 _exp = jax.jit(expm_blocks, static_argnums=1)
 

@@ -1,4 +1,4 @@
-"""The single-trajectory fast paths: the XLA:CPU small-loop option (furuta_jax.xla_setup) gives
+"""The single-trajectory fast paths: the XLA:CPU small-loop option (furuta_jax.cli.xla_setup) gives
 the same results, and simulate()'s per-call work (step-size check, dtype casts) is skipped
 only where it may be."""
 
@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import step_checks, xla_setup
-from furuta_jax._pytree import cast_floats
+from furuta_jax.sim import step_checks
+from furuta_jax.cli import xla_setup
+from furuta_jax._internal.pytree import cast_floats
 
 ROOT = Path(__file__).resolve().parents[1]
 CFG = fj.SimConfig.fast(t_final=0.5)
@@ -25,7 +26,7 @@ _CHILD = """
 import json, sys
 import jax, numpy as np
 jax.config.update("jax_enable_x64", True)
-from furuta_jax import xla_setup
+from furuta_jax.cli import xla_setup
 applied = xla_setup.enable_fast_loops()
 import furuta_jax as fj
 ctrl, plant = fj.NdoSmc.paper(), fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from furuta_jax import _figure
-from furuta_jax._figure import QUANTITIES, FigureOptions, label, save_figure, subplots
+from furuta_jax.output import figure as _figure
+from furuta_jax.output.figure import QUANTITIES, FigureOptions, label, save_figure, subplots
 
 from cli_helpers import run_cli
 
@@ -86,7 +86,7 @@ _PLAIN_SYMBOL = re.compile(r"(^|[^\\a-z])(phi\d|phi\ddot|sigma)\b")  # "phi1" wr
 
 def _recorded(n, t_final=0.1):
     """A synthetic batched SimResult (IC-(1), IC-(2)) with n samples over t_final (no simulation)."""
-    from furuta_jax.result import SimResult, Trajectory
+    from furuta_jax.sim.result import SimResult, Trajectory
 
     t = np.linspace(0.0, t_final, n)
     z = np.stack([1.1 + t, np.ones_like(t), 0.5 * np.cos(20 * t), -10 * np.sin(20 * t)], -1)
@@ -97,7 +97,7 @@ def _recorded(n, t_final=0.1):
 
 def test_reproduce_figures_use_shared_labels_and_the_fine_phase_run(monkeypatch, tmp_path):
     from furuta_jax import reproduce as rep
-    from furuta_jax import reproduce_figures as figs
+    from furuta_jax.reproduce import figures as figs
 
     figures = _capture(monkeypatch, _figure)
     opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4", sensitivity=False)
@@ -122,7 +122,7 @@ def test_reproduce_figures_use_shared_labels_and_the_fine_phase_run(monkeypatch,
 
 def test_phase_run_records_every_step_up_to_the_sample_cap(monkeypatch):
     from furuta_jax import reproduce as rep
-    from furuta_jax import reproduce_figures as figs
+    from furuta_jax.reproduce import figures as figs
 
     opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4")
     t = np.asarray(figs.phase_results(opts, ("lqr",))["lqr"].trajectory.t)
@@ -175,7 +175,7 @@ def test_bad_format_or_dpi_is_one_line(command, extra, option, tmp_path, capsys)
 
 
 def test_tune_loss_figure_in_pdf(tmp_path):
-    from tuning.report import plot_history
+    from furuta_jax.tuning.report import plot_history
 
     history = [{"step": s, "loss": 10.0 / (s + 1), "failed": 0, "gains": {"p1": 1.0 + s, "c1": 2.0}} for s in range(4)]
     _check_file(plot_history(history, ["p1", "c1"], tmp_path / "loss.pdf"), "pdf")

@@ -1,4 +1,4 @@
-"""furuta_jax.interop: the python-control bridge and results as dicts / CSV, read back."""
+"""furuta_jax.output.interop: the python-control bridge and results as dicts / CSV, read back."""
 
 import csv
 import builtins
@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import interop, paper
+from furuta_jax.output import interop
+from furuta_jax.model import paper
 
 control = pytest.importorskip("control")
 

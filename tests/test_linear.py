@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 
 
 def test_lqr_matches_scipy_on_paper_design():

@@ -1,4 +1,4 @@
-"""Map run folders: resume, damaged chunks, package versions (``furuta_jax.maps.store``, ``furuta_jax.rundir``)."""
+"""Map run folders: resume, damaged chunks, package versions (``furuta_jax.maps.store``, ``furuta_jax.output.rundir``)."""
 
 import dataclasses
 import json
@@ -32,9 +32,9 @@ def test_resume_equals_uninterrupted(tmp_path, lqr_map):
     path = chunks / "chunk_00000.npz"
     with np.load(path) as f:
         saved = {k: f[k] for k in f.files}
-    np.savez(path, **{**saved, "status": np.full_like(saved["status"], fj.simulation.NONFINITE)})
+    np.savez(path, **{**saved, "status": np.full_like(saved["status"], fj.sim.simulation.NONFINITE)})
     marked = maps.compute_map(LQR, "lqr", chunk_dir=chunks, resume=True, progress=False)
-    assert marked.computed_points == 0 and np.all(marked.status[0, :4] == fj.simulation.NONFINITE)
+    assert marked.computed_points == 0 and np.all(marked.status[0, :4] == fj.sim.simulation.NONFINITE)
     # ... and without resume everything is recomputed.
     fresh = maps.compute_map(LQR, "lqr", chunk_dir=chunks, progress=False)
     assert fresh.computed_points == 16
@@ -95,7 +95,7 @@ def test_damaged_chunk_via_cli_is_one_stderr_line_not_a_traceback(tmp_path, caps
 
 
 def test_resume_refuses_chunks_of_another_package_version(tmp_path, monkeypatch):
-    from furuta_jax import rundir
+    from furuta_jax.output import rundir
 
     chunks = tmp_path / "chunks"
     maps.compute_map(LQR, "lqr", chunk_dir=chunks, progress=False)

@@ -16,7 +16,7 @@ import pytest
 
 import furuta_jax as fj
 from furuta_jax import maps
-from furuta_jax.params import FIELDS
+from furuta_jax.model.params import FIELDS
 
 from cli_helpers import run_cli
 from map_cases import LQR, lqr_map  # noqa: F401 (lqr_map: a fixture)
@@ -133,7 +133,7 @@ def test_progress_line(tmp_path):
 
 
 def test_one_progress_reporter_for_steps_and_a_compile_notice_once_per_key():
-    from furuta_jax import progress
+    from furuta_jax.output import progress
 
     assert maps.Progress is progress.Progress  # map and tune share it
     buf = io.StringIO()
@@ -152,7 +152,7 @@ def test_one_progress_reporter_for_steps_and_a_compile_notice_once_per_key():
 
 
 def test_fingerprint_includes_the_package_version(monkeypatch):
-    from furuta_jax import rundir
+    from furuta_jax.output import rundir
 
     spec = LQR.validate()
     before = spec.fingerprint("lqr")

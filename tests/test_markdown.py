@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from furuta_jax.markdown import EMPTY, cell, table
+from furuta_jax.output.markdown import EMPTY, cell, table
 
 
 def _cells(line: str) -> list[str]:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 
 
 def test_paper_parameters_reproduce_eq32(nominal):
@@ -82,7 +82,7 @@ def _energy_drift(params, rhs, z0, dt, n):
 
 def test_energy_is_conserved_without_input(nominal):
     z0 = jnp.array([0.3, 2.0, 2.5, -1.0])  # large swing: nonlinear terms matter
-    drift = _energy_drift(nominal, fj.dynamics, z0, fj.simulation.DEFAULT_DT, int(10.0 / fj.simulation.DEFAULT_DT))
+    drift = _energy_drift(nominal, fj.dynamics, z0, fj.sim.simulation.DEFAULT_DT, int(10.0 / fj.sim.simulation.DEFAULT_DT))
     assert drift < 1e-8
 
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.controllers import safe_power
-from furuta_jax.observer import lumped_disturbance, observer_estimates
+from furuta_jax.controllers.observer import lumped_disturbance, observer_estimates
 
 
 def test_observer_poles_as_printed_match_notes():

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper, simulation
-from furuta_jax._linalg import sincos
+from furuta_jax.model import paper
+from furuta_jax.sim import simulation
+from furuta_jax._internal.linalg import sincos
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the benchmarks package
 
@@ -137,7 +138,7 @@ def test_block_skipping_equals_dense_products(varied, monkeypatch):
 
 
 def test_closed_loop_rhs_is_the_integrated_right_hand_side(varied):
-    from furuta_jax import closed_loop
+    from furuta_jax.sim import closed_loop
 
     # The public flat closed_loop_rhs and the unstacked one the integrator uses agree.
     ctrl = fj.NdoSmc.paper()

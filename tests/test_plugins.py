@@ -73,7 +73,7 @@ def test_registry_rejects_unknown_names_and_options():
 
 def test_evaluate_path_takes_a_registered_controller(tmp_path, capsys):
     from furuta_jax import cli
-    from furuta_jax.evaluate import controller_from_gains, evaluate_cases
+    from furuta_jax.sim.evaluate import controller_from_gains, evaluate_cases
 
     ctrl = controller_from_gains({"controller": "pendulum_pd", "kp": 2.5})
     assert ctrl == PendulumPD(kp=2.5)
@@ -100,7 +100,7 @@ def test_map_path_takes_a_registered_controller_and_a_disturbance():
 
 
 def test_tune_objective_takes_a_user_controller_and_disturbance(nominal):
-    from tuning.objective import Cases, Weights, case_losses
+    from furuta_jax.tuning.objective import Cases, Weights, case_losses
 
     z0 = jnp.array([[0.0, 0.0, 0.05, 0.0], [0.0, 0.0, -0.03, 0.0]])
     params = jax.tree_util.tree_map(lambda a: jnp.full((2,), a), nominal)

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.cli import main
-from furuta_jax.observer import ASSIGNMENTS, observer_poles
+from furuta_jax.controllers.observer import ASSIGNMENTS, observer_poles
 from furuta_jax.status import STATUS_NAMES
-from furuta_jax.presets import PRESETS, design_options, make_controller, observer_gains_for_poles, preset
+from furuta_jax.rig.presets import PRESETS, design_options, make_controller, observer_gains_for_poles, preset
 
 QUBE = PRESETS["qube_servo2"]
 
@@ -87,8 +87,8 @@ def test_tuner_keeps_the_sensor_noise_seed_an_integer():
     jax.random.PRNGKey refuses; integer leaves stay integers, floats become float64."""
     import jax
 
-    from furuta_jax.sampled import Sampling, Sensors
-    from tuning.objective import _canonical
+    from furuta_jax.rig.sensors import Sampling, Sensors
+    from furuta_jax.tuning.objective import _canonical
 
     sampling = _canonical(Sampling(Ts=1e-3, sensors=Sensors(encoder_counts=2048, noise_std=1e-3, seed=3)))
     assert np.issubdtype(sampling.sensors.seed.dtype, np.integer)
@@ -110,9 +110,9 @@ def test_tuned_controller_keeps_the_preset_model():
     instead of the preset's: the tuned controller keeps the starting controller's model."""
     import jax.numpy as jnp
 
-    from tuning.config import TuneConfig
-    from tuning.loop import tuned_controller
-    from tuning.parametrization import to_unconstrained
+    from furuta_jax.tuning.config import TuneConfig
+    from furuta_jax.tuning.loop import tuned_controller
+    from furuta_jax.tuning.parametrization import to_unconstrained
 
     cfg = TuneConfig.from_dict({"preset": "qube_servo2"}, where="test")
     param = cfg.parametrization()

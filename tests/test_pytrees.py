@@ -13,7 +13,7 @@ import optax
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
+from furuta_jax.model import paper
 
 CFG = fj.SimConfig.fast(t_final=1.0)
 PHYSICAL = ("m2", "l1", "l2", "J1", "J2")

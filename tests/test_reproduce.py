@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from furuta_jax import paper
-from furuta_jax.reproduce import _claims
-from furuta_jax.result import SimResult, Trajectory
+from furuta_jax.model import paper
+from furuta_jax.reproduce.report import claims as _claims
+from furuta_jax.sim.result import SimResult, Trajectory
 
 
 def _rows(scale):

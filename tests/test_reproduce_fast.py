@@ -8,11 +8,13 @@ import pytest
 from scipy import integrate, optimize
 
 import furuta_jax as fj
-from furuta_jax import paper, reproduce_report
-from furuta_jax.linear import static_offset
-from furuta_jax.reproduce import IC_NAMES, ReproduceOptions, _rows, cases
-from furuta_jax.reproduce_figures import budget_figures as _budget_figures
-from furuta_jax.reproduce_runs import BUDGET, TOLERANCE, run_cases, stack_results
+from furuta_jax.model import paper
+from furuta_jax.reproduce import report as reproduce_report
+from furuta_jax.model.linear import static_offset
+from furuta_jax.reproduce import ReproduceOptions, cases
+from furuta_jax.reproduce.runs import IC_NAMES, rows as _rows
+from furuta_jax.reproduce.figures import budget_figures as _budget_figures
+from furuta_jax.reproduce.runs import BUDGET, TOLERANCE, run_cases, stack_results
 
 SHORT = ReproduceOptions(t_final=0.5, sensitivity=False, budget=False)
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import simulation
-from furuta_jax.actuator import Actuator, DCMotor
-from furuta_jax.closed_loop import closed_loop_rhs, initial_state
+from furuta_jax.sim import simulation
+from furuta_jax.rig.actuator import Actuator, DCMotor
+from furuta_jax.sim.closed_loop import closed_loop_rhs, initial_state
 from furuta_jax.cli import main
-from furuta_jax.friction import Friction
+from furuta_jax.rig.friction import Friction
 from cli_helpers import captured_config
 
 CTRL = fj.NdoSmc.paper()
@@ -168,7 +168,7 @@ def test_friction_errors_name_the_field():
 def test_rig_settings_enter_the_fingerprints():
     from furuta_jax.maps import MapSpec
     from furuta_jax.rig import RigSettings
-    from tuning import TuneConfig
+    from furuta_jax.tuning import TuneConfig
 
     base = MapSpec(grid=4).validate()
     assert base.fingerprint("ndo_smc") != MapSpec(grid=4, rig=RigSettings(u_max=2.0)).validate().fingerprint("ndo_smc")
@@ -221,10 +221,10 @@ def test_rig_settings_round_trip_from_args_to_json_from_mapping(extra):
 
 def test_fingerprints_without_rig_flags_are_those_before_rig_settings(monkeypatch):
     """The values were computed on the code before RigSettings existed (commit aa21fe1)."""
-    from furuta_jax import rundir
+    from furuta_jax.output import rundir
     from furuta_jax.maps import MapSpec
     from furuta_jax.rig import RigSettings
-    from tuning import TuneConfig
+    from furuta_jax.tuning import TuneConfig
 
     monkeypatch.setattr(rundir, "package_version", lambda: "baseline")
     # dt = 1e-3 s was MapSpec's default then (now the step-size rule's step when dt is None)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax.simulation import DIVERGED
+from furuta_jax.sim.simulation import DIVERGED
 
 ICS = np.array([[0.0, 0.0, 0.3, 0.0], [0.2, -0.1, 1.4, 0.5], [-0.5, 0.0, 0.9, 1.0], [0.0, 0.0, 1.3, -3.0]])
 """Two of these stabilize and two diverge within the horizons below (checked in the test)."""

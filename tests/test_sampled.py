@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
-from furuta_jax.sampled import Sampling, Sensors
+from furuta_jax.model import paper
+from furuta_jax.rig.sensors import Sampling, Sensors
 
 EXACT = Sensors(velocity="exact")
 
@@ -35,7 +35,7 @@ def test_observer_update_is_the_exact_zero_order_hold_solution():
     s, z, u = rng.normal(size=4), rng.normal(size=4), 0.7
     got = np.asarray(ctrl.sampled_update(jnp.asarray(s), jnp.asarray(z), u, ctrl.sampled_prepare(Ts)))
     M = np.asarray(ctrl.linear_part())
-    kd, kz = (np.asarray(g) for g in fj.observer.channel_gains(ctrl.p, ctrl.assignment))
+    kd, kz = (np.asarray(g) for g in fj.controllers.observer.channel_gains(ctrl.p, ctrl.assignment))
     A, B = np.asarray(ctrl.A), np.asarray(ctrl.B)
     w = np.concatenate([[A[r] @ z + B[r] * u + kz[j] * z[r], -kd[j] * z[r]] for j, r in enumerate((1, 3))])
     ref = solve_ivp(lambda t, x: M @ x + w, (0.0, Ts), s, rtol=1e-12, atol=1e-12).y[:, -1]

@@ -13,8 +13,8 @@ from furuta_jax.maps import MapSpec, compute_map, plot_map
 r = compute_map(MapSpec(controller="lqr", grid=2, t_final=0.1), "lqr", progress=False)
 plot_map(r, sys.argv[1])
 import numpy as np
-from furuta_jax.animation import animate
-from furuta_jax.result import SimResult, Trajectory
+from furuta_jax.output.animation import animate
+from furuta_jax.sim.result import SimResult, Trajectory
 t = np.linspace(0, 0.2, 5)
 z = np.stack([t, t, t, t], -1)
 run = SimResult(np.array(0), np.array(np.nan), np.zeros((2, 4)), 0.0, 0.0, 0.0, z[-1], Trajectory(t, z, z, t, t))

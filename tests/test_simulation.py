@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import furuta_jax as fj
-from furuta_jax import paper
-from furuta_jax.simulation import DEFAULT_DT, closed_loop_rhs, initial_state
+from furuta_jax.model import paper
+from furuta_jax.sim.simulation import DEFAULT_DT, closed_loop_rhs, initial_state
 
 from conftest import SHORT
 
@@ -156,7 +156,7 @@ def test_unknown_solver_is_rejected_at_construction():
 
 
 def test_new_values_do_not_retrace(varied, nominal):
-    from furuta_jax import simulation
+    from furuta_jax.sim import simulation
 
     ctrl = fj.NdoSmc.paper()
     fj.simulate(ctrl, varied, paper.IC1, SHORT)

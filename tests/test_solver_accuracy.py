@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax import paper
-from furuta_jax.simulation import validate_inputs
+from furuta_jax.model import paper
+from furuta_jax.sim.simulation import validate_inputs
 
 from cli_helpers import GAINS, captured_config
 
@@ -23,7 +23,7 @@ def _warnings(fn):
 
 
 def test_simulate_and_simulate_batch_warn_for_lawson_with_the_printed_compensation(varied, monkeypatch):
-    from furuta_jax import simulation
+    from furuta_jax.sim import simulation
 
     # The warning comes from the checks before the compiled run: the run itself is stubbed out.
     monkeypatch.setattr(simulation, "_run_jit", lambda *a, **k: None)

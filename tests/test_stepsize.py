@@ -1,13 +1,13 @@
-"""The map's step rule (furuta_jax.stepsize): what it picks, checked against the stability
+"""The map's step rule (furuta_jax.sim.stepsize): what it picks, checked against the stability
 polynomial independently, and labels at its step against a 10x smaller one."""
 
 import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax.simulation import closed_loop_jacobian
+from furuta_jax.sim.simulation import closed_loop_jacobian
 from furuta_jax.solvers import rk4_stable
-from furuta_jax.stepsize import AUTO_MARGIN, MAX_AUTO_DT, auto_dt
+from furuta_jax.sim.stepsize import AUTO_MARGIN, MAX_AUTO_DT, auto_dt
 
 
 def test_rule_picks_the_largest_fitting_step(varied):
@@ -64,7 +64,7 @@ def compilation_cache_dir():
 
 
 def test_limits_are_stored_beside_a_persistent_compilation_cache(varied, tmp_path, monkeypatch, compilation_cache_dir):
-    from furuta_jax import step_checks
+    from furuta_jax.sim import step_checks
 
     controller, config = fj.NdoSmc.paper(), fj.SimConfig(t_final=1.0, solver="lawson_rk4", dt=1e-2)
     compilation_cache_dir(None)

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from furuta_jax.actuator import Actuator
+from furuta_jax.rig.actuator import Actuator
 from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria, wrap_angle
 from furuta_jax.disturbances import NoDisturbance
-from furuta_jax.dynamics import energy
+from furuta_jax.model.dynamics import energy
 
 from cli_helpers import run_cli
 

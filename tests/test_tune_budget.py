@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from cli_helpers import run_cli
-from tuning.config import TuneConfig
-from tuning.experiment import BUDGET_EFFORT, COMMON, budget_overrides, experiment_settings, variant_name
+from furuta_jax.tuning.config import TuneConfig
+from furuta_jax.tuning.experiment import BUDGET_EFFORT, COMMON, budget_overrides, experiment_settings, variant_name
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"

@@ -12,11 +12,11 @@ from scipy.special import logsumexp
 
 import furuta_jax as fj
 from cli_helpers import run_cli
-from furuta_jax import paper
-from tuning import loop
-from tuning import objective as obj
-from tuning.config import TuneConfig
-from tuning.reductions import REDUCTIONS, check_reduction, cvar, reduce_losses, smoothmax
+from furuta_jax.model import paper
+from furuta_jax.tuning import loop
+from furuta_jax.tuning import objective as obj
+from furuta_jax.tuning.config import TuneConfig
+from furuta_jax.tuning.reductions import REDUCTIONS, check_reduction, cvar, reduce_losses, smoothmax
 
 RNG = np.random.default_rng(7)
 LOSSES = RNG.uniform(50.0, 300.0, size=18)  # distinct values: the sort is locally fixed
@@ -104,7 +104,7 @@ def test_objective_value_uses_the_reduction():
     crit = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)
     config = fj.SimConfig.fast(t_final=1.0, checkpoint=True, chunk=500, criteria=crit)
     varied = fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)
-    from tuning.parametrization import Parametrization, gains_of, to_unconstrained
+    from furuta_jax.tuning.parametrization import Parametrization, gains_of, to_unconstrained
 
     param = Parametrization.create("ndo_smc", K_start=paper.K)
     theta = to_unconstrained(gains_of(fj.NdoSmc.paper()), param)
@@ -131,7 +131,7 @@ def test_penalty_warning_and_steady_eta():
     assert loop.penalty_warning(8, loop.PENALTY_STEPS + 1, 3, 3) is None  # once per streak
     assert loop.steady_rate([60.0]) is None
     assert loop.steady_rate([60.0, 2.0, 4.0]) == pytest.approx(2 / 6.0)  # the compile step is left out
-    from furuta_jax.progress import Progress
+    from furuta_jax.output.progress import Progress
 
     line = Progress(10, "tune", unit="steps", enabled=False).format(3, 3, 66.0, rate=0.5)
     assert "ETA 0:14" in line and "0.5 steps/s" in line

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
-from tuning.region import CAUGHT_MISS, band_around_edge, caught
+from furuta_jax.tuning.region import CAUGHT_MISS, band_around_edge, caught
 
 CRIT = fj.StatusCriteria()
 

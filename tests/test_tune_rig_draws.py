@@ -9,14 +9,14 @@ import pytest
 
 import furuta_jax as fj
 from cli_helpers import run_cli
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.rig import RigSettings
-from furuta_jax.simulation import STABILIZED
-from tuning import objective as obj
-from tuning.config import TuneConfig
-from tuning.loop import build_problem
-from tuning.parametrization import Parametrization, gains_of, to_unconstrained
-from tuning.rig_draws import RigDraws, RigDrawSpec, draw_rig, expand_cases
+from furuta_jax.sim.simulation import STABILIZED
+from furuta_jax.tuning import objective as obj
+from furuta_jax.tuning.config import TuneConfig
+from furuta_jax.tuning.loop import build_problem
+from furuta_jax.tuning.parametrization import Parametrization, gains_of, to_unconstrained
+from furuta_jax.tuning.rig_draws import RigDraws, RigDrawSpec, draw_rig, expand_cases
 
 FRICTION = (0.02, 0.01, 0.002, 0.001)  # b1 N m s/rad, tau_c1 N m, b2 N m s/rad, tau_c2 N m
 RIG = RigSettings(friction=FRICTION)
@@ -31,7 +31,7 @@ DRAWS = 3
 
 def _batch(n):
     """The paper's varied plant, fields (n,)."""
-    return fj.FurutaParams(**{f: np.full(n, getattr(VARIED, f)) for f in fj.params.FIELDS})
+    return fj.FurutaParams(**{f: np.full(n, getattr(VARIED, f)) for f in fj.model.params.FIELDS})
 
 
 def _problem(spread, seed=0):

@@ -8,7 +8,7 @@ import pytest
 
 import furuta_jax as fj
 from cli_helpers import run_cli
-from tuning.optimize import TuneConfig
+from furuta_jax.tuning.optimize import TuneConfig
 
 
 TINY_SETTINGS = {"t_final": 1.0, "dt": 1e-3, "chunk": 500, "train_cases": 1, "heldout_cases": 1, "checkpoint_every": 1}
@@ -30,7 +30,7 @@ def _good_checkpoint(cfg):
     (lambda c: {**c, "opt_state": [{"dtype": "float64"}]}, "opt_state does not match"),
 ])
 def test_malformed_checkpoint_is_one_line_naming_the_file(tmp_path, capsys, damage, message):
-    from tuning.optimize import TuneConfig as Cfg
+    from furuta_jax.tuning.optimize import TuneConfig as Cfg
 
     cfg = Cfg.from_dict(TINY_SETTINGS)
     out = tmp_path / "run"
@@ -48,7 +48,7 @@ def test_malformed_checkpoint_is_one_line_naming_the_file(tmp_path, capsys, dama
 
 
 def test_checkpoint_of_another_package_version_is_refused(tmp_path, capsys, monkeypatch):
-    from furuta_jax import rundir
+    from furuta_jax.output import rundir
 
     cfg = TuneConfig.from_dict(TINY_SETTINGS)
     out = tmp_path / "run"
@@ -64,11 +64,11 @@ def test_checkpoint_of_another_package_version_is_refused(tmp_path, capsys, monk
 def test_warning_when_every_training_case_fails_at_the_start(tmp_path, monkeypatch, stabilized, warned):
     import types
 
-    from tuning import loop, report
+    from furuta_jax.tuning import loop, report
 
     def fake_value_and_grad(theta, problem, param, mode):  # no simulation: only the statuses matter here
-        status = np.full(problem.cases.z0.shape[0], fj.simulation.DIVERGED)
-        status[:stabilized] = fj.simulation.STABILIZED
+        status = np.full(problem.cases.z0.shape[0], fj.sim.simulation.DIVERGED)
+        status[:stabilized] = fj.sim.simulation.STABILIZED
         return (jnp.asarray(1e4), types.SimpleNamespace(status=status)), jnp.zeros_like(theta)
 
     monkeypatch.setattr(loop, "value_and_grad", fake_value_and_grad)

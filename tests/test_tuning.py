@@ -16,13 +16,13 @@ import pytest
 
 import furuta_jax as fj
 from cli_helpers import run_cli
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.controllers import safe_power
-from furuta_jax.evaluate import controller_from_gains
-from tuning import objective as obj
-from tuning.cases import training_and_heldout
-from tuning.optimize import TuneConfig, guard_rejects
-from tuning.parametrization import GAINS, K_NAMES, Parametrization, build_controller, expand_names, from_unconstrained, \
+from furuta_jax.sim.evaluate import controller_from_gains
+from furuta_jax.tuning import objective as obj
+from furuta_jax.tuning.cases import training_and_heldout
+from furuta_jax.tuning.optimize import TuneConfig, guard_rejects
+from furuta_jax.tuning.parametrization import GAINS, K_NAMES, Parametrization, build_controller, expand_names, from_unconstrained, \
     gains_of, to_unconstrained
 
 LOOSE = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)
@@ -102,7 +102,7 @@ def test_expand_names_groups_and_errors():
 
 def test_build_controller_lqr_weights_feed_lqr(monkeypatch):
     """Tuned weights reach ``furuta_jax.lqr`` as Q = diag(q), R = r and its K becomes the surface."""
-    import tuning.parametrization as tp
+    import furuta_jax.tuning.parametrization as tp
 
     seen = {}
 
@@ -151,7 +151,7 @@ def _central_fd(f, theta, h):
 def test_gradient_matches_finite_differences_lawson(ic1_problem, theta0, grad0):
     """Reverse mode through the checkpointed Lawson-RK4 scan (and expm of the observer matrix)."""
     value, aux, grad = grad0
-    assert int(aux.status[0]) == fj.simulation.STABILIZED and np.isfinite(value)
+    assert int(aux.status[0]) == fj.sim.simulation.STABILIZED and np.isfinite(value)
     f = lambda t: float(obj.value_and_grad(t, ic1_problem, PARAM)[0][0])  # noqa: E731  (same compiled function)
     fd = _central_fd(f, theta0, 1e-4)  # log-gain step 1e-4: truncation ~1e-8, round-off ~1e-10 relative
     assert np.all(grad != 0)
@@ -203,7 +203,7 @@ def test_diverging_candidate_has_large_finite_loss_and_finite_gradient(ic1_probl
     # c2 = 1e4 makes the reaching law unstable at dt = 1e-3 s (c2 dt = 10): the state blows up.
     theta = theta0.at[PARAM.names.index("c2")].set(np.log(1e4))
     (value, aux), grad = obj.value_and_grad(theta, ic1_problem, PARAM)
-    assert int(aux.status[0]) != fj.simulation.STABILIZED
+    assert int(aux.status[0]) != fj.sim.simulation.STABILIZED
     assert np.isfinite(float(value)) and float(value) >= float(ic1_problem.weights.penalty)
     assert np.all(np.isfinite(np.asarray(grad)))
 
@@ -212,7 +212,7 @@ def test_gradient_finite_on_the_surface(ic1_problem, theta0, grad0):
     # z0 = 0 without disturbance: sigma = K z stays exactly 0 for the whole run.
     still = ic1_problem._replace(cases=ic1_problem.cases._replace(z0=jnp.zeros((1, 4)), disturbance=jnp.zeros(1)))
     (value, aux), grad = obj.value_and_grad(theta0, still, PARAM)
-    assert float(value) == 0.0 and int(aux.status[0]) == fj.simulation.STABILIZED
+    assert float(value) == 0.0 and int(aux.status[0]) == fj.sim.simulation.STABILIZED
     assert np.all(np.isfinite(np.asarray(grad)))
 
 

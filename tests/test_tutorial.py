@@ -21,7 +21,7 @@ CALLS = []
 
 
 def _stub_animate(results, path, *, params, fps=25, dpi=80):
-    """Stands in for furuta_jax.animation.animate (its announced interface) until that module exists."""
+    """Stands in for furuta_jax.output.animation.animate (its announced interface) until that module exists."""
     CALLS.append({"results": dict(results), "params": params, "fps": fps, "dpi": dpi})
     path = Path(path)
     path.write_bytes(b"GIF89a")
@@ -35,8 +35,8 @@ def run(tmp_path_factory):
         mp.setenv("FURUTA_TUTORIAL_FAST", "1")
         mp.setenv("FURUTA_TUTORIAL_OUT", str(out))
         mp.chdir(out.parent)
-        if importlib.util.find_spec("furuta_jax.animation") is None:
-            mp.setitem(sys.modules, "furuta_jax.animation", types.SimpleNamespace(animate=_stub_animate))
+        if importlib.util.find_spec("furuta_jax.output.animation") is None:
+            mp.setitem(sys.modules, "furuta_jax.output.animation", types.SimpleNamespace(animate=_stub_animate))
         try:
             ns = runpy.run_path(str(TUTORIAL), run_name="__main__")
         finally:
@@ -108,7 +108,7 @@ def test_tutorial_animation_cell_passes_ic2_recordings_and_writes_a_movie(run):
     movie = Path(ns["movie"])
     assert movie == out / "ic2.gif" and movie.exists() and movie.stat().st_size > 0
     if not CALLS:
-        return  # the real furuta_jax.animation made the movie
+        return  # the real furuta_jax.output.animation made the movie
     (call,) = CALLS
     assert list(call["results"]) == ["NDO-SMC", "coupled SMC"] and isinstance(call["params"], fj.FurutaParams)
     for res in call["results"].values():

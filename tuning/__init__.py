@@ -15,12 +15,12 @@
 - :mod:`tuning.experiment`: the shared driver of ``experiments/tune_*.py`` (settings, ``--u-max`` variants).
 """
 
-from tuning.cases import CaseSpec, paper_cases, random_cases, training_and_heldout
-from tuning.objective import GRAD_MODES, TRACES, Aux, Cases, Problem, Weights, case_losses, make_problem, objective_value, \
+from furuta_jax.tuning.cases import CaseSpec, paper_cases, random_cases, training_and_heldout
+from furuta_jax.tuning.objective import GRAD_MODES, TRACES, Aux, Cases, Problem, Weights, case_losses, make_problem, objective_value, \
     value_and_grad
-from tuning.optimize import OPTIMIZERS, SCHEDULES, TuneConfig, TuneResult, load_config, make_optimizer, tune
-from tuning.rig_draws import RigDraws, RigDrawSpec, draw_rig
-from tuning.parametrization import GAINS, GROUPS, Parametrization, build_controller, expand_names, from_unconstrained, \
+from furuta_jax.tuning.optimize import OPTIMIZERS, SCHEDULES, TuneConfig, TuneResult, load_config, make_optimizer, tune
+from furuta_jax.tuning.rig_draws import RigDraws, RigDrawSpec, draw_rig
+from furuta_jax.tuning.parametrization import GAINS, GROUPS, Parametrization, build_controller, expand_names, from_unconstrained, \
     gains_of, to_unconstrained
 
 __all__ = [

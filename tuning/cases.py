@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from furuta_jax import paper
-from furuta_jax.evaluate import parse_cases
-from furuta_jax.params import PAPER_VARIATION
+from furuta_jax.model import paper
+from furuta_jax.sim.evaluate import parse_cases
+from furuta_jax.model.params import PAPER_VARIATION
 
 __all__ = ["CaseSpec", "HARD", "paper_cases", "random_cases", "training_and_heldout", "as_arrays"]
 

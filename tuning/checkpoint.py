@@ -1,4 +1,4 @@
-"""The tuner's ``checkpoint.json`` on :class:`furuta_jax.rundir.RunDir`: save, load and check.
+"""The tuner's ``checkpoint.json`` on :class:`furuta_jax.output.rundir.RunDir`: save, load and check.
 
 The file holds ``step`` (the next step to run), ``theta`` (the unconstrained gains, one
 number per tuned name), ``opt_state`` (the optax state's leaves: dtype, shape, data),
@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax.rundir import RunDir
-from tuning.config import _is_number
+from furuta_jax.output.rundir import RunDir
+from furuta_jax.tuning.config import _is_number
 
 __all__ = ["CHECKPOINT", "Checkpoint", "save_checkpoint", "load_checkpoint"]
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.controllers import NdoSmc
-from furuta_jax.linear import paper_lqr_gain, sliding_poles
-from furuta_jax.markdown import table as md_table
-from furuta_jax.observer import observer_poles
+from furuta_jax.model.linear import paper_lqr_gain, sliding_poles
+from furuta_jax.output.markdown import table as md_table
+from furuta_jax.controllers.observer import observer_poles
 
 __all__ = ["comparison_markdown", "fmt", "pole_text"]
 

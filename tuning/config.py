@@ -2,7 +2,7 @@
 
 Times are in seconds (``t_final``, ``dt``), gains in the paper's units; see
 :class:`TuneConfig` for every setting. :meth:`TuneConfig.fingerprint` identifies a run
-for resuming (``furuta_jax.rundir``): every setting except ``steps`` and
+for resuming (``furuta_jax.output.rundir``): every setting except ``steps`` and
 ``checkpoint_every``, plus the package version.
 """
 
@@ -16,20 +16,20 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
-from furuta_jax.io import read_json
-from furuta_jax.linear import paper_lqr_gain
-from furuta_jax.presets import design_options, make_controller
+from furuta_jax.output.io import read_json
+from furuta_jax.model.linear import paper_lqr_gain
+from furuta_jax.rig.presets import design_options, make_controller
 from furuta_jax.rig import RIG_KEYS, RigSettings
-from furuta_jax.observer import ASSIGNMENTS
-from furuta_jax.rundir import fingerprint as run_fingerprint
-from furuta_jax.simulation import FAST_DT, SOLVERS, SimConfig
-from tuning.cases import HARD, CaseSpec, training_and_heldout
-from tuning.objective import GRAD_MODES
-from tuning.parametrization import Parametrization, expand_names, gains_of
-from tuning.reductions import check_reduction
-from tuning.rig_draws import RigDrawSpec
+from furuta_jax.controllers.observer import ASSIGNMENTS
+from furuta_jax.output.rundir import fingerprint as run_fingerprint
+from furuta_jax.sim.simulation import FAST_DT, SOLVERS, SimConfig
+from furuta_jax.tuning.cases import HARD, CaseSpec, training_and_heldout
+from furuta_jax.tuning.objective import GRAD_MODES
+from furuta_jax.tuning.parametrization import Parametrization, expand_names, gains_of
+from furuta_jax.tuning.reductions import check_reduction
+from furuta_jax.tuning.rig_draws import RigDrawSpec
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights",
            "config_from_args"]
@@ -278,7 +278,7 @@ class TuneConfig:
     # -- derived objects
     def nominal(self):
         """The nominal plant the cases' scale factors multiply: the paper's, or the preset's."""
-        from furuta_jax.params import FurutaParams
+        from furuta_jax.model.params import FurutaParams
 
         return self.rig.plant(FurutaParams.paper())
 

@@ -96,7 +96,7 @@ def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] |
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from tuning.optimize import TuneConfig, tune
+    from furuta_jax.tuning.optimize import TuneConfig, tune
 
     args = _parser(name).parse_args(argv)
     variant = variant_name(name, args.u_max)

@@ -32,17 +32,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.controllers import NdoSmc
-from furuta_jax.io import read_json, write_json, write_text
-from furuta_jax.progress import Progress, compile_notice
-from furuta_jax.rundir import RunDir
-from furuta_jax.simulation import STABILIZED
-from tuning.cases import as_arrays
-from tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, save_checkpoint
-from tuning.config import RESUME_MUTABLE, TuneConfig
-from tuning.objective import Weights, make_problem, value_and_grad
-from tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
-from tuning.reductions import REDUCTIONS
-from tuning.rig_draws import draw_rig, expand_cases
+from furuta_jax.output.io import read_json, write_json, write_text
+from furuta_jax.output.progress import Progress, compile_notice
+from furuta_jax.output.rundir import RunDir
+from furuta_jax.sim.simulation import STABILIZED
+from furuta_jax.tuning.cases import as_arrays
+from furuta_jax.tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, save_checkpoint
+from furuta_jax.tuning.config import RESUME_MUTABLE, TuneConfig
+from furuta_jax.tuning.objective import Weights, make_problem, value_and_grad
+from furuta_jax.tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
+from furuta_jax.tuning.reductions import REDUCTIONS
+from furuta_jax.tuning.rig_draws import draw_rig, expand_cases
 
 __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tuned_controller", "tune", "TuneResult", "ALL_FAIL_WARNING",
            "PENALTY_STEPS", "penalty_warning", "steady_rate", "COMPILE_SECONDS"]
@@ -182,9 +182,9 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             except ``steps`` and ``checkpoint_every``; a malformed checkpoint is a
             ``ValueError`` naming it). progress: progress bar and compile notice on stderr.
         log: receives one-line messages. command: recorded in the outputs.
-        figure: format and dpi of the loss figure (:class:`furuta_jax._figure.FigureOptions`; default PNG).
+        figure: format and dpi of the loss figure (:class:`furuta_jax.output.figure.FigureOptions`; default PNG).
     """
-    from tuning import report
+    from furuta_jax.tuning import report
 
     log = log or (lambda m: None)
     out = Path(out_dir)

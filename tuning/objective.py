@@ -33,11 +33,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.controllers import NdoSmc
-from furuta_jax.params import FIELDS, FurutaParams
-from furuta_jax.simulation import STABILIZED, SimConfig, rollout, rollout_batch, validate_inputs
-from tuning.parametrization import Parametrization, build_controller
-from tuning.reductions import reduce_losses
-from tuning.rig_draws import RigDraws, apply_draw, delayed_config
+from furuta_jax.model.params import FIELDS, FurutaParams
+from furuta_jax.sim.simulation import STABILIZED, SimConfig, rollout, rollout_batch, validate_inputs
+from furuta_jax.tuning.parametrization import Parametrization, build_controller
+from furuta_jax.tuning.reductions import reduce_losses
+from furuta_jax.tuning.rig_draws import RigDraws, apply_draw, delayed_config
 
 __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
            "objective_value", "value_and_grad", "memory_estimate"]
@@ -132,7 +132,7 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
         rig: per-case friction (N, 4), noise seeds (N,) and/or delay switches (N,) booleans
             (:class:`tuning.rig_draws.RigDraws`; default: none); delayed rows go to ``Problem.delayed``.
     """
-    from furuta_jax import paper
+    from furuta_jax.model import paper
 
     z0 = np.asarray(z0, dtype=float)
     if z0.ndim != 2 or z0.shape[1] != 4:

@@ -11,9 +11,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from tuning.config import OPTIMIZERS, SCHEDULES, WEIGHT_NAMES, TuneConfig, config_from_args, load_config, parse_weights
-from tuning.loop import TuneResult, build_problem, guard_rejects, make_optimizer, tune
-from tuning.objective import GRAD_MODES
+from furuta_jax.tuning.config import OPTIMIZERS, SCHEDULES, WEIGHT_NAMES, TuneConfig, config_from_args, load_config, parse_weights
+from furuta_jax.tuning.loop import TuneResult, build_problem, guard_rejects, make_optimizer, tune
+from furuta_jax.tuning.objective import GRAD_MODES
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "GRAD_MODES", "WEIGHT_NAMES", "load_config", "make_optimizer",
            "guard_rejects", "build_problem", "tune", "TuneResult", "parse_weights", "config_from_args", "run_from_args"]

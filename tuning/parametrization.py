@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.controllers import NdoSmc
-from furuta_jax.linear import lqr
+from furuta_jax.model.linear import lqr
 
 __all__ = [
     "GAINS", "GROUPS", "K_NAMES", "LQR_NAMES", "Parametrization", "expand_names", "gains_of", "to_unconstrained",

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax.simulation import SimConfig, rollout_batch
+from furuta_jax.sim.simulation import SimConfig, rollout_batch
 
 __all__ = ["CAUGHT_MISS", "SHARPNESS", "caught", "region_term", "band_around_edge"]
 

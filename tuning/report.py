@@ -19,18 +19,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax import paper
+from furuta_jax.model import paper
 from furuta_jax.controllers import DEFAULT_OMEGA, NdoSmc
-from furuta_jax.linear import paper_lqr_gain
-from furuta_jax._figure import FigureOptions, save_figure
-from furuta_jax.io import write_json, write_text
-from furuta_jax.observer import observer_poles
-from furuta_jax.presets import make_controller
-from furuta_jax.params import FurutaParams, PAPER_VARIATION
-from furuta_jax.simulation import STABILIZED, STATUS_NAMES, SimConfig, simulate_batch
-from tuning.cases import as_arrays
-from tuning.comparison import comparison_markdown, fmt
-from tuning.parametrization import K_NAMES, LQR_NAMES, Parametrization, from_unconstrained
+from furuta_jax.model.linear import paper_lqr_gain
+from furuta_jax.output.figure import FigureOptions, save_figure
+from furuta_jax.output.io import write_json, write_text
+from furuta_jax.controllers.observer import observer_poles
+from furuta_jax.rig.presets import make_controller
+from furuta_jax.model.params import FurutaParams, PAPER_VARIATION
+from furuta_jax.sim.simulation import STABILIZED, STATUS_NAMES, SimConfig, simulate_batch
+from furuta_jax.tuning.cases import as_arrays
+from furuta_jax.tuning.comparison import comparison_markdown, fmt
+from furuta_jax.tuning.parametrization import K_NAMES, LQR_NAMES, Parametrization, from_unconstrained
 
 __all__ = ["evaluate_controller", "summarize", "worst_case", "baseline_controllers", "tuned_gains", "write_results", "plot_history", "comparison_markdown",
            "map_fraction", "grid_status"]
@@ -207,8 +207,8 @@ def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, we
 
 def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, *, dpi: int | None = None) -> Path:
     """loss.png: the loss over the steps (failed steps marked) and each gain relative to its start
-    (``path``: .png, .svg or .pdf; ``dpi``: dots per inch, default ``furuta_jax._figure.DEFAULT_DPI``)."""
-    from furuta_jax._figure import subplots
+    (``path``: .png, .svg or .pdf; ``dpi``: dots per inch, default ``furuta_jax.output.figure.DEFAULT_DPI``)."""
+    from furuta_jax.output.figure import subplots
 
     steps = np.array([h["step"] for h in history])
     loss = np.array([np.nan if h["loss"] is None else h["loss"] for h in history], dtype=float)
@@ -241,7 +241,7 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
                   history: list, best: dict, elapsed: float, *, log: Callable[[str], None] = lambda m: None,
                   command: str | None = None, figure: FigureOptions | None = None) -> dict[str, Any]:
     """Evaluate, then write ``tuned.json``, ``comparison.md`` and ``loss.png`` (``figure``: its format
-    and dpi, :class:`furuta_jax._figure.FigureOptions`); return the tuned.json mapping."""
+    and dpi, :class:`furuta_jax.output.figure.FigureOptions`); return the tuned.json mapping."""
     config = cfg.sim_config()
     controllers = baseline_controllers(cfg, cfg.start_controller())
     controllers["tuned"] = tuned_ctrl

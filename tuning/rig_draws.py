@@ -14,7 +14,7 @@ max; :mod:`tuning.reductions`) over N x D rollouts. Draw j of case i (row i D + 
 
 The draws are ``numpy.random.default_rng([seed, RIG_DRAW_SEED_OFFSET])`` of the training
 seed, so a run reproduces them. Friction coefficients and the noise seed are leaves of
-the :class:`~furuta_jax.simulation.SimConfig`, so the objective vmaps the rollout over
+the :class:`~furuta_jax.sim.simulation.SimConfig`, so the objective vmaps the rollout over
 them (one compile per batch shape). The one-sample delay is a static setting (a different
 program): the objective splits the rows into an undelayed and a delayed group (two vmapped
 rollouts, one compile per pair of group sizes) and puts the losses back in row order. u_max
@@ -29,8 +29,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from furuta_jax._pytree import replace_unchecked
-from furuta_jax.friction import Friction
+from furuta_jax._internal.pytree import replace_unchecked
+from furuta_jax.rig.friction import Friction
 
 __all__ = ["RigDrawSpec", "RigDraws", "RIG_DRAW_SEED_OFFSET", "draw_rig", "expand_cases", "apply_draw", "delayed_config"]
 
@@ -130,7 +130,7 @@ def delayed_config(config):
 
 
 def apply_draw(config, draw: RigDraws):
-    """``config`` (:class:`~furuta_jax.simulation.SimConfig`) with one row's friction and noise seed (traceable)."""
+    """``config`` (:class:`~furuta_jax.sim.simulation.SimConfig`) with one row's friction and noise seed (traceable)."""
     if draw.friction is not None:
         f = draw.friction
         friction = Friction(b1=f[0], tau_c1=f[1], b2=f[2], tau_c2=f[3], eps=config.friction.eps)  # traced: active

@@ -6,7 +6,7 @@ meanings and defaults. Bad input ends with one line on stderr,
 ``furuta-jax <command>: error: <message naming the option>``, and exit status 2, before
 any simulation runs; an output that cannot be written ends with 1; Ctrl-C (also during an
 XLA compilation) ends with 130. Every JSON object written carries ``schema_version`` and
-``furuta_jax_version`` (:func:`furuta_jax.io.stamped`).
+``furuta_jax_version`` (:func:`furuta_jax.output.io.stamped`).
 """
 
 from furuta_jax.cli.checks import check_horizon, check_out, option_names, sim_config

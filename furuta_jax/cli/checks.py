@@ -50,7 +50,7 @@ def check_out(path: str, *, kind: str, option: str = "--out") -> Path:
 
 
 def _default_dt(solver: str) -> float:
-    from furuta_jax.simulation import DEFAULT_DT, FAST_DT
+    from furuta_jax.sim.simulation import DEFAULT_DT, FAST_DT
 
     return FAST_DT if solver == "lawson_rk4" else DEFAULT_DT
 
@@ -65,7 +65,7 @@ def check_horizon(t_final: float, dt: float) -> int:
 
 
 def sim_config(*, t_final: float, dt: float, solver: str = "rk4", rig=None, **extra):
-    """THE one place the CLI builds a :class:`furuta_jax.simulation.SimConfig` (validated).
+    """THE one place the CLI builds a :class:`furuta_jax.sim.simulation.SimConfig` (validated).
 
     ``solver`` is the option's name (``"rk4"`` or ``"lawson_rk4"``); ``rig``: the run's
     :class:`furuta_jax.rig.RigSettings` (actuator, friction, sampling; None: off), checked
@@ -73,7 +73,7 @@ def sim_config(*, t_final: float, dt: float, solver: str = "rk4", rig=None, **ex
     step count is capped first (:func:`check_horizon`).
     """
     from furuta_jax.rig import RigSettings
-    from furuta_jax.simulation import SimConfig
+    from furuta_jax.sim.simulation import SimConfig
 
     check_horizon(t_final, dt)
     rig = RigSettings() if rig is None else rig
@@ -90,7 +90,7 @@ def _precheck(controllers, config, plant) -> None:
     controller on this plant) now, before any progress line."""
     import numpy as np
 
-    from furuta_jax.simulation import validate_inputs
+    from furuta_jax.sim.simulation import validate_inputs
 
     for controller in controllers:
         validate_inputs(controller, plant, np.zeros(4), config)
@@ -98,10 +98,10 @@ def _precheck(controllers, config, plant) -> None:
 
 def warn_accuracy(controllers, config) -> None:
     """Warn (one ``warning:`` line in the CLI) for each controller the solver is known to
-    integrate inaccurately (:func:`furuta_jax.simulation.accuracy_warning`)."""
+    integrate inaccurately (:func:`furuta_jax.sim.simulation.accuracy_warning`)."""
     import warnings
 
-    from furuta_jax.simulation import AccuracyWarning, accuracy_warning
+    from furuta_jax.sim.simulation import AccuracyWarning, accuracy_warning
 
     for controller in controllers:
         message = accuracy_warning(controller, config)

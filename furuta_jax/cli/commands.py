@@ -29,9 +29,9 @@ def _reproduce(args) -> None:
 def _evaluate(args) -> None:
     import jax.numpy as jnp
 
-    from furuta_jax.evaluate import controller_from_gains, evaluate_cases, parse_cases
-    from furuta_jax.io import package_version, read_json, write_json, SCHEMA_VERSION
-    from furuta_jax.params import FurutaParams
+    from furuta_jax.sim.evaluate import controller_from_gains, evaluate_cases, parse_cases
+    from furuta_jax.output.io import package_version, read_json, write_json, SCHEMA_VERSION
+    from furuta_jax.model.params import FurutaParams
 
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
@@ -49,7 +49,7 @@ def _evaluate(args) -> None:
         raise CliError(f"--cases: {e}") from None
     _precheck([controller], config, plants)
     check_out(args.out, kind="file")
-    from furuta_jax.progress import compile_notice
+    from furuta_jax.output.progress import compile_notice
 
     compile_notice(("evaluate", type(controller).__name__), f"the simulation of {len(cases)} case(s)", 5.0,
                    enabled=not args.no_progress)
@@ -84,7 +84,7 @@ def _map(args) -> None:
         solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
-    ).validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.stepsize) or 5e-5 (rk4)
+    ).validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.sim.stepsize) or 5e-5 (rk4)
     config = sim_config(t_final=args.t_final, dt=spec.dt, solver=args.solver, rig=rig)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
@@ -151,8 +151,8 @@ def _weights(items) -> dict[str, float]:
 
 def _tune_config(args):
     """The run's ``TuneConfig``: the --config file (or, with --resume, DIR/config.json), then the flags."""
-    from furuta_jax.io import read_json
-    from tuning import TuneConfig
+    from furuta_jax.output.io import read_json
+    from furuta_jax.tuning import TuneConfig
 
     data: dict[str, Any] = dict(args.settings)
     if args.config is None and args.resume and (Path(args.out) / "config.json").is_file():
@@ -181,7 +181,7 @@ def _tune_config(args):
 
 
 def _tune(args) -> None:
-    from tuning import tune
+    from furuta_jax.tuning import tune
 
     cfg = _tune_config(args)
     config = sim_config(t_final=float(cfg.t_final), dt=float(cfg.dt), solver=cfg.solver, chunk=int(cfg.chunk),
@@ -198,14 +198,14 @@ def _tune(args) -> None:
 def _animate(args) -> None:
     import numpy as np
 
-    from furuta_jax import animation
+    from furuta_jax.output import animation
     from furuta_jax.maps import parse_ic
-    from furuta_jax.params import PAPER_VARIATION, FurutaParams
-    from furuta_jax.presets import make_controller
-    from furuta_jax.registry import controller_label
-    from furuta_jax.simulation import simulate_batch
+    from furuta_jax.model.params import PAPER_VARIATION, FurutaParams
+    from furuta_jax.rig.presets import make_controller
+    from furuta_jax.controllers.registry import controller_label
+    from furuta_jax.sim.simulation import simulate_batch
 
-    from furuta_jax.registry import controller_names
+    from furuta_jax.controllers.registry import controller_names
 
     given = [n.strip() for item in args.controller for n in item.split(",") if n.strip()]
     for name in given:

@@ -107,8 +107,8 @@ def _configure_process() -> None:
     """Settings of a ``furuta-jax`` process, made before JAX starts its backend: every CPU core as
     a JAX device (maps shard over them; ``JAX_NUM_CPU_DEVICES`` overrides) and a persistent
     compilation cache, so a second run of the same command skips XLA compilation; simulation
-    loops compiled as one function each (:mod:`furuta_jax.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``: off)."""
-    from furuta_jax.xla_setup import enable_fast_loops
+    loops compiled as one function each (:mod:`furuta_jax.cli.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``: off)."""
+    from furuta_jax.cli.xla_setup import enable_fast_loops
 
     enable_fast_loops()
     import jax
@@ -130,7 +130,7 @@ def _configure_process() -> None:
 
 @contextlib.contextmanager
 def _warnings_as_lines():
-    """Show the package's warnings (e.g. :class:`furuta_jax.simulation.AccuracyWarning`) as one
+    """Show the package's warnings (e.g. :class:`furuta_jax.sim.simulation.AccuracyWarning`) as one
     ``warning: ...`` line on stderr each, once per message, never as a traceback-like block."""
     seen = set()
 
@@ -163,7 +163,7 @@ def _run(argv: list[str], interrupts: _Interrupts) -> int:
 
     sub = _subparser(parser, args.command)
     try:
-        from furuta_jax.io import stamped
+        from furuta_jax.output.io import stamped
 
         with stamped(), _warnings_as_lines():  # JSON objects carry schema_version and the package version
             COMMANDS[args.command](args)

@@ -119,7 +119,7 @@ def _text(option: str) -> Callable[[str], str]:
 
 
 def _dt_help(solver_default: str | None) -> str:
-    from furuta_jax.simulation import DEFAULT_DT, FAST_DT
+    from furuta_jax.sim.simulation import DEFAULT_DT, FAST_DT
 
     if solver_default is None:  # reproduce: the RK4 reference only
         return f"time step in seconds (default: {DEFAULT_DT:g}; RK4 must stay stable at the observer's stiffest pole)"
@@ -132,7 +132,7 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
                 solver_help: str | None = None, dt_help: str | None = None) -> None:
     """The options shared by the commands (``tune``: defaults ``None``, resolved by ``TuneConfig``;
     ``solver_help``/``dt_help``: a command's own texts, and then ``--solver`` defaults to ``None``)."""
-    from furuta_jax.simulation import SOLVERS
+    from furuta_jax.sim.simulation import SOLVERS
 
     none = tune  # tune must know which flags were given (they override --config and --resume)
     p.add_argument("--out", required=True, type=_text("--out"), metavar=out,
@@ -164,8 +164,8 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
 
 
 def _add_figure_options(p: argparse.ArgumentParser) -> None:
-    """``--format`` and ``--dpi`` of the commands that write figures (:class:`furuta_jax._figure.FigureOptions`)."""
-    from furuta_jax._figure import DEFAULT_DPI, FIGURE_FORMATS
+    """``--format`` and ``--dpi`` of the commands that write figures (:class:`furuta_jax.output.figure.FigureOptions`)."""
+    from furuta_jax.output.figure import DEFAULT_DPI, FIGURE_FORMATS
 
     p.add_argument("--format", dest="figure_format", type=_choice("--format", FIGURE_FORMATS), default="png",
                    metavar="FMT", help=f"file format of the figures: {', '.join(FIGURE_FORMATS)} (svg and pdf are vector "
@@ -176,8 +176,8 @@ def _add_figure_options(p: argparse.ArgumentParser) -> None:
 
 
 def _figure_options(args):
-    """The :class:`furuta_jax._figure.FigureOptions` of parsed arguments (png at the default dpi if absent)."""
-    from furuta_jax._figure import FigureOptions
+    """The :class:`furuta_jax.output.figure.FigureOptions` of parsed arguments (png at the default dpi if absent)."""
+    from furuta_jax.output.figure import FigureOptions
 
     return FigureOptions(getattr(args, "figure_format", None) or "png", getattr(args, "figure_dpi", None))
 
@@ -185,7 +185,7 @@ def _figure_options(args):
 def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
     """The sampled-data and preset options (``furuta_jax.rig.RigSettings``); their combinations
     (``--delay`` needs ``--ts``, ...) are checked by ``RigSettings.validate``."""
-    from furuta_jax.presets import PRESETS
+    from furuta_jax.rig.presets import PRESETS
 
     p.add_argument("--ts", type=_number("--ts"), default=None, metavar="S",
                    help="sample period in seconds: sampled-data control with a zero-order hold, a multiple of --dt "
@@ -228,14 +228,14 @@ def _tune_fields() -> set[str]:
     import dataclasses
 
     from furuta_jax.rig import RIG_KEYS
-    from tuning import TuneConfig
+    from furuta_jax.tuning import TuneConfig
 
     return ({f.name for f in dataclasses.fields(TuneConfig)} - {"rig"}) | set(RIG_KEYS)
 
 
 def load_settings(path: str) -> dict[str, Any]:
     """The settings of a ``--config`` file: TOML if it ends in ``.toml``, else JSON (``ValueError`` names ``--config``)."""
-    from furuta_jax.io import read_json, read_text
+    from furuta_jax.output.io import read_json, read_text
 
     if str(path).lower().endswith(".toml"):
         import tomllib

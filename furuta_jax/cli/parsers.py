@@ -10,8 +10,8 @@ from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_RIG_DRAWS, 
 def build_parser() -> argparse.ArgumentParser:
     """The ``furuta-jax`` argument parser (one sub-command per command)."""
     from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
-    from furuta_jax.io import package_version
-    from furuta_jax.observer import ASSIGNMENTS
+    from furuta_jax.output.io import package_version
+    from furuta_jax.controllers.observer import ASSIGNMENTS
 
     parser = _Parser(prog=PROG, description="Simulate, analyse and tune robust controllers of the rotational (Furuta) pendulum.")
     parser.add_argument("--version", action="version", version=f"{PROG} {package_version()}",
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _add_map_parser(sub) -> None:
     from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
     from furuta_jax.maps import AXIS_NAMES, CONTROLLER_CHOICES, DEFAULT_CHUNK, DEFAULT_CHUNK_ACCELERATOR
-    from furuta_jax.observer import ASSIGNMENTS
+    from furuta_jax.controllers.observer import ASSIGNMENTS
 
     mp = sub.add_parser("map", help="stability-region map over a grid of initial conditions (batched, sharded)",
                         description="Label a grid over two initial states with the simulator status (stabilized, diverged, "
@@ -98,8 +98,8 @@ def _add_map_parser(sub) -> None:
 
 
 def _add_tune_parser(sub) -> None:
-    from tuning import GRAD_MODES, OPTIMIZERS, SCHEDULES
-    from tuning.reductions import REDUCTIONS
+    from furuta_jax.tuning import GRAD_MODES, OPTIMIZERS, SCHEDULES
+    from furuta_jax.tuning.reductions import REDUCTIONS
 
     tp = sub.add_parser("tune", help="tune the NDO-SMC gains by gradient descent (optax)",
                         description="Minimise a reduction (mean, CVaR or smooth max; --objective) over training cases (initial "
@@ -169,8 +169,8 @@ _ANIMATE_T_FINAL = 5.0
 
 
 def _add_animate_parser(sub) -> None:
-    from furuta_jax.animation import MAX_PANELS
-    from furuta_jax.registry import controller_names
+    from furuta_jax.output.animation import MAX_PANELS
+    from furuta_jax.controllers.registry import controller_names
 
     an = sub.add_parser("animate", help="animate the arm and pendulum in 3D, several controllers side by side (GIF/MP4)",
                         description="Simulate each controller from one initial state and write an animation (GIF with Pillow, "

@@ -88,7 +88,7 @@ class Controller(abc.ABC):
         """The law's sliding variable sigma(z) for plots (NaN if it has none)."""
         return jnp.nan + 0.0 * z[0]
 
-    # Sampled-data control (furuta_jax.sampled): the law runs at the samples on readings,
+    # Sampled-data control (furuta_jax.sim.sampled): the law runs at the samples on readings,
     # its state advances one sample period at a time with the applied torque held.
     def sampled_init(self, z0: jnp.ndarray):
         """The sampled-loop state at t = 0 from the first reading z0 (4,) (``init`` by default)."""

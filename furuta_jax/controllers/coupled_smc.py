@@ -5,11 +5,11 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax import paper
-from furuta_jax._pytree import as_float, check, pytree_dataclass, set_fields
+from furuta_jax.model import paper
+from furuta_jax._internal.pytree import as_float, check, pytree_dataclass, set_fields
 from furuta_jax.controllers.base import Controller
-from furuta_jax.dynamics import mass_matrix
-from furuta_jax.params import FurutaParams
+from furuta_jax.model.dynamics import mass_matrix
+from furuta_jax.model.params import FurutaParams
 
 __all__ = ["CoupledSmc"]
 
@@ -34,7 +34,7 @@ class CoupledSmc(Controller):
     """
 
     auto_dt_cap = 1e-3
-    """Largest step (s) :func:`furuta_jax.stepsize.auto_dt` picks for this law: its sgn() switching
+    """Largest step (s) :func:`furuta_jax.sim.stepsize.auto_dt` picks for this law: its sgn() switching
     is not resolved at the stability rule's 1e-2 s (labels of a 24 x 24 default map: 84 % equal to
     RK4 at 1e-4 s at dt = 1e-2, 97.7 % at 1e-3, Lawson RK4; ``experiments/coupled_smc_step.py``)."""
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax import paper
-from furuta_jax._linalg import dot, expm_blocks, inv_blocks, matvec
-from furuta_jax._pytree import as_float, check, is_concrete, pytree_dataclass, set_fields, static_field
+from furuta_jax.model import paper
+from furuta_jax._internal.linalg import dot, expm_blocks, inv_blocks, matvec
+from furuta_jax._internal.pytree import as_float, check, is_concrete, pytree_dataclass, set_fields, static_field
 from furuta_jax.controllers.base import Controller, safe_power, sat
-from furuta_jax.observer import ASSIGNMENTS, channel_gains, observer_init, observer_matrix, observer_rhs
+from furuta_jax.controllers.observer import ASSIGNMENTS, channel_gains, observer_init, observer_matrix, observer_rhs
 
 __all__ = ["NdoSmc", "COMPENSATIONS", "DEFAULT_OMEGA", "GAIN_FIELDS"]
 
@@ -41,7 +41,7 @@ class NdoSmc(Controller):
     Attributes:
         K: sliding surface (4,) (sigma in rad-weighted units).
         A, B: nominal linear model (4, 4), (4,) used by the observer and u_eq.
-        p: observer gains [p1, p2, p3, p4] (> 0), shape (4,); see ``furuta_jax.observer``.
+        p: observer gains [p1, p2, p3, p4] (> 0), shape (4,); see ``furuta_jax.controllers.observer``.
         c1: power-rate gain (> 0). c2: proportional gain (>= 0).
         gamma: power-rate exponent in (0, 1). Omega: boundary layer of sat() (> 0).
         assignment: observer gain assignment, ``"as_printed"`` or ``"swapped"`` (static).
@@ -91,10 +91,10 @@ class NdoSmc(Controller):
         """The paper's design: printed K, (32), p = (600, 28000, 50, 1500), c1 = 15, c2 = 10, gamma = 0.5.
 
         Any argument given replaces the paper's value; ``K="lqr"`` takes K_LQR of the
-        paper's Q, R (:func:`furuta_jax.linear.paper_lqr_gain`).
+        paper's Q, R (:func:`furuta_jax.model.linear.paper_lqr_gain`).
         """
         if isinstance(K, str):
-            from furuta_jax.linear import sliding_surface
+            from furuta_jax.model.linear import sliding_surface
 
             K = sliding_surface(K)
         pick = lambda v, d: d if v is None else v  # noqa: E731

@@ -5,8 +5,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._linalg import dot
-from furuta_jax._pytree import as_float, check, pytree_dataclass, set_fields
+from furuta_jax._internal.linalg import dot
+from furuta_jax._internal.pytree import as_float, check, pytree_dataclass, set_fields
 from furuta_jax.controllers.base import Controller
 
 __all__ = ["StateFeedback"]
@@ -34,7 +34,7 @@ class StateFeedback(Controller):
     @classmethod
     def lqr(cls, A=None, B=None, Q=None, R=None) -> "StateFeedback":
         """u = -K z with K the LQR gain of (A, B, Q, R), the paper's by default."""
-        from furuta_jax.linear import paper_lqr_gain
+        from furuta_jax.model.linear import paper_lqr_gain
 
         return cls(K=paper_lqr_gain(A, B, Q, R))
 

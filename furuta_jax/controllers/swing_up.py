@@ -33,10 +33,10 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import as_float, check, pytree_dataclass, set_fields, static_field
+from furuta_jax._internal.pytree import as_float, check, pytree_dataclass, set_fields, static_field
 from furuta_jax.controllers.base import Controller, sat
 from furuta_jax.controllers.ndo_smc import NdoSmc
-from furuta_jax.params import FurutaParams
+from furuta_jax.model.params import FurutaParams
 
 __all__ = ["SwingUp", "OBSERVER_MODES", "wrap_angle", "pendulum_energy", "swing_up_criteria"]
 

@@ -14,7 +14,7 @@ from typing import Any
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._pytree import is_concrete, pytree_dataclass
+from furuta_jax._internal.pytree import is_concrete, pytree_dataclass
 from furuta_jax.controllers.base import Controller
 
 __all__ = ["Switched"]

@@ -16,7 +16,7 @@ Scale:
   ``shard_map`` on a one-axis ``Mesh`` (``"points"``). Every chunk has the same padded
   shape, so each controller compiles once.
 - Finished chunks are saved atomically to ``DIR/<controller>/chunks/chunk_NNNNN.npz``
-  with a fingerprint of the configuration and package version (``furuta_jax.rundir``);
+  with a fingerprint of the configuration and package version (``furuta_jax.output.rundir``);
   ``resume=True`` reuses the ones whose fingerprint matches, so an interrupted run
   continues where it stopped and gives the same map as an uninterrupted one; a damaged
   chunk is reported in one line and recomputed.
@@ -47,7 +47,7 @@ from furuta_jax.maps.compute import MapResult, _evaluator, _replicate, compute_m
 from furuta_jax.maps.stats import edge_profile, map_summary
 from furuta_jax.maps.plots import STATUS_COLORS, plot_map, plot_maps
 from furuta_jax.maps.driver import run_map
-from furuta_jax.progress import Progress
+from furuta_jax.output.progress import Progress
 
 __all__ = [
     "AXIS_NAMES", "AXIS_UNITS", "DEFAULT_RANGES", "MAP_CONTROLLERS", "DRAW_FIELDS", "MapSpec", "MapResult",

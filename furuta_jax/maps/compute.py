@@ -20,11 +20,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.disturbances import Disturbance
-from furuta_jax.rundir import fingerprint
+from furuta_jax.output.rundir import fingerprint
 from furuta_jax.maps.spec import MapSpec
 from furuta_jax.maps.store import CHUNK_ARRAYS, ChunkStore, chunk_shapes
-from furuta_jax.progress import Progress, compile_notice
-from furuta_jax.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout_batch, validate_inputs
+from furuta_jax.output.progress import Progress, compile_notice
+from furuta_jax.sim.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout_batch, validate_inputs
 
 __all__ = ["MapResult", "Prepared", "prepare", "compute_map", "COMPILE_SECONDS"]
 
@@ -36,7 +36,7 @@ notice before it."""
 def _block(controller, params, z0, config):
     """(P, 4) initial states x M plants -> status (P, M) int8, ITSE (P, M, 2), final z (P, M, 4), t_event (P, M).
 
-    The P x M runs are one batch of lanes (:func:`~furuta_jax.simulation.rollout_batch`), point-major."""
+    The P x M runs are one batch of lanes (:func:`~furuta_jax.sim.simulation.rollout_batch`), point-major."""
     n_points = z0.shape[0]
     n_draws = jax.tree_util.tree_leaves(params)[0].shape[0]
     lanes = jax.tree_util.tree_map(lambda a: jnp.tile(a, n_points), params)
@@ -178,7 +178,7 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
 
     Args:
         spec: the map (validated here).
-        controller: a registered controller name (``furuta_jax.registry``).
+        controller: a registered controller name (``furuta_jax.controllers.registry``).
         chunk_dir: folder for per-chunk files (``None``: keep nothing on disk, no resume).
         resume: reuse chunk files whose fingerprint matches ``spec`` (else they are deleted);
             a damaged chunk is reported in one line (``log``, else stderr) and recomputed.

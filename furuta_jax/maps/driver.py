@@ -10,14 +10,14 @@ from typing import Any, Callable, Sequence, TextIO
 import jax
 import numpy as np
 
-from furuta_jax._figure import FigureOptions
-from furuta_jax.io import write_json
+from furuta_jax.output.figure import FigureOptions
+from furuta_jax.output.io import write_json
 from furuta_jax.maps.compute import MapResult, compute_map, prepare
 from furuta_jax.maps.plots import plot_map, plot_maps
 from furuta_jax.maps.spec import MapSpec
 from furuta_jax.maps.stats import map_summary, points_records
 from furuta_jax.maps.store import write_map_npz
-from furuta_jax.simulation import STABILIZED
+from furuta_jax.sim.simulation import STABILIZED
 
 __all__ = ["run_map"]
 
@@ -33,7 +33,7 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
 
     Writes ``DIR/<controller>/map.npz`` and ``map.png`` (``points.json`` instead for an IC
     list), ``DIR/map_all.png`` for ``controller="all"``, and ``DIR/summary.json``. ``figures``:
-    draw the figures at all; ``figure``: their format and dpi (:class:`furuta_jax._figure.FigureOptions`,
+    draw the figures at all; ``figure``: their format and dpi (:class:`furuta_jax.output.figure.FigureOptions`,
     default PNG: ``map.svg`` etc. with ``FigureOptions("svg")``).
     """
     figure = figure or FigureOptions()

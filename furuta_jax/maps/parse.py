@@ -7,7 +7,7 @@ import math
 import re
 from typing import Sequence
 
-from furuta_jax import paper
+from furuta_jax.model import paper
 
 __all__ = ["AXIS_NAMES", "parse_number", "parse_ranges", "parse_fixed", "parse_grid", "parse_ic"]
 

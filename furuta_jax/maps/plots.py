@@ -8,11 +8,11 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from furuta_jax import paper
-from furuta_jax._figure import label as axis_label, save_figure
+from furuta_jax.model import paper
+from furuta_jax.output.figure import label as axis_label, save_figure
 from furuta_jax.maps.spec import AXIS_NAMES, MapSpec
-from furuta_jax.registry import controller_label
-from furuta_jax.simulation import STABILIZED, STATUS_NAMES
+from furuta_jax.controllers.registry import controller_label
+from furuta_jax.sim.simulation import STABILIZED, STATUS_NAMES
 
 if TYPE_CHECKING:
     from furuta_jax.maps.compute import MapResult
@@ -87,8 +87,8 @@ def _subtitle(spec: MapSpec) -> str:
 def plot_map(result: "MapResult", path: str | os.PathLike, *, dpi: int | None = None) -> Path:
     """A labelled heatmap of one controller's map (statuses, or the stabilized fraction with draws).
 
-    ``path``: .png, .svg or .pdf (the format); ``dpi``: dots per inch (default :data:`furuta_jax._figure.DEFAULT_DPI`)."""
-    from furuta_jax._figure import subplots
+    ``path``: .png, .svg or .pdf (the format); ``dpi``: dots per inch (default :data:`furuta_jax.output.figure.DEFAULT_DPI`)."""
+    from furuta_jax.output.figure import subplots
 
     fig, ax = subplots(figsize=(7.2, 5.6))
     _draw(ax, result, title=f"{controller_label(result.controller)}: stability region")
@@ -99,7 +99,7 @@ def plot_map(result: "MapResult", path: str | os.PathLike, *, dpi: int | None = 
 
 def plot_maps(results: Sequence["MapResult"], path: str | os.PathLike, *, dpi: int | None = None) -> Path:
     """The controllers' maps side by side, one status legend (``path``, ``dpi``: as :func:`plot_map`)."""
-    from furuta_jax._figure import subplots
+    from furuta_jax.output.figure import subplots
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 

@@ -13,16 +13,16 @@ from typing import Any, Mapping, Sequence
 import jax
 import numpy as np
 
-from furuta_jax._figure import QUANTITIES, symbol
+from furuta_jax.output.figure import QUANTITIES, symbol
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.disturbances import NoDisturbance, Sinusoids
-from furuta_jax.presets import make_controller
-from furuta_jax.registry import BUILTIN_CONTROLLERS, controller_names
+from furuta_jax.rig.presets import make_controller
+from furuta_jax.controllers.registry import BUILTIN_CONTROLLERS, controller_names
 from furuta_jax.rig import RIG_KEYS, RigSettings
-from furuta_jax.observer import ASSIGNMENTS
-from furuta_jax.params import FIELDS, PAPER_VARIATION, FurutaParams
-from furuta_jax.rundir import fingerprint as run_fingerprint
-from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SOLVERS, SimConfig
+from furuta_jax.controllers.observer import ASSIGNMENTS
+from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
+from furuta_jax.output.rundir import fingerprint as run_fingerprint
+from furuta_jax.sim.simulation import DEFAULT_DT, FAST_DT, SOLVERS, SimConfig
 from furuta_jax.maps.parse import (AXIS_NAMES, parse_fixed, parse_grid, parse_ic, parse_number,  # noqa: F401 (re-exported)
                                    parse_ranges)
 
@@ -33,7 +33,7 @@ __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CON
 AXIS_UNITS = {name: QUANTITIES[name][2] for name in AXIS_NAMES}
 """Unit of each state."""
 AXIS_LABELS = {name: f"{QUANTITIES[name][0]} {symbol(name, '(0)')}" for name in AXIS_NAMES}
-"""Axis labels without units, in the shared style (:func:`furuta_jax._figure.label`): ``arm angle $\varphi_1(0)$``."""
+"""Axis labels without units, in the shared style (:func:`furuta_jax.output.figure.label`): ``arm angle $\varphi_1(0)$``."""
 DEFAULT_RANGES = {"phi1": (-math.pi, math.pi), "phi1dot": (-10.0, 10.0),
                   "phi2": (-math.pi / 2, math.pi / 2), "phi2dot": (-10.0, 10.0)}
 """Default axis ranges: the full arm circle, the upper half-plane of the pendulum, +-10 rad/s."""
@@ -82,7 +82,7 @@ class MapSpec:
         variations: simulate the plant with the paper's variations (else the nominal one).
         disturbance: switch the paper's external disturbances on.
         t_final, dt, solver: horizon (s), step (s) and integrator (see ``SimConfig``); ``dt=None``:
-            the step-size rule's step for ``lawson_rk4`` (:func:`furuta_jax.stepsize.auto_dt` over
+            the step-size rule's step for ``lawson_rk4`` (:func:`furuta_jax.sim.stepsize.auto_dt` over
             the controllers mapped, 1e-2 s for the paper's setup), ``DEFAULT_DT`` for ``rk4``
             (resolved by :meth:`validate`).
         Omega, assignment, compensation, K: NDO-SMC settings as in ``reproduce``.
@@ -202,7 +202,7 @@ class MapSpec:
         """The step of ``dt=None``: the step-size rule's (Lawson RK4) or the RK4 reference's."""
         if self.solver != "lawson_rk4":
             return DEFAULT_DT
-        from furuta_jax.stepsize import auto_dt
+        from furuta_jax.sim.stepsize import auto_dt
 
         try:
             return auto_dt([self.build_controller(n) for n in self.controller_names()], self.plant(), self.solver,
@@ -317,7 +317,7 @@ class MapSpec:
         return out
 
     def fingerprint(self, controller: str) -> str:
-        """16 hex digits identifying this map of ``controller`` (see ``furuta_jax.rundir.fingerprint``)."""
+        """16 hex digits identifying this map of ``controller`` (see ``furuta_jax.output.rundir.fingerprint``)."""
         cfg = self.to_json()
         cfg["controller"] = controller
         return run_fingerprint({k: cfg[k] for k in _FINGERPRINT_KEYS if k in cfg})

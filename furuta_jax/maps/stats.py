@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from furuta_jax.simulation import STABILIZED, STATUS_NAMES
+from furuta_jax.sim.simulation import STABILIZED, STATUS_NAMES
 
 if TYPE_CHECKING:
     from furuta_jax.maps.compute import MapResult

@@ -1,4 +1,4 @@
-"""Map files: resumable chunk files (on :class:`furuta_jax.rundir.RunDir`), ``map.npz`` and its loader.
+"""Map files: resumable chunk files (on :class:`furuta_jax.output.rundir.RunDir`), ``map.npz`` and its loader.
 
 A chunk ``chunk_NNNNN.npz`` holds the arrays of points [start, stop) for every draw:
 ``status`` (n, M) int8, ``itse`` (n, M, 2) (rad^2 s^2), ``final_z`` (n, M, 4),
@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 import numpy as np
 
 from furuta_jax.maps.spec import DRAW_FIELDS
-from furuta_jax.rundir import RunDir, save_npz
-from furuta_jax.simulation import STATUS_NAMES
+from furuta_jax.output.rundir import RunDir, save_npz
+from furuta_jax.sim.simulation import STATUS_NAMES
 
 if TYPE_CHECKING:
     from furuta_jax.maps.compute import MapResult

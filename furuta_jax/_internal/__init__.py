@@ -1,0 +1,2 @@
+"""Private helpers shared by the package: pytree dataclasses, small linear algebra, batching, the version.
+"""

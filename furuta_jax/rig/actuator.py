@@ -1,0 +1,211 @@
+"""The actuator between the controller and the plant: torque limit, slew rate, DC motor.
+
+The controller commands a torque u_cmd (N m); the plant receives the applied torque u,
+which is what a rig measures (the motor current). In order:
+
+1. the torque limit clips the command to [-u_max, u_max];
+2. a slew-rate limit (only when ``slew_max`` is finite) makes the applied torque a state
+   u_a of the closed loop, u_a' = clip((u_cmd - u_a) / tau, -slew_max, slew_max): the
+   drive follows the command with the small time constant tau (:data:`SLEW_TAU`) and
+   at most at ``slew_max`` N m/s; u_a = 0 at t = 0 (the drive starts at rest);
+3. a :class:`DCMotor` (optional) delivers the torque only within its voltage limit,
+   taking the back-EMF of the arm's rate into account;
+4. the result is clipped to [-u_max, u_max] again (the drive's current limit), so the
+   applied torque never exceeds u_max.
+
+Every step is off by default (u_max = slew_max = inf, no motor): the default actuator
+leaves the paper's runs unchanged bit for bit, and without a slew limit it adds no state.
+The observer and hence the NDO-SMC's equivalent control (built from the observer's
+estimates) are driven by the applied torque, what a rig measures
+(``observer_input="applied"``); ``"commanded"`` feeds them the command instead (an
+observer that does not know of the saturation). The results' effort, ``max_abs_u`` and
+chattering are those of the applied torque.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._internal.pytree import check, is_concrete, pytree_dataclass, static_field
+from furuta_jax.controllers.base import Controller
+from furuta_jax.rig.friction import as_setting
+
+__all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS"]
+
+SLEW_TAU = 1e-3
+"""Default time constant (s) with which a slew-limited drive follows the command: fast
+against the plant (its rates are ~10 rad/s) and still stable for RK4 at dt = 1e-3 s."""
+OBSERVER_INPUTS = ("applied", "commanded")
+
+
+def _positive(name: str, value, unit: str, *, infinite: bool = True) -> None:
+    allowed = "> 0" + ("" if infinite else " and finite")
+    check(name, value, lambda v: np.all((v > 0) & (np.isfinite(v) | infinite) & ~np.isnan(v)), f"{allowed} ({unit})")
+
+
+@pytree_dataclass
+class DCMotor:
+    """A geared DC motor with a voltage limit (all values leaves, > 0; ke >= 0).
+
+    The drive applies the voltage V = u R / (gear kt) + ke gear w1 that would give the
+    torque u at the arm rate w1, clipped to [-v_max, v_max]; the arm torque is
+    gear kt (V - ke gear w1) / R. Within the voltage limit it equals u.
+
+    Attributes:
+        R: armature resistance (ohm). kt: torque constant (N m/A).
+        ke: back-EMF constant (V s/rad). gear: gear ratio (motor turns per arm turn).
+        v_max: voltage limit (V; inf: none).
+    """
+
+    R: float = 1.0
+    kt: float = 0.1
+    ke: float = 0.1
+    gear: float = 1.0
+    v_max: float = 24.0
+
+    def __check_init__(self) -> None:
+        for n in ("R", "kt", "ke", "gear", "v_max"):
+            object.__setattr__(self, n, as_setting(n, getattr(self, n)))
+        self.validate()
+
+    def validate(self) -> "DCMotor":
+        """Raise ``ValueError`` naming the first value outside its range."""
+        _positive("R", self.R, "ohm", infinite=False)
+        _positive("kt", self.kt, "N m/A", infinite=False)
+        check("ke", self.ke, lambda v: np.all(np.isfinite(v) & (v >= 0)), "finite and >= 0 (V s/rad)")
+        _positive("gear", self.gear, "motor turns per arm turn", infinite=False)
+        _positive("v_max", self.v_max, "V")
+        return self
+
+    def torque(self, u, w1):
+        """Arm torque (N m) the motor delivers for the requested torque u (N m) at the arm rate w1 (rad/s)."""
+        back_emf = self.ke * self.gear * w1
+        v = jnp.clip(u * self.R / (self.gear * self.kt) + back_emf, -self.v_max, self.v_max)
+        return self.gear * self.kt * (v - back_emf) / self.R
+
+
+@pytree_dataclass
+class Actuator:
+    """Torque limit, slew-rate limit and motor between the controller and the plant.
+
+    Attributes:
+        u_max: torque limit (N m, > 0; default inf: unlimited). A leaf: vmap over budgets
+            without retracing, differentiable where the limit is active (``jnp.clip``).
+        slew_max: slew-rate limit (N m/s, > 0; default inf: none). A leaf; whether it is
+            finite is fixed at construction (``slew``).
+        tau: time constant of the slew-limited drive (s, > 0; default :data:`SLEW_TAU`).
+        motor: a :class:`DCMotor`, or ``None`` (default: the torque is delivered as asked).
+        observer_input: ``"applied"`` (default) or ``"commanded"``: the torque the
+            controller's observer (and equivalent control) is driven by (static).
+        slew: derived at construction, do not set: ``True`` when ``slew_max`` is not a
+            concrete inf; then the applied torque is one extra closed-loop state (static).
+    """
+
+    u_max: float = math.inf
+    slew_max: float = math.inf
+    tau: float = SLEW_TAU
+    motor: DCMotor | None = None
+    observer_input: str = static_field(default="applied")
+    slew: bool = static_field(default=False)
+
+    def __check_init__(self) -> None:
+        if self.observer_input not in OBSERVER_INPUTS:
+            raise ValueError(f"observer_input must be one of {list(OBSERVER_INPUTS)}; got {self.observer_input!r}")
+        if self.motor is not None and not isinstance(self.motor, DCMotor):
+            raise ValueError(f"motor must be a DCMotor or None; got {type(self.motor).__name__}")
+        for n in ("u_max", "slew_max", "tau"):
+            object.__setattr__(self, n, as_setting(n, getattr(self, n)))
+        self.validate()
+        slew = not is_concrete(self.slew_max) or bool(np.any(np.isfinite(np.asarray(self.slew_max))))
+        object.__setattr__(self, "slew", slew)
+
+    def validate(self) -> "Actuator":
+        """Raise ``ValueError`` naming the first setting outside its range."""
+        _positive("u_max", self.u_max, "N m")
+        _positive("slew_max", self.slew_max, "N m/s")
+        _positive("tau", self.tau, "s", infinite=False)
+        if self.motor is not None:
+            self.motor.validate()
+        return self
+
+    @property
+    def state_size(self) -> int:
+        """Closed-loop states the actuator adds: 1 (the applied torque) with a slew limit, else 0."""
+        return 1 if self.slew else 0
+
+    def extend(self, controller: Controller) -> Controller:
+        """``controller`` with the actuator's state appended to its own (itself when there is none)."""
+        if not self.slew or isinstance(controller, _WithDriveState):
+            return controller
+        return _WithDriveState(controller)
+
+    def torque(self, u_cmd, state: tuple, w1) -> tuple:
+        """(applied torque (N m), tuple of the actuator state's derivatives) for the command
+        u_cmd (N m), the actuator state (``()`` or ``(u_a,)``) and the arm rate w1 (rad/s)."""
+        u = jnp.clip(u_cmd, -self.u_max, self.u_max)
+        rates = ()
+        if self.slew:
+            (u_a,) = state
+            rates = (jnp.clip((u - u_a) / self.tau, -self.slew_max, self.slew_max),)
+            u = u_a
+        if self.motor is not None:
+            u = self.motor.torque(u, w1)
+        if self.slew or self.motor is not None:
+            u = jnp.clip(u, -self.u_max, self.u_max)
+        return u, rates
+
+    def recorded_torque(self, controller: Controller, xc, z, t):
+        """The applied torque (N m) at a recorded sample: xc (n,) the state of
+        ``self.extend(controller)``, z (4,) the plant state, t (s)."""
+        drive = tuple(xc[xc.shape[-1] - self.state_size :]) if self.state_size else ()
+        return self.torque(controller.control(xc, z, t), drive, z[1])[0]
+
+
+@pytree_dataclass
+class _WithDriveState(Controller):
+    """A controller whose state carries the slew-limited drive's torque u_a as its last entry.
+
+    The simulator's solvers integrate ``4 + state_size`` dynamic states and integrate the
+    controller's ``linear_part`` exactly (Lawson); the drive's state joins the controller's
+    so both apply to it unchanged. ``control`` returns the inner law's command.
+    """
+
+    inner: Controller
+
+    @property
+    def state_size(self) -> int:
+        return self.inner.state_size + 1
+
+    @property
+    def linear_blocks(self):
+        blocks = self.inner.linear_blocks
+        n = self.inner.state_size
+        return None if blocks is None else tuple(blocks) + ((n, n + 1),)
+
+    def init(self, z0):
+        return jnp.concatenate([self.inner.init(z0), jnp.zeros((1,), jnp.result_type(z0))])
+
+    def control(self, xc, z, t):
+        return self.inner.control(xc[: self.inner.state_size], z, t)
+
+    def state_rhs(self, xc, z, u, zdot):
+        """The inner law's state derivative only (n,); the closed loop appends the drive's."""
+        return self.inner.state_rhs(xc[: self.inner.state_size], z, u, zdot)
+
+    def linear_part(self):
+        L = jnp.asarray(self.inner.linear_part())
+        return jnp.pad(L, [(0, 0)] * (L.ndim - 2) + [(0, 1), (0, 1)])
+
+    def singularity_margin(self, z):
+        return self.inner.singularity_margin(z)
+
+    def sliding_variable(self, z):
+        return self.inner.sliding_variable(z)
+
+    def validate(self):
+        self.inner.validate()
+        return self
+

@@ -1,0 +1,160 @@
+"""Rig presets: the plant, motor, friction, encoder and sample period of a real pendulum,
+and the controllers redesigned for it.
+
+``qube_servo2`` is the Quanser QUBE-Servo 2 rotary pendulum. Sources (all public):
+
+* Quanser's parameter file ``qube2_rotpen_param.m`` in the GitHub repository
+  ``quanser/Quanser_Interactive_Labs_Resources``: motor Rm = 8.4 ohm, kt = 0.042 N m/A,
+  km = 0.042 V s/rad; rotary arm mr = 0.095 kg, total length r = 0.085 m,
+  Jr = mr r^2 / 3 about its pivot, viscous damping br = 1e-3 N m s/rad; pendulum
+  mp = 0.024 kg, total length Lp = 0.129 m, viscous damping bp = 5e-5 N m s/rad; g = 9.81 m/s^2.
+  Quanser's swing-up example limits the torque to tau_max = kt 10 V / Rm (the amplifier's
+  10 V limit).
+* The QUBE-Servo 2 user manual: encoders with 2048 counts per revolution in quadrature.
+
+Our mapping (not Quanser's numbers): m2 = mp, l1 = r, l2 = Lp / 2 (the rod's centre of
+mass), J1 = Jr (arm inertia about its axis), J2 = mp Lp^2 / 12 (the rod about its centre of
+gravity); DCMotor(R = Rm, kt = kt, ke = km, gear = 1, v_max = 10 V); Friction(b1 = br,
+b2 = bp, no Coulomb terms); a 1 ms sample period (a typical rig loop, our choice).
+
+The redesign (:func:`design_options`): the NDO-SMC's nominal model (A, B) is the preset's
+upright linearization, K is K_LQR of it with the paper's Q, R; the observer gains p are
+chosen for every assignment so that the observer error poles are those of the paper's
+gains under the ``"swapped"`` assignment (roots of s^2 + 600 s + 28000 and s^2 + 50 s +
+1500); c1, c2, gamma are the paper's. The coupled SMC uses the preset's parameters, the
+LQR K_LQR of the preset's linearization. See docs/presets.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from typing import Any
+
+import numpy as np
+
+from furuta_jax.model import paper
+from furuta_jax.model.params import FurutaParams
+
+__all__ = ["Preset", "PRESETS", "preset", "design_options", "make_controller", "observer_gains_for_poles"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Preset:
+    """A real rig.
+
+    Attributes:
+        name: the key (``--preset NAME``).
+        params: the plant (:class:`~furuta_jax.model.params.FurutaParams`, SI units).
+        motor: (R ohm, kt N m/A, ke V s/rad, gear, v_max V) of a :class:`~furuta_jax.rig.actuator.DCMotor`.
+        friction: (b1 N m s/rad, tau_c1 N m, b2 N m s/rad, tau_c2 N m).
+        encoder_counts: counts per revolution of both encoders.
+        ts: sample period of the control loop (s).
+        source: where the numbers come from (text).
+    """
+
+    name: str
+    params: FurutaParams
+    motor: tuple[float, float, float, float, float]
+    friction: tuple[float, float, float, float]
+    encoder_counts: int
+    ts: float
+    source: str
+
+    @property
+    def tau_max(self) -> float:
+        """Stall torque at the voltage limit, kt v_max gear / R (N m)."""
+        R, kt, _, gear, v_max = self.motor
+        return kt * v_max * gear / R
+
+
+def _qube_servo2() -> Preset:
+    mr, r = 0.095, 0.085  # rotary arm: mass (kg), total length (m)
+    mp, Lp = 0.024, 0.129  # pendulum: mass (kg), total length (m)
+    Rm, kt, km = 8.4, 0.042, 0.042  # motor: ohm, N m/A, V s/rad
+    params = FurutaParams(m2=mp, l1=r, l2=Lp / 2, J1=mr * r**2 / 3, J2=mp * Lp**2 / 12, g=9.81)
+    return Preset(name="qube_servo2", params=params, motor=(Rm, kt, km, 1.0, 10.0), friction=(1e-3, 0.0, 5e-5, 0.0),
+                  encoder_counts=2048, ts=1e-3,
+                  source="Quanser QUBE-Servo 2: qube2_rotpen_param.m in github.com/quanser/Quanser_Interactive_Labs_Resources "
+                         "(motor, arm, pendulum, damping, 10 V limit); QUBE-Servo 2 user manual (2048 counts/rev); "
+                         "Ts = 1 ms and the FurutaParams mapping are furuta-jax's (docs/presets.md)")
+
+
+PRESETS: dict[str, Preset] = {"qube_servo2": _qube_servo2()}
+"""Presets by name."""
+
+
+def preset(name: str) -> Preset:
+    """The preset ``name``; ``ValueError`` naming ``--preset`` and the known names."""
+    try:
+        return PRESETS[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"--preset must be one of {list(PRESETS)}; got {name!r}") from None
+
+
+def observer_gains_for_poles(assignment: str, kd=(paper.P_GAINS[1], paper.P_GAINS[3]),
+                             kz=(paper.P_GAINS[0], paper.P_GAINS[2])) -> tuple[float, float, float, float]:
+    """p (4,) whose channel gains under ``assignment`` are (k_d, k_z) per channel (1/s^2, 1/s).
+
+    The defaults are the paper's gains read with the ``"swapped"`` assignment:
+    k_d = (28000, 1500), k_z = (600, 50), i.e. error poles at the roots of
+    s^2 + 600 s + 28000 (arm) and s^2 + 50 s + 1500 (pendulum), rad/s.
+    """
+    from furuta_jax.controllers.observer import ASSIGNMENTS
+
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"--assignment must be one of {list(ASSIGNMENTS)}; got {assignment!r}")
+    if assignment == "as_printed":  # (k_d, k_z) = (p1, p2), (p3, p4)
+        return (float(kd[0]), float(kz[0]), float(kd[1]), float(kz[1]))
+    return (float(kz[0]), float(kd[0]), float(kz[1]), float(kd[1]))  # swapped: (p2, p1), (p4, p3)
+
+
+_SWING_UP = {"qube_servo2": {"k_energy": 20.0, "a_max": 60.0}}
+"""Swing-up gains per preset, set by hand (experiments/swing_up.py --qube): on the QUBE the
+default pump (k_E = 5, a_max = 20 rad/s^2) stalls at E = -0.15 m2 g l2 against the pendulum's
+viscous friction."""
+
+
+@functools.lru_cache(maxsize=8)
+def _linear_design(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A (4, 4), B (4,), K_LQR (4,)) of preset ``name`` with the paper's Q, R (cached)."""
+    import jax
+    import jax.numpy as jnp
+
+    from furuta_jax.model.linear import linearize, lqr
+
+    with jax.ensure_compile_time_eval():
+        A, B = linearize(preset(name).params)
+        K, _ = lqr(A, B, jnp.asarray(paper.Q), paper.R)
+    return np.asarray(A, float), np.asarray(B, float), np.asarray(K, float)
+
+
+def design_options(controller: str, name: str | None, assignment: str = "as_printed") -> dict[str, Any]:
+    """The built-in controller's options redesigned for preset ``name`` ({} without a preset
+    or for a user-registered controller): see the module docstring."""
+    if name is None:
+        return {}
+    A, B, K = _linear_design(name)
+    if controller == "swing_up":  # the swing-up law on the preset's plant, balancing with its NDO-SMC
+        return {**design_options("ndo_smc", name, assignment), "params": preset(name).params, **_SWING_UP[name]}
+    if controller == "ndo_smc":
+        return {"A": A, "B": B, "K": K, "p": observer_gains_for_poles(assignment), "c1": paper.C1,
+                "c2": paper.C2, "gamma": paper.GAMMA}
+    if controller == "coupled_smc":
+        return {"params": preset(name).params}
+    if controller == "lqr":
+        return {"K": K}
+    return {}
+
+
+def make_controller(controller: str, preset_name: str | None = None, **options):
+    """:func:`furuta_jax.controllers.registry.make_controller` with preset ``preset_name``'s design
+    (:func:`design_options`) as the defaults; options given (not ``None``) win, except a
+    named sliding surface (``K="printed"`` or ``"lqr"``), which a preset replaces by its K_LQR."""
+    from furuta_jax.controllers import registry
+
+    given = {k: v for k, v in options.items() if v is not None}
+    if preset_name is not None and isinstance(given.get("K"), str):
+        given.pop("K")
+    defaults = design_options(controller, preset_name, given.get("assignment", "as_printed"))
+    return registry.make_controller(controller, **{**defaults, **given})

@@ -1,0 +1,393 @@
+"""Closed-loop simulation: settings, the time loop, and the jit/vmap entry points.
+
+The closed-loop right-hand side (:mod:`furuta_jax.sim.closed_loop`) is integrated by a
+:class:`~furuta_jax.solvers.Solver` under ``lax.scan``; status labels follow
+:mod:`furuta_jax.status`. :func:`rollout` is the pure, traceable core (use it inside your
+own ``jit``/``vmap``/``grad``); :func:`simulate` and :func:`simulate_batch` validate
+concrete inputs once and call a shared compiled function.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._internal.pytree import cast_floats, check, pytree_dataclass, replace_unchecked, static_field
+from furuta_jax.rig.actuator import Actuator
+from furuta_jax.sim.closed_loop import closed_loop_jacobian  # noqa: F401 (re-exported)
+from furuta_jax.sim.closed_loop import N_INTEGRALS, closed_loop_rhs, initial_state, rhs, stack
+from furuta_jax.disturbances import Disturbance, Sinusoids
+from furuta_jax.rig.friction import Friction
+from furuta_jax.model.params import FurutaParams
+from furuta_jax.sim.loops import _advance, _Carry, _finish, _start
+from furuta_jax.sim.result import SimResult, Trajectory
+from furuta_jax.rig.sensors import Sampling
+from furuta_jax.solvers import DEFAULT_DT, FAST_DT, RK4, SOLVERS, Solver, rk4_stable, solver_named
+from furuta_jax.sim.step_checks import AccuracyWarning, accuracy_warning, check_step, step_limit  # noqa: F401 (re-exported)
+from furuta_jax.status import (DIVERGED, NONFINITE, SINGULAR, STABILIZED, STATUS_NAMES, UNSETTLED, StatusCriteria)
+
+__all__ = [
+    "SimConfig", "SimResult", "Trajectory", "simulate", "simulate_batch", "batch_axes", "rollout", "rollout_batch",
+    "validate_inputs",
+    "closed_loop_rhs", "initial_state", "rk4_stable", "STATUS_NAMES", "STABILIZED", "DIVERGED", "SINGULAR",
+    "NONFINITE", "UNSETTLED", "DEFAULT_DT", "FAST_DT", "N_INTEGRALS", "MAX_STEPS", "Disturbance", "StatusCriteria",
+    "AccuracyWarning", "accuracy_warning",
+]
+
+MAX_STEPS = 2**31 - 1
+"""Most steps one run may take (the loop counter is a 32-bit integer)."""
+
+
+
+@pytree_dataclass
+class SimConfig:
+    """Simulation settings.
+
+    Attributes:
+        t_final: horizon (s), static; t_final / dt must be an integer.
+        solver: the integrator with its step (:class:`~furuta_jax.solvers.RK4` by default,
+            dt = 5e-5 s). ``SimConfig(solver="lawson_rk4", dt=1e-3)`` names one instead.
+        save_every: record the trajectory every this many steps (``None``: no trajectory).
+        chunk: steps per inner loop when no trajectory is recorded (unit of checkpointing).
+        checkpoint: rematerialise each chunk, and within it each step, in reverse mode (memory for
+            gradients bounded by the number of chunks; the values are the same).
+        early_exit: stop at the end of a chunk once the trajectory (under ``vmap``: every
+            trajectory of the batch) has had its event; results are the same. Forward only
+            (a ``while_loop``; ignored with ``save_every``).
+        disturbance: external disturbances (:class:`~furuta_jax.disturbances.Disturbance`;
+            the paper's sinusoids by default).
+        criteria: status criteria (:class:`~furuta_jax.status.StatusCriteria`).
+        actuator: torque limit, slew rate, motor (:class:`~furuta_jax.rig.actuator.Actuator`; default: none).
+        friction: joint friction of the plant (:class:`~furuta_jax.rig.friction.Friction`; default: none).
+        sampling: sampled-data control (:class:`~furuta_jax.sim.sampled.Sampling`: controller and
+            observer at Ts with a zero-order hold, sensors); ``None``: continuous control.
+    """
+
+    t_final: float = static_field(default=20.0)
+    solver: Solver = RK4()
+    save_every: int | None = static_field(default=None)
+    chunk: int = static_field(default=2000)
+    checkpoint: bool = static_field(default=False)
+    early_exit: bool = static_field(default=False)
+    disturbance: Disturbance = Sinusoids()
+    criteria: StatusCriteria = StatusCriteria()
+    actuator: Actuator = Actuator()
+    friction: Friction = Friction()
+    sampling: Sampling | None = None
+
+    def __init__(self, t_final: float = 20.0, solver: Solver | str | None = None, *, dt: float | None = None,
+                 save_every: int | None = None, chunk: int = 2000, checkpoint: bool = False, early_exit: bool = False,
+                 disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None,
+                 actuator: Actuator | None = None, friction: Friction | None = None, sampling: Sampling | None = None):
+        if solver is None or isinstance(solver, str):
+            solver = solver_named(solver or "rk4", dt)
+        elif not isinstance(solver, Solver):
+            raise ValueError(f"solver must be a Solver (RK4, LawsonRK4) or one of {list(SOLVERS)}; got {solver!r}")
+        elif dt is not None and float(dt) != solver.dt:
+            solver = type(solver)(dt=float(dt))
+        values = dict(t_final=t_final, solver=solver, save_every=save_every, chunk=chunk, checkpoint=checkpoint,
+                      early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
+                      criteria=StatusCriteria() if criteria is None else criteria,
+                      actuator=Actuator() if actuator is None else actuator, friction=Friction() if friction is None else friction,
+                      sampling=sampling)
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
+        for name, cls, kind in (("disturbance", Disturbance, "a Disturbance"), ("actuator", Actuator, "an Actuator"),
+                                ("friction", Friction, "a Friction"), ("sampling", (Sampling, type(None)), "a Sampling or None")):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"{name} must be {kind}; got {type(getattr(self, name)).__name__}")
+
+    @classmethod
+    def fast(cls, **kwargs) -> "SimConfig":
+        """Lawson RK4 at dt = 1e-3 s: ~50x fewer steps than the RK4 reference.
+
+        With the default NDO-SMC (printed gains, consistent compensation) Table 1 metrics
+        agree with the reference to ~1e-5 relative. Not accurate with
+        ``compensation="as_printed"``, whose control feeds the fast observer error back
+        through u (its step-size rule then asks for a much smaller dt).
+        """
+        kwargs.setdefault("solver", "lawson_rk4")
+        return cls(**kwargs)
+
+    @property
+    def dt(self) -> float:
+        """The solver's step (s)."""
+        return self.solver.dt
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.t_final / self.dt))
+
+    def validate(self) -> "SimConfig":
+        """Raise ``ValueError`` naming the first setting outside its range."""
+        check("t_final", self.t_final, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (s)")
+        self.solver.validate()
+        check("dt", self.dt, self.dt <= self.t_final, f"at most t_final = {self.t_final:g} s")
+        n = self.t_final / self.dt
+        check("t_final", self.t_final, n <= MAX_STEPS, f"at most {MAX_STEPS} steps of dt = {self.dt:g} s")
+        check("dt", self.dt, abs(n - round(n)) < 1e-6 * max(n, 1.0), f"a divisor of t_final = {self.t_final:g} s")
+        if self.save_every is not None:
+            check("save_every", self.save_every, isinstance(self.save_every, int) and self.save_every >= 1, "an integer >= 1 (steps)")
+        check("chunk", self.chunk, isinstance(self.chunk, int) and self.chunk >= 1, "an integer >= 1 (steps)")
+        self.disturbance.validate()
+        self.actuator.validate()
+        self.friction.validate()
+        if self.sampling is not None:
+            self.sampling.validate(self.dt, self.t_final)
+        return self
+
+
+def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d_table) -> _Carry:
+    # d_table: (3, 2) disturbances at t, t + dt/2, t + dt (computed outside the loop).
+    dt = config.dt
+    t = jnp.asarray(k * dt, carry.u_prev.dtype)
+    d = tuple((scale * d_table[s, 0], scale * d_table[s, 1]) for s in range(3))
+
+    def f(ts, ds, y):
+        return rhs(controller, params, ts, ds, y, config.actuator, config.friction)
+
+    x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux)
+    return _advance(carry, x_new, u, margin, k == 0, t + dt, config.criteria)
+
+
+_SINGLE = object()
+"""``controller_axes`` of :func:`_run` for one trajectory (no batch axis)."""
+
+
+def _is_batched(axes) -> bool:
+    return bool(jax.tree_util.tree_leaves(axes))
+
+
+def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_SINGLE) -> SimResult:
+    # One trajectory (controller_axes=_SINGLE), or N lanes with the time loops at the batch
+    # level and only the per-step work vmapped (params leaves (N,), z0 (N, 4), scale (N,);
+    # the controller shared or batched along controller_axes): under a vmap of the whole
+    # run JAX traces each loop body several times over (see furuta_jax._internal.batching).
+    lanes = controller_axes is not _SINGLE
+    # The initial state's dtype is the simulation's: float32 runs stay float32 throughout.
+    dtype = jnp.result_type(z0)
+    controller, params, config = cast_floats((controller, params, config), dtype)
+    scale = jnp.asarray(scale, dtype)
+    if config.sampling is not None:
+        from furuta_jax.sim.sampled import run_sampled
+
+        if lanes:
+            return jax.vmap(run_sampled, in_axes=(controller_axes, 0, 0, None, 0))(controller, params, z0, config, scale)
+        return run_sampled(controller, params, z0, config, scale)
+    controller = config.actuator.extend(controller)  # a slew-limited drive's state joins the controller's
+    c_axes = config.actuator.extend(controller_axes) if lanes and _is_batched(controller_axes) else None
+
+    def per(f, *in_axes):  # f per lane (vmapped) or as it is for one trajectory
+        return jax.vmap(f, in_axes=in_axes) if lanes else f
+
+    n_steps = config.n_steps
+    n = controller.state_size
+    carry = per(lambda c, z: _start(initial_state(c, z)), c_axes, 0)(controller, z0)
+    x0 = carry.x
+    chunk = config.save_every or min(config.chunk, n_steps)
+    n_chunks, remainder = divmod(n_steps, chunk)
+    aux = per(config.solver.prepare, c_axes)(controller) if c_axes is not None else config.solver.prepare(controller)
+    step = per(_step, c_axes, 0, None, None if c_axes is None else 0, 0, 0, None, None)
+    if config.checkpoint:  # reverse mode: each step recomputed from its carry, not its every intermediate stored
+        step = jax.checkpoint(step, policy=jax.checkpoint_policies.nothing_saveable)
+
+    def steps(carry, k0, count):
+        # The disturbance depends on t only: its values at every stage time of the chunk
+        # are computed up front, outside the loop, not once per trajectory and stage.
+        t = jnp.asarray((k0 + jnp.arange(count)) * config.dt, dtype)
+        table = config.disturbance(jnp.stack([t, t + config.dt / 2, t + config.dt], axis=-1))  # (count, 3, 2)
+        body = lambda i, c: step(controller, params, config, aux, scale, c, k0 + i, table[i])  # noqa: E731
+        return jax.lax.fori_loop(0, count, body, carry)
+
+    def sample_one(controller, carry, k):
+        z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
+        t = jnp.asarray(k * config.dt, dtype)
+        u = config.actuator.recorded_torque(controller, xc, z, t)
+        return Trajectory(t, z, xc, u, controller.sliding_variable(z))
+
+    sample = per(sample_one, c_axes, 0, None)
+
+    def chunk_body(carry, k0):
+        carry = steps(carry, k0, chunk)
+        return carry, (sample(controller, carry, k0 + chunk) if config.save_every else None)
+
+    if config.checkpoint:
+        chunk_body = jax.checkpoint(chunk_body)
+    if config.early_exit and not config.save_every:
+        # Lanes: the loop runs while any lane is alive; a finished lane's state is frozen by _advance.
+        def more(state):
+            c, i = state
+            return (jnp.any(c.alive) if lanes else c.alive) & (i < n_chunks)
+
+        def advance(state):
+            c, i = state
+            return steps(c, i * chunk, chunk), i + 1
+
+        carry, _ = jax.lax.while_loop(more, advance, (carry, jnp.asarray(0)))
+        samples = None
+    else:
+        carry, samples = jax.lax.scan(chunk_body, carry, jnp.arange(n_chunks) * chunk)
+    if remainder:
+        carry = steps(carry, n_chunks * chunk, remainder)
+
+    trajectory = None
+    if config.save_every:
+        first = sample(controller, _Carry(x0, *carry[1:]), 0)
+        trajectory = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, samples)
+        if lanes:  # (T, N, ...) -> (N, T, ...), as a vmap of single runs returns it
+            trajectory = jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, 1), trajectory)
+
+    result = per(lambda c: _finish(c, n, config, None), 0)(carry)
+    return result._replace(trajectory=trajectory)
+
+
+def rollout(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), disturbance_scale=1.0) -> SimResult:
+    """The pure, traceable simulation behind :func:`simulate`: no validation, no jit.
+
+    Use it inside your own ``jit``/``vmap``/``grad``/``shard_map``; call
+    ``validate_inputs`` once on concrete values first. ``disturbance_scale`` multiplies
+    the configured disturbance (a leaf: 0/1 switches it per case under ``vmap``). For many
+    trajectories :func:`rollout_batch` gives the same and traces faster than a ``vmap`` of this.
+    """
+    return _run(controller, params, z0, config, disturbance_scale)
+
+
+def rollout_batch(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), disturbance_scale=1.0,
+                  controller_axes=None) -> SimResult:
+    """The pure, traceable simulation behind :func:`simulate_batch`: N trajectories, no validation, no jit.
+
+    Args:
+        controller: shared, or batched along axis 0 in the fields named by ``controller_axes``
+            (a ``vmap`` ``in_axes`` prefix, see :func:`batch_axes`).
+        params: plant parameters, each leaf a scalar (shared) or of shape (N,).
+        z0: initial states (N, 4). disturbance_scale: scalar or (N,).
+
+    Returns the same as ``jax.vmap`` of :func:`rollout` (leading axis N), computed with the
+    time loops over the whole batch and only the step vmapped, so each loop body is traced
+    once; a lane whose trajectory had its event stays frozen while the others run on.
+    """
+    z0 = jnp.asarray(z0)
+    lanes = lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), z0.shape[:1])  # noqa: E731
+    return _run(controller, jax.tree_util.tree_map(lanes, params), z0, config, lanes(disturbance_scale), controller_axes)
+
+
+_run_jit = jax.jit(_run)
+
+
+def _member(tree, axes):
+    """The first member of a batched tree (axes: a vmap in_axes prefix, None: unbatched)."""
+    if axes is None:
+        return tree
+    def first(ax, leaf):  # NumPy for values: an eager jnp.take compiles a program per shape
+        if ax is None:
+            return leaf
+        return jnp.take(leaf, 0, axis=ax) if isinstance(leaf, jax.core.Tracer) else np.take(np.asarray(leaf), 0, axis=ax)
+
+    return jax.tree_util.tree_map(first, axes, tree, is_leaf=lambda a: a is None)
+
+
+_X64_WARNED = []
+
+
+def _warn_float32(dtype) -> None:
+    if dtype == jnp.float32 and not jax.config.jax_enable_x64 and not _X64_WARNED:
+        _X64_WARNED.append(True)
+        warnings.warn("furuta_jax: simulating in float32 because jax_enable_x64 is off; the observer's stiff pole "
+                      "and 20 s horizons want float64: call jax.config.update('jax_enable_x64', True) first",
+                      stacklevel=3)
+
+
+def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, controller_axes=None) -> None:
+    """Raise ``ValueError`` for bad inputs to :func:`simulate` (values only, not tracers);
+    warn (:class:`AccuracyWarning`) where the solver is known to be inaccurate for the controller."""
+    config.validate()
+    if not isinstance(params, FurutaParams):
+        raise ValueError(f"params must be a FurutaParams; got {type(params).__name__}")
+    params.validate()
+    controller.validate()
+    check("z0", z0, lambda v: v.shape[-1:] == (4,), "of shape (4,): [phi1, phi1dot, phi2, phi2dot]")
+    check("z0", z0, lambda v: np.all(np.isfinite(v)), "finite")
+    member = _member(controller, controller_axes)
+    check_step(member, params, config)
+    message = accuracy_warning(member, config)
+    if message:
+        warnings.warn(message, AccuracyWarning, stacklevel=3)
+
+
+def _as_state(z0, name: str = "z0") -> jnp.ndarray:
+    from furuta_jax._internal.pytree import as_float
+
+    z0 = as_float(name, z0)
+    # Python numbers come in as float64 NumPy arrays: they take JAX's default float.
+    dtype = jnp.result_type(float) if z0.dtype == np.float64 else z0.dtype
+    return jnp.asarray(z0, dtype=dtype)
+
+
+def _run_batch(controller, params, z0, config: SimConfig, scale, controller_axes):
+    return _run(controller, params, z0, config, scale, controller_axes)
+
+
+_run_batch_jit = jax.jit(_run_batch, static_argnames="controller_axes")
+
+
+def batch_axes(tree, **batched: int):
+    """A vmap ``in_axes`` prefix for a dataclass ``tree``: None except the named fields.
+
+    Example: ``batch_axes(ndo_smc, Omega=0)`` batches only the boundary layer.
+    """
+    axes = jax.tree_util.tree_map(lambda _: None, tree)
+    return replace_unchecked(axes, **batched)
+
+
+def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), *, disturbance=None,
+                   controller_axes=None) -> SimResult:
+    """Simulate a batch of N cases in one vmapped, jit-compiled call.
+
+    Args:
+        controller: a controller shared by all cases, or batched along axis 0 in the
+            fields named by ``controller_axes`` (see :func:`batch_axes`).
+        params: plant parameters; each field a scalar or an array of shape (N,).
+        z0: initial states, shape (N, 4).
+        config: shared settings.
+        disturbance: per-case multiplier of the configured disturbance, shape (N,)
+            (0/1 switches it; ``None``: 1 for all).
+        controller_axes: ``None`` (shared controller) or an ``in_axes`` prefix for it.
+
+    Returns:
+        A ``SimResult`` whose leaves have leading axis N.
+    """
+    z0 = _as_state(z0)
+    check("z0", z0, z0.ndim == 2 and z0.shape[-1] == 4, "of shape (N, 4)")
+    validate_inputs(controller, params, z0, config, controller_axes)
+    _warn_float32(z0.dtype)
+    n = z0.shape[0]
+    params = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), (n,)), params)
+    scale = jnp.broadcast_to(jnp.asarray(1.0 if disturbance is None else disturbance, z0.dtype), (n,))
+    controller, params, config = cast_floats((controller, params, config), z0.dtype)
+    return _run_batch_jit(controller, params, z0, config, scale, controller_axes=controller_axes)
+
+
+def simulate(controller, params: FurutaParams, z0, config: SimConfig = SimConfig()) -> SimResult:
+    """Simulate the closed loop from z0 and return status and metrics (jit-compiled).
+
+    Args:
+        controller: a :class:`~furuta_jax.controllers.Controller` (NdoSmc, CoupledSmc,
+            StateFeedback or your own).
+        params: plant parameters (variations go here; the controller keeps its own model).
+        z0: initial state [phi1, phi1dot, phi2, phi2dot], shape (4,), rad and rad/s (a list
+            works); its dtype sets the simulation's (float64 when x64 is enabled).
+        config: :class:`SimConfig`.
+
+    Wrap in ``jax.vmap`` to batch over initial conditions, parameters or gains; inputs are
+    validated where they are concrete. Compiled once per controller type, static config and shape.
+    """
+    z0 = _as_state(z0)
+    validate_inputs(controller, params, z0, config)
+    _warn_float32(z0.dtype)
+    # Strongly typed leaves of the simulation dtype: Python floats or weak-typed arrays
+    # would otherwise make new values look like new types and retrace.
+    controller, params, config = cast_floats((controller, params, config), z0.dtype)
+    return _run_jit(controller, params, z0, config)

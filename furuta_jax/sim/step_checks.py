@@ -1,0 +1,147 @@
+"""Checks of a solver step against a controller and plant: the step-size rule and known inaccuracies.
+
+:func:`check_step` raises when ``config.dt`` breaks the solver's step-size rule (the solver must
+stay stable on the closed-loop rates at the upright state it samples, see
+:meth:`furuta_jax.solvers.Solver.max_dt`); :func:`accuracy_warning` names solver and controller
+pairs that run but are known to be inaccurate. :mod:`furuta_jax.sim.simulation` calls both once per
+concrete input.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import jax
+import numpy as np
+
+from furuta_jax._internal.pytree import is_concrete
+from furuta_jax.sim.closed_loop import closed_loop_jacobian
+from furuta_jax.solvers import RK4, LawsonRK4
+
+if TYPE_CHECKING:
+    from furuta_jax.model.params import FurutaParams
+    from furuta_jax.sim.simulation import SimConfig
+
+__all__ = ["check_step", "step_limit", "AccuracyWarning", "accuracy_warning"]
+
+_STEP_CHECKED: dict = {}
+"""Fingerprints of the (controller, plant, config) triples that passed :func:`check_step`."""
+_STEP_CHECKED_MAX = 256
+
+
+def _fingerprint(tree):
+    """A hashable key of a concrete pytree: its structure (static fields included) and leaf bytes."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    arrays = [np.asarray(leaf) for leaf in leaves]
+    return treedef, tuple((a.dtype.str, a.shape, a.tobytes()) for a in arrays)
+
+
+def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
+    """Raise ``ValueError`` if ``config.dt`` breaks the solver's step-size rule for this
+    controller on this plant (a batch is checked at its first controller and its mean plant).
+
+    A triple that passed is remembered (by value), so repeated calls of :func:`simulate` with
+    the same inputs skip the Jacobian and its eigenvalues."""
+    if not (is_concrete(controller, params)):
+        return
+    plant = jax.tree_util.tree_map(lambda a: np.mean(np.asarray(a)), params)
+    try:
+        key = _fingerprint((controller, plant, config))
+        hash(key)
+    except TypeError:  # an unhashable static field: check every time
+        key = None
+    if key is not None and key in _STEP_CHECKED:
+        return
+    _check_step(controller, plant, config)
+    if key is not None:
+        if len(_STEP_CHECKED) >= _STEP_CHECKED_MAX:
+            _STEP_CHECKED.pop(next(iter(_STEP_CHECKED)))
+        _STEP_CHECKED[key] = True
+
+
+@functools.lru_cache(maxsize=1)
+def _code_version() -> str:
+    """A digest of this package's source files and the JAX version: a stored limit is reused only
+    by the code that computed it."""
+    digest = hashlib.sha256(jax.__version__.encode())
+    for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _stored_limit_path(controller, plant, config) -> Path | None:
+    folder = jax.config.jax_compilation_cache_dir
+    if not folder:
+        return None
+    key = repr(_fingerprint((controller, plant, config))) + _code_version()
+    return Path(folder) / "furuta_jax_step_limits" / f"{hashlib.sha256(key.encode()).hexdigest()}.txt"
+
+
+def step_limit(controller, plant, config: SimConfig) -> float:
+    """The largest step (s) the solver's step-size rule allows for this controller on this
+    (scalar) plant with ``config``'s actuator, friction and sampling (``config.dt`` is not
+    used); ``inf`` where the Jacobian is not finite (nothing to size the step by).
+
+    With a persistent compilation cache on (``jax_compilation_cache_dir``, as the CLI sets it)
+    the limit is stored beside the compiled programs, keyed by the inputs' values and this
+    package's code, so a later process skips tracing the Jacobian."""
+    path = _stored_limit_path(controller, plant, config) if is_concrete(controller, plant) else None
+    if path is not None and path.exists():
+        try:
+            return float(path.read_text())
+        except (OSError, ValueError):
+            pass  # unreadable: compute it again
+    limit = _step_limit(controller, plant, config)
+    if path is not None:
+        from furuta_jax.output.io import atomic_path
+
+        try:
+            with atomic_path(path) as tmp:
+                tmp.write_text(repr(limit))
+        except OSError:
+            pass  # a read-only cache: nothing stored
+    return limit
+
+
+def _step_limit(controller, plant, config: SimConfig) -> float:
+    solver = config.solver
+    if config.sampling is not None:  # only the plant is integrated between samples, by RK4
+        from furuta_jax.sim.sampled import _Hold
+
+        controller, solver = _Hold(), RK4(config.dt)
+    jacobian = closed_loop_jacobian(controller, plant, config.actuator, config.friction)
+    if not np.all(np.isfinite(jacobian)):
+        return np.inf
+    return float(solver.max_dt(config.actuator.extend(controller), jacobian))
+
+
+def _check_step(controller, plant, config: SimConfig) -> None:
+    solver = config.solver if config.sampling is None else RK4(config.dt)
+    limit = step_limit(controller, plant, config)
+    if config.dt > limit:
+        raise ValueError(f"dt must be at most {limit:.3g} s for the {solver.name} solver with this "
+                         f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples); "
+                         f"got dt = {config.dt:g} s")
+
+
+class AccuracyWarning(UserWarning):
+    """A solver and controller pair that runs but is known to be inaccurate (see :func:`accuracy_warning`)."""
+
+
+def accuracy_warning(controller, config: SimConfig) -> str | None:
+    """Why ``config``'s solver is not accurate for ``controller``, or None.
+
+    Lawson RK4 with the NDO-SMC's ``compensation="as_printed"``: its control feeds the
+    fast observer error back through u, which the step of the plant does not resolve
+    (Table 1 metrics 6 % and 32 % off the RK4 reference at dt = 1e-3 s). Sampled-data runs
+    are not affected (the controller is updated at the samples, only the plant is integrated).
+    """
+    if (isinstance(config.solver, LawsonRK4) and config.sampling is None
+            and getattr(controller, "compensation", None) == "as_printed"):
+        return (f"compensation=as_printed is not accurate with the lawson_rk4 solver (dt = {config.dt:g} s; "
+                f"Table 1 metrics up to 32 % off the RK4 reference); use --solver rk4 --dt 5e-5 "
+                f"(SimConfig(solver='rk4', dt=5e-5))")
+    return None

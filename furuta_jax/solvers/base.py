@@ -1,0 +1,151 @@
+"""Fixed-step integrators of the closed loop, as objects that own their step-size rule.
+
+A solver is an immutable pytree dataclass with a static step ``dt`` (s). The simulator
+calls :meth:`Solver.max_dt` once on concrete inputs (the rule) and :meth:`Solver.step`
+inside the time loop. Two are provided:
+
+- :class:`RK4`: classic RK4, the reference (default dt = 5e-5 s, set by the observer's
+  stiff pole, -28000 rad/s with the printed gains);
+- :class:`LawsonRK4`: RK4 in the integrating factor of the controller's stiff linear part
+  (the observer), which is integrated exactly; steps are set by the plant (default 1e-3 s).
+
+The rule of both: RK4 must be stable, with a safety factor, for every eigenvalue of the
+closed loop's Jacobian at the upright equilibrium that the solver does not integrate
+exactly (:func:`furuta_jax.sim.simulation.closed_loop_jacobian`).
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import Any, ClassVar
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._internal.batching import filled_like
+from furuta_jax._internal.linalg import expm_blocks
+from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
+
+__all__ = ["Solver", "rk4_stable", "DEFAULT_DT", "FAST_DT"]
+
+DEFAULT_DT = 5e-5
+"""RK4 reference step (s): halving it moves no NDO-SMC Table 1 metric by 0.1 % (see tests)."""
+FAST_DT = 1e-3
+"""Lawson RK4 step (s): Table 1 metrics agree with the reference to ~1e-5 relative."""
+
+_RK4_B = (1.0, 2.0, 2.0, 1.0)
+_STAGE_TIME = (0, 1, 1, 2)  # index into (t, t + dt/2, t + dt) for each stage
+
+
+def rk4_stable(rates, dt: float) -> bool:
+    """True if RK4 with step dt is stable for every linear rate in ``rates`` (complex, 1/s)."""
+    w = np.asarray(rates, dtype=complex) * dt
+    amplification = np.abs(1 + w + w**2 / 2 + w**3 / 6 + w**4 / 24)
+    return bool(np.all(amplification <= 1.0 + 1e-12))
+
+
+def _largest_stable_dt(rates, safety: float) -> float:
+    """Largest dt with RK4 stable for ``safety * rates`` (bisection on the amplification)."""
+    rates = np.asarray(rates, dtype=complex)
+    rates = rates[np.abs(rates) > 0]
+    if rates.size == 0:
+        return np.inf
+    # A growing mode (Re > 0) grows in the exact solution too: it only has to be resolved,
+    # |rate| dt <= 2.78 (RK4's reach on the imaginary axis), not damped.
+    growing = rates[rates.real > 0]
+    cap = 2.78 / np.max(np.abs(growing)) / safety if growing.size else np.inf
+    decaying = rates[rates.real <= 0]
+    if decaying.size == 0:
+        return cap
+    lo, hi = 0.0, 3.0 / np.min(np.abs(decaying)) / safety
+    if not rk4_stable(decaying * safety, hi):
+        for _ in range(60):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if rk4_stable(decaying * safety, mid) else (lo, mid)
+        hi = lo
+    return min(hi, cap)
+
+
+def _stage_inputs(t, dt, d):
+    times = (t, t + dt / 2, t + dt)
+    ts = jnp.stack([times[i] for i in _STAGE_TIME])
+    ds = jnp.stack([jnp.stack(d[i]) for i in _STAGE_TIME])  # (4 stages, 2 channels)
+    return ts, ds
+
+
+# Both integrators run their four stages as the iterations of a small loop whose body
+# evaluates the right-hand side once. XLA on CPU has no multi-output fusion: in a
+# straight-line step every stage value feeding several state components is recomputed
+# inside each component's kernel, and four inlined right-hand sides take several times
+# longer to compile; a loop iteration materialises each stage derivative once.
+# The running integrals (the components past n_dynamic) are quadratures: the
+# right-hand side does not read them, so they are accumulated but left out of the
+# stage inputs.
+def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
+    """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)``."""
+    zero = filled_like(x[0], 0.0, x[0].dtype)
+    init = (x[:n_dynamic], tuple(zero for _ in x), zero, filled_like(x[0], jnp.inf, x[0].dtype))
+
+    def body(s, c):
+        y, acc, u0, m = c
+        k, u, ms = rhs(s, y)
+        acc, y = update(s, k, acc)
+        return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
+
+    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
+    return acc, u, margin
+
+
+def _small_matvec(M, v: tuple, blocks=None) -> tuple:
+    """M @ v with v unstacked, as unrolled sums; ``blocks``: (start, stop) ranges of the
+    diagonal blocks of M outside which M is zero (None: dense)."""
+    blocks = blocks or ((0, len(v)),)
+    out = []
+    for lo, hi in blocks:
+        for i in range(lo, hi):
+            acc = M[..., i, lo] * v[lo]
+            for j in range(lo + 1, hi):
+                acc = acc + M[..., i, j] * v[j]
+            out.append(acc)
+    return tuple(out)
+
+
+class Solver(abc.ABC):
+    """Base class of the fixed-step closed-loop integrators.
+
+    Attributes:
+        dt: step (s), static (part of the compiled program).
+    """
+
+    name: ClassVar[str]
+    safety: ClassVar[float] = 1.0
+
+    @abc.abstractmethod
+    def exact_part(self, controller) -> np.ndarray:
+        """The part of the closed-loop Jacobian this solver integrates exactly ((4+n) square)."""
+
+    def max_dt(self, controller, jacobian) -> float:
+        """The step-size rule: the largest dt (s) for which RK4 is stable, ``safety`` times
+        over, on the eigenvalues of ``jacobian`` (the closed loop at the upright
+        equilibrium, (4+n, 4+n)) less :meth:`exact_part`."""
+        J = np.asarray(jacobian, dtype=float) - self.exact_part(controller)
+        return _largest_stable_dt(np.linalg.eigvals(J), self.safety)
+
+    def validate(self) -> "Solver":
+        """Raise ``ValueError`` unless dt is finite and > 0."""
+        check("dt", self.dt, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (s)")
+        return self
+
+    def prepare(self, controller) -> Any:
+        """Per-run constants computed once, outside the time loop (None by default)."""
+        return None
+
+    @abc.abstractmethod
+    def step(self, rhs, controller, x: tuple, t, d, aux):
+        """One step from the unstacked closed-loop state ``x`` at time ``t``.
+
+        ``rhs(t_s, d_s, y) -> (ydot, u, margin)``; ``d``: the disturbances (d_c1, d_c2)
+        at t, t + dt/2, t + dt; ``aux``: :meth:`prepare`'s result. Returns (x_new,
+        the torque of the first stage, the smallest singularity margin of the stages).
+        """

@@ -1,0 +1,85 @@
+"""Lawson RK4: RK4 in the integrating factor of the controller's stiff linear part (the observer)."""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax._internal.linalg import expm_blocks
+from furuta_jax._internal.pytree import pytree_dataclass, static_field
+from furuta_jax.solvers.base import _RK4_B, FAST_DT, Solver, _small_matvec, _stage_inputs, _stage_loop
+from furuta_jax.solvers.rk4 import RK4
+
+__all__ = ["LawsonRK4"]
+
+
+@pytree_dataclass
+class LawsonRK4(Solver):
+    """RK4 on v = exp(-L t) x (Lawson): the controller's stiff linear part L (the observer)
+    is integrated exactly, only the remaining (plant-rate) terms are sampled by the stages.
+
+    With H = exp(L dt/2), F = exp(L dt) acting on the controller state: stage inputs x,
+    H x + dt/2 H k1, H x + dt/2 k2, F x + dt H k3 and x_new = F x + dt/6 (F k1 + 2 H k2 +
+    2 H k3 + k4). For a controller without state it is classic RK4. Its rule keeps a
+    safety factor of 2 on the remaining rates (RK4 stays stable at twice the step).
+
+    Attributes:
+        dt: step (s), static; default 1e-3 s.
+    """
+
+    dt: float = static_field(default=FAST_DT)
+    name: ClassVar[str] = "lawson_rk4"
+    safety: ClassVar[float] = 2.0
+
+    def exact_part(self, controller) -> np.ndarray:
+        n = controller.state_size
+        out = np.zeros((4 + n, 4 + n))
+        if n:
+            out[4:, 4:] = np.asarray(controller.linear_part(), dtype=float)
+        return out
+
+    def prepare(self, controller):
+        if not controller.state_size:
+            return None
+        L = controller.linear_part()
+        half = expm_blocks(L * (self.dt / 2), controller.linear_blocks)
+        return half, half @ half
+
+    def step(self, rhs, controller, x: tuple, t, d, aux):
+        if aux is None:
+            return RK4(self.dt).step(rhs, controller, x, t, d, None)
+        dt = self.dt
+        n = controller.state_size
+        nd = 4 + n
+        blocks = controller.linear_blocks
+        dtype = x[0].dtype
+        half, full = aux
+        L = controller.linear_part()
+        eye = jnp.eye(n, dtype=dtype)
+        P = jnp.stack([half, eye, half, eye])  # applied to k_s in the input of stage s + 1
+        Q = jnp.stack([full, half, half, eye])  # applied to k_s in the final combination
+        ts, ds = _stage_inputs(t, dt, d)
+        a = jnp.asarray([dt / 2, dt / 2, dt, 0.0], dtype)
+        b = jnp.asarray(_RK4_B, dtype)
+
+        def apply(M, y):
+            return y[:4] + _small_matvec(M, y[4:nd], blocks) + y[nd:]
+
+        hx, fx = apply(half, x[:nd]), apply(full, x)
+
+        def stage(s, y):
+            xdot, u, m = rhs(ts[s], (ds[s, 0], ds[s, 1]), y)
+            linear = _small_matvec(L, y[4:nd], blocks)
+            return xdot[:4] + tuple(p - q for p, q in zip(xdot[4:nd], linear)) + xdot[nd:], u, m
+
+        def update(s, k, acc):
+            qk = apply(Q[s], k)
+            acc = tuple(jnp.where(s == 0, q, aa + b[s] * q) for aa, q in zip(acc, qk))
+            pk = apply(P[s], k[:nd])
+            y = tuple(jnp.where(s == 2, f, h) + a[s] * p for f, h, p in zip(fx, hx, pk))
+            return acc, y
+
+        acc, u, margin = _stage_loop(stage, x, nd, update)
+        return tuple(f + dt / 6 * aa for f, aa in zip(fx, acc)), u, margin
