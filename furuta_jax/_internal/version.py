@@ -6,13 +6,12 @@ __all__ = ["package_version"]
 
 
 def package_version() -> str:
-    """``importlib.metadata`` version of ``furuta-jax``; else ``furuta_jax.__version__``; else ``"0+unknown"``."""
-    from importlib import metadata
-
+    """The installed furuta-jax version (``importlib.metadata``), or ``"0+unknown"`` (a source tree not installed)."""
     try:
-        return metadata.version("furuta-jax")
-    except metadata.PackageNotFoundError:  # running from a source tree that is not installed
-        pass
-    import furuta_jax
+        from importlib.metadata import PackageNotFoundError, version
 
-    return str(getattr(furuta_jax, "__version__", None) or "0+unknown")
+        return version("furuta-jax")
+    except PackageNotFoundError:
+        return "0+unknown"
+    except Exception:  # a broken installation must not stop the tool
+        return "0+unknown"

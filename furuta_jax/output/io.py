@@ -17,9 +17,11 @@ import csv
 import io
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Iterator
+
+from furuta_jax._internal.atomic import atomic_path
+from furuta_jax._internal.version import package_version
 
 __all__ = ["SCHEMA_VERSION", "STAMP_KEYS", "package_version", "stamp", "stamped", "atomic_path", "write_text",
            "write_json", "write_csv", "read_json", "read_text"]
@@ -31,18 +33,6 @@ STAMP_KEYS = ("schema_version", "furuta_jax_version")
 """Provenance keys added by :func:`stamp`."""
 
 _STAMPING: contextvars.ContextVar[bool] = contextvars.ContextVar("furuta_jax_io_stamping", default=False)
-
-
-def package_version() -> str:
-    """The installed furuta-jax version (``importlib.metadata``), or ``"0+unknown"``."""
-    try:
-        from importlib.metadata import PackageNotFoundError, version
-
-        return version("furuta-jax")
-    except PackageNotFoundError:
-        return "0+unknown"
-    except Exception:  # a broken installation must not stop the tool
-        return "0+unknown"
 
 
 def stamp(obj: Any) -> Any:
@@ -61,28 +51,6 @@ def stamped(on: bool = True) -> Iterator[None]:
         yield
     finally:
         _STAMPING.reset(token)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success it replaces ``path`` (mode ``0o666 & ~umask``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def write_text(path, text: str) -> Path:

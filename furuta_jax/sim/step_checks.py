@@ -96,7 +96,7 @@ def step_limit(controller, plant, config: SimConfig) -> float:
             pass  # unreadable: compute it again
     limit = _step_limit(controller, plant, config)
     if path is not None:
-        from furuta_jax.output.io import atomic_path
+        from furuta_jax._internal.atomic import atomic_path
 
         try:
             with atomic_path(path) as tmp:
