@@ -136,7 +136,7 @@ def task_accuracy(a):
                    [0.0, 0.0, 1.56, 0.0], [1.0, -2.0, -0.4, 5.0], [-0.5, 0.0, 0.9, 0.0]])
     en = np.array([1, 1, 0, 1, 1, 0, 1, 1], dtype=float)
     cfg = W.config(a["check_t"], "rk4", W.REFERENCE_DT)
-    r = fj.simulate_batch(ctrl, plant, z0, cfg, disturbance=en)
+    r = fj.simulate_batch(ctrl, plant, z0, cfg, disturbance_scale=en)
     st_j, m_j = np.asarray(r.status), np.asarray(r.metrics)
     c = numpy_ref.constants(ctrl, plant, cfg)
     checks = {}

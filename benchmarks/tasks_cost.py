@@ -144,7 +144,7 @@ def task_compile(a):
     fj.simulate(ctrl, plant, jnp.asarray(fj.paper.IC2), cfg).status.block_until_ready()
     fj.simulate(ctrl, fj.FurutaParams.paper(), z, cfg).status.block_until_ready()
     fj.simulate_batch(ctrl, fj.FurutaParams.paper(), W.throughput_ics(64, seed=1), cfg,
-                      disturbance=np.ones(64)).status.block_until_ready()
+                      disturbance_scale=np.ones(64)).status.block_until_ready()
     after = (simulation._run_jit._cache_size(), simulation._run_batch_jit._cache_size())
     traces = []
 

@@ -39,7 +39,7 @@ print("| controller | status | t_event (s) | phi1 ITSE | phi2 ITSE | max abs u (
 print("|---|---|---|---|---|---|")
 for name in ("ndo_smc", "lqr", "coupled_smc"):
     ctrl = make_controller(name, "qube_servo2")
-    res = fj.simulate_batch(ctrl, P.params, z0, config, disturbance=np.ones(1))
+    res = fj.simulate_batch(ctrl, P.params, z0, config, disturbance_scale=np.ones(1))
     r = result_records(res)[0]
     te = "-" if r["t_event"] is None else f"{r['t_event']:.3g}"
     print(f"| {name} | {r['status']} | {te} | {r['phi1']['ITSE']:.4g} | {r['phi2']['ITSE']:.4g} | {r['max_abs_u']:.4g} |")

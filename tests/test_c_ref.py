@@ -73,7 +73,7 @@ def test_rk4_agrees_with_numpy_reference(exe, numpy_rk4, simd):
 @pytest.fixture(scope="module")
 def jax_lawson(varied):
     cfg = fj.SimConfig.fast(t_final=0.5)  # Lawson RK4 at 1e-3 s
-    res = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, cfg, disturbance=DIST)
+    res = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, cfg, disturbance_scale=DIST)
     return _constants(varied, cfg), cfg, np.asarray(res.status), np.asarray(res.metrics)
 
 

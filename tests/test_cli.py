@@ -95,7 +95,6 @@ def test_evaluate_defaults_to_the_fast_solver_and_config_file(tmp_path):
         ({"controller": "lqr", "gamma": 0.5, "K": [1, 2, 3, 4]}, "key(s) ['gamma'] do not apply to the lqr controller"),
         (dict(GAINS, p1=[600]), "p1 must be a number; got [600]"),
         (dict(GAINS, c2="10"), "c2 must be a number; got '10'"),
-        ({k: v for k, v in GAINS.items() if k != "c1"}, "missing key(s) ['c1']"),
         (dict(GAINS, controller="pid"), "controller must be one of"),
     ],
 )
@@ -115,7 +114,8 @@ def test_evaluate_bad_gains(tmp_path, capsys, gains, expected):
         ([{"ic": [0, 0, "x", 0]}], "cases[0].ic[2] must be a number"),
         ([{"ic": [0, 0, 0, 0], "scale": {"m3": 2}}], "unknown field(s) ['m3']"),
         ([{"ic": [0, 0, 0, 0], "scale": {"m2": -2}}], "cases[0].scale.m2 must be finite and > 0"),
-        ([{"ic": [0, 0, 0, 0], "disturbance": "yes"}], "disturbance must be true or false"),
+        ([{"ic": [0, 0, 0, 0], "disturbance": "yes"}], "cases[0].disturbance must be true, false or a finite number >= 0"),
+        ([{"ic": [0, 0, 0, 0], "disturbance_scale": -1}], "cases[0].disturbance_scale must be true, false or a finite number"),
     ],
 )
 def test_evaluate_bad_cases(tmp_path, capsys, cases, expected):

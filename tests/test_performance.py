@@ -46,7 +46,7 @@ def test_new_gains_ics_and_parameters_do_not_retrace(varied, nominal):
     fj.simulate_batch(ctrl, varied, np.stack([paper.IC1, paper.IC2]), TINY)
     before = (simulation._run_jit._cache_size(), simulation._run_batch_jit._cache_size())
     fj.simulate(gains[1], nominal, paper.IC2, TINY)
-    fj.simulate_batch(gains[1], nominal, np.stack([paper.IC2, paper.IC1]), TINY, disturbance=np.array([0.0, 1.0]))
+    fj.simulate_batch(gains[1], nominal, np.stack([paper.IC2, paper.IC1]), TINY, disturbance_scale=np.array([0.0, 1.0]))
     assert (simulation._run_jit._cache_size(), simulation._run_batch_jit._cache_size()) == before
 
 
@@ -58,7 +58,7 @@ REF_DIST = np.array([1.0, 1.0, 0.0, 1.0, 0.0])
 def reference_run(varied):
     ctrl = fj.NdoSmc.paper()
     cfg = fj.SimConfig(t_final=0.2)
-    r = fj.simulate_batch(ctrl, varied, REF_ICS, cfg, disturbance=REF_DIST)
+    r = fj.simulate_batch(ctrl, varied, REF_ICS, cfg, disturbance_scale=REF_DIST)
     return ctrl, cfg, np.asarray(r.status), np.asarray(r.metrics)
 
 
@@ -90,7 +90,7 @@ def test_numba_lawson_step_agrees_with_furuta_jax(varied):
     from benchmarks import numba_ref, numpy_ref
 
     ctrl, cfg = fj.NdoSmc.paper(), fj.SimConfig.fast(t_final=0.5)
-    r = fj.simulate_batch(ctrl, varied, REF_ICS, cfg, disturbance=REF_DIST)
+    r = fj.simulate_batch(ctrl, varied, REF_ICS, cfg, disturbance_scale=REF_DIST)
     c = numpy_ref.constants(ctrl, varied, cfg)
     st, m, _ = numba_ref.run(c, REF_ICS, REF_DIST, cfg.dt, cfg.n_steps, early_exit=False, solver="lawson_rk4")
     np.testing.assert_array_equal(st, np.asarray(r.status))

@@ -51,7 +51,7 @@ def test_user_controller_and_disturbance_in_simulate(nominal):
     off = fj.simulate(PendulumPD(), nominal, [0.0, 0.0, 0.05, 0.0], fj.SimConfig.fast(t_final=0.2, disturbance=fj.NoDisturbance()))
     assert res.metric("phi2", "ITSE") != off.metric("phi2", "ITSE")  # the step acted
     batch = fj.simulate_batch(fj.make_controller("pendulum_pd", kp=2.5), nominal, np.zeros((3, 4)) + [0, 0, 0.05, 0],
-                              CFG, disturbance=np.array([0.0, 1.0, 2.0]))
+                              CFG, disturbance_scale=np.array([0.0, 1.0, 2.0]))
     itse = np.asarray(batch.metric("phi2", "ITSE"))
     assert itse[0] != itse[1] != itse[2]
     np.testing.assert_allclose(itse[0], float(fj.simulate(PendulumPD(kp=2.5), nominal, [0, 0, 0.05, 0],
@@ -106,7 +106,7 @@ def test_tune_objective_takes_a_user_controller_and_disturbance(nominal):
     params = jax.tree_util.tree_map(lambda a: jnp.full((2,), a), nominal)
     cases = Cases(params, z0, jnp.ones(2))
     loss, J, res = jax.jit(lambda c: case_losses(c, cases, CFG, Weights()))(PendulumPD())
-    off = case_losses(PendulumPD(), cases._replace(disturbance=jnp.zeros(2)), CFG, Weights())[1]
+    off = case_losses(PendulumPD(), cases._replace(disturbance_scale=jnp.zeros(2)), CFG, Weights())[1]
     assert loss.shape == (2,) and np.all(np.asarray(J) != np.asarray(off))
     g = jax.grad(lambda c: jnp.mean(case_losses(c, cases, CFG, Weights())[1]))(PendulumPD())
     assert np.isfinite(float(g.kd))

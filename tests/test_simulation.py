@@ -60,7 +60,7 @@ def test_paper_statuses(varied):
 def test_nonfinite_is_labelled_and_does_not_poison_batch(varied):
     # An absurd initial rate overflows the state to inf within a step (phi2dot^2 terms).
     ctrl = fj.StateFeedback.lqr()
-    res = fj.simulate_batch(ctrl, varied, np.array([[0.0, 0.0, 0.1, 1e200], [0.0, 0.0, 0.0, 0.0]]), SHORT, disturbance=np.zeros(2))
+    res = fj.simulate_batch(ctrl, varied, np.array([[0.0, 0.0, 0.1, 1e200], [0.0, 0.0, 0.0, 0.0]]), SHORT, disturbance_scale=np.zeros(2))
     names = [fj.STATUS_NAMES[s] for s in np.asarray(res.status)]
     assert names[0] == "nonfinite"
     assert names[1] == "stabilized"  # the origin is an equilibrium without disturbance
@@ -108,7 +108,7 @@ def test_user_vmap_of_rollout_over_gains(varied):
 
 def test_disturbance_switch(varied):
     ctrl = fj.NdoSmc.paper()
-    on = fj.simulate_batch(ctrl, varied, np.zeros((2, 4)), SHORT, disturbance=np.array([1.0, 0.0]))
+    on = fj.simulate_batch(ctrl, varied, np.zeros((2, 4)), SHORT, disturbance_scale=np.array([1.0, 0.0]))
     assert float(on.metrics[1, 0, 0]) == 0.0  # at rest without disturbance: stays at rest
     assert float(on.metrics[0, 0, 0]) > 0.0
 

@@ -64,13 +64,13 @@ class Weights(NamedTuple):
 
 
 class Cases(NamedTuple):
-    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance switch (N,),
+    """A batch of N cases: plant parameters (fields (N,)), initial states (N, 4), disturbance_scale (N,) (0/1: the disturbance off/on),
     and per-case rig values (:class:`tuning.rig_draws.RigDraws` with leading axis N, or ``None``: the
     config's rig for every case)."""
 
     params: FurutaParams
     z0: jnp.ndarray
-    disturbance: jnp.ndarray
+    disturbance_scale: jnp.ndarray
     rig: Any = None
 
 
@@ -194,9 +194,9 @@ def case_losses(controller, cases: Cases, config: SimConfig, weights: Weights):
 
     rig = getattr(cases, "rig", None)
     if rig is None:  # one configuration: the batch's time loops traced once (rollout_batch)
-        res = rollout_batch(controller, cases.params, cases.z0, config, cases.disturbance)
+        res = rollout_batch(controller, cases.params, cases.z0, config, cases.disturbance_scale)
     else:  # a configuration per rig draw
-        res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance, rig)
+        res = jax.vmap(one)(cases.params, cases.z0, cases.disturbance_scale, rig)
     m = _finite(res.metrics)
     J = weights.phi1 * m[:, 0, 3] + weights.phi2 * m[:, 1, 3]
     J = J + weights.effort * _finite(res.effort) + weights.chattering * _finite(res.chattering)

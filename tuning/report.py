@@ -41,7 +41,7 @@ MAP_BATCH = 256
 def evaluate_controller(controller: NdoSmc, cases, config: SimConfig, weights, nominal=None) -> list[dict[str, Any]]:
     """One record per case (scales of ``nominal``): status, ITSE/IAE of phi1 and phi2, objective J, max |u|, chattering."""
     params, z0, dist = as_arrays(cases, nominal)
-    r = simulate_batch(controller, params, jnp.asarray(z0), config, disturbance=jnp.asarray(dist))
+    r = simulate_batch(controller, params, jnp.asarray(z0), config, disturbance_scale=jnp.asarray(dist))
     m = np.asarray(r.metrics)
     out = []
     for i in range(m.shape[0]):

@@ -26,20 +26,66 @@ def _reproduce(args) -> None:
     reproduce(args.out, opts, log=_log(args), figure=_figure_options(args))
 
 
+def _read_gains(path, option: str = "--gains") -> dict:
+    from furuta_jax.output.io import read_json
+    from furuta_jax.sim.gains import gains_from_file
+
+    try:
+        return gains_from_file(read_json(path, option))
+    except ValueError as e:
+        raise CliError(f"{option} {path}: {e}") from None
+
+
+def _ic_cases(ics, nominal: bool, no_disturbance: bool) -> list[dict]:
+    """CASES.json objects for ``--ic`` values: the paper's varied plant unless ``nominal``."""
+    from furuta_jax.maps import parse_ic
+    from furuta_jax.model.params import PAPER_VARIATION
+
+    try:
+        return [{"ic": list(parse_ic(text, "--ic")), "scale": {} if nominal else dict(PAPER_VARIATION),
+                 "disturbance_scale": 0.0 if no_disturbance else 1.0} for text in ics]
+    except ValueError as e:
+        raise CliError(str(e)) from None
+
+
+def _case_table(records: list[dict], limit: int = 40) -> str:
+    """One line per case: status, t_event, the ITSE of both angles and max |u|."""
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    lines = [f"{'case':>5}  {'status':<10} {'t_event (s)':>11} {'ITSE phi1 (rad^2 s^2)':>21} "
+             f"{'ITSE phi2 (rad^2 s^2)':>21} {'max |u| (N m)':>13}"]
+    for i, r in enumerate(records[:limit]):
+        lines.append(f"{i:>5}  {r['status']:<10} {num(r['t_event'], '.3f'):>11} {num(r['phi1']['ITSE'], '.4g'):>21} "
+                     f"{num(r['phi2']['ITSE'], '.4g'):>21} {num(r['max_abs_u'], '.4g'):>13}")
+    if len(records) > limit:
+        lines.append(f"... {len(records) - limit} more case(s) in the output file")
+    counts: dict[str, int] = {}
+    for r in records:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    lines.append("status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    return "\n".join(lines)
+
+
 def _evaluate(args) -> None:
     import jax.numpy as jnp
 
     from furuta_jax.sim.evaluate import controller_from_gains, evaluate_cases, parse_cases
+    from furuta_jax.sim.gains import gains_controller_name, resolved_gains
     from furuta_jax.output.io import package_version, read_json, write_json, SCHEMA_VERSION
     from furuta_jax.model.params import FurutaParams
 
+    if (args.cases is None) == (not args.ic):
+        raise CliError("--cases: give a CASES.json file or one or more --ic, not both" if args.ic
+                       else "--cases: give a CASES.json file or one or more --ic initial conditions")
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     rig = rig_from_args(args)
     config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     nominal = rig.plant(FurutaParams.paper())
-    gains = read_json(args.gains, "--gains")
-    cases = read_json(args.cases, "--cases")
+    gains = _read_gains(args.gains) if args.gains else {"controller": "ndo_smc"}
+    cases = read_json(args.cases, "--cases") if args.cases else _ic_cases(args.ic, args.nominal, args.no_disturbance)
     try:
+        name = gains_controller_name(gains)
         controller = controller_from_gains(gains, nominal, preset=rig.preset)
     except ValueError as e:
         raise CliError(f"--gains: {e}") from None
@@ -57,12 +103,16 @@ def _evaluate(args) -> None:
     document = {
         "schema_version": SCHEMA_VERSION,
         "furuta_jax_version": package_version(),
-        "inputs": {"gains_file": str(args.gains), "gains": gains, "cases_file": str(args.cases), "cases": cases},
+        "inputs": {"gains_file": None if args.gains is None else str(args.gains), "gains": gains,
+                   "cases_file": None if args.cases is None else str(args.cases), "cases": cases},
         "config": {"t_final": args.t_final, "dt": dt, "solver": args.solver, "dtype": args.dtype,
                    "n_steps": config.n_steps, **rig.to_json()},
+        "resolved": {"controller": name, "gains": resolved_gains(name, controller), "nominal_plant": nominal.as_dict(),
+                     "rig": rig.to_json()},
         "results": records,
     }
     write_json(args.out, document)
+    print(_case_table(records), flush=True)
     _log(args)(f"wrote {len(records)} result(s) to {args.out}")
 
 
@@ -76,10 +126,16 @@ def _map(args) -> None:
     for n in (grid if isinstance(grid, tuple) else (grid,)):
         if n > MAX_GRID:
             raise CliError(f"--grid: at most {MAX_GRID} points per axis; got {n}")
+    gains = _read_gains(args.gains) if args.gains else None
+    controller = args.controller or "ndo_smc"
+    if gains is not None and args.controller is not None:
+        named = gains.get("controller", "ndo_smc")
+        if named != args.controller:
+            raise CliError(f"--controller {args.controller} differs from the controller of --gains ({named}); give one of them")
     spec = maps.MapSpec(
         axes=tuple(a.strip() for a in args.axes.split(",")), ranges=maps.parse_ranges(args.range),
         fixed=maps.parse_fixed(args.fixed), grid=grid,
-        ics=tuple(maps.parse_ic(t) for t in args.ic) if args.ic else None, controller=args.controller,
+        ics=tuple(maps.parse_ic(t) for t in args.ic) if args.ic else None, controller=controller, gains=gains,
         variations=not args.nominal, disturbance=not args.no_disturbance, t_final=args.t_final, dt=args.dt,
         solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
@@ -207,15 +263,20 @@ def _animate(args) -> None:
 
     from furuta_jax.controllers.registry import controller_names
 
-    given = [n.strip() for item in args.controller for n in item.split(",") if n.strip()]
+    from furuta_jax.sim.gains import controller_from_gains
+
+    chosen = args.controller if args.controller is not None else ([] if args.gains else ["ndo_smc", "coupled_smc"])
+    given = [n.strip() for item in chosen for n in item.split(",") if n.strip()]
     for name in given:
         if name not in controller_names():
             raise CliError(f"--controller must be one of {list(controller_names())}; got {name!r}")
     names = list(dict.fromkeys(given))
     if len(names) != len(given):
         raise CliError(f"--controller: each controller at most once; got {' '.join(given)}")
-    if len(names) > animation.MAX_PANELS:
-        raise CliError(f"--controller: at most {animation.MAX_PANELS} controllers side by side; got {len(names)}")
+    gain_files = list(args.gains or [])
+    if len(names) + len(gain_files) > animation.MAX_PANELS:
+        raise CliError(f"--controller, --gains: at most {animation.MAX_PANELS} panels side by side; "
+                       f"got {len(names) + len(gain_files)}")
     z0 = np.asarray(parse_ic(args.ic, "--ic"), dtype=float)
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     check_horizon(args.t_final, dt)
@@ -225,7 +286,15 @@ def _animate(args) -> None:
     config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig, save_every=save_every)
     nominal = rig.plant(FurutaParams.paper())
     plant = nominal if args.nominal else nominal.scaled(PAPER_VARIATION)
-    controllers = {name: make_controller(name, rig.preset) for name in names}
+    controllers = {controller_label(name): make_controller(name, rig.preset) for name in names}
+    for path in gain_files:
+        label = Path(path).stem
+        if label in controllers:
+            raise CliError(f"--gains: two panels named {label!r}; rename one of the files")
+        try:
+            controllers[label] = controller_from_gains(_read_gains(path), nominal, preset=rig.preset)
+        except ValueError as e:
+            raise CliError(f"--gains {path}: {e}") from None
     try:
         animation.check_output(args.out, what="--out")
     except ValueError as e:
@@ -236,14 +305,14 @@ def _animate(args) -> None:
                        f"{animation.MAX_FRAMES} frames; shorten --t-final, lower --fps or raise --speed")
     _precheck(controllers.values(), config, plant)
     log = _log(args)
-    log(f"simulating {', '.join(names)} from z(0) = [{', '.join(f'{v:.3g}' for v in z0)}] "
+    log(f"simulating {', '.join(controllers)} from z(0) = [{', '.join(f'{v:.3g}' for v in z0)}] "
         f"({args.t_final:g} s, {args.solver} dt = {dt:g} s) ...")
     import jax
 
     results = {}
-    for name, controller in controllers.items():
-        batch = simulate_batch(controller, plant, z0[None], config, disturbance=np.array([0.0 if args.no_disturbance else 1.0]))
-        results[controller_label(name)] = jax.tree_util.tree_map(lambda a: a[0], batch)
+    for label, controller in controllers.items():
+        batch = simulate_batch(controller, plant, z0[None], config, disturbance_scale=np.array([0.0 if args.no_disturbance else 1.0]))
+        results[label] = jax.tree_util.tree_map(lambda a: a[0], batch)
     t_end = max(float(r.trajectory.t[-1]) for r in results.values())
     n_frames = len(animation.frame_times(t_end, args.fps, args.speed))
     log(f"drawing {n_frames} frames ...")

@@ -45,15 +45,23 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Evaluate a controller configuration (GAINS.json) on cases (CASES.json) in one vmapped run "
                                     "and write one JSON object to OUT.json: schema_version, furuta_jax_version, inputs, "
                                     "config and results (one record per case with every metric).")
-    ev.add_argument("--gains", required=True, type=_text("--gains"), metavar="GAINS.json",
-                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr" | "swing_up"} and the keys that '
-                         'apply to it: ndo_smc "p1","p2","p3","p4","c1","c2","gamma" (required), "K", "Omega", '
+    ev.add_argument("--gains", default=None, type=_text("--gains"), metavar="GAINS.json",
+                    help='{"controller": "ndo_smc" (default) | "coupled_smc" | "lqr" | "swing_up" | a registered name} and '
+                         'the keys that apply to it: ndo_smc "p1","p2","p3","p4","c1","c2","gamma", "K", "Omega", '
                          '"assignment", "compensation"; lqr "K"; coupled_smc none; swing_up (from hanging, phi2 = pi) '
                          '"u_limit" (N m), "k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", '
-                         '"catch_arm_rate", "observer" and optionally the ndo_smc keys of its balancing law')
-    ev.add_argument("--cases", required=True, type=_text("--cases"), metavar="CASES.json",
+                         '"catch_arm_rate", "observer" and the ndo_smc keys of its balancing law. Keys not given take the '
+                         'design\'s value (the paper\'s, or the --preset redesign). A tuning result (tuned.json) or an '
+                         'evaluate output works as it is. Default: the NDO-SMC\'s design')
+    ev.add_argument("--cases", default=None, type=_text("--cases"), metavar="CASES.json",
                     help='list of {"ic": [phi1, phi1dot, phi2, phi2dot] (rad, rad/s), "scale": {"m2": 1.5, ...} '
-                         '(factors of the nominal plant; default 1), "disturbance": true (default)}')
+                         '(factors of the nominal plant; default 1), "disturbance_scale": 1 (multiplier of the '
+                         'disturbance, default 1; true/false work)}; or give --ic')
+    ev.add_argument("--ic", action="append", metavar="IC",
+                    help="a case from this initial condition instead of --cases: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in "
+                         "rad, rad/s (repeatable), on the paper's varied plant (--nominal: the nominal one)")
+    ev.add_argument("--nominal", action="store_true", help="with --ic: simulate the nominal plant (default: the paper's variations)")
+    ev.add_argument("--no-disturbance", action="store_true", help="with --ic: switch the external disturbances off (default: on)")
     _add_common(ev, out="OUT.json", t_final=_T_FINAL, dtype=True)
     _add_map_parser(sub)
     _add_tune_parser(sub)
@@ -79,7 +87,13 @@ def _add_map_parser(sub) -> None:
     mp.add_argument("--grid", default="128", metavar="N", help=f"points per axis, N or NX,NY, 2 to {MAX_GRID} each (default: 128)")
     mp.add_argument("--ic", action="append", metavar="IC",
                     help="evaluate this IC list instead of a grid: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (repeatable; default: the grid)")
-    mp.add_argument("--controller", choices=CONTROLLER_CHOICES, default="ndo_smc", help="controller (default: ndo_smc)")
+    mp.add_argument("--controller", type=_text("--controller"), default=None, metavar="NAME",
+                    help=f"a registered controller ({', '.join(CONTROLLER_CHOICES[:-1])}, swing_up or your own) or all "
+                         "(the built-in three) (default: ndo_smc, or the one --gains names)")
+    mp.add_argument("--gains", type=_text("--gains"), default=None, metavar="FILE",
+                    help="map this controller and its gains: a GAINS.json, a tuning result (tuned.json) or an evaluate "
+                         "output; gains it does not give take the design's (paper or --preset); replaces --omega, "
+                         "--assignment, --compensation and --K")
     mp.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     mp.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
     mp.add_argument("--omega", type=_number("--omega"), default=DEFAULT_OMEGA, metavar="X",
@@ -179,9 +193,13 @@ def _add_animate_parser(sub) -> None:
     _add_common(an, out="FILE.gif", t_final=_ANIMATE_T_FINAL)
     an.add_argument("--ic", default="IC2", metavar="IC",
                     help="initial state: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in rad, rad/s (default: IC2)")
-    an.add_argument("--controller", nargs="+", type=_text("--controller"), default=["ndo_smc", "coupled_smc"],
+    an.add_argument("--controller", nargs="+", type=_text("--controller"), default=None,
                     metavar="NAME", help=f"one to {MAX_PANELS} controllers side by side (space- or comma-separated), "
-                                         f"of {', '.join(controller_names())} (default: ndo_smc coupled_smc)")
+                                         f"of {', '.join(controller_names())} or your own registered ones "
+                                         f"(default: ndo_smc coupled_smc, none with --gains)")
+    an.add_argument("--gains", action="append", type=_text("--gains"), default=None, metavar="FILE",
+                    help="a panel for this gains file (GAINS.json, a tuning result or an evaluate output), repeatable; "
+                         "labelled by the file's name")
     an.add_argument("--nominal", action="store_true", help="simulate the nominal plant (default: the paper's parameter variations)")
     an.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
     an.add_argument("--fps", type=_integer("--fps", 1, 100), default=25, metavar="N", help="frames per second, 1 to 100 (default: 25)")

@@ -111,6 +111,12 @@ class Controller(abc.ABC):
             raise NotImplementedError(f"{type(self).__name__} has a state but no sampled_update (sampled-data control)")
         return s
 
+    def status_criteria(self, criteria):
+        """The status rules runs of this law are labelled by, given the configured ``criteria``
+        (a :class:`~furuta_jax.status.StatusCriteria`); every simulation applies it, so a law's
+        rules travel with it into every command. Default: ``criteria`` unchanged."""
+        return criteria
+
     def validate(self) -> "Controller":
         """Raise ``ValueError`` naming the first field outside its range (nothing by default)."""
         return self

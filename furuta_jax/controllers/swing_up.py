@@ -111,6 +111,10 @@ class SwingUp(Controller):
         return self
 
     # -- the parts
+    def status_criteria(self, criteria):
+        """Runs from hanging: phi2 tested wrapped, no bound on it (:func:`swing_up_criteria`)."""
+        return swing_up_criteria(criteria)
+
     def inside(self, z: jnp.ndarray) -> jnp.ndarray:
         """True where z (4,) lies in the catch set (phi2 wrapped; see the module docstring)."""
         phi2 = wrap_angle(z[2])

@@ -46,7 +46,7 @@ DEFAULT_CHUNK = 512
 """Simulations per chunk and CPU device (throughput per core saturates near 256-512 on a CPU)."""
 DEFAULT_CHUNK_ACCELERATOR = 8192
 """Simulations per chunk and GPU/TPU device."""
-_FINGERPRINT_KEYS = ("controller", "axes", "x_range", "y_range", "grid", "fixed", "ics", "variations", "disturbance",
+_FINGERPRINT_KEYS = ("controller", "gains", "axes", "x_range", "y_range", "grid", "fixed", "ics", "variations", "disturbance",
                      "t_final", "dt", "solver", "Omega", "assignment", "compensation", "K", "param_samples",
                      "spread", "seed", "chunk_size", "plant", "draw_fields") + RIG_KEYS
 # The rig settings enter only when set (RigSettings.to_json), so the fingerprints of maps
@@ -64,6 +64,28 @@ def _controller(name: str, K: str = "printed", Omega: float = DEFAULT_OMEGA, ass
     return make_controller(name, preset)
 
 
+@lru_cache(maxsize=32)
+def _gains_controller(gains_json: str, preset: str | None):
+    import json
+
+    from furuta_jax.sim.gains import controller_from_gains
+
+    nominal = RigSettings(preset=preset).plant(FurutaParams.paper()) if preset else None
+    return controller_from_gains(json.loads(gains_json), nominal, preset=preset)
+
+
+def _gains_json(gains: Mapping[str, Any]) -> Any:
+    import json
+
+    return json.loads(json.dumps(dict(gains), default=lambda v: np.asarray(v).tolist()))
+
+
+def _gains_key(gains: Mapping[str, Any]) -> str:
+    import json
+
+    return json.dumps(_gains_json(gains), sort_keys=True)
+
+
 def _fail(option: str, message: str) -> None:
     raise ValueError(f"{option}: {message}")
 
@@ -78,7 +100,10 @@ class MapSpec:
         grid: points per axis, an int (square) or ``(nx, ny)``; >= 2 each.
         fixed: values of the two non-axis states (default 0).
         ics: an explicit list of initial conditions (K, 4) instead of the grid (``None``: grid).
-        controller: ``"ndo_smc"``, ``"coupled_smc"``, ``"lqr"`` or ``"all"``.
+        controller: a registered controller name (``"ndo_smc"``, ``"coupled_smc"``, ``"lqr"``, ``"swing_up"``
+            or a user's) or ``"all"`` (the built-in three); with ``gains``, the controller the file names.
+        gains: a gains file's contents (:mod:`furuta_jax.sim.gains`: GAINS.json, a tuning result,
+            an evaluate output) or ``None`` (the design of ``controller`` with the NDO-SMC settings below).
         variations: simulate the plant with the paper's variations (else the nominal one).
         disturbance: switch the paper's external disturbances on.
         t_final, dt, solver: horizon (s), step (s) and integrator (see ``SimConfig``); ``dt=None``:
@@ -101,6 +126,7 @@ class MapSpec:
     fixed: Mapping[str, float] = dataclasses.field(default_factory=dict)
     ics: tuple[tuple[float, float, float, float], ...] | None = None
     controller: str = "ndo_smc"
+    gains: Mapping[str, Any] | None = None
     variations: bool = True
     disturbance: bool = True
     t_final: float = 10.0
@@ -157,7 +183,18 @@ class MapSpec:
                 _fail("--ic", f"needs one or more initial conditions of 4 numbers; got shape {ics.shape}")
             if not np.all(np.isfinite(ics)):
                 _fail("--ic", "initial conditions must be finite")
-        if self.controller not in controller_names() + ("all",):
+        spec = self
+        if self.gains is not None:
+            from furuta_jax.sim.gains import gains_controller_name, gains_from_file
+
+            try:
+                named = gains_controller_name(self.gains)
+                gains = gains_from_file(self.gains)
+                _gains_controller(_gains_key(gains), self.rig.preset)
+            except ValueError as e:
+                _fail("--gains", str(e))
+            spec = dataclasses.replace(self, controller=named, gains=gains)
+        elif self.controller not in controller_names() + ("all",):
             _fail("--controller", f"must be one of {list(controller_names() + ('all',))}; got {self.controller!r}")
         if self.solver not in SOLVERS:
             _fail("--solver", f"must be one of {list(SOLVERS)}; got {self.solver!r}")
@@ -189,7 +226,7 @@ class MapSpec:
         if not isinstance(self.rig, RigSettings):
             _fail("rig", f"must be a RigSettings; got {type(self.rig).__name__}")
         self.rig.validate(dt=self.dt, t_final=self.t_final)  # its messages name the options
-        spec = dataclasses.replace(self, axes=axes)
+        spec = dataclasses.replace(spec, axes=axes)
         if spec.dt is None:
             spec = dataclasses.replace(spec, dt=spec._rule_dt())
         try:
@@ -242,9 +279,15 @@ class MapSpec:
         """The controller ``name`` with this spec's settings (the same designs as ``reproduce``)."""
         if name not in controller_names():
             _fail("--controller", f"must be one of {list(controller_names())}; got {name!r}")
+        if self.gains is not None:
+            return _gains_controller(_gains_key(self.gains), self.rig.preset)
         if name == "ndo_smc":
             return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation, self.rig.preset)
         return _controller(name, preset=self.rig.preset)
+
+    def _criteria(self):
+        """The status rules of the (first) controller mapped (:meth:`~furuta_jax.controllers.Controller.status_criteria`)."""
+        return self.build_controller(self.controller_names()[0]).status_criteria(SimConfig().criteria)
 
     def plant(self) -> FurutaParams:
         """The base plant: the (paper's or preset's) nominal plant with the paper's variations (default) or without."""
@@ -306,12 +349,13 @@ class MapSpec:
             "axes": list(self.axes), "x_range": list(self.axis_range(self.axes[0])), "y_range": list(self.axis_range(self.axes[1])),
             "grid": [int(nx), int(ny)], "fixed": {n: float(dict(self.fixed).get(n, 0.0)) for n in AXIS_NAMES if n not in self.axes},
             "ics": None if self.ics is None else np.asarray(self.ics, dtype=float).tolist(),
-            "controller": self.controller, "variations": bool(self.variations), "disturbance": bool(self.disturbance),
+            "controller": self.controller, **({"gains": _gains_json(self.gains)} if self.gains is not None else {}),
+            "variations": bool(self.variations), "disturbance": bool(self.disturbance),
             "t_final": float(self.t_final), "dt": float(self.dt if self.dt is not None else self._rule_dt()), "solver": self.solver, "Omega": float(self.Omega),
             "assignment": self.assignment, "compensation": self.compensation, "K": self.K,
             "param_samples": None if self.param_samples is None else int(self.param_samples), "spread": float(self.spread), "seed": int(self.seed),
             "chunk_size": None if self.chunk_size is None else int(self.chunk_size), "plant": self.plant().as_dict(), "draw_fields": list(DRAW_FIELDS),
-            "status_criteria": {k: float(v) for k, v in dataclasses.asdict(SimConfig().criteria).items()},
+            "status_criteria": {k: float(v) for k, v in dataclasses.asdict(self._criteria()).items()},
             "dtype": "float64", **self.rig.to_json(),
         }
         return out

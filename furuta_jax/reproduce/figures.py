@@ -59,7 +59,7 @@ def phase_results(opts, names) -> dict[str, Any]:
         stride = phase_stride(opts.config(name=name).n_steps)
         config = dataclasses.replace(opts, record_dt=stride * dt).config(record=True, name=name)
         out[name] = simulate_batch(controllers[name], opts.plant(), initial_states(), config,
-                                   disturbance=np.full(2, float(opts.disturbance)))
+                                   disturbance_scale=np.full(2, float(opts.disturbance)))
     return out
 
 

@@ -87,7 +87,7 @@ class Case:
     Attributes:
         key: the case's name in the results (hashable). name: registered controller name.
         controller: the controller. z0: (4,) initial state (rad, rad/s).
-        plant: the simulated plant. disturbance: multiplier of the configured disturbance (0 or 1).
+        plant: the simulated plant. disturbance_scale: multiplier of the configured disturbance (0 or 1).
         budget: simulate with :data:`BUDGET` (on top of the run's rig) instead of the run's rig.
         record: the trajectory is needed (figures, late arm angle). A group with no such case
             runs without recording, with early exit, in batches of :data:`_EXIT_BATCH`.
@@ -100,7 +100,7 @@ class Case:
     controller: Any
     z0: np.ndarray
     plant: FurutaParams
-    disturbance: float = 1.0
+    disturbance_scale: float = 1.0
     budget: bool = False
     record: bool = True
     record_every: int | None = None
@@ -204,7 +204,7 @@ class _Batch(NamedTuple):
     controllers: Any
     plants: FurutaParams
     z0: np.ndarray
-    disturbance: np.ndarray
+    disturbance_scale: np.ndarray
     config: SimConfig
     axes: Any
 
@@ -225,7 +225,7 @@ def _batches(members, opts) -> list[_Batch]:
         cases_, controllers = zip(*(part + [part[-1]] * (size - len(part))))  # equal sizes: one program
         stacked = _stack(controllers)
         out.append(_Batch(part, stacked, _stack([c.plant for c in cases_]),
-                          np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance for c in cases_]),
+                          np.stack([np.asarray(c.z0, float) for c in cases_]), np.array([c.disturbance_scale for c in cases_]),
                           config, jax.tree_util.tree_map(lambda _: 0, stacked)))
     return out
 
@@ -280,7 +280,7 @@ def start_cases(cases: list[Case], opts, *, log: Callable[[str], None] | None = 
         out = {}
         with jax.default_device(devices[i % len(devices)]):
             for b in batches:
-                result = _to_numpy(simulate_batch(b.controllers, b.plants, b.z0, b.config, disturbance=b.disturbance,
+                result = _to_numpy(simulate_batch(b.controllers, b.plants, b.z0, b.config, disturbance_scale=b.disturbance_scale,
                                                   controller_axes=b.axes))
                 for j, (c, controller) in enumerate(b.members):
                     out[c.key] = _own_state(jax.tree_util.tree_map(lambda a, j=j: a[j], result), controller)

@@ -1,20 +1,12 @@
 """Evaluate a controller configuration on user-given cases (``furuta-jax evaluate``).
 
-GAINS.json: ``"controller"`` (``"ndo_smc"``, the default, ``"coupled_smc"``, ``"lqr"`` or ``"swing_up"``)
-and the keys that apply to it (``KEYS_BY_CONTROLLER``): for the NDO-SMC
-``{"p1", "p2", "p3", "p4", "c1", "c2", "gamma"}`` (required) and optionally ``"K"``
-(4 numbers), ``"Omega"``, ``"assignment"``, ``"compensation"``; for the LQR optionally
-``"K"``; the coupled SMC takes none (the paper's design); the swing-up
-(:class:`~furuta_jax.controllers.SwingUp`) takes its own options (``SWING_UP_OPTIONS``, e.g.
-``"u_limit"``, ``"catch_angle"``) and optionally the NDO-SMC keys of its balancing law
-(p1..p4, c1, c2, gamma all or none; default: the paper's or the preset's design). The metadata keys ``history``,
-``train``, ``heldout``, ``config``, ``schema_version`` and ``furuta_jax_version`` are
-ignored, so a tuning result can be passed as is; any other key, or one that does not
-apply to the chosen controller, is an error naming it.
+The controller comes from a gains file (:mod:`furuta_jax.sim.gains`: a GAINS.json, a tuning
+result or an earlier evaluate output).
 
-CASES.json: a list of ``{"ic": [4 numbers], "scale": {"m2": 1.5, ...}, "disturbance": bool}``;
-scale factors multiply the nominal plant parameters (missing: 1), ``disturbance``
-defaults to true. A swing-up run is labelled with :func:`~furuta_jax.controllers.swing_up.swing_up_criteria`
+CASES.json: a list of ``{"ic": [4 numbers], "scale": {"m2": 1.5, ...}, "disturbance_scale": 1}``;
+scale factors multiply the nominal plant parameters (missing: 1); ``disturbance_scale``
+multiplies the configured disturbance (true/false or a number >= 0; default 1; the old key
+``disturbance`` is accepted). A swing-up run is labelled with :func:`~furuta_jax.controllers.swing_up.swing_up_criteria`
 (phi2 wrapped, so an IC with phi2 = pi is not a divergence and upright is any multiple of 2 pi).
 """
 
@@ -27,26 +19,15 @@ from typing import Any, Mapping, Sequence
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
-from furuta_jax.controllers.observer import ASSIGNMENTS
-from furuta_jax.controllers.registry import SWING_UP_OPTIONS, controller_names, make_controller
 from furuta_jax.model.params import FIELDS, FurutaParams
+from furuta_jax.sim.gains import GAIN_NAMES, KEYS_BY_CONTROLLER, controller_from_gains  # noqa: F401 (re-exported)
 from furuta_jax.sim.simulation import SimConfig, simulate_batch
 
 __all__ = ["CONTROLLERS", "GAIN_NAMES", "KEYS_BY_CONTROLLER", "MAX_CASES", "RECORD_KEYS", "controller_from_gains",
            "parse_cases", "evaluate_cases", "json_safe"]
 
-CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr", "swing_up")
-GAIN_NAMES = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
-_OPTIONAL = ("K", "Omega", "controller", "assignment", "compensation") + SWING_UP_OPTIONS
-_METADATA = ("history", "train", "heldout", "config", "schema_version", "furuta_jax_version")
-KEYS_BY_CONTROLLER = {
-    "ndo_smc": GAIN_NAMES + ("K", "Omega", "assignment", "compensation"),
-    "coupled_smc": (),
-    "lqr": ("K",),
-    "swing_up": GAIN_NAMES + ("K", "Omega", "assignment", "compensation") + SWING_UP_OPTIONS,
-}
-"""Gains-file keys (besides ``controller`` and the metadata) that apply to each controller."""
+CONTROLLERS = tuple(KEYS_BY_CONTROLLER)
+"""The built-in controllers a gains file can name (any registered name works too)."""
 MAX_CASES = 1_000_000
 """Most cases one ``evaluate`` run takes."""
 
@@ -71,54 +52,20 @@ def _vector4(name: str, value: Any) -> np.ndarray:
     return out
 
 
-def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None = None, *, preset: str | None = None):
-    """Build a controller from a GAINS.json mapping (see module docstring); with ``preset``
-    (a :mod:`furuta_jax.rig.presets` name) the gains not given come from its redesign
-    (:func:`furuta_jax.rig.presets.design_options`: A, B and K_LQR of its linearization)."""
-    from furuta_jax.rig.presets import make_controller as design
-    if not isinstance(gains, Mapping):
-        raise ValueError("gains must be a JSON object")
-    kind = gains.get("controller", "ndo_smc")
-    if not isinstance(kind, str) or kind not in controller_names():
-        raise ValueError(f"controller must be one of {list(controller_names())}; got {_show(kind)}")
-    if kind not in KEYS_BY_CONTROLLER:  # registered by the user: the gains file holds its options
-        options = {k: v for k, v in gains.items() if k != "controller" and k not in _METADATA}
-        return make_controller(kind, **options)
-    allowed = KEYS_BY_CONTROLLER[kind]
-    unknown = sorted(str(k) for k in set(gains) - set(GAIN_NAMES) - set(_OPTIONAL) - set(_METADATA))
-    if unknown:
-        raise ValueError(f"unknown key(s) {unknown}; allowed: {list(GAIN_NAMES + _OPTIONAL)} (+ metadata {list(_METADATA)})")
-    foreign = sorted(k for k in gains if k not in allowed and k != "controller" and k not in _METADATA)
-    if foreign:
-        raise ValueError(f"key(s) {foreign} do not apply to the {kind} controller; it takes "
-                         f"{list(allowed) if allowed else 'no gains (the paper design)'}")
-    K = _vector4("K", gains["K"]) if "K" in gains else None
-    if kind == "coupled_smc":
-        return design(kind, preset, params=nominal)
-    if kind == "lqr":
-        return design(kind, preset, K=K)
-    swing = {}
-    if kind == "swing_up":
-        swing = {k: gains[k] if k == "observer" else _number(k, gains[k]) for k in SWING_UP_OPTIONS if k in gains}
-        if not any(k in gains for k in GAIN_NAMES):  # the balancing law: the paper's or the preset's design
-            return design(kind, preset, K=K, params=nominal, Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),
-                          assignment=gains.get("assignment"), compensation=gains.get("compensation"), **swing)
-    missing = [k for k in GAIN_NAMES if k not in gains]
-    if missing:
-        raise ValueError(f"missing key(s) {missing} (required for the {kind} controller)")
-    values = {k: _number(k, gains[k]) for k in GAIN_NAMES}
-    for key, allowed in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
-        if key in gains and gains[key] not in allowed:
-            raise ValueError(f"{key} must be one of {list(allowed)}; got {_show(gains[key])}")
-    return design(
-        kind, preset, K=K,
-        p=[values["p1"], values["p2"], values["p3"], values["p4"]],
-        c1=values["c1"], c2=values["c2"], gamma=values["gamma"],
-        Omega=_number("Omega", gains.get("Omega", DEFAULT_OMEGA)),
-        assignment=gains.get("assignment", "as_printed"),
-        compensation=gains.get("compensation", "consistent"),
-        **({"params": nominal, **swing} if kind == "swing_up" else {}),
-    )
+CASE_KEYS = ("ic", "scale", "disturbance_scale", "disturbance")
+"""Keys of one case: ``disturbance`` is the old name of ``disturbance_scale`` (true/false)."""
+
+
+def _disturbance_scale(where: str, case: Mapping) -> float:
+    if "disturbance_scale" in case and "disturbance" in case:
+        raise ValueError(f"{where}: give disturbance_scale only (disturbance is its old name)")
+    value = case.get("disturbance_scale", case.get("disturbance", True))
+    name = f"{where}.{'disturbance' if 'disturbance' in case else 'disturbance_scale'}"
+    if isinstance(value, bool):
+        return 1.0 if value else 0.0
+    if not isinstance(value, (int, float)) or not (np.isfinite(value) and value >= 0):
+        raise ValueError(f"{name} must be true, false or a finite number >= 0 (the disturbance's multiplier); got {value!r}")
+    return value
 
 
 def parse_cases(cases: Any, nominal: FurutaParams | None = None):
@@ -133,9 +80,9 @@ def parse_cases(cases: Any, nominal: FurutaParams | None = None):
         where = f"cases[{i}]"
         if not isinstance(case, Mapping):
             raise ValueError(f"{where} must be an object with keys ic, scale, disturbance")
-        unknown = sorted(str(k) for k in set(case) - {"ic", "scale", "disturbance"})
+        unknown = sorted(str(k) for k in set(case) - set(CASE_KEYS))
         if unknown:
-            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: ['ic', 'scale', 'disturbance']")
+            raise ValueError(f"{where}: unknown key(s) {unknown}; allowed: {list(CASE_KEYS[:3])}")
         if "ic" not in case:
             raise ValueError(f"{where}.ic is required: [phi1, phi1dot, phi2, phi2dot] in rad, rad/s")
         z0.append(_vector4(f"{where}.ic", case["ic"]))
@@ -150,10 +97,7 @@ def parse_cases(cases: Any, nominal: FurutaParams | None = None):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{where}.scale.{f} must be finite and > 0; got {v}")
             scales[f].append(v)
-        d = case.get("disturbance", True)
-        if not isinstance(d, bool):
-            raise ValueError(f"{where}.disturbance must be true or false; got {_show(d)}")
-        dist.append(1.0 if d else 0.0)
+        dist.append(_disturbance_scale(where, case))
     params = FurutaParams(**{f: getattr(nominal, f) * np.array(scales[f]) for f in FIELDS})
     return params, np.array(z0), np.array(dist)
 
@@ -170,13 +114,9 @@ def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimCo
     ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s); values that
     are not finite (a ``nonfinite`` run) are ``None``.
     """
-    from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria
-
-    if isinstance(controller, SwingUp):
-        config = dataclasses.replace(config, criteria=swing_up_criteria(config.criteria))
     params, z0, dist = parse_cases(cases, nominal)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
-    result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))
+    result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance_scale=jnp.asarray(dist, dtype))
     from furuta_jax.sim.metrics import result_records
 
     return [json_safe({k: r[k] for k in RECORD_KEYS}) for r in result_records(result)]

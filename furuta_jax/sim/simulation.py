@@ -170,6 +170,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
     # The initial state's dtype is the simulation's: float32 runs stay float32 throughout.
     dtype = jnp.result_type(z0)
     controller, params, config = cast_floats((controller, params, config), dtype)
+    config = replace_unchecked(config, criteria=controller.status_criteria(config.criteria))  # the law's own rules
     scale = jnp.asarray(scale, dtype)
     if config.sampling is not None:
         from furuta_jax.sim.sampled import run_sampled
@@ -342,8 +343,8 @@ def batch_axes(tree, **batched: int):
     return replace_unchecked(axes, **batched)
 
 
-def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), *, disturbance=None,
-                   controller_axes=None) -> SimResult:
+def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = SimConfig(), *, disturbance_scale=None,
+                   controller_axes=None, disturbance=None) -> SimResult:
     """Simulate a batch of N cases in one vmapped, jit-compiled call.
 
     Args:
@@ -352,20 +353,26 @@ def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = Sim
         params: plant parameters; each field a scalar or an array of shape (N,).
         z0: initial states, shape (N, 4).
         config: shared settings.
-        disturbance: per-case multiplier of the configured disturbance, shape (N,)
+        disturbance_scale: per-case multiplier of the configured disturbance, shape (N,)
             (0/1 switches it; ``None``: 1 for all).
         controller_axes: ``None`` (shared controller) or an ``in_axes`` prefix for it.
+        disturbance: the old name of ``disturbance_scale`` (deprecated).
 
     Returns:
         A ``SimResult`` whose leaves have leading axis N.
     """
+    if disturbance is not None:
+        if disturbance_scale is not None:
+            raise ValueError("pass disturbance_scale only (disturbance is its old name)")
+        warnings.warn("simulate_batch(disturbance=...) is now disturbance_scale=...", DeprecationWarning, stacklevel=2)
+        disturbance_scale = disturbance
     z0 = _as_state(z0)
     check("z0", z0, z0.ndim == 2 and z0.shape[-1] == 4, "of shape (N, 4)")
     validate_inputs(controller, params, z0, config, controller_axes)
     _warn_float32(z0.dtype)
     n = z0.shape[0]
     params = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), (n,)), params)
-    scale = jnp.broadcast_to(jnp.asarray(1.0 if disturbance is None else disturbance, z0.dtype), (n,))
+    scale = jnp.broadcast_to(jnp.asarray(1.0 if disturbance_scale is None else disturbance_scale, z0.dtype), (n,))
     controller, params, config = cast_floats((controller, params, config), z0.dtype)
     return _run_batch_jit(controller, params, z0, config, scale, controller_axes=controller_axes)
 
