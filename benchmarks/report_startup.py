@@ -1,11 +1,12 @@
-"""Render the start-up results (``benchmarks.tasks_startup``, issue 11 items 5 and 7) for the "Issue 11"
-section of BENCHMARKS.md: a row of the targets table, the end-to-end table and the C step costs."""
+"""The start-up part of BENCHMARKS.md's latency section, from ``benchmarks.tasks_startup``'s results:
+the map-end-to-end row of the targets table, the end-to-end table and the C step costs."""
 
 from __future__ import annotations
 
 from furuta_jax.markdown import table
 
-from benchmarks.report import _f, _mmm
+from benchmarks.fmt import mmm as _mmm
+from benchmarks.fmt import num as _f
 
 
 def _c_map(s, solver, layout):
@@ -28,19 +29,19 @@ def _label(s, key):
 
 
 def target_row(s) -> list[str]:
-    """Item 5 of the targets table: the 32 x 32 map end to end against the C brute force (RK4 at 5e-5 s)."""
+    """The targets table's row of the small map end to end against the C brute force (RK4 at 5e-5 s)."""
     cold, warm = s["cli_s"]["cli_cold"]["min"], s["cli_s"]["cli_warm"]["min"]
     scalar, simd = (_c_map(s, "rk4", lay) for lay in ("scalar", "simd"))
     c = min(r["process_s"]["min"] for r in (scalar, simd) if r)
     met = lambda t: "yes" if t <= c else f"**no** ({t / c:.2f}x)"  # noqa: E731
-    return [f"5. {s['grid']} x {s['grid']} map end to end (fresh process) no slower than the C brute force "
-            f"(RK4, dt 5e-5, {s['threads']} threads)", "-",
+    return [f"{s['grid']} x {s['grid']} map end to end (fresh process) no slower than the C brute force "
+            f"(RK4, dt 5e-5 s, {s['threads']} threads)", "-",
             f"{_f(cold)} s empty cache, {_f(warm)} s warm cache; C {_f(scalar and scalar['process_s']['min'])} s scalar, "
             f"{_f(simd and simd['process_s']['min'])} s SIMD", f"empty cache {met(cold)}, warm {met(warm)}"]
 
 
 def step_summary(s) -> str:
-    """The C Lawson RK4 step (1 thread) at N = 1 / N = 1024, scalar and SIMD, for the item-7 row."""
+    """The C Lawson RK4 step (1 thread) at N = 1 / N = 1024, scalar and SIMD, for the per-step row."""
     def pair(layout):
         return " / ".join(_f(_c_step(s, "lawson_rk4", layout, 1, n)) for n in (1, 1024))
     return f"; C scalar {pair('scalar')}, C SIMD {pair('simd')}"
@@ -68,7 +69,7 @@ def render(s, numba) -> list[str]:
         rows.append([f"`{name}`", _f(t["min"]), _mmm(t), "-", "-"])
     cold, warm, fj = cli["cli_cold"]["min"], cli["cli_warm"]["min"], imp.get("python -c 'import furuta_jax'", {}).get("min")
     cache = s.get("cache_after_cold", {})
-    out = ["", f"### Start-up: a {s['grid']} x {s['grid']} map end to end (issue 11, item 5)", "",
+    out = ["", f"### Start-up: a {s['grid']} x {s['grid']} map end to end", "",
            f"`benchmarks.tasks_startup`: the default map's settings on a {s['grid']} x {s['grid']} grid ({m['points']} initial "
            f"states, {m['t_final']:g} s, NDO-SMC, varied plant, disturbances; furuta-jax takes {m['solver']} at dt "
            f"{_f(m['dt'])} s by the step-size rule). Each time is a fresh process from spawn to exit (the CLI: to its files "
@@ -94,7 +95,7 @@ def render(s, numba) -> list[str]:
     for r in s["step_costs"]:
         nb = numba(r["solver"], r["n"], r["threads"]) if r["layout"] == "scalar" else None
         srows.append([r["solver"], _f(r["dt"]), r["layout"], r["threads"], r["n"], r["steps"], _mmm(r["ns_per_traj_step"]), _f(nb)])
-    out += ["", "Per-step cost of the C loop (item 7): ns per trajectory-step of the loop alone (no early stop, initial states "
+    out += ["", "Per-step cost of the C loop: ns per trajectory-step of the loop alone (no early stop, initial states "
             "that stay alive), next to numba's (`benchmarks/numba_ref.py`, same step, from the `references` task of this run, "
             "numba ran RK4 on all threads only). A SIMD block of 8 lanes computes all 8 even for N = 1.", "",
             table(["solver", "dt (s)", "C layout", "threads", "N", "steps", "C ns per traj-step", "numba ns (min)"], srows)]

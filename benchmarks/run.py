@@ -1,9 +1,11 @@
-"""Run the benchmark suite and write BENCHMARKS.md and benchmarks/results.json.
+"""The throughput and accuracy suite: write benchmarks/results.json, then BENCHMARKS.md.
 
     python -m benchmarks.run            # the full suite (~10-15 min on a 2-core machine)
     python -m benchmarks.run --quick    # a smoke run with small sizes (numbers not representative)
     python -m benchmarks.run --only throughput,map --no-write
-    python -m benchmarks.run --render-only   # rewrite BENCHMARKS.md from benchmarks/results.json
+
+``python -m benchmarks.report`` rewrites BENCHMARKS.md from the stored results without running
+anything.
 
 Every task runs in its own process (one XLA device, or all cores as forced host devices
 via XLA_FLAGS=--xla_force_host_platform_device_count), one after the other, so the
@@ -17,17 +19,16 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "results.json"
-REPORT = ROOT / "BENCHMARKS.md"
+from benchmarks import report
+from benchmarks.runner import cpu_name, run_task
+
 BASELINE_COMMIT = "7090c072595f4664e7f9c4b4bd037a8efdb1f654"
-"""The simulator before the hot-loop work of issue 5 (flat state, RK4 and Lawson RK4 as in SimConfig.fast)."""
+"""The simulator before the hot-loop changes (flat state, RK4 and Lawson RK4 as in SimConfig.fast)."""
 
 
 def plan(quick: bool, n_cores: int, work: str):
@@ -56,58 +57,20 @@ def plan(quick: bool, n_cores: int, work: str):
     ]
 
 
-def run_task(name: str, devices: int, args: dict, log, *, fast_loops: bool = True, code: str | None = None) -> dict:
-    """Run one task in a fresh process. ``fast_loops``: with the XLA:CPU small-loop option
-    (:mod:`furuta_jax.xla_setup`, as the furuta-jax command runs); ``code``: a folder whose
-    ``furuta_jax`` package replaces this checkout's (an earlier commit, for before/after)."""
-    env = dict(os.environ)
-    flags = [f for f in env.get("XLA_FLAGS", "").split() if "xla_force_host_platform_device_count" not in f]
-    if devices > 1:
-        flags.append(f"--xla_force_host_platform_device_count={devices}")
-    env["XLA_FLAGS"] = " ".join(flags)
-    if fast_loops and env.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":
-        from furuta_jax.xla_setup import _with_option, fast_loops_enabled
-
-        if not fast_loops_enabled(env["XLA_FLAGS"]):
-            env["XLA_FLAGS"] = _with_option(env["XLA_FLAGS"])
-    elif not fast_loops:
-        env["XLA_FLAGS"] = " ".join(f for f in flags if "small_while_loop" not in f)
-    env["PYTHONPATH"] = os.pathsep.join([*([code] if code else []), str(ROOT), env.get("PYTHONPATH", "")])
-    cmd = [sys.executable, "-m", "benchmarks.tasks", name, json.dumps(args)]
-    t0 = time.perf_counter()
-    # From a neutral folder when another furuta_jax is to be imported (python -m puts the cwd first).
-    proc = subprocess.run(cmd, cwd=tempfile.gettempdir() if code else ROOT, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
-    if proc.returncode != 0 or not lines:
-        log(f"  task {name} failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
-        return {"error": proc.stderr[-3000:], "returncode": proc.returncode, "wall_s": wall}
-    out = json.loads(lines[-1][len("RESULT "):])
-    out["process_wall_s"] = wall
-    return out
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="small sizes: checks the pipeline, numbers not representative")
     ap.add_argument("--only", help="comma-separated task names (compile, baseline, throughput, references, accuracy, scipy, map, grad)")
-    ap.add_argument("--no-write", action="store_true", help="print the results instead of writing BENCHMARKS.md / results.json")
-    ap.add_argument("--results", type=Path, default=RESULTS)
-    ap.add_argument("--report", type=Path, default=REPORT)
-    ap.add_argument("--render-only", action="store_true", help="rewrite the report from an existing results file")
+    ap.add_argument("--no-write", action="store_true", help="print this suite's sections instead of writing results.json and BENCHMARKS.md")
+    ap.add_argument("--results", type=Path, default=report.SUITE_RESULTS,
+                    help="where to write the results (default: benchmarks/results.json); BENCHMARKS.md is rewritten only for the default")
     opts = ap.parse_args(argv)
-    if opts.render_only:
-        from benchmarks.report import render
-
-        opts.report.write_text(render(json.loads(opts.results.read_text())))
-        _keep_issue11_section(opts.report)
-        return 0
     n_cores = os.cpu_count() or 1
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     only = set(opts.only.split(",")) if opts.only else None
     results = {"meta": {"quick": opts.quick, "started": time.strftime("%Y-%m-%d %H:%M:%S"), "cpu_count": n_cores,
                         "platform": platform.platform(), "python": platform.python_version(),
-                        "cpu": _cpu_name(), "load_average_start": list(os.getloadavg())}, "tasks": []}
+                        "cpu": cpu_name(), "load_average_start": list(os.getloadavg())}, "tasks": []}
     try:
         import jax
 
@@ -125,25 +88,18 @@ def main(argv=None) -> int:
         _label_agreement(results, Path(work))
     results["meta"]["wall_s"] = time.perf_counter() - t_start
     results["meta"]["load_average_end"] = list(os.getloadavg())
-    from benchmarks.report import render
-
-    text = render(results)
     if opts.no_write:
-        print(text)
+        from benchmarks.report_suite import render
+
+        print(render(results))
+        return 0
+    opts.results.write_text(json.dumps(results, indent=1) + "\n")
+    if opts.results == report.SUITE_RESULTS:
+        report.write()
+        log(f"wrote {report.REPORT} and {opts.results} ({results['meta']['wall_s']:.0f} s)")
     else:
-        opts.results.write_text(json.dumps(results, indent=1) + "\n")
-        opts.report.write_text(text)
-        _keep_issue11_section(opts.report)
-        log(f"wrote {opts.report} and {opts.results} ({results['meta']['wall_s']:.0f} s)")
+        log(f"wrote {opts.results} ({results['meta']['wall_s']:.0f} s)")
     return 0
-
-
-def _keep_issue11_section(report: Path) -> None:
-    """Re-insert the section of ``benchmarks.issue11`` (from its results file) into a rewritten report."""
-    from benchmarks import issue11
-
-    if report == REPORT and issue11.RESULTS.exists():
-        issue11._write_section(json.loads(issue11.RESULTS.read_text()))
 
 
 def _label_agreement(results: dict, work: Path) -> None:
@@ -177,16 +133,6 @@ def _label_agreement(results: dict, work: Path) -> None:
     if rk4_sub is not None and fine is not None:
         out["furuta_jax_rk4_5e-5_vs_fine"] = agree(rk4_sub, fine)
     results["labels"] = out
-
-
-def _cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
 
 
 if __name__ == "__main__":

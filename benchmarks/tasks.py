@@ -1,4 +1,4 @@
-"""Benchmark tasks, each run in its own process by ``benchmarks.run``.
+"""Benchmark tasks, each run in its own process by ``benchmarks.run`` and ``benchmarks.latency``.
 
 ``python -m benchmarks.tasks NAME '{json args}'`` prints one line ``RESULT {json}``.
 A separate process per task gives each its own XLA device count (set through

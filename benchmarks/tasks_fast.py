@@ -1,5 +1,5 @@
-"""Benchmark tasks of issue 11 (single trajectories, the map's step, numba's Lawson step), run by
-``benchmarks.issue11`` through ``benchmarks.tasks``; each works with this checkout's furuta_jax
+"""Benchmark tasks of the latency suite (single trajectories, the map's step, numba's Lawson step), run by
+``benchmarks.latency`` through ``benchmarks.tasks``; each works with this checkout's furuta_jax
 and with an earlier one's (``run_task(code=...)``), so before and after run side by side."""
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def task_single(a):
     out["kernels"] = _loop_kernels(compiled.as_text())
     out["rollout_s"] = W.timed(lambda: compiled(z).block_until_ready(), a["reps"])
     out["batch_s"] = {}
-    for size in a.get("batch_sizes", [8]):  # small batches against one trajectory (item 2)
+    for size in a.get("batch_sizes", [8]):  # small batches against one trajectory
         zb = jnp.asarray(W.tuning_ics(size))
         fj.simulate_batch(ctrl, plant, zb, cfg).status.block_until_ready()
         out["batch_s"][str(size)] = W.timed(lambda: fj.simulate_batch(ctrl, plant, zb, cfg).status.block_until_ready(), a["reps"])

@@ -1,4 +1,4 @@
-"""Benchmark task of issue 11, items 5 and 7 (run by ``benchmarks.issue11`` through ``benchmarks.tasks``):
+"""Benchmark task of the latency suite (run by ``benchmarks.latency`` through ``benchmarks.tasks``):
 a small map end to end, ``furuta-jax map`` as a fresh process with an empty and with a warm compilation
 cache, next to the brute-force C reference (``benchmarks.c_ref``) on the same initial states, import
 times, and the C step's cost per trajectory-step.
@@ -180,7 +180,7 @@ if __name__ == "__main__":
 
 
 def task_reproduce(a):
-    """Item 1: ``furuta-jax reproduce`` end to end as a fresh process, with an empty compilation cache
+    """``furuta-jax reproduce`` end to end as a fresh process, with an empty compilation cache
     (cold: every program traced and compiled) and again with that cache warm, ``a["reps"]`` rounds;
     the two runs' Table 1 must agree (same numbers, the cache only skips compilation)."""
     import shutil

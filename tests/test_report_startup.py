@@ -1,5 +1,6 @@
-"""The start-up section of the issue-11 report (benchmarks/report_startup.py) judges item 5 against the
-faster C run and renders every measured row, from a small hand-made result."""
+"""The start-up part of BENCHMARKS.md's latency section (benchmarks/report_startup.py) judges the
+map-end-to-end target against the faster C run and renders every measured row, from a small
+hand-made result."""
 
 import sys
 from pathlib import Path
@@ -28,7 +29,7 @@ def _result(cold, warm, c_scalar, c_simd):
                             "steps": 2000, "ns_per_traj_step": _stats(210.0)}]}
 
 
-def test_item5_is_judged_against_the_faster_c_run():
+def test_map_end_to_end_is_judged_against_the_faster_c_run():
     row = report_startup.target_row(_result(cold=6.0, warm=2.0, c_scalar=20.0, c_simd=3.0))
     assert row[-1] == "empty cache **no** (2.00x), warm yes"
     assert "20 s scalar" in row[2] and "3 s SIMD" in row[2]

@@ -1,13 +1,18 @@
-"""The benchmarks of issue 11 (items 2, 4, 5, 6, 7, 8), before and after side by side.
+"""The latency suite: how long a user waits, before and after side by side.
 
-    python -m benchmarks.issue11                 # writes benchmarks/results_issue11.json and the
-                                                 # "Issue 11" section of BENCHMARKS.md
-    python -m benchmarks.issue11 --only single,references --no-write
-    python -m benchmarks.issue11 --only startup,references --no-write   # item 5 and the C step costs
+One 20 s trajectory and small batches, the default map at the step the step-size rule allows,
+gradients of 64 rollouts, a small map end to end next to the C reference, the C and numba step
+costs, and ``furuta-jax reproduce`` from a cold start.
+
+    python -m benchmarks.latency                 # writes benchmarks/results_latency.json, then BENCHMARKS.md
+    python -m benchmarks.latency --only single,references --no-write
+    python -m benchmarks.latency --only startup,references --no-write   # the map end to end and the C step costs
 
 "Before" is the furuta_jax of ``BEFORE_COMMIT`` (exported with ``git archive``) without the
 XLA:CPU small-loop option; "after" is this checkout as the furuta-jax command runs it. Every
 task runs in its own process, one after the other, so both see the same machine load.
+``python -m benchmarks.report`` rewrites BENCHMARKS.md from the stored results without running
+anything.
 """
 
 from __future__ import annotations
@@ -21,12 +26,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.run import REPORT, ROOT, _cpu_name, run_task
+from benchmarks import report
+from benchmarks.runner import ROOT, cpu_name, run_task
 
 BEFORE_COMMIT = "dd2e8743f3d899df8a0336b4f22b70cca5cad031"
-"""main before issue 11's performance work."""
-RESULTS = ROOT / "benchmarks" / "results_issue11.json"
-BEGIN, END = "<!-- issue11:begin -->", "<!-- issue11:end -->"
+"""main before the latency changes that BENCHMARKS.md describes."""
 
 
 def export(commit: str, dest: Path) -> str:
@@ -74,16 +78,12 @@ def _labels(work: Path, stride: int = 8) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", help="comma-separated task names (single, references, map_dt, fine_labels, grad, startup, reproduce)")
-    ap.add_argument("--no-write", action="store_true", help="print the section instead of writing files")
-    ap.add_argument("--render-only", action="store_true", help="rewrite the section from benchmarks/results_issue11.json")
+    ap.add_argument("--no-write", action="store_true", help="print this suite's section instead of writing results_latency.json and BENCHMARKS.md")
     opts = ap.parse_args(argv)
-    if opts.render_only:
-        _write_section(json.loads(RESULTS.read_text()))
-        return 0
     only = set(opts.only.split(",")) if opts.only else None
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     n_cores = os.cpu_count() or 1
-    results = {"meta": {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "cpu": _cpu_name(), "cpu_count": n_cores,
+    results = {"meta": {"started": time.strftime("%Y-%m-%d %H:%M:%S"), "cpu": cpu_name(), "cpu_count": n_cores,
                         "before_commit": BEFORE_COMMIT, "load_average_start": list(os.getloadavg())}, "tasks": []}
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as work, tempfile.TemporaryDirectory() as old:
@@ -98,30 +98,15 @@ def main(argv=None) -> int:
         results["labels"] = _labels(Path(work))
     results["meta"]["wall_s"] = time.perf_counter() - t_start
     results["meta"]["load_average_end"] = list(os.getloadavg())
-    from benchmarks.report_issue11 import render
-
-    text = render(results)
     if opts.no_write:
-        print(text)
+        from benchmarks.report_latency import render
+
+        print(render(results))
         return 0
-    RESULTS.write_text(json.dumps(results, indent=1) + "\n")
-    _write_section(results)
-    log(f"wrote {REPORT} and {RESULTS} ({results['meta']['wall_s']:.0f} s)")
+    report.LATENCY_RESULTS.write_text(json.dumps(results, indent=1) + "\n")
+    report.write()
+    log(f"wrote {report.REPORT} and {report.LATENCY_RESULTS} ({results['meta']['wall_s']:.0f} s)")
     return 0
-
-
-def _write_section(results: dict) -> None:
-    """Put the rendered section between the markers of BENCHMARKS.md (before the issue-5 targets)."""
-    from benchmarks.report_issue11 import render
-
-    text = render(results)
-    report = REPORT.read_text()
-    section = f"{BEGIN}\n{text}\n{END}"
-    if BEGIN in report:
-        report = report[: report.index(BEGIN)] + section + report[report.index(END) + len(END):]
-    else:
-        report = report.replace("\n## Targets\n", f"\n{section}\n\n## Targets (issue 5)\n", 1)
-    REPORT.write_text(report)
 
 
 if __name__ == "__main__":
