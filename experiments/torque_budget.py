@@ -1,4 +1,4 @@
-"""Experiment: what each controller needs from the actuator (issue "The real rig in the loop").
+"""Experiment: what each controller needs from the actuator (torque limit, stabilized map fraction).
 
     .venv/bin/python experiments/torque_budget.py [--grid 128]
 

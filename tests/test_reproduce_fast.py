@@ -71,7 +71,7 @@ def test_static_offset_is_the_equilibrium_of_the_nonlinear_plant_on_the_surface(
         phi1, phi2, _ = optimize.fsolve(residual, [0.0, 0.0, 0.0], xtol=1e-12)
         assert phi2 / 1e-4 == pytest.approx(s.tilt[channel], rel=1e-3)
         assert phi1 / 1e-4 == pytest.approx(s.arm[channel], rel=1e-3)
-    # the numbers: about -0.022 rad per rad/s^2 on the nominal plant, 0.96 rad with the printed K varied
+    # the numbers quoted in docs/guide/reproduce.md: about -0.022 rad per rad/s^2 on the nominal plant, 0.96 rad with the printed K varied
     assert static_offset(fj.FurutaParams.paper(), K).tilt[0] == pytest.approx(-0.0219, abs=5e-4)
     assert s.arm[0] == pytest.approx(0.96, abs=0.01)
 
