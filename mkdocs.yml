@@ -11,8 +11,8 @@ theme:
     - navigation.sections
     - content.code.copy
 
-# Guide pages take their text from README.md's sections and BENCHMARKS.md at build time
-# (docs/_hooks/include.py), so nothing is copied; the tutorial page renders docs/tutorial.py.
+# The guide pages are the Markdown files in docs/. The benchmarks page renders BENCHMARKS.md (written by
+# python -m benchmarks.report) and the tutorial page docs/tutorial.py at build time (docs/_hooks/include.py).
 hooks:
   - docs/_hooks/include.py
 exclude_docs: |
@@ -48,10 +48,17 @@ plugins:
             filters: ["!^_"]
             merge_init_into_class: true
 
+# With --strict, every warning fails the build: a link to a missing page or a missing anchor included.
 validation:
-  omitted_files: warn
-  absolute_links: warn
-  unrecognized_links: warn
+  nav:
+    omitted_files: warn
+    not_found: warn
+    absolute_links: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
 
 nav:
   - Home: index.md
@@ -69,12 +76,14 @@ nav:
           - Results: guide/maps_summary.md
           - Running, output, scale: maps.md
       - Torque budget: guide/torque_budget.md
+      - "Swing-up: from hanging to upright": guide/swing_up.md
       - Tuning the gains:
           - Results: guide/tuning_summary.md
           - Objective, running, experiments: tuning.md
       - Animation: guide/animation.md
       - Rig presets: presets.md
       - python-control and CSV: guide/interop.md
+      - Speed: guide/speed.md
       - Benchmarks: guide/benchmarks.md
       - Package layout: guide/layout.md
   - API reference:

@@ -1,5 +1,6 @@
-"""The documentation site: every public object has an API entry, guide pages include README
-sections that exist, and (with the ``docs`` extra installed) ``mkdocs build --strict`` passes."""
+"""The documentation site: every public object has an API entry, the guide pages are their own
+source (only BENCHMARKS.md and the tutorial script are included at build time), and (with the
+``docs`` extra installed) ``mkdocs build --strict`` passes, broken links and anchors included."""
 
 import importlib
 import importlib.util
@@ -49,28 +50,22 @@ def test_every_public_object_has_an_api_reference_entry():
     assert not missing, f"public objects without an API entry in docs/api/: {missing}"
 
 
-def test_guide_includes_name_readme_sections_that_exist():
+def test_pages_include_only_whole_files_that_exist_and_never_the_readme():
     hook = _hook()
-    markers = [(page, m) for page in DOCS.rglob("*.md") for m in hook._INCLUDE.finditer(page.read_text())]
-    assert len(markers) >= 10
-    for page, m in markers:
-        text = (ROOT / m["file"]).read_text()
-        if m["section"]:
-            assert hook.section(text, m["section"].strip()).strip(), f"{page.name}: empty section {m['section']!r}"
+    markers = [(page, m["file"]) for page in DOCS.rglob("*.md") for m in hook._INCLUDE.finditer(page.read_text())]
+    assert [name for _, name in markers] == ["BENCHMARKS.md"]
+    assert all((ROOT / name).is_file() for _, name in markers)
+    pages = "\n".join(page.read_text() for page in DOCS.rglob("*.md"))
+    assert "include README" not in pages and "include-percent tutorial.py" in pages
 
 
-def test_include_hook_rewrites_links_for_the_page_and_refuses_a_missing_section():
+def test_include_hook_rewrites_links_for_the_page():
     hook = _hook()
-    text = "# T\n\nintro\n\n## A\n\nsee [maps](docs/maps.md#scale), ![fig](docs/img/x.png), " \
-           "[BENCHMARKS.md](BENCHMARKS.md), [web](https://example.org) and [here](#a)\n\n## B\n\nb\n"
-    body = hook.section(text, "A")
-    assert "## B" not in body and "b\n" not in body.splitlines()[-1:]
-    out = hook.rewrite_links(body, "guide")
+    text = "see [maps](docs/maps.md#scale), ![fig](docs/img/x.png), " \
+           "[BENCHMARKS.md](BENCHMARKS.md), [web](https://example.org) and [here](#a)\n"
+    out = hook.rewrite_links(text, "guide")
     assert "[maps](../maps.md#scale)" in out and "![fig](../img/x.png)" in out
     assert "`BENCHMARKS.md`" in out and "[web](https://example.org)" in out and "[here](#a)" in out
-    assert hook.section(text, "(top)").strip() == "intro"
-    with pytest.raises(ValueError, match="no section '## C'"):
-        hook.section(text, "C")
 
 
 def test_percent_script_renders_text_cells_as_text_and_code_cells_as_code():
@@ -105,7 +100,9 @@ def test_site_builds_strictly(tmp_path):
     tutorial = (site / "tutorial" / "index.html").read_text()
     assert "SaturatedLqr" in tutorial  # the tutorial script rendered as a page
     guide = (site / "guide" / "maps_summary" / "index.html").read_text()
-    assert "../../img/map_phi1_phi2.png" in guide  # README's image link rewritten for the page
+    assert "../../img/map_phi1_phi2.png" in guide  # the page's image, relative to its folder
+    bench = (site / "guide" / "benchmarks" / "index.html").read_text()
+    assert 'id="history"' in bench  # BENCHMARKS.md rendered into the site
 
 
 def test_rendered_sphinx_roles_become_optional_cross_references():

@@ -1,17 +1,15 @@
-"""mkdocs hook: guide pages that take their text from the repository instead of copying it.
+"""mkdocs hook: pages that render a file of the repository instead of copying it.
 
 A page line of the form
 
-- ``<!-- include README.md#Section title -->`` is replaced by the body of that ``##`` section of
-  README.md (its heading left out: the page has its own title; ``#(top)``: the text before the
-  first section);
-- ``<!-- include BENCHMARKS.md -->`` by a whole Markdown file of the repository root;
+- ``<!-- include BENCHMARKS.md -->`` is replaced by a whole Markdown file of the repository root
+  (BENCHMARKS.md is written by ``python -m benchmarks.report``, so the page cannot drift from it);
 - ``<!-- include-percent tutorial.py -->`` by a jupytext percent-format script of docs/, its
   ``# %% [markdown]`` cells as text and its ``# %%`` cells as Python code blocks.
 
 Links in included root files are written relative to the repository root; they are rewritten to
 be relative to the page (targets under docs/) or, for files outside the site, shown as code.
-A missing file or section is an error, so ``mkdocs build --strict`` catches a renamed heading.
+A missing file is an error, so ``mkdocs build --strict`` catches a renamed one.
 
 The docstrings use Sphinx roles (``:class:`~furuta_jax.solvers.RK4```), which Markdown leaves as
 ``:class:<code>~furuta_jax.solvers.RK4</code>``; :func:`sphinx_roles_to_links` turns them into
@@ -27,27 +25,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
 
-_INCLUDE = re.compile(r"^<!-- include (?P<file>[\w./-]+?)(?:#(?P<section>[^>]+?))? -->$", re.M)
+_INCLUDE = re.compile(r"^<!-- include (?P<file>[\w./-]+) -->$", re.M)
 _PERCENT = re.compile(r"^<!-- include-percent (?P<file>[\w./-]+) -->$", re.M)
 _ROLE = re.compile(r":(?:class|func|meth|mod|data|attr|obj|exc):<code>(?P<tilde>~?)(?P<target>[\w.]+)</code>")
 _LINK = re.compile(r"(?P<bang>!?)\[(?P<text>[^\]]*)\]\((?P<target>[^)\s]+)\)")
-
-
-def section(text: str, title: str) -> str:
-    """The body of the ``## title`` section of a Markdown text (up to the next ``##`` heading).
-
-    The title ``(top)`` names the text before the first ``##`` heading, less the ``#`` title.
-    """
-    lines = text.splitlines()
-    if title == "(top)":
-        end = next((i for i, line in enumerate(lines) if line.startswith("## ")), len(lines))
-        return "\n".join(line for line in lines[:end] if not line.startswith("# ")).strip("\n") + "\n"
-    try:
-        start = next(i for i, line in enumerate(lines) if line.strip() == f"## {title}")
-    except StopIteration:
-        raise ValueError(f"no section '## {title}'") from None
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-    return "\n".join(lines[start + 1:end]).strip("\n") + "\n"
 
 
 def rewrite_links(text: str, page_dir: str) -> str:
@@ -103,8 +84,6 @@ def expand(markdown: str, page_uri: str) -> str:
 
     def include(m: re.Match) -> str:
         text = (ROOT / m["file"]).read_text(encoding="utf-8")
-        if m["section"]:
-            text = section(text, m["section"].strip())
         return rewrite_links(text, page_dir)
 
     def percent(m: re.Match) -> str:
