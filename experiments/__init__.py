@@ -1,1 +1,1 @@
-"""Experiments: one command each, reported in the README."""
+"""Experiments: one command each, reported in the documentation (docs/) with their results in experiments/results/."""
