@@ -50,9 +50,9 @@ def check_out(path: str, *, kind: str, option: str = "--out") -> Path:
 
 
 def _default_dt(solver: str) -> float:
-    from furuta_jax.sim.simulation import DEFAULT_DT, FAST_DT
+    from furuta_jax.solvers import solver_named
 
-    return FAST_DT if solver == "lawson_rk4" else DEFAULT_DT
+    return solver_named(solver).dt  # the solver's own default step
 
 
 def check_horizon(t_final: float, dt: float) -> int:

@@ -237,8 +237,10 @@ class MapSpec:
 
     def _rule_dt(self) -> float:
         """The step of ``dt=None``: the step-size rule's (Lawson RK4) or the RK4 reference's."""
-        if self.solver != "lawson_rk4":
-            return DEFAULT_DT
+        from furuta_jax.solvers import solver_named
+
+        if not solver_named(self.solver).sized_by_rule:
+            return solver_named(self.solver).dt
         from furuta_jax.sim.stepsize import auto_dt
 
         try:

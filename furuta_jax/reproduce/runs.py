@@ -30,6 +30,7 @@ from furuta_jax.sim.metrics import result_records
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig import RigSettings
 from furuta_jax.sim.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
+from furuta_jax.solvers import solver_named
 
 __all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
            "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE", "IC_NAMES", "rows", "by_controller",
@@ -117,7 +118,7 @@ def solver_plan(name: str, compensation: str | None, solver: str | None, dt: flo
         return "rk4", dt or DEFAULT_DT
     if solver is not None or dt is not None:  # one integrator for every run (rk4 unless named)
         solver = solver or "rk4"
-        return solver, dt or (FAST_DT if solver == "lawson_rk4" else DEFAULT_DT)
+        return solver, dt or solver_named(solver).dt
     if name == "coupled_smc":
         return "rk4", COUPLED_DT
     if name == "ndo_smc" and compensation == "as_printed":

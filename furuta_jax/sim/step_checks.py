@@ -19,7 +19,7 @@ import numpy as np
 
 from furuta_jax._internal.pytree import is_concrete
 from furuta_jax.sim.closed_loop import closed_loop_jacobian
-from furuta_jax.solvers import RK4, LawsonRK4
+from furuta_jax.solvers import RK4
 
 if TYPE_CHECKING:
     from furuta_jax.model.params import FurutaParams
@@ -134,14 +134,8 @@ class AccuracyWarning(UserWarning):
 def accuracy_warning(controller, config: SimConfig) -> str | None:
     """Why ``config``'s solver is not accurate for ``controller``, or None.
 
-    Lawson RK4 with the NDO-SMC's ``compensation="as_printed"``: its control feeds the
-    fast observer error back through u, which the step of the plant does not resolve
-    (Table 1 metrics 6 % and 32 % off the RK4 reference at dt = 1e-3 s). Sampled-data runs
-    are not affected (the controller is updated at the samples, only the plant is integrated).
+    The solver knows (:meth:`furuta_jax.solvers.Solver.accuracy_warning`; e.g. Lawson RK4 with
+    the NDO-SMC's ``compensation="as_printed"``). Sampled-data runs are not affected (the
+    controller is updated at the samples, only the plant is integrated).
     """
-    if (isinstance(config.solver, LawsonRK4) and config.sampling is None
-            and getattr(controller, "compensation", None) == "as_printed"):
-        return (f"compensation=as_printed is not accurate with the lawson_rk4 solver (dt = {config.dt:g} s; "
-                f"Table 1 metrics up to 32 % off the RK4 reference); use --solver rk4 --dt 5e-5 "
-                f"(SimConfig(solver='rk4', dt=5e-5))")
-    return None
+    return config.solver.accuracy_warning(controller) if config.sampling is None else None

@@ -120,6 +120,12 @@ class Solver(abc.ABC):
 
     name: ClassVar[str]
     safety: ClassVar[float] = 1.0
+    sized_by_rule: ClassVar[bool] = False
+    """Long batched runs (maps) without a given dt take the step-size rule's step (else the default dt)."""
+
+    def accuracy_warning(self, controller) -> str | None:
+        """Why this solver is known to be inaccurate for ``controller`` (continuous-time runs), or None."""
+        return None
 
     @abc.abstractmethod
     def exact_part(self, controller) -> np.ndarray:

@@ -32,6 +32,17 @@ class LawsonRK4(Solver):
     dt: float = static_field(default=FAST_DT)
     name: ClassVar[str] = "lawson_rk4"
     safety: ClassVar[float] = 2.0
+    sized_by_rule: ClassVar[bool] = True
+
+    def accuracy_warning(self, controller) -> str | None:
+        """The NDO-SMC's ``compensation="as_printed"`` feeds the fast observer error back through u,
+        which the plant's step does not resolve (Table 1 metrics 6 % and 32 % off the RK4 reference
+        at dt = 1e-3 s)."""
+        if getattr(controller, "compensation", None) == "as_printed":
+            return (f"compensation=as_printed is not accurate with the {self.name} solver (dt = {self.dt:g} s; "
+                    f"Table 1 metrics up to 32 % off the RK4 reference); use --solver rk4 --dt 5e-5 "
+                    f"(SimConfig(solver='rk4', dt=5e-5))")
+        return None
 
     def exact_part(self, controller) -> np.ndarray:
         n = controller.state_size
