@@ -206,23 +206,19 @@ print("gains after the steps:", {k: round(float(v), 4) for k, v in gains.items()
 # IC-(2) (phi2(0) = 1.1 rad), which the NDO-SMC catches and the coupled SMC does not.
 
 # %%
-try:
-    import furuta_jax.output.animation as animation
-except ImportError:  # an older furuta-jax without the animation module
-    animation = None
+import furuta_jax.output.animation as animation
 
-if animation is None:
-    print("furuta_jax.output.animation is not available in this version: skipping the animation")
-else:
-    # The IC-(2) members of the Table 1 batches, recorded every record_dt = 0.01 s: every 4th sample
-    # (0.04 s, 25 frames per second in real time) over the first T_ANIM seconds.
-    T_ANIM = 2.0 if FAST else 8.0
-    frames = slice(0, int(round(T_ANIM / opts.record_dt)) + 1, 4)
+# The IC-(2) members of the Table 1 batches, recorded every record_dt = 0.01 s: every 4th sample
+# (0.04 s, 25 frames per second in real time) over the first T_ANIM seconds.
+T_ANIM = 2.0 if FAST else 8.0
+frames = slice(0, int(round(T_ANIM / opts.record_dt)) + 1, 4)
 
-    def ic2_movie_part(result):
-        one = jax.tree_util.tree_map(lambda a: a[1], result)
-        return one._replace(trajectory=jax.tree_util.tree_map(lambda a: a[frames], one.trajectory))
 
-    runs = {fj.controllers.registry.controller_label(name): ic2_movie_part(results[name]) for name in ("ndo_smc", "coupled_smc")}
-    movie = animation.animate(runs, OUT / "ic2.gif", params=plant, fps=25, dpi=60 if FAST else 80)
-    print(f"wrote {movie}")
+def ic2_movie_part(result):
+    one = jax.tree_util.tree_map(lambda a: a[1], result)
+    return one._replace(trajectory=jax.tree_util.tree_map(lambda a: a[frames], one.trajectory))
+
+
+runs = {fj.controllers.registry.controller_label(name): ic2_movie_part(results[name]) for name in ("ndo_smc", "coupled_smc")}
+movie = animation.animate(runs, OUT / "ic2.gif", params=plant, fps=25, dpi=60 if FAST else 80)
+print(f"wrote {movie}")

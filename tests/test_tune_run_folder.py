@@ -8,7 +8,7 @@ import pytest
 
 import furuta_jax as fj
 from cli_helpers import run_cli
-from furuta_jax.tuning.optimize import TuneConfig
+from furuta_jax.tuning.config import TuneConfig
 
 
 TINY_SETTINGS = {"t_final": 1.0, "dt": 1e-3, "chunk": 500, "train_cases": 1, "heldout_cases": 1, "checkpoint_every": 1}

@@ -1,11 +1,8 @@
 """docs/tutorial.py runs end to end with short horizons and produces what its text claims."""
 
 import csv
-import importlib.util
 import json
 import runpy
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
@@ -20,12 +17,13 @@ TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.py"
 CALLS = []
 
 
-def _stub_animate(results, path, *, params, fps=25, dpi=80):
-    """Stands in for furuta_jax.output.animation.animate (its announced interface) until that module exists."""
-    CALLS.append({"results": dict(results), "params": params, "fps": fps, "dpi": dpi})
-    path = Path(path)
-    path.write_bytes(b"GIF89a")
-    return path
+def _recording(animate):
+    """The real ``animate``, recording the arguments of each call."""
+    def spy(results, path, **kw):
+        CALLS.append({"results": dict(results), **kw})
+        return animate(results, path, **kw)
+
+    return spy
 
 
 @pytest.fixture(scope="module")
@@ -35,8 +33,9 @@ def run(tmp_path_factory):
         mp.setenv("FURUTA_TUTORIAL_FAST", "1")
         mp.setenv("FURUTA_TUTORIAL_OUT", str(out))
         mp.chdir(out.parent)
-        if importlib.util.find_spec("furuta_jax.output.animation") is None:
-            mp.setitem(sys.modules, "furuta_jax.output.animation", types.SimpleNamespace(animate=_stub_animate))
+        import furuta_jax.output.animation as animation
+
+        mp.setattr(animation, "animate", _recording(animation.animate))
         try:
             ns = runpy.run_path(str(TUTORIAL), run_name="__main__")
         finally:
@@ -107,8 +106,6 @@ def test_tutorial_animation_cell_passes_ic2_recordings_and_writes_a_movie(run):
     ns, out = run
     movie = Path(ns["movie"])
     assert movie == out / "ic2.gif" and movie.exists() and movie.stat().st_size > 0
-    if not CALLS:
-        return  # the real furuta_jax.output.animation made the movie
     (call,) = CALLS
     assert list(call["results"]) == ["NDO-SMC", "coupled SMC"] and isinstance(call["params"], fj.FurutaParams)
     for res in call["results"].values():

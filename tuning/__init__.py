@@ -1,24 +1,25 @@
-"""Gradient-based tuning of the NDO-SMC gains with optax (``furuta-jax tune``).
+"""Gradient-based tuning of the NDO-SMC gains with optax (``furuta-jax tune``); installed as ``furuta_jax.tuning``.
 
-- :mod:`tuning.parametrization`: unconstrained coordinates (log gains, logistic gamma,
+- :mod:`furuta_jax.tuning.parametrization`: unconstrained coordinates (log gains, logistic gamma,
   sign-preserving log |K|, LQR weights) and the controller they build;
-- :mod:`tuning.cases`: seeded, disjoint training and held-out cases;
-- :mod:`tuning.objective`: the penalised mean-ITSE objective, jit-compiled once per shape
+- :mod:`furuta_jax.tuning.cases`: seeded, disjoint training and held-out cases;
+- :mod:`furuta_jax.tuning.objective`: the penalised mean-ITSE objective, jit-compiled once per shape
   (the submodule; its function of the same name is ``tuning.objective.objective``);
-- :mod:`tuning.config`: :class:`TuneConfig`, settings files and flags;
-- :mod:`tuning.loop` and :mod:`tuning.checkpoint`: the optax loop (JSON-lines log,
-  checkpoints, resume); :mod:`tuning.optimize` re-exports them and runs the command;
-- :mod:`tuning.reductions`: mean, CVaR and smooth-max reductions of the per-case losses;
-- :mod:`tuning.rig_draws`: seeded rig draws per training case (friction spread, sensor-noise seeds);
-- :mod:`tuning.region`: a differentiable surrogate of the stabilized region (band around a map edge);
-- :mod:`tuning.report` and :mod:`tuning.comparison`: ``tuned.json``, ``comparison.md`` and ``loss.png``;
-- :mod:`tuning.experiment`: the shared driver of ``experiments/tune_*.py`` (settings, ``--u-max`` variants).
+- :mod:`furuta_jax.tuning.config`: :class:`TuneConfig`, settings files and flags;
+- :mod:`furuta_jax.tuning.loop` and :mod:`furuta_jax.tuning.checkpoint`: the optax loop (JSON-lines log,
+  checkpoints, resume);
+- :mod:`furuta_jax.tuning.reductions`: mean, CVaR and smooth-max reductions of the per-case losses;
+- :mod:`furuta_jax.tuning.rig_draws`: seeded rig draws per training case (friction spread, sensor-noise seeds);
+- :mod:`furuta_jax.tuning.region`: a differentiable surrogate of the stabilized region (band around a map edge);
+- :mod:`furuta_jax.tuning.report` and :mod:`furuta_jax.tuning.comparison`: ``tuned.json``, ``comparison.md`` and ``loss.png``;
+- :mod:`furuta_jax.tuning.experiment`: the shared driver of ``experiments/tune_*.py`` (settings, ``--u-max`` variants).
 """
 
 from furuta_jax.tuning.cases import CaseSpec, paper_cases, random_cases, training_and_heldout
 from furuta_jax.tuning.objective import GRAD_MODES, TRACES, Aux, Cases, Problem, Weights, case_losses, make_problem, objective_value, \
     value_and_grad
-from furuta_jax.tuning.optimize import OPTIMIZERS, SCHEDULES, TuneConfig, TuneResult, load_config, make_optimizer, tune
+from furuta_jax.tuning.config import OPTIMIZERS, SCHEDULES, TuneConfig, load_config
+from furuta_jax.tuning.loop import TuneResult, make_optimizer, tune
 from furuta_jax.tuning.rig_draws import RigDraws, RigDrawSpec, draw_rig
 from furuta_jax.tuning.parametrization import GAINS, GROUPS, Parametrization, build_controller, expand_names, from_unconstrained, \
     gains_of, to_unconstrained

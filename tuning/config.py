@@ -31,8 +31,7 @@ from furuta_jax.tuning.parametrization import Parametrization, expand_names, gai
 from furuta_jax.tuning.reductions import check_reduction
 from furuta_jax.tuning.rig_draws import RigDrawSpec
 
-__all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights",
-           "config_from_args"]
+__all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights"]
 
 OPTIMIZERS = ("adam", "adamw", "sgd", "rmsprop")
 """The optax optimisers of ``TuneConfig.optimizer``."""
@@ -359,14 +358,6 @@ def load_config(path) -> dict[str, Any]:
         raise ValueError(f"--config: {path} must hold an object/table of settings")
     return dict(data)
 
-_FLAG_KEYS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "learning_rate", "optimizer": "optimizer",
-              "schedule": "schedule", "clip": "clip", "grad_mode": "grad_mode", "penalty": "penalty",
-              "train_cases": "train_cases", "heldout_cases": "heldout_cases", "seed": "train_seed",
-              "heldout_seed": "heldout_seed", "t_final": "t_final", "dt": "dt", "solver": "solver", "chunk": "chunk",
-              "checkpoint_every": "checkpoint_every", "map_grid": "map_grid", "objective": "objective", "alpha": "alpha",
-              "temperature": "temperature", "rig_draws": "rig_draws", "friction_spread": "friction_spread",
-              "noise_seeds": "noise_seeds", "delay_fraction": "delay_fraction"}
-
 
 def parse_weights(items) -> dict[str, float]:
     """``["phi1=1", "effort=0.01"]`` -> ``{"phi1": 1.0, "effort": 0.01}`` (``ValueError`` on bad input)."""
@@ -380,20 +371,6 @@ def parse_weights(items) -> dict[str, float]:
             out[name] = float(value)
         except ValueError:
             raise ValueError(f"--weight {name} must be a number; got {value!r}") from None
+        if not math.isfinite(out[name]):
+            raise ValueError(f"--weight {name} must be finite; got {value!r}")
     return out
-
-
-def config_from_args(args) -> TuneConfig:
-    """The run's configuration: the --config file (or, with --resume, DIR/config.json), then the flags."""
-    data: dict[str, Any] = {}
-    if args.config:
-        data = load_config(args.config)
-    elif args.resume and (Path(args.out) / "config.json").exists():
-        data = read_json(Path(args.out) / "config.json", "--resume config")
-    base = TuneConfig.from_dict(data, where=args.config or "config")
-    flags = {key: getattr(args, attr) for attr, key in _FLAG_KEYS.items() if getattr(args, attr, None) is not None}
-    weights = parse_weights(args.weight)
-    if weights:
-        flags["weights"] = {**base.weights, **weights}
-    return TuneConfig.from_dict({**base.as_dict(), **flags}, where="flags")
-

@@ -2,7 +2,7 @@
 
 :data:`COMMON` holds the settings the three experiments share (cases, seeds, horizon,
 solver, optimiser); :func:`experiment_settings` adds an experiment's own ones.
-``run_experiment(name, settings, argv)`` runs :func:`tuning.optimize.tune` into
+``run_experiment(name, settings, argv)`` runs :func:`furuta_jax.tuning.loop.tune` into
 ``out/tune/<variant>/`` (all run files: log, checkpoint, ...) and copies ``tuned.json``,
 ``comparison.md`` and ``loss.png`` to ``experiments/results/<variant>_tuned.json``,
 ``<variant>_comparison.md`` and ``<variant>_loss.png``. The variant is the experiment's
@@ -96,7 +96,8 @@ def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] |
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from furuta_jax.tuning.optimize import TuneConfig, tune
+    from furuta_jax.tuning.config import TuneConfig
+    from furuta_jax.tuning.loop import tune
 
     args = _parser(name).parse_args(argv)
     variant = variant_name(name, args.u_max)

@@ -190,19 +190,12 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
 
 
 def _weights(items) -> dict[str, float]:
-    out = {}
-    for item in items or []:
-        name, sep, value = str(item).partition("=")
-        name = name.strip()
-        if not sep or name not in ("phi1", "phi2", "effort", "chattering"):
-            raise CliError(f"--weight must be NAME=VALUE with NAME in phi1, phi2, effort, chattering; got {item!r}")
-        try:
-            out[name] = float(value)
-        except ValueError:
-            raise CliError(f"--weight {name} must be a number; got {value!r}") from None
-        if not math.isfinite(out[name]):
-            raise CliError(f"--weight {name} must be finite; got {value!r}")
-    return out
+    from furuta_jax.tuning.config import parse_weights
+
+    try:
+        return parse_weights(items)
+    except ValueError as e:
+        raise CliError(str(e)) from None
 
 
 def _tune_config(args):
