@@ -30,7 +30,7 @@ def _good_checkpoint(cfg):
     (lambda c: {**c, "opt_state": [{"dtype": "float64"}]}, "opt_state does not match"),
 ])
 def test_malformed_checkpoint_is_one_line_naming_the_file(tmp_path, capsys, damage, message):
-    from furuta_jax.tuning.optimize import TuneConfig as Cfg
+    from furuta_jax.tuning.config import TuneConfig as Cfg
 
     cfg = Cfg.from_dict(TINY_SETTINGS)
     out = tmp_path / "run"

@@ -21,7 +21,8 @@ from furuta_jax.controllers import safe_power
 from furuta_jax.sim.evaluate import controller_from_gains
 from furuta_jax.tuning import objective as obj
 from furuta_jax.tuning.cases import training_and_heldout
-from furuta_jax.tuning.optimize import TuneConfig, guard_rejects
+from furuta_jax.tuning.config import TuneConfig
+from furuta_jax.tuning.loop import guard_rejects
 from furuta_jax.tuning.parametrization import GAINS, K_NAMES, Parametrization, build_controller, expand_names, from_unconstrained, \
     gains_of, to_unconstrained
 
