@@ -17,7 +17,7 @@ from furuta_jax.output.figure import QUANTITIES, symbol
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
 from furuta_jax.disturbances import NoDisturbance, Sinusoids
 from furuta_jax.rig.presets import make_controller
-from furuta_jax.controllers.registry import BUILTIN_CONTROLLERS, controller_names
+from furuta_jax.controllers.registry import BUILTIN_CONTROLLERS, controller_entry, controller_names
 from furuta_jax.rig import RIG_KEYS, RigSettings
 from furuta_jax.controllers.observer import ASSIGNMENTS
 from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
@@ -55,13 +55,20 @@ _FINGERPRINT_KEYS = ("controller", "gains", "axes", "x_range", "y_range", "grid"
 
 # ----------------------------------------------------------------------------- parsing
 
+_DESIGN_DEFAULTS = {"K": "printed", "Omega": DEFAULT_OMEGA, "assignment": "as_printed", "compensation": "consistent"}
+"""The map's design settings (``--K``, ``--omega``, ``--assignment``, ``--compensation``) at their defaults."""
+
+
 @lru_cache(maxsize=32)
 def _controller(name: str, K: str = "printed", Omega: float = DEFAULT_OMEGA, assignment: str = "as_printed",
                 compensation: str = "consistent", preset: str | None = None):
+    # A controller takes the design settings its registry entry lists, those set away from their
+    # defaults only (so a user's law that names an option "K" is not handed "printed").
     # Controllers are immutable: one object per setting keeps the jit caches warm.
-    if name == "ndo_smc":
-        return make_controller(name, preset, K=K, Omega=Omega, assignment=assignment, compensation=compensation)
-    return make_controller(name, preset)
+    settings = {"K": K, "Omega": Omega, "assignment": assignment, "compensation": compensation}
+    accepted = controller_entry(name).options
+    given = {k: v for k, v in settings.items() if k in accepted and v != _DESIGN_DEFAULTS[k]}
+    return make_controller(name, preset, **given)
 
 
 @lru_cache(maxsize=32)
@@ -283,9 +290,7 @@ class MapSpec:
             _fail("--controller", f"must be one of {list(controller_names())}; got {name!r}")
         if self.gains is not None:
             return _gains_controller(_gains_key(self.gains), self.rig.preset)
-        if name == "ndo_smc":
-            return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation, self.rig.preset)
-        return _controller(name, preset=self.rig.preset)
+        return _controller(name, self.K, float(self.Omega), self.assignment, self.compensation, self.rig.preset)
 
     def _criteria(self):
         """The status rules of the (first) controller mapped (:meth:`~furuta_jax.controllers.Controller.status_criteria`)."""
