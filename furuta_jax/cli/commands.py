@@ -10,6 +10,15 @@ from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, c
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_RIG_DRAWS, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
+def _registered_names(names) -> tuple[str, ...]:
+    from furuta_jax.controllers.registry import controller_names
+
+    for name in names:
+        if name not in controller_names():
+            raise CliError(f"--controller must be one of {list(controller_names())}; got {name!r}")
+    return tuple(dict.fromkeys(names))
+
+
 def _reproduce(args) -> None:
     from furuta_jax.reproduce import ReproduceOptions, reproduce
 
@@ -17,7 +26,8 @@ def _reproduce(args) -> None:
     opts = ReproduceOptions(t_final=args.t_final, dt=args.dt, solver=args.solver, reference=args.reference,
                             Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
                             variations=not args.nominal, disturbance=not args.no_disturbance,
-                            sensitivity=not args.no_sensitivity, budget=not args.no_budget, rig=rig)
+                            sensitivity=not args.no_sensitivity, budget=not args.no_budget, rig=rig,
+                            extra_controllers=_registered_names(args.controller or ()))
     for name, controller in opts.controllers().items():  # validate dt / horizon / rig before any work
         config = opts.config(name=name)
         sim_config(t_final=args.t_final, dt=config.dt, solver=config.solver.name, rig=rig)

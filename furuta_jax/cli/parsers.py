@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--no-disturbance", action="store_true", help="switch the external disturbances off (default: on)")
     rep.add_argument("--no-sensitivity", action="store_true", help="skip the interpretation-choice and J2-closure sensitivity tables (default: computed)")
     rep.add_argument("--no-budget", action="store_true", help="skip Table 1 and Figs. 3-6 at the stated budget (2 N m, 1 ms, 4096 counts, noise; default: computed)")
+    rep.add_argument("--controller", action="append", type=_text("--controller"), default=None, metavar="NAME",
+                     help="a further registered controller (swing_up or your own) run on the same cases and added to "
+                          "Table 1, repeatable (default: the paper's three only)")
     _add_figure_options(rep)
 
     ev = sub.add_parser("evaluate", help="evaluate a gain set on user-given cases (batched)",
