@@ -32,9 +32,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax.model import paper
 from furuta_jax._internal.linalg import dot, matvec
 
-__all__ = ["ASSIGNMENTS", "channel_gains", "observer_matrix", "observer_poles", "observer_init", "observer_estimates", "observer_rhs", "lumped_disturbance"]
+__all__ = ["ASSIGNMENTS", "channel_gains", "observer_matrix", "observer_poles", "observer_init", "observer_estimates", "observer_rhs", "lumped_disturbance",
+           "observer_gains_for_poles"]
 
 ASSIGNMENTS = ("as_printed", "swapped")
 Assignment = Literal["as_printed", "swapped"]
@@ -108,3 +110,18 @@ def lumped_disturbance(zdot: jnp.ndarray, z: jnp.ndarray, u, A, B) -> jnp.ndarra
     """True lumped disturbances [d1, d2] = rows 2, 4 of (A z + B u - zdot), shape (2,)."""
     residual = matvec(A, z) + B * u - zdot
     return jnp.stack([residual[1], residual[3]])
+
+
+def observer_gains_for_poles(assignment: str, kd=(paper.P_GAINS[1], paper.P_GAINS[3]),
+                             kz=(paper.P_GAINS[0], paper.P_GAINS[2])) -> tuple[float, float, float, float]:
+    """p (4,) whose channel gains under ``assignment`` are (k_d, k_z) per channel (1/s^2, 1/s).
+
+    The defaults are the paper's gains read with the ``"swapped"`` assignment:
+    k_d = (28000, 1500), k_z = (600, 50), i.e. error poles at the roots of
+    s^2 + 600 s + 28000 (arm) and s^2 + 50 s + 1500 (pendulum), rad/s.
+    """
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"--assignment must be one of {list(ASSIGNMENTS)}; got {assignment!r}")
+    if assignment == "as_printed":  # (k_d, k_z) = (p1, p2), (p3, p4)
+        return (float(kd[0]), float(kz[0]), float(kd[1]), float(kz[1]))
+    return (float(kz[0]), float(kd[0]), float(kz[1]), float(kd[1]))  # swapped: (p2, p1), (p4, p3)

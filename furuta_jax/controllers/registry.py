@@ -10,10 +10,27 @@ adds a law with :func:`register_controller`; every command then accepts its name
 
 from __future__ import annotations
 
-from typing import Any, Callable, NamedTuple
+from typing import Any, Callable, Mapping, NamedTuple
 
-__all__ = ["ControllerEntry", "register_controller", "unregister_controller", "controller_names", "controller_entry",
+__all__ = ["ControllerEntry", "RigDesign", "register_controller", "unregister_controller", "controller_names", "controller_entry",
            "make_controller", "controller_label", "BUILTIN_CONTROLLERS", "SWING_UP_OPTIONS"]
+
+
+class RigDesign(NamedTuple):
+    """What a rig preset hands a controller to redesign itself (:attr:`ControllerEntry.redesign`).
+
+    Attributes:
+        A, B: the preset plant's upright linearization (4, 4), (4,).
+        K: K_LQR (4,) of (A, B) with the paper's Q, R.
+        params: the preset's plant (:class:`~furuta_jax.model.params.FurutaParams`).
+        options: options the preset sets by hand for this controller (e.g. the swing-up's pump gains).
+    """
+
+    A: Any
+    B: Any
+    K: Any
+    params: Any
+    options: Mapping[str, Any]
 
 
 class ControllerEntry(NamedTuple):
@@ -23,6 +40,8 @@ class ControllerEntry(NamedTuple):
         name: the key (``--controller NAME``). factory: options -> controller.
         label: human-readable name for tables and plots. options: accepted option names.
         description: one line for ``--help``.
+        redesign: ``(RigDesign, assignment) -> options`` for a rig preset (``--preset``), or
+            ``None``: the law runs with its defaults on every rig.
     """
 
     name: str
@@ -30,21 +49,26 @@ class ControllerEntry(NamedTuple):
     label: str
     options: tuple[str, ...]
     description: str
+    redesign: Callable[[RigDesign, str], dict] | None = None
 
 
 _REGISTRY: dict[str, ControllerEntry] = {}
 
 
 def register_controller(name: str, factory: Callable[..., Any], *, label: str | None = None,
-                        options: tuple[str, ...] = (), description: str = "", replace: bool = False) -> ControllerEntry:
-    """Add a controller factory under ``name`` (``replace=True`` to overwrite an entry)."""
+                        options: tuple[str, ...] = (), description: str = "", replace: bool = False,
+                        redesign: Callable[[RigDesign, str], dict] | None = None) -> ControllerEntry:
+    """Add a controller factory under ``name`` (``replace=True`` to overwrite an entry); ``redesign``:
+    its options for a rig preset (see :class:`ControllerEntry`)."""
     if not isinstance(name, str) or not name.isidentifier():
         raise ValueError(f"controller name must be an identifier like 'my_law'; got {name!r}")
     if name in _REGISTRY and not replace:
         raise ValueError(f"controller {name!r} is already registered (pass replace=True to overwrite)")
     if not callable(factory):
         raise ValueError(f"factory of {name!r} must be callable")
-    entry = ControllerEntry(name, factory, label or name, tuple(options), description)
+    if redesign is not None and not callable(redesign):
+        raise ValueError(f"redesign of {name!r} must be callable or None")
+    entry = ControllerEntry(name, factory, label or name, tuple(options), description, redesign)
     _REGISTRY[name] = entry
     return entry
 
@@ -115,14 +139,29 @@ def _swing_up(params=None, **options):
     return SwingUp(balance=NdoSmc.paper(**options), params=FurutaParams.paper() if params is None else params, **swing)
 
 
-register_controller("ndo_smc", _ndo_smc, label="NDO-SMC",
+def _ndo_smc_redesign(design: RigDesign, assignment: str) -> dict:
+    # the preset's linear model and K_LQR; observer error poles of the paper's gains read "swapped"
+    from furuta_jax.controllers.observer import observer_gains_for_poles
+    from furuta_jax.model import paper
+
+    return {"A": design.A, "B": design.B, "K": design.K, "p": observer_gains_for_poles(assignment), "c1": paper.C1,
+            "c2": paper.C2, "gamma": paper.GAMMA}
+
+
+def _swing_up_redesign(design: RigDesign, assignment: str) -> dict:
+    return {**_ndo_smc_redesign(design, assignment), "params": design.params, **design.options}
+
+
+register_controller("ndo_smc", _ndo_smc, label="NDO-SMC", redesign=_ndo_smc_redesign,
                     options=_NDO_OPTIONS,
                     description="the paper's NDO-based sliding mode controller (printed gains by default)")
 register_controller("coupled_smc", _coupled_smc, label="coupled SMC", options=("params",),
+                    redesign=lambda design, assignment: {"params": design.params},
                     description="the coupled SMC of the paper's reference [23], as printed")
-register_controller("lqr", _lqr, label="LQR", options=("K",),
+register_controller("lqr", _lqr, label="LQR", options=("K",), redesign=lambda design, assignment: {"K": design.K},
                     description="state feedback u = -K z with K_LQR of the paper's Q, R by default")
 register_controller("swing_up", _swing_up, label="swing-up + NDO-SMC", options=("params",) + SWING_UP_OPTIONS + _NDO_OPTIONS,
+                    redesign=_swing_up_redesign,
                     description="energy swing-up from hanging that hands over to the NDO-SMC in its catch box")
 BUILTIN_CONTROLLERS = ("ndo_smc", "coupled_smc", "lqr")
 """Names of the built-in controllers (always registered; cannot be unregistered)."""

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from furuta_jax.model import paper
+from furuta_jax.controllers.observer import observer_gains_for_poles  # noqa: F401 (re-exported)
 from furuta_jax.model.params import FurutaParams
 
 __all__ = ["Preset", "PRESETS", "preset", "design_options", "make_controller", "observer_gains_for_poles"]
@@ -92,25 +93,9 @@ def preset(name: str) -> Preset:
         raise ValueError(f"--preset must be one of {list(PRESETS)}; got {name!r}") from None
 
 
-def observer_gains_for_poles(assignment: str, kd=(paper.P_GAINS[1], paper.P_GAINS[3]),
-                             kz=(paper.P_GAINS[0], paper.P_GAINS[2])) -> tuple[float, float, float, float]:
-    """p (4,) whose channel gains under ``assignment`` are (k_d, k_z) per channel (1/s^2, 1/s).
-
-    The defaults are the paper's gains read with the ``"swapped"`` assignment:
-    k_d = (28000, 1500), k_z = (600, 50), i.e. error poles at the roots of
-    s^2 + 600 s + 28000 (arm) and s^2 + 50 s + 1500 (pendulum), rad/s.
-    """
-    from furuta_jax.controllers.observer import ASSIGNMENTS
-
-    if assignment not in ASSIGNMENTS:
-        raise ValueError(f"--assignment must be one of {list(ASSIGNMENTS)}; got {assignment!r}")
-    if assignment == "as_printed":  # (k_d, k_z) = (p1, p2), (p3, p4)
-        return (float(kd[0]), float(kz[0]), float(kd[1]), float(kz[1]))
-    return (float(kz[0]), float(kd[0]), float(kz[1]), float(kd[1]))  # swapped: (p2, p1), (p4, p3)
-
-
-_SWING_UP = {"qube_servo2": {"k_energy": 20.0, "a_max": 60.0}}
-"""Swing-up gains per preset, set by hand (experiments/swing_up.py --qube): on the QUBE the
+_HAND_SET = {"qube_servo2": {"swing_up": {"k_energy": 20.0, "a_max": 60.0}}}
+"""Options per preset and controller set by hand (:attr:`~furuta_jax.controllers.registry.RigDesign.options`):
+the swing-up gains (experiments/swing_up.py --qube): on the QUBE the
 default pump (k_E = 5, a_max = 20 rad/s^2) stalls at E = -0.15 m2 g l2 against the pendulum's
 viscous friction."""
 
@@ -130,21 +115,18 @@ def _linear_design(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def design_options(controller: str, name: str | None, assignment: str = "as_printed") -> dict[str, Any]:
-    """The built-in controller's options redesigned for preset ``name`` ({} without a preset
-    or for a user-registered controller): see the module docstring."""
+    """The controller's options redesigned for preset ``name`` by its registry entry's ``redesign``
+    ({} without a preset, or for a law registered without one): see the module docstring."""
     if name is None:
         return {}
+    from furuta_jax.controllers.registry import RigDesign, controller_entry
+
+    entry = controller_entry(controller)
+    if entry.redesign is None:
+        return {}
     A, B, K = _linear_design(name)
-    if controller == "swing_up":  # the swing-up law on the preset's plant, balancing with its NDO-SMC
-        return {**design_options("ndo_smc", name, assignment), "params": preset(name).params, **_SWING_UP[name]}
-    if controller == "ndo_smc":
-        return {"A": A, "B": B, "K": K, "p": observer_gains_for_poles(assignment), "c1": paper.C1,
-                "c2": paper.C2, "gamma": paper.GAMMA}
-    if controller == "coupled_smc":
-        return {"params": preset(name).params}
-    if controller == "lqr":
-        return {"K": K}
-    return {}
+    design = RigDesign(A=A, B=B, K=K, params=preset(name).params, options=_HAND_SET.get(name, {}).get(controller, {}))
+    return entry.redesign(design, assignment)
 
 
 def make_controller(controller: str, preset_name: str | None = None, **options):
