@@ -17,7 +17,7 @@ from furuta_jax import paper
 from furuta_jax.dynamics import dynamics
 from furuta_jax.observer import lumped_disturbance, observer_estimates
 from furuta_jax.registry import controller_label
-from furuta_jax.reproduce_runs import IC_NAMES, _to_numpy, error_coordinates, initial_states
+from furuta_jax.reproduce_runs import IC_NAMES, _to_numpy, budget_rig, error_coordinates, initial_states
 from furuta_jax.simulation import simulate_batch
 
 __all__ = ["figures", "budget_figures", "phase_results", "phase_stride", "PHASE_SAMPLES"]
@@ -63,13 +63,17 @@ def phase_results(opts, names) -> dict[str, Any]:
     return out
 
 
-def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str]:
+def figures(out: Path, opts, results, rows, figure=None, phase=None, rig=None) -> list[str]:
     """fig3-6 in ``figure.format`` (:class:`furuta_jax._figure.FigureOptions`); returns the file names.
     ``phase``: the results the phase portraits (fig6) are drawn from (default: NDO-SMC and coupled SMC
-    rerun and recorded at (nearly) every step)."""
-    from furuta_jax._figure import FigureOptions, label, save_figure, subplots, symbol
+    rerun and recorded at (nearly) every step). ``rig``: the rig the runs had (default ``opts.rig``),
+    named in every figure's subtitle (:func:`furuta_jax._figure.run_subtitle`); its torque limit is drawn
+    on the torque panels."""
+    from furuta_jax._figure import FigureOptions, label, run_subtitle, save_figure, subplots, symbol, torque_limit_lines
 
     figure = figure or FigureOptions()
+    rig = opts.rig if rig is None else rig
+    subtitle = run_subtitle(rig, variations=opts.variations, disturbance=opts.disturbance)
     status = {(r["controller"], r["ic"]): r for r in rows}
     written = []
 
@@ -100,10 +104,12 @@ def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str
             ax.grid(alpha=0.3)
         axes[-1].set_xlabel(label("t"))
         axes[0].legend(loc="upper right", fontsize=8)
+        limits = torque_limit_lines(axes[2], rig.u_max)
+        if limits:
+            axes[2].legend(handles=limits[:1], loc="upper right", fontsize=7)
         z0 = paper.INITIAL_CONDITIONS[ic]
-        fig.suptitle(f"{ic}: $z(0)$ = [{z0[0]:.3g}, {z0[1]:.3g}, {z0[2]:.3g}, {z0[3]:.3g}], "
-                     f"{'varied' if opts.variations else 'nominal'} plant, disturbance {'on' if opts.disturbance else 'off'}")
-        fig.subplots_adjust(left=0.11, right=0.98, bottom=0.06, top=0.95, hspace=0.12)
+        fig.suptitle(f"{ic}: $z(0)$ = [{z0[0]:.3g}, {z0[1]:.3g}, {z0[2]:.3g}, {z0[3]:.3g}]\n{subtitle}", fontsize=10)
+        fig.subplots_adjust(left=0.11, right=0.98, bottom=0.06, top=0.935, hspace=0.12)
         save(fig, stem)
 
     ctrl = opts.controllers()["ndo_smc"]
@@ -123,8 +129,8 @@ def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str
             ax.legend(fontsize=7)
     for ax in axes[-1]:
         ax.set_xlabel(label("t"))
-    fig.suptitle(f"NDO-SMC: states and observer estimates (gain assignment {opts.assignment})")
-    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.09, top=0.9, wspace=0.28, hspace=0.3)
+    fig.suptitle(f"NDO-SMC: states and observer estimates (gain assignment {opts.assignment})\n{subtitle}", fontsize=10)
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.09, top=0.88, wspace=0.28, hspace=0.3)
     save(fig, "fig5_estimates")
 
     fine = phase if phase is not None else phase_results(opts, tuple(styles))
@@ -142,18 +148,18 @@ def figures(out: Path, opts, results, rows, figure=None, phase=None) -> list[str
                 ax.grid(alpha=0.3)
         axes[i, 0].legend(fontsize=8)
     every = float(fine["ndo_smc"].trajectory.t[0, 1] - fine["ndo_smc"].trajectory.t[0, 0])
-    fig.suptitle(f"phase portraits, NDO-SMC sampled every {every:.3g} s", fontsize=10)
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.92, wspace=0.25, hspace=0.3)
+    fig.suptitle(f"phase portraits, NDO-SMC sampled every {every:.3g} s\n{subtitle}", fontsize=10)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.07, top=0.9, wspace=0.25, hspace=0.3)
     save(fig, "fig6_phase")
     return written
 
 
 def budget_figures(out: Path, opts, results, rows, figure=None, suffix: str = "_budget") -> list[str]:
     """Figs. 3-6 of the budget runs, as ``fig3_ic1{suffix}.png`` and so on (the phase portraits from the
-    budget runs' own recorded samples)."""
+    budget runs' own recorded samples; the subtitles and torque limits those of the budget's rig)."""
     results = {**results, "ndo_smc": error_coordinates(results["ndo_smc"])}
     with tempfile.TemporaryDirectory(dir=out) as tmp:
-        names = figures(Path(tmp), opts, results, rows, figure, phase=results)
+        names = figures(Path(tmp), opts, results, rows, figure, phase=results, rig=budget_rig(opts.rig))
         moved = []
         for name in names:
             target = f"{Path(name).stem}{suffix}{Path(name).suffix}"

@@ -31,7 +31,7 @@ from furuta_jax.params import FurutaParams
 from furuta_jax.rig import RigSettings
 from furuta_jax.simulation import DEFAULT_DT, FAST_DT, SimConfig, simulate_batch, validate_inputs
 
-__all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD",
+__all__ = ["Case", "run_cases", "solver_plan", "stack_results", "error_coordinates", "BUDGET", "BUDGET_NOISE_STD", "budget_rig",
            "COUPLED_DT", "AS_PRINTED_DT", "SAMPLED_DT", "TOLERANCE", "BUDGET_TOLERANCE", "IC_NAMES", "rows", "by_controller",
            "sensitivity_rows", "j2_rows", "resampled"]
 
@@ -137,10 +137,15 @@ def _canonical(case: Case):
     return _Blend(p=p, w=float(c.compensation == "unweighted"), **fields)
 
 
+def budget_rig(rig: RigSettings) -> RigSettings:
+    """The rig of the budget runs: ``rig`` with the torque limit, sample period, encoder and noise of :data:`BUDGET`."""
+    return dataclasses.replace(rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
+                                                                       "noise_seed")})
+
+
 def _plan(opts, case: Case):
     """(rig, solver name, dt) of a case: the budget's rig or the run's, and the step of the plan."""
-    rig = dataclasses.replace(opts.rig, **{k: getattr(BUDGET, k) for k in ("u_max", "ts", "encoder_counts", "noise_std",
-                                                                            "noise_seed")}) if case.budget else opts.rig
+    rig = budget_rig(opts.rig) if case.budget else opts.rig
     compensation = getattr(case.controller, "compensation", None)
     solver, dt = solver_plan(case.name, compensation, opts.solver, opts.dt, opts.reference)
     if rig.ts is not None:
