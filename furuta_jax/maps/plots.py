@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from furuta_jax import paper
-from furuta_jax._figure import label as axis_label, save_figure
+from furuta_jax._figure import label as axis_label, run_subtitle, save_figure
 from furuta_jax.maps.spec import AXIS_NAMES, MapSpec
 from furuta_jax.registry import controller_label
 from furuta_jax.simulation import STABILIZED, STATUS_NAMES
@@ -60,7 +60,7 @@ def _draw(ax, result: "MapResult", *, title: str | None = None, legend: bool = T
             from matplotlib.lines import Line2D
 
             ax.contour(x, y, balanced.astype(float), levels=[0.5], colors="white", linestyles="--", linewidths=1.3)
-            handles.append(Line2D([], [], color="white", ls="--", lw=1.3,
+            handles.append(Line2D([], [], color="0.35", ls="--", lw=1.3,  # white on the map, grey in the legend
                                   label=f"pendulum balanced ({100.0 * float(np.mean(balanced)):.1f} %)"))
     for label, px, py, in_plane in _plane_markers(spec):
         inside = x[0] <= px <= x[-1] and y[0] <= py <= y[-1]
@@ -72,15 +72,18 @@ def _draw(ax, result: "MapResult", *, title: str | None = None, legend: bool = T
     ax.set_xlabel(axis_label(spec.axes[0], suffix="(0)"))
     ax.set_ylabel(axis_label(spec.axes[1], suffix="(0)"))
     ax.set_title(title or controller_label(result.controller), fontsize=10)
-    if legend and handles:
-        ax.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85, title="status", title_fontsize=7)
+    if legend and handles:  # outside the axes, right of them: it never covers the map
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=7,
+                  frameon=False, title="status", title_fontsize=7)
     return handles
 
 
 def _subtitle(spec: MapSpec) -> str:
+    """Two lines: the run's settings (:func:`furuta_jax._figure.run_subtitle`: plant, torque limit,
+    sample period, encoder, noise), then the map's own (horizon, solver, grid, fixed states)."""
     fixed = ", ".join(f"{n}(0) = {v:g}" for n, v in spec.to_json()["fixed"].items())
     nx, ny = spec.grid_shape
-    return (f"{'varied' if spec.variations else 'nominal'} plant, disturbances {'on' if spec.disturbance else 'off'}, "
+    return (run_subtitle(spec.rig, variations=bool(spec.variations), disturbance=bool(spec.disturbance)) + "\n"
             f"{spec.t_final:g} s horizon, {spec.solver} dt = {spec.dt:g} s, {nx} x {ny} grid, {fixed}")
 
 
