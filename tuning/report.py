@@ -32,7 +32,7 @@ from tuning.cases import as_arrays
 from tuning.comparison import comparison_markdown, fmt
 from tuning.parametrization import K_NAMES, LQR_NAMES, Parametrization, from_unconstrained
 
-__all__ = ["evaluate_controller", "summarize", "worst_case", "baseline_controllers", "tuned_gains", "write_results", "plot_history", "comparison_markdown",
+__all__ = ["evaluate_controller", "summarize", "worst_case", "baseline_controllers", "tuned_gains", "write_results", "plot_history", "tuning_subtitle", "comparison_markdown",
            "map_fraction", "grid_status"]
 
 MAP_BATCH = 256
@@ -205,9 +205,20 @@ def reference_check(controllers: dict[str, NdoSmc], cases, config: SimConfig, we
 # ----------------------------------------------------------------------------- figure
 
 
-def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, *, dpi: int | None = None) -> Path:
+def tuning_subtitle(cfg) -> str:
+    """The settings line of a tuning run's figures: the nominal plant (paper's or preset's) the cases
+    scale, the rig (:func:`furuta_jax._figure.run_subtitle`), the rig draws per case when on."""
+    from furuta_jax._figure import run_subtitle
+
+    line = run_subtitle(cfg.rig, variations="scaled per case")
+    return line + (f", {cfg.rig_draws} rig draws per case" if cfg.rig_draws else "")
+
+
+def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, *, dpi: int | None = None,
+                 subtitle: str | None = None) -> Path:
     """loss.png: the loss over the steps (failed steps marked) and each gain relative to its start
-    (``path``: .png, .svg or .pdf; ``dpi``: dots per inch, default ``furuta_jax._figure.DEFAULT_DPI``)."""
+    (``path``: .png, .svg or .pdf; ``dpi``: dots per inch, default ``furuta_jax._figure.DEFAULT_DPI``;
+    ``subtitle``: the run's settings line on top, :func:`furuta_jax._figure.run_subtitle`)."""
     from furuta_jax._figure import subplots
 
     steps = np.array([h["step"] for h in history])
@@ -230,6 +241,8 @@ def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, 
     ax2.set_xlabel("step")
     ax2.grid(True, which="both", alpha=0.3)
     ax2.legend(loc="best", ncol=4, fontsize=8)
+    if subtitle:
+        fig.suptitle(subtitle, fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path, dpi=dpi)
 
@@ -285,7 +298,8 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
                                                           {"train": train, "heldout": heldout}, best, elapsed,
                                                           map_result, lqr_weights, command, ref_check))
     figure = figure or FigureOptions()
-    plot_history(history, param.names, figure.path(out, "loss"), dpi=figure.dpi)
+    plot_history(history, param.names, figure.path(out, "loss"), dpi=figure.dpi,
+                 subtitle=tuning_subtitle(cfg))
     for k in ("train", "heldout"):
         s = summaries[k]
         log(f"{k}: paper {s['paper']['stabilized']}/{s['n']} stabilized, tuned {s['tuned']['stabilized']}/{s['n']}; "
