@@ -15,7 +15,7 @@ from typing import Mapping
 
 import numpy as np
 
-from furuta_jax._figure import figure, label, symbol
+from furuta_jax._figure import figure, label, symbol, torque_limit_lines
 from furuta_jax.params import FurutaParams
 from furuta_jax.result import SimResult
 from furuta_jax.status import STATUS_NAMES
@@ -138,7 +138,8 @@ _READOUT = (("phi1", "rad", "+.2f"), ("phi2", "rad", "+.2f"), ("u", "N m", "+.3f
 class _Scene:
     """The figure, drawn once, and the animated artists blitted onto it frame by frame."""
 
-    def __init__(self, runs: list[_Run], params: FurutaParams, colors: list[str], dpi: int, trace_s: float):
+    def __init__(self, runs: list[_Run], params: FurutaParams, colors: list[str], dpi: int, trace_s: float,
+                 subtitle: str | None = None, u_max: float | None = None):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
         k = len(runs)
@@ -148,7 +149,7 @@ class _Scene:
         self.fig.set_dpi(dpi)
         self.canvas = FigureCanvasAgg(self.fig)
         grid = self.fig.add_gridspec(2, 1, height_ratios=(3.0, 1.35), hspace=0.12,
-                                     left=0.09, right=0.98, top=0.93, bottom=0.1)
+                                     left=0.09, right=0.98, top=0.875 if subtitle else 0.93, bottom=0.1)
         top, bottom = grid[0].subgridspec(1, k, wspace=0.02), grid[1].subgridspec(1, 2, wspace=0.3)
         self.runs, self.trace_s = runs, trace_s
         l1, l2 = float(np.asarray(params.l1)), float(np.asarray(params.l2))
@@ -183,9 +184,11 @@ class _Scene:
             self.animated += [arm, pend, trace, *values]
         self.u_ax, self.s_ax = self.fig.add_subplot(bottom[0, 0]), self.fig.add_subplot(bottom[0, 1])
         t_end = max(r.t_end for r in runs)
+        limited = u_max is not None and math.isfinite(float(u_max))
         for ax, name in ((self.u_ax, "u"), (self.s_ax, "sigma")):
             ax.set_xlim(0.0, max(t_end, 1e-9))
-            ax.set_ylim(*_limits([getattr(r, name) for r in runs]))
+            bounds = [np.array([-float(u_max), float(u_max)])] if limited and name == "u" else []
+            ax.set_ylim(*_limits([getattr(r, name) for r in runs] + bounds))
             ax.set_xlabel(label("t"), fontsize=8)
             ax.set_ylabel(label(name), fontsize=8)
             ax.tick_params(labelsize=7)
@@ -194,9 +197,12 @@ class _Scene:
         for run, color in zip(runs, colors):
             self.u_ax.plot([], [], color=color, lw=1.0, label=run.name)  # legend entry (static)
             self.curves.append((self.u_ax.plot([], [], color=color, lw=1.0)[0], self.s_ax.plot([], [], color=color, lw=1.0)[0]))
+        torque_limit_lines(self.u_ax, u_max, lw=0.8)
         self.u_ax.legend(fontsize=7, loc="upper right")
         self.cursors = [ax.axvline(0.0, color="0.4", lw=0.8, ls="--") for ax in (self.u_ax, self.s_ax)]
         self.clock = self.fig.text(0.5, 0.985, "", ha="center", va="top", fontsize=10)
+        if subtitle:  # the run's settings (furuta_jax._figure.run_subtitle), static
+            self.subtitle = self.fig.text(0.5, 0.95, subtitle, ha="center", va="top", fontsize=7, color="0.25", wrap=True)
         self.animated += [line for pair in self.curves for line in pair] + self.cursors + [self.clock]
         for artist in self.animated:
             artist.set_animated(True)
@@ -251,7 +257,8 @@ def _write_mp4(frames, path: Path, fps: int, size: tuple[int, int]) -> None:
 
 
 def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params: FurutaParams, fps: int = 25,
-            dpi: int = 80, speed: float = 1.0, trace_s: float = 1.0) -> Path:
+            dpi: int = 80, speed: float = 1.0, trace_s: float = 1.0, subtitle: str | None = None,
+            u_max: float | None = None) -> Path:
     """Write an animation of recorded runs side by side and return its path.
 
     Args:
@@ -264,6 +271,9 @@ def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params
             (the frame is about 3.3 k + 0.8 by 5.6 inches for k runs).
         speed: simulated seconds per second of video (> 0; 1: real time).
         trace_s: how many simulated seconds of the pendulum tip's path are drawn behind it (>= 0).
+        subtitle: a line of run settings under the clock (``None``: none), e.g.
+            :func:`furuta_jax._figure.run_subtitle` of the run's rig.
+        u_max: the runs' torque limit (N m), drawn as dashed lines on the torque panel (``None``: none).
 
     Returns:
         ``Path(path)``; it has ``floor(T fps / speed) + 1`` frames, T the last recorded time (s)
@@ -282,7 +292,12 @@ def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params
     if len(times) > MAX_FRAMES:
         raise ValueError(f"the animation would have {len(times)} frames; at most {MAX_FRAMES}: "
                          f"lower fps, raise speed or shorten the runs")
-    scene = _Scene(runs, params, [f"C{i}" for i in (0, 3, 2, 1, 4, 5)][: len(runs)], dpi, float(trace_s))
+    if subtitle is not None and not isinstance(subtitle, str):
+        raise ValueError(f"subtitle must be a string or None; got {type(subtitle).__name__}")
+    if u_max is not None and (isinstance(u_max, bool) or not isinstance(u_max, (int, float)) or not u_max > 0):
+        raise ValueError(f"u_max must be a number > 0 (N m) or None; got {u_max!r}")
+    scene = _Scene(runs, params, [f"C{i}" for i in (0, 3, 2, 1, 4, 5)][: len(runs)], dpi, float(trace_s),
+                   subtitle, u_max)
     frames = (scene.frame(float(t)) for t in times)
     with atomic_path(path) as tmp:
         if suffix == ".gif":
