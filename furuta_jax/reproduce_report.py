@@ -20,13 +20,17 @@ from furuta_jax.observer import ASSIGNMENTS, observer_poles
 from furuta_jax.params import FurutaParams
 from furuta_jax.registry import controller_label
 
-__all__ = ["ARM_REGULATED", "table_markdown", "csv_rows", "claims", "design_section", "sensitivity_markdown",
+__all__ = ["ARM_REGULATED", "INDEX_UNITS", "TO_EVENT", "table_markdown", "csv_rows", "claims", "design_section", "sensitivity_markdown",
            "offset_section", "j2_markdown", "comparison_markdown", "late_max_phi1", "fmt", "nodist_section",
            "budget_section"]
 
 ARM_REGULATED = 0.1
 """Late max |phi1| (rad) below which the arm counts as regulated in the claims."""
 _AXES = ("phi1", "phi2")
+INDEX_UNITS = {"IAE": "rad s", "ITAE": "rad s^2", "ISE": "rad^2 s", "ITSE": "rad^2 s^2"}
+"""Units of the Table 1 indices of an angle (rad): integrals of |e|, t |e|, e^2, t e^2 over time (s)."""
+TO_EVENT = "to event"
+"""The mark of an index of a run that ended in an event (diverged, singular, ...): it covers [0, t_event] only."""
 
 
 def fmt(x: float | None) -> str:
@@ -38,34 +42,59 @@ def _values(r) -> list[float]:
     return [r[a][n] for a in _AXES for n in INDEX_NAMES]
 
 
+def _index_head() -> list[str]:
+    return [f"{a} {n} ({INDEX_UNITS[n]})" for a in _AXES for n in INDEX_NAMES]
+
+
+def _cut(r) -> bool:
+    """Whether a row's run ended in an event, its indices then integrated up to it."""
+    return r.get("t_event") is not None
+
+
+def _cells(r, values) -> list[str]:
+    """Index cells of a row, each marked :data:`TO_EVENT` when the run ended in an event."""
+    mark = f" ({TO_EVENT})" if _cut(r) else ""
+    return [fmt(v) + mark for v in values]
+
+
+def _to_event_note(rows) -> str:
+    if not any(_cut(r) for r in rows):
+        return ""
+    return (f"\nIndices marked ({TO_EVENT}) are integrated over [0, t_event] only: the run ended there (status), so "
+            "they are not comparable with those of a run over the whole horizon and may look better than a "
+            "stabilized run's.\n")
+
+
 def table_markdown(rows) -> str:
-    """Table 1: ours, the paper's and the ratio, one line each per controller and IC."""
-    head = ["controller", "IC", "status"] + [f"{a} {n}" for a in _AXES for n in INDEX_NAMES]
+    """Table 1: ours, the paper's and the ratio, one line each per controller and IC, with the time of the
+    run's event (s; '-' for none) and its max |u| (N m); a failed run's indices are marked :data:`TO_EVENT`."""
+    head = ["controller", "IC", "status", "t_event (s)", "max |u| (N m)"] + _index_head()
     lines = []
     for r in rows:
         label = controller_label(r["controller"])
         vals = _values(r)
-        lines.append([f"{label} (ours)", r["ic"], r["status"], *(fmt(v) for v in vals)])
+        lines.append([f"{label} (ours)", r["ic"], r["status"], fmt(r.get("t_event")), fmt(r.get("max_abs_u")),
+                      *_cells(r, vals)])
         if r.get("paper"):
             pub = _values(r["paper"])
-            lines.append([f"{label} (paper)", r["ic"], "", *(fmt(v) for v in pub)])
-            lines.append(["ratio ours/paper", r["ic"], "", *(fmt(v / p) for v, p in zip(vals, pub))])
-    return md_table(head, lines) + "\n"
+            lines.append([f"{label} (paper)", r["ic"], "", "", "", *(fmt(v) for v in pub)])
+            lines.append(["ratio ours/paper", r["ic"], "", "", "", *_cells(r, [v / p for v, p in zip(vals, pub)])])
+    return md_table(head, lines) + "\n" + _to_event_note(rows)
 
 
 def comparison_markdown(rows, other, label: str) -> str:
     """Table 1 indices of ``rows`` next to those of ``other`` (same controllers and ICs), e.g.
     disturbances on vs off, or the paper's setting vs the budget; ``label`` names ``other``."""
     by = {(r["controller"], r["ic"]): r for r in other}
-    head = ["controller", "IC", "run", "status", "max abs u (N m)"] + [f"{a} {n}" for a in _AXES for n in INDEX_NAMES]
+    head = ["controller", "IC", "run", "status", "t_event (s)", "max |u| (N m)"] + _index_head()
     lines = []
     for r in rows:
         o = by.get((r["controller"], r["ic"]))
-        lines.append([controller_label(r["controller"]), r["ic"], "as in Table 1", r["status"], fmt(r["max_abs_u"]),
-                      *(fmt(v) for v in _values(r))])
+        lines.append([controller_label(r["controller"]), r["ic"], "as in Table 1", r["status"], fmt(r.get("t_event")),
+                      fmt(r["max_abs_u"]), *_cells(r, _values(r))])
         if o is not None:
-            lines.append(["", "", label, o["status"], fmt(o["max_abs_u"]), *(fmt(v) for v in _values(o))])
-    return md_table(head, lines) + "\n"
+            lines.append(["", "", label, o["status"], fmt(o.get("t_event")), fmt(o["max_abs_u"]), *_cells(o, _values(o))])
+    return md_table(head, lines) + "\n" + _to_event_note(list(rows) + list(other))
 
 
 def nodist_section(rows, nodist) -> str:
@@ -83,7 +112,7 @@ def budget_section(rows, budget_rows, budget, note: str = "") -> str:
                       f"(zero-order hold), encoders of {budget.encoder_counts} counts per revolution, Gaussian angle "
                       f"noise of std {budget.noise_std:.3g} rad (one count, seed {budget.noise_seed}), velocities from "
                       "the filtered difference of the readings; everything else as above. Files: "
-                      "table1_budget.{json,csv,md}, fig3_ic1_budget.png ... fig6_phase_budget.png. Max abs u is the "
+                      "table1_budget.{json,csv,md}, fig3_ic1_budget.png ... fig6_phase_budget.png. Max |u| is the "
                       f"applied torque.{' ' + note if note else ''}", "", comparison_markdown(rows, budget_rows, "budget")])
 
 
