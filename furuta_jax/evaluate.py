@@ -14,8 +14,9 @@ apply to the chosen controller, is an error naming it.
 
 CASES.json: a list of ``{"ic": [4 numbers], "scale": {"m2": 1.5, ...}, "disturbance": bool}``;
 scale factors multiply the nominal plant parameters (missing: 1), ``disturbance``
-defaults to true. A swing-up run is labelled with :func:`~furuta_jax.controllers.swing_up.swing_up_criteria`
-(phi2 wrapped, so an IC with phi2 = pi is not a divergence and upright is any multiple of 2 pi).
+defaults to true. Runs are labelled with :func:`~furuta_jax.controllers.swing_up.status_criteria` (as in
+``animate``): a swing-up run with :func:`~furuta_jax.controllers.swing_up.swing_up_criteria` (phi2 wrapped,
+so an IC with phi2 = pi is not a divergence and upright is any multiple of 2 pi).
 """
 
 from __future__ import annotations
@@ -170,10 +171,9 @@ def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimCo
     ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s); values that
     are not finite (a ``nonfinite`` run) are ``None``.
     """
-    from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria
+    from furuta_jax.controllers.swing_up import status_criteria
 
-    if isinstance(controller, SwingUp):
-        config = dataclasses.replace(config, criteria=swing_up_criteria(config.criteria))
+    config = dataclasses.replace(config, criteria=status_criteria(controller, config.criteria))
     params, z0, dist = parse_cases(cases, nominal)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
     result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance=jnp.asarray(dist, dtype))

@@ -196,9 +196,13 @@ def _tune(args) -> None:
 
 
 def _animate(args) -> None:
+    import dataclasses
+
     import numpy as np
 
     from furuta_jax import animation
+    from furuta_jax._figure import run_subtitle
+    from furuta_jax.controllers.swing_up import status_criteria
     from furuta_jax.maps import parse_ic
     from furuta_jax.params import PAPER_VARIATION, FurutaParams
     from furuta_jax.presets import make_controller
@@ -241,13 +245,16 @@ def _animate(args) -> None:
     import jax
 
     results = {}
-    for name, controller in controllers.items():
-        batch = simulate_batch(controller, plant, z0[None], config, disturbance=np.array([0.0 if args.no_disturbance else 1.0]))
+    for name, controller in controllers.items():  # labelled as evaluate labels them
+        labelled = dataclasses.replace(config, criteria=status_criteria(controller, config.criteria))
+        batch = simulate_batch(controller, plant, z0[None], labelled, disturbance=np.array([0.0 if args.no_disturbance else 1.0]))
         results[controller_label(name)] = jax.tree_util.tree_map(lambda a: a[0], batch)
     t_end = max(float(r.trajectory.t[-1]) for r in results.values())
     n_frames = len(animation.frame_times(t_end, args.fps, args.speed))
     log(f"drawing {n_frames} frames ...")
-    animation.animate(results, args.out, params=plant, fps=args.fps, dpi=args.dpi, speed=args.speed)
+    subtitle = run_subtitle(rig, variations=not args.nominal, disturbance=not args.no_disturbance)
+    animation.animate(results, args.out, params=plant, fps=args.fps, dpi=args.dpi, speed=args.speed, subtitle=subtitle,
+                      u_max=rig.u_max)
     status = ", ".join(f"{label} {r.status_names()}" for label, r in results.items())
     log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
 

@@ -38,7 +38,7 @@ from furuta_jax.controllers.base import Controller, sat
 from furuta_jax.controllers.ndo_smc import NdoSmc
 from furuta_jax.params import FurutaParams
 
-__all__ = ["SwingUp", "OBSERVER_MODES", "wrap_angle", "pendulum_energy", "swing_up_criteria"]
+__all__ = ["SwingUp", "OBSERVER_MODES", "wrap_angle", "pendulum_energy", "swing_up_criteria", "status_criteria"]
 
 OBSERVER_MODES = ("reset", "running")
 _POSITIVE = ("k_energy", "a_max", "catch_angle", "catch_rate", "catch_arm_rate", "u_limit")
@@ -200,3 +200,14 @@ def swing_up_criteria(base=None):
 
     base = StatusCriteria() if base is None else base
     return dataclasses.replace(base, phi2_max=4.0, wrap_phi2=True)
+
+
+def status_criteria(controller, base=None):
+    """The status criteria runs of ``controller`` are labelled with: :func:`swing_up_criteria` of
+    ``base`` for a :class:`SwingUp` (its runs start hanging), ``base`` itself (default: the
+    defaults) for any other law. Every command that labels runs (``evaluate``, ``animate``)
+    picks them here, so one run gets one label whichever command shows it."""
+    from furuta_jax.status import StatusCriteria
+
+    base = StatusCriteria() if base is None else base
+    return swing_up_criteria(base) if isinstance(controller, SwingUp) else base
