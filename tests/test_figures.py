@@ -181,3 +181,124 @@ def test_tune_loss_figure_in_pdf(tmp_path):
     _check_file(plot_history(history, ["p1", "c1"], tmp_path / "loss.pdf"), "pdf")
     with Image.open(plot_history(history, ["p1", "c1"], tmp_path / "loss.png", dpi=20)) as im:
         assert im.size == (7 * 20, round(6.5 * 20))
+
+
+# ----------------------------------------------------------------------------- the settings line
+
+
+def _figure_texts(fig) -> list[str]:
+    return [t.get_text() for t in fig.texts] + [ax.get_title() for ax in fig.axes]
+
+
+def _limit_lines(ax):
+    from furuta_jax._figure import TORQUE_LIMIT_LABEL
+
+    legend = ax.get_legend()
+    labelled = [ln for ln in ax.lines if ln.get_label() == TORQUE_LIMIT_LABEL]
+    if labelled:
+        assert legend is not None and TORQUE_LIMIT_LABEL in [t.get_text() for t in legend.get_texts()]
+        assert all(ln.get_linestyle() == "--" for ln in labelled)
+    return [ln for ln in ax.lines if ln.get_linestyle() == "--" and len(set(ln.get_ydata())) == 1 and ln.get_xdata()[0] == 0]
+
+
+def test_run_subtitle_names_the_settings_that_are_on():
+    from furuta_jax._figure import run_subtitle
+    from furuta_jax.reproduce_runs import BUDGET
+    from furuta_jax.rig import RigSettings
+
+    assert run_subtitle() == "paper plant (varied), unlimited torque"
+    line = run_subtitle(BUDGET, variations=False, disturbance=True)
+    for part in ("paper plant (nominal)", "disturbances on", "u_max 2 N m", "Ts 1 ms", "4096 counts/rev",
+                 "noise std 0.00153 rad"):
+        assert part in line, (part, line)
+    assert "unlimited" not in line
+    only = run_subtitle(RigSettings(u_max=0.5))
+    assert "u_max 0.5 N m" in only and not any(w in only for w in ("Ts", "counts", "noise"))
+    sampled = run_subtitle(RigSettings(ts=0.002, encoder_counts=1024))
+    assert "unlimited torque" in sampled and "Ts 2 ms" in sampled and "1024 counts/rev" in sampled and "noise" not in sampled
+    preset = run_subtitle(RigSettings(preset="qube_servo2").with_preset(), variations="scaled per case")
+    assert preset.startswith("preset qube_servo2 plant (scaled per case)") and "unlimited" not in preset  # its motor limits
+
+
+def test_budget_figures_name_the_budget_rig_and_draw_its_torque_limit(monkeypatch, tmp_path):
+    from furuta_jax import reproduce as rep
+    from furuta_jax import reproduce_figures as figs
+    from furuta_jax._figure import run_subtitle
+    from furuta_jax.reproduce_runs import BUDGET
+
+    figures = _capture(monkeypatch, _figure)
+    opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4", sensitivity=False)
+    results = {name: _recorded(11) for name in ("ndo_smc", "coupled_smc")}
+    rows = [{"controller": c, "ic": ic, "status": "stabilized", "t_event": None} for c in results for ic in rep.IC_NAMES]
+    figs.budget_figures(tmp_path, opts, results, rows, FigureOptions("png", 20))
+    line = run_subtitle(BUDGET, variations=True, disturbance=True)
+    assert len(figures) == 4
+    for path, fig in figures:
+        assert any(line in text for text in _figure_texts(fig)), (path.name, _figure_texts(fig))
+    fig3 = figures[0][1]
+    assert fig3.axes[2].get_ylabel() == label("u")
+    limits = _limit_lines(fig3.axes[2])
+    assert sorted(float(ln.get_ydata()[0]) for ln in limits) == [-BUDGET.u_max, BUDGET.u_max]
+
+
+def test_reproduce_figures_without_a_limit_say_unlimited_torque(monkeypatch, tmp_path):
+    from furuta_jax import reproduce as rep
+    from furuta_jax import reproduce_figures as figs
+
+    figures = _capture(monkeypatch, _figure)
+    opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4", sensitivity=False, variations=False)
+    results = {name: _recorded(11) for name in ("ndo_smc", "coupled_smc")}
+    rows = [{"controller": c, "ic": ic, "status": "stabilized", "t_event": None} for c in results for ic in rep.IC_NAMES]
+    figs.figures(tmp_path, opts, results, rows, FigureOptions("png", 20), phase=results)
+    title = figures[0][1].texts[0].get_text()
+    assert "paper plant (nominal), disturbances on, unlimited torque" in title and "Ts" not in title
+    assert _limit_lines(figures[0][1].axes[2]) == []
+
+
+@pytest.fixture(scope="module")
+def budget_map():
+    from furuta_jax.maps import MapSpec, compute_map
+    from furuta_jax.rig import RigSettings
+
+    rig = RigSettings(u_max=0.5, ts=0.01, encoder_counts=1024, noise_std=1e-3, noise_seed=3)
+    return compute_map(MapSpec(controller="lqr", grid=3, t_final=0.1, rig=rig).validate(), "lqr", progress=False)
+
+
+def test_map_figures_name_the_rig_and_keep_the_legend_outside(budget_map, small_map, tmp_path, monkeypatch):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from furuta_jax._figure import run_subtitle
+    from furuta_jax.maps import plots
+
+    figures = _capture(monkeypatch, plots)
+    plots.plot_map(budget_map, tmp_path / "m.png", dpi=30)
+    plots.plot_maps([budget_map, budget_map], tmp_path / "all.png", dpi=30)
+    plots.plot_map(small_map, tmp_path / "plain.png", dpi=30)
+    line = run_subtitle(budget_map.spec.rig, variations=True, disturbance=True)
+    for part in ("u_max 0.5 N m", "Ts 10 ms", "1024 counts/rev", "noise std 0.001 rad"):
+        assert part in line
+    for _, fig in figures[:2]:
+        assert any(line in text for text in _figure_texts(fig))
+    assert "unlimited torque" in figures[2][1].texts[0].get_text()
+    fig = figures[0][1]
+    FigureCanvasAgg(fig).draw()
+    ax = fig.axes[0]
+    legend = ax.get_legend()
+    assert legend is not None
+    assert legend.get_window_extent().x0 >= ax.get_window_extent().x1  # right of the map, not on it
+
+
+def test_tune_loss_figure_names_the_rig(tmp_path, monkeypatch):
+    import dataclasses
+
+    from tuning import TuneConfig
+    from tuning import report
+    from furuta_jax.rig import RigSettings
+
+    figures = _capture(monkeypatch, report)
+    cfg = dataclasses.replace(TuneConfig(), rig=RigSettings(u_max=1.5, ts=2e-3, encoder_counts=2048, noise_std=2e-3))
+    line = report.tuning_subtitle(cfg)
+    assert line.startswith("paper plant (scaled per case), u_max 1.5 N m, Ts 2 ms, 2048 counts/rev, noise std 0.002 rad")
+    history = [{"step": s, "loss": 10.0 / (s + 1), "failed": 0, "gains": {"p1": 1.0 + s}} for s in range(3)]
+    report.plot_history(history, ["p1"], tmp_path / "loss.png", dpi=20, subtitle=line)
+    assert any(line in text for text in _figure_texts(figures[0][1]))
