@@ -146,3 +146,48 @@ def test_animate_writes_mp4_where_ffmpeg_exists(tmp_path, nominal):
     import re
 
     assert int(re.findall(r"frame=\s*(\d+)", probe.stderr)[-1]) == 6
+
+
+def test_status_criteria_are_the_swing_ups_for_a_swing_up_and_the_base_otherwise():
+    from furuta_jax.controllers.swing_up import status_criteria, swing_up_criteria
+
+    base = fj.StatusCriteria(rate_max=150.0)
+    swing = fj.registry.make_controller("swing_up")
+    assert status_criteria(swing, base) == swing_up_criteria(base)
+    assert status_criteria(fj.registry.make_controller("lqr"), base) is base
+    assert status_criteria(swing) == swing_up_criteria()
+
+
+def test_cli_animate_labels_a_swing_up_run_as_evaluate_does(tmp_path, monkeypatch):
+    # From hanging (phi2 = pi) under a torque limit: the default criteria would call it diverged at once.
+    import json
+
+    from furuta_jax import animation
+    from furuta_jax._figure import TORQUE_LIMIT_LABEL
+
+    scenes = []
+
+    class Spy(animation._Scene):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            scenes.append(self)
+
+    monkeypatch.setattr(animation, "_Scene", Spy)
+    flags = ["--u-max", "0.5", "--t-final", "0.2"]
+    assert run_cli(["animate", "--out", str(tmp_path / "a.gif"), "--controller", "swing_up", "--ic", "0,0,3.14159,0",
+                    "--fps", "5", "--dpi", "20", *flags]) == 0
+    (tmp_path / "g.json").write_text(json.dumps({"controller": "swing_up"}))
+    (tmp_path / "c.json").write_text(json.dumps([{"ic": [0, 0, 3.14159, 0]}]))
+    assert run_cli(["evaluate", "--gains", str(tmp_path / "g.json"), "--cases", str(tmp_path / "c.json"),
+                    "--out", str(tmp_path / "e.json"), "--no-progress", *flags]) == 0
+    record = json.loads((tmp_path / "e.json").read_text())["results"][0]
+    assert record["status"] != "diverged"
+    at = "" if record["t_event"] is None else f" at t = {record['t_event']:.3g} s"
+    fig = scenes[0].fig
+    assert fig.axes[0].get_title() == f"{fj.registry.controller_label('swing_up')}: {record['status']}{at}"
+    texts = [t.get_text() for t in fig.texts]
+    assert any("paper plant (varied), disturbances on, u_max 0.5 N m" in t for t in texts), texts
+    u_ax = scenes[0].u_ax
+    limits = [ln for ln in u_ax.lines if ln.get_linestyle() == "--" and list(ln.get_xdata()) == [0, 1]]
+    assert sorted(float(ln.get_ydata()[0]) for ln in limits) == [-0.5, 0.5]
+    assert TORQUE_LIMIT_LABEL in [t.get_text() for t in u_ax.get_legend().get_texts()]
