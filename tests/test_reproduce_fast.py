@@ -96,3 +96,39 @@ def test_a_step_the_rule_rejects_fails_before_anything_is_written(tmp_path):
     with pytest.raises(ValueError, match="dt must be at most .* s for the rk4 solver"):
         reproduce(out, opts, log=lines.append)
     assert not out.exists() and lines == []
+
+
+def test_table1_md_has_units_t_event_max_u_and_marks_indices_cut_at_the_event(tmp_path):
+    import csv
+    import json
+
+    from furuta_jax.reproduce import _write_table
+
+    def indices(k):
+        return {a: {n: k * (i + 1) for i, n in enumerate(("IAE", "ITAE", "ISE", "ITSE"))} for a in ("phi1", "phi2")}
+
+    rows = [{"controller": "ndo_smc", "ic": "IC1", "status": "stabilized", "t_event": None, "max_abs_u": 7.25,
+             **indices(1.0), "paper": paper.TABLE1[("ndo_smc", "IC1")]},
+            {"controller": "coupled_smc", "ic": "IC2", "status": "diverged", "t_event": 0.3125, "max_abs_u": 41.5,
+             **indices(0.01), "paper": None}]
+    _write_table(tmp_path, "table1", {"t_final": 20.0}, rows)
+    lines = (tmp_path / "table1.md").read_text().splitlines()
+    head = [c.strip() for c in lines[0].strip("|").split(" | ")]
+    assert head[:5] == ["controller", "IC", "status", "t_event (s)", r"max \|u\| (N m)"]
+    assert head[5:] == [f"{a} {n} ({u})" for a in ("phi1", "phi2")
+                        for n, u in (("IAE", "rad s"), ("ITAE", "rad s^2"), ("ISE", "rad^2 s"), ("ITSE", "rad^2 s^2"))]
+    body = {line.split(" | ")[0].strip("| "): [c.strip() for c in line.strip("|").split(" | ")] for line in lines[2:]
+            if line.startswith("|")}
+    ours, failed = body["NDO-SMC (ours)"], body["coupled SMC (ours)"]
+    assert ours[3:6] == ["-", "7.25", "1"] and "to event" not in " ".join(ours)
+    assert failed[2:5] == ["diverged", "0.3125", "41.5"]
+    assert all(c.endswith("(to event)") for c in failed[5:]) and failed[5] == "0.01 (to event)"
+    assert "to event" not in " ".join(body["NDO-SMC (paper)"])
+    assert any("[0, t_event]" in line for line in lines)  # the note says what the mark means
+    # table1.json and table1.csv: the numbers as they were, no marks
+    data = json.loads((tmp_path / "table1.json").read_text())["rows"]
+    assert [r["t_event"] for r in data] == [None, 0.3125] and data[1]["phi1"] == rows[1]["phi1"]
+    with open(tmp_path / "table1.csv", newline="") as f:
+        table = list(csv.reader(f))
+    assert table[0][:5] == ["controller", "ic", "status", "t_event_s", "max_abs_u_Nm"]
+    assert table[2][3:6] == ["0.3125", "41.5", "0.01"]
