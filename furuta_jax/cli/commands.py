@@ -258,6 +258,7 @@ def _animate(args) -> None:
     import numpy as np
 
     from furuta_jax.output import animation
+    from furuta_jax.output.figure import run_subtitle
     from furuta_jax.maps import parse_ic
     from furuta_jax.model.params import PAPER_VARIATION, FurutaParams
     from furuta_jax.rig.presets import make_controller
@@ -313,13 +314,15 @@ def _animate(args) -> None:
     import jax
 
     results = {}
-    for label, controller in controllers.items():
+    for label, controller in controllers.items():  # each labelled by its own status rules, as evaluate labels it
         batch = simulate_batch(controller, plant, z0[None], config, disturbance_scale=np.array([0.0 if args.no_disturbance else 1.0]))
         results[label] = jax.tree_util.tree_map(lambda a: a[0], batch)
     t_end = max(float(r.trajectory.t[-1]) for r in results.values())
     n_frames = len(animation.frame_times(t_end, args.fps, args.speed))
     log(f"drawing {n_frames} frames ...")
-    animation.animate(results, args.out, params=plant, fps=args.fps, dpi=args.dpi, speed=args.speed)
+    subtitle = run_subtitle(rig, variations=not args.nominal, disturbance=not args.no_disturbance)
+    animation.animate(results, args.out, params=plant, fps=args.fps, dpi=args.dpi, speed=args.speed, subtitle=subtitle,
+                      u_max=rig.u_max)
     status = ", ".join(f"{label} {r.status_names()}" for label, r in results.items())
     log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
 

@@ -38,7 +38,7 @@ from furuta_jax.controllers.base import Controller, sat
 from furuta_jax.controllers.ndo_smc import NdoSmc
 from furuta_jax.model.params import FurutaParams
 
-__all__ = ["SwingUp", "OBSERVER_MODES", "wrap_angle", "pendulum_energy", "swing_up_criteria"]
+__all__ = ["SwingUp", "OBSERVER_MODES", "wrap_angle", "pendulum_energy", "swing_up_criteria", "status_criteria"]
 
 OBSERVER_MODES = ("reset", "running")
 _POSITIVE = ("k_energy", "a_max", "catch_angle", "catch_rate", "catch_arm_rate", "u_limit")
@@ -204,3 +204,12 @@ def swing_up_criteria(base=None):
 
     base = StatusCriteria() if base is None else base
     return dataclasses.replace(base, phi2_max=4.0, wrap_phi2=True)
+
+
+def status_criteria(controller, base=None):
+    """The status criteria runs of ``controller`` are labelled with: its own rules
+    (:meth:`~furuta_jax.controllers.Controller.status_criteria`, which every simulation applies)
+    of ``base`` (default: the defaults); :func:`swing_up_criteria` for a :class:`SwingUp`."""
+    from furuta_jax.status import StatusCriteria
+
+    return controller.status_criteria(StatusCriteria() if base is None else base)
