@@ -1,6 +1,8 @@
 """reproduce: the fast plan against the RK4 reference, the budget runs, the static arm offset."""
 
 import dataclasses
+import json
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -134,3 +136,33 @@ def test_table1_md_has_units_t_event_max_u_and_marks_indices_cut_at_the_event(tm
         table = list(csv.reader(f))
     assert table[0][:5] == ["controller", "ic", "status", "t_event_s", "max_abs_u_Nm"]
     assert table[2][3:6] == ["0.3125", "41.5", "0.01"]
+
+
+REFERENCE = Path(__file__).resolve().parent / "data" / "table1_short_reference.json"
+"""Table 1 of ``SHORT`` (0.5 s), written by the release before the package was laid out by layers."""
+REFERENCE_RTOL = 1e-6
+"""XLA's code for another CPU may round differently (FMA contraction, vector width); the NDO-SMC's
+power-rate term |sigma|^gamma (gamma = 1/2) turns a rounding difference e into about sqrt(e) ~ 1e-8,
+and the 500 steps of 0.5 s add it up: 1e-6 leaves a decade above that. The coupled SMC is left out: its
+sgn() turns one rounding difference at sigma = 0 into a torque step of 2 k. On the machine that wrote
+the file every number agrees bit for bit."""
+
+
+def test_table1_numbers_are_those_of_the_reference_file():
+    from furuta_jax.reproduce import table1
+
+    reference = json.loads(REFERENCE.read_text())
+    assert reference["t_final"] == SHORT.t_final
+    rows, _ = table1(SHORT)
+    got = {(r["controller"], r["ic"]): r for r in rows}
+    assert set(got) == {(r["controller"], r["ic"]) for r in reference["rows"]}
+    for ref in (r for r in reference["rows"] if r["controller"] != "coupled_smc"):
+        row = got[(ref["controller"], ref["ic"])]
+        assert row["status"] == ref["status"]
+        assert (row["t_event"] is None) == (ref["t_event"] is None)
+        if ref["t_event"] is not None:
+            assert row["t_event"] == pytest.approx(ref["t_event"], abs=1.5 * 1e-3)  # within a step
+        for angle in ("phi1", "phi2"):
+            for index, value in ref[angle].items():
+                assert row[angle][index] == pytest.approx(value, rel=REFERENCE_RTOL), (ref["controller"], ref["ic"], angle, index)
+        assert row["max_abs_u"] == pytest.approx(ref["max_abs_u"], rel=REFERENCE_RTOL)
