@@ -43,7 +43,7 @@ def test_evaluate_end_to_end(tmp_path):
     assert code == 0
     doc = json.loads(out.read_text())
     assert list(doc)[:2] == ["schema_version", "furuta_jax_version"] and doc["schema_version"] == 1
-    assert set(doc) == {"schema_version", "furuta_jax_version", "inputs", "config", "results"}
+    assert set(doc) == {"schema_version", "furuta_jax_version", "inputs", "config", "resolved", "results"}
     assert doc["inputs"]["gains"] == gains and doc["inputs"]["cases"] == cases
     assert doc["inputs"]["gains_file"].endswith("g.json") and doc["inputs"]["cases_file"].endswith("c.json")
     assert doc["config"] == {"t_final": 0.5, "dt": 5e-5, "solver": "rk4", "dtype": "float64", "n_steps": 10000}

@@ -13,7 +13,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
-PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.controllers.registry", "furuta_jax.output.interop", "furuta_jax.output.animation", "tuning")
+PUBLIC_MODULES = ("furuta_jax", "furuta_jax.maps", "furuta_jax.controllers.registry", "furuta_jax.output.interop", "furuta_jax.output.animation",
+                  "furuta_jax.tuning")
 
 
 def _hook():
@@ -24,6 +25,8 @@ def _hook():
 
 
 def _resolve(identifier: str):
+    if identifier.startswith("tuning."):  # the API page names the source folder, installed as furuta_jax.tuning
+        identifier = "furuta_jax." + identifier
     parts = identifier.split(".")
     for i in range(len(parts), 0, -1):
         try:

@@ -96,7 +96,7 @@ def _recorded(n, t_final=0.1):
 
 
 def test_reproduce_figures_use_shared_labels_and_the_fine_phase_run(monkeypatch, tmp_path):
-    from furuta_jax import reproduce as rep
+    from furuta_jax.reproduce import pipeline as rep
     from furuta_jax.reproduce import figures as figs
 
     figures = _capture(monkeypatch, _figure)
@@ -121,7 +121,7 @@ def test_reproduce_figures_use_shared_labels_and_the_fine_phase_run(monkeypatch,
 
 
 def test_phase_run_records_every_step_up_to_the_sample_cap(monkeypatch):
-    from furuta_jax import reproduce as rep
+    from furuta_jax.reproduce import pipeline as rep
     from furuta_jax.reproduce import figures as figs
 
     opts = rep.ReproduceOptions(t_final=0.1, dt=1e-3, solver="lawson_rk4")
@@ -221,7 +221,7 @@ def test_run_subtitle_names_the_settings_that_are_on():
 
 
 def test_budget_figures_name_the_budget_rig_and_draw_its_torque_limit(monkeypatch, tmp_path):
-    from furuta_jax import reproduce as rep
+    from furuta_jax.reproduce import pipeline as rep
     from furuta_jax.reproduce import figures as figs
     from furuta_jax.output.figure import run_subtitle
     from furuta_jax.reproduce.runs import BUDGET
@@ -242,7 +242,7 @@ def test_budget_figures_name_the_budget_rig_and_draw_its_torque_limit(monkeypatc
 
 
 def test_reproduce_figures_without_a_limit_say_unlimited_torque(monkeypatch, tmp_path):
-    from furuta_jax import reproduce as rep
+    from furuta_jax.reproduce import pipeline as rep
     from furuta_jax.reproduce import figures as figs
 
     figures = _capture(monkeypatch, _figure)

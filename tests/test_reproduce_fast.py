@@ -106,7 +106,7 @@ def test_table1_md_has_units_t_event_max_u_and_marks_indices_cut_at_the_event(tm
     import csv
     import json
 
-    from furuta_jax.reproduce import _write_table
+    from furuta_jax.reproduce.pipeline import _write_table
 
     def indices(k):
         return {a: {n: k * (i + 1) for i, n in enumerate(("IAE", "ITAE", "ISE", "ITSE"))} for a in ("phi1", "phi2")}

@@ -211,7 +211,7 @@ def test_diverging_candidate_has_large_finite_loss_and_finite_gradient(ic1_probl
 
 def test_gradient_finite_on_the_surface(ic1_problem, theta0, grad0):
     # z0 = 0 without disturbance: sigma = K z stays exactly 0 for the whole run.
-    still = ic1_problem._replace(cases=ic1_problem.cases._replace(z0=jnp.zeros((1, 4)), disturbance=jnp.zeros(1)))
+    still = ic1_problem._replace(cases=ic1_problem.cases._replace(z0=jnp.zeros((1, 4)), disturbance_scale=jnp.zeros(1)))
     (value, aux), grad = obj.value_and_grad(theta0, still, PARAM)
     assert float(value) == 0.0 and int(aux.status[0]) == fj.sim.simulation.STABILIZED
     assert np.all(np.isfinite(np.asarray(grad)))

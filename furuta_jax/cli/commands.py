@@ -36,14 +36,17 @@ def _reproduce(args) -> None:
     reproduce(args.out, opts, log=_log(args), figure=_figure_options(args))
 
 
-def _read_gains(path, option: str = "--gains") -> dict:
+def _read_gains(path, option: str = "--gains", raw: bool = False):
+    """The GAINS.json object of a gains file (``raw``: also the file's contents as read)."""
     from furuta_jax.output.io import read_json
     from furuta_jax.sim.gains import gains_from_file
 
+    data = read_json(path, option)
     try:
-        return gains_from_file(read_json(path, option))
+        gains = gains_from_file(data)
     except ValueError as e:
-        raise CliError(f"{option} {path}: {e}") from None
+        raise CliError(f"{option}: {path}: {e}") from None
+    return (gains, data) if raw else gains
 
 
 def _ic_cases(ics, nominal: bool, no_disturbance: bool) -> list[dict]:
@@ -92,7 +95,7 @@ def _evaluate(args) -> None:
     rig = rig_from_args(args)
     config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig)
     nominal = rig.plant(FurutaParams.paper())
-    gains = _read_gains(args.gains) if args.gains else {"controller": "ndo_smc"}
+    gains, given = _read_gains(args.gains, raw=True) if args.gains else ({"controller": "ndo_smc"}, None)
     cases = read_json(args.cases, "--cases") if args.cases else _ic_cases(args.ic, args.nominal, args.no_disturbance)
     try:
         name = gains_controller_name(gains)
@@ -113,7 +116,7 @@ def _evaluate(args) -> None:
     document = {
         "schema_version": SCHEMA_VERSION,
         "furuta_jax_version": package_version(),
-        "inputs": {"gains_file": None if args.gains is None else str(args.gains), "gains": gains,
+        "inputs": {"gains_file": None if args.gains is None else str(args.gains), "gains": given,
                    "cases_file": None if args.cases is None else str(args.cases), "cases": cases},
         "config": {"t_final": args.t_final, "dt": dt, "solver": args.solver, "dtype": args.dtype,
                    "n_steps": config.n_steps, **rig.to_json()},

@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
                          'disturbance, default 1; true/false work)}; or give --ic')
     ev.add_argument("--ic", action="append", metavar="IC",
                     help="a case from this initial condition instead of --cases: IC1, IC2 or phi1,phi1dot,phi2,phi2dot in "
-                         "rad, rad/s (repeatable), on the paper's varied plant (--nominal: the nominal one)")
+                         "rad, rad/s (repeatable), on the paper's varied plant (--nominal: the nominal one) (default: none, --cases)")
     ev.add_argument("--nominal", action="store_true", help="with --ic: simulate the nominal plant (default: the paper's variations)")
     ev.add_argument("--no-disturbance", action="store_true", help="with --ic: switch the external disturbances off (default: on)")
     _add_common(ev, out="OUT.json", t_final=_T_FINAL, dtype=True)

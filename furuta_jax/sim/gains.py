@@ -83,7 +83,7 @@ def gains_from_file(data: Any) -> dict[str, Any]:
         return dict(data)
     if _is_tuning_result(data):
         config = data.get("config") if isinstance(data.get("config"), Mapping) else {}
-        out = {k: data[k] for k in ("controller",) + GAIN_NAMES + ("K",) if k in data}
+        out = {k: data[k] for k in ("controller",) + _NDO_KEYS + SWING_UP_OPTIONS if k in data}
         out.update({k: config[k] for k in _FROM_TUNING_CONFIG if k in config and k not in out})
         return out
     return {k: v for k, v in data.items() if k not in METADATA_KEYS}
