@@ -41,11 +41,13 @@ def test_every_committed_tuning_result_builds_its_tuned_controller(path, preset)
     assert ctrl.assignment == data["config"]["assignment"]
 
 
-def test_resolved_gains_build_the_same_controller_again():
-    data = json.loads(TUNED[0].read_text())
+@pytest.mark.parametrize("name", ["ndo_smc", "swing_up", "lqr", "coupled_smc"])
+def test_resolved_gains_build_the_same_controller_again(name):
+    data = dict(json.loads(TUNED[0].read_text()), controller=name) if name in ("ndo_smc", "swing_up") else {"controller": name}
     ctrl = controller_from_gains(data)
-    again = controller_from_gains(resolved_gains("ndo_smc", ctrl))
-    assert _leaves_equal(ctrl, again)
+    resolved = resolved_gains(name, ctrl)
+    json.dumps(resolved, allow_nan=False)  # a JSON file, as evaluate writes it
+    assert _leaves_equal(ctrl, controller_from_gains(resolved))
 
 
 @pytest.mark.parametrize("name", ["ndo_smc", "swing_up", "lqr", "coupled_smc"])

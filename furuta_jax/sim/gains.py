@@ -166,5 +166,7 @@ def resolved_gains(name: str, controller) -> dict[str, Any] | None:
            "c2": _floats(balance.c2), "gamma": _floats(balance.gamma), "K": _floats(balance.K),
            "Omega": _floats(balance.Omega), "assignment": balance.assignment, "compensation": balance.compensation}
     if isinstance(controller, SwingUp):
-        out.update({k: (controller.observer if k == "observer" else _floats(getattr(controller, k))) for k in SWING_UP_OPTIONS})
+        swing = {k: (controller.observer if k == "observer" else _floats(getattr(controller, k))) for k in SWING_UP_OPTIONS}
+        # an infinite option (u_limit: no limit) is its default: left out, JSON has no infinity
+        out.update({k: v for k, v in swing.items() if not (isinstance(v, float) and not np.isfinite(v))})
     return out
