@@ -344,3 +344,12 @@ def test_cli_process_uses_every_core_and_a_compilation_cache(tmp_path):
     env["JAX_NUM_CPU_DEVICES"] = "1"
     second = subprocess.run(cmd + ["--out", str(tmp_path / "b")], env=env, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0 and "1 device(s)" in second.stderr, second.stderr
+
+
+def test_abbreviated_options_are_refused_not_silently_ignored(tmp_path, capsys):
+    # --conf would otherwise parse as --config without the settings file being read
+    (tmp_path / "bad.toml").write_text("t_final = -1\n")
+    code = main(["evaluate", "--conf", str(tmp_path / "bad.toml"), "--ic", "IC1", "--out", str(tmp_path / "o.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "unrecognized arguments: --conf" in err[0]
+    assert not (tmp_path / "o.json").exists()

@@ -35,7 +35,14 @@ class CliError(ValueError):
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one line: ``furuta-jax <command>: error: <message>``, exit 2."""
+    """An ``ArgumentParser`` whose errors are one line: ``furuta-jax <command>: error: <message>``, exit 2.
+
+    Abbreviated options are refused (``--conf`` is not ``--config``): the settings file is read
+    before parsing, by its full name, so an abbreviation would be silently ignored."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         m = re.match(r"argument ([^:]+): (.*)$", message, re.S)
