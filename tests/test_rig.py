@@ -36,7 +36,7 @@ def test_defaults_reproduce_the_run_without_actuator_and_friction(varied, monkey
     # The run without them: the right-hand side as before the actuator (u applied as
     # commanded, no friction terms), traced afresh.
     bare = simulation.rhs
-    monkeypatch.setattr(simulation, "rhs", lambda c, p, t, d, y, actuator=None, friction=None: bare(c, p, t, d, y))
+    monkeypatch.setattr(simulation, "rhs", lambda c, p, t, d, y, actuator=None, friction=None, backlash=None: bare(c, p, t, d, y))
     without = jax.jit(lambda c, p, z, cfg: fj.rollout(c, p, z, cfg))(CTRL, varied, z0, simulation.cast_floats(FAST, z0.dtype))
     assert _equal(default, without) and _equal(explicit, without)
     assert not Friction().active and not Actuator().slew and Actuator().state_size == 0
@@ -63,7 +63,9 @@ def test_slew_rate_limits_the_applied_torque(varied):
     cfg = _fast(t_final=0.5, save_every=1, actuator=Actuator(u_max=3.0, slew_max=slew))
     res = fj.simulate(CTRL, varied, fj.paper.IC1, cfg)
     u = np.asarray(res.trajectory.u)
-    assert res.trajectory.xc.shape[-1] == CTRL.state_size + 1  # the drive's torque is a state
+    assert res.trajectory.xc.shape[-1] == CTRL.state_size  # the controller's state only
+    assert res.trajectory.rig.shape[-1] == 1  # the drive's torque has its own slot
+    np.testing.assert_array_equal(np.asarray(res.trajectory.rig[:, 0]), u)  # and is the applied torque
     assert u[0] == 0.0  # the drive starts at rest
     assert np.max(np.abs(np.diff(u))) / cfg.dt <= slew * (1 + 1e-9)
     assert np.max(np.abs(u)) <= 3.0

@@ -159,6 +159,9 @@ def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver:
     p.add_argument("--friction", type=_friction, default=None, metavar="B1,TC1,B2,TC2",
                    help="joint friction of the plant: viscous B1 (N m s/rad) and Coulomb TC1 (N m) at the arm, "
                         "B2 and TC2 at the pendulum, each >= 0 (default: 0,0,0,0)")
+    p.add_argument("--backlash", type=_number("--backlash", positive=False), default=None, metavar="RAD",
+                   help="gear backlash between motor and arm: the full dead-band width in rad, >= 0, with a stiff "
+                        "contact beyond it and a motor-side inertia (docs/rig.md; default: 0, none)")
     _add_rig(p, none=none)
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines on stderr; warnings still show (default: shown)")
 

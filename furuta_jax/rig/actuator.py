@@ -15,6 +15,8 @@ which is what a rig measures (the motor current). In order:
 
 Every step is off by default (u_max = slew_max = inf, no motor): the default actuator
 leaves the paper's runs unchanged bit for bit, and without a slew limit it adds no state.
+With a slew limit the drive's state u_a has its own slot in the closed-loop state, after
+the controller's (the rig-state protocol of :mod:`furuta_jax.sim.closed_loop`).
 The observer and hence the NDO-SMC's equivalent control (built from the observer's
 estimates) are driven by the applied torque, what a rig measures
 (``observer_input="applied"``); ``"commanded"`` feeds them the command instead (an
@@ -30,7 +32,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._internal.pytree import check, is_concrete, pytree_dataclass, static_field
-from furuta_jax.controllers.base import Controller
 from furuta_jax.rig.friction import as_setting
 
 __all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS"]
@@ -101,7 +102,7 @@ class Actuator:
         observer_input: ``"applied"`` (default) or ``"commanded"``: the torque the
             controller's observer (and equivalent control) is driven by (static).
         slew: derived at construction, do not set: ``True`` when ``slew_max`` is not a
-            concrete inf; then the applied torque is one extra closed-loop state (static).
+            concrete inf; then the applied torque is one closed-loop state of the rig slot (static).
     """
 
     u_max: float = math.inf
@@ -131,81 +132,42 @@ class Actuator:
             self.motor.validate()
         return self
 
+    # -- the rig-state protocol (furuta_jax.sim.closed_loop.RigState)
     @property
     def state_size(self) -> int:
-        """Closed-loop states the actuator adds: 1 (the applied torque) with a slew limit, else 0."""
+        """Closed-loop states the actuator adds: 1 (the applied torque u_a) with a slew limit, else 0."""
         return 1 if self.slew else 0
 
-    def extend(self, controller: Controller) -> Controller:
-        """``controller`` with the actuator's state appended to its own (itself when there is none)."""
-        if not self.slew or isinstance(controller, _WithDriveState):
-            return controller
-        return _WithDriveState(controller)
+    def init(self, z0) -> jnp.ndarray:
+        """The drive's state at t = 0: u_a = 0 (at rest) with a slew limit, else empty."""
+        return jnp.zeros((self.state_size,), jnp.result_type(z0))
+
+    def check_state(self, dtype) -> jnp.ndarray:
+        """Where the step-size rule samples the drive's rate: at rest."""
+        return jnp.zeros((self.state_size,), dtype)
+
+    def state_rhs(self, state: tuple, z, u_cmd) -> tuple:
+        """The drive's state derivative (``()`` or ``(u_a',)``) for the command u_cmd (N m)."""
+        if not self.slew:
+            return ()
+        (u_a,) = state
+        u = jnp.clip(u_cmd, -self.u_max, self.u_max)
+        return (jnp.clip((u - u_a) / self.tau, -self.slew_max, self.slew_max),)
+
+    # -- the torque
+    def applied(self, u_cmd, state: tuple, w):
+        """The applied torque (N m) for the command u_cmd (N m), the drive's state (``()`` or
+        ``(u_a,)``) and the motor's rate w (rad/s, arm side: the arm's, or the gear's motor side)."""
+        u = jnp.clip(u_cmd, -self.u_max, self.u_max)
+        if self.slew:
+            (u,) = state
+        if self.motor is not None:
+            u = self.motor.torque(u, w)
+        if self.slew or self.motor is not None:
+            u = jnp.clip(u, -self.u_max, self.u_max)
+        return u
 
     def torque(self, u_cmd, state: tuple, w1) -> tuple:
         """(applied torque (N m), tuple of the actuator state's derivatives) for the command
-        u_cmd (N m), the actuator state (``()`` or ``(u_a,)``) and the arm rate w1 (rad/s)."""
-        u = jnp.clip(u_cmd, -self.u_max, self.u_max)
-        rates = ()
-        if self.slew:
-            (u_a,) = state
-            rates = (jnp.clip((u - u_a) / self.tau, -self.slew_max, self.slew_max),)
-            u = u_a
-        if self.motor is not None:
-            u = self.motor.torque(u, w1)
-        if self.slew or self.motor is not None:
-            u = jnp.clip(u, -self.u_max, self.u_max)
-        return u, rates
-
-    def recorded_torque(self, controller: Controller, xc, z, t):
-        """The applied torque (N m) at a recorded sample: xc (n,) the state of
-        ``self.extend(controller)``, z (4,) the plant state, t (s)."""
-        drive = tuple(xc[xc.shape[-1] - self.state_size :]) if self.state_size else ()
-        return self.torque(controller.control(xc, z, t), drive, z[1])[0]
-
-
-@pytree_dataclass
-class _WithDriveState(Controller):
-    """A controller whose state carries the slew-limited drive's torque u_a as its last entry.
-
-    The simulator's solvers integrate ``4 + state_size`` dynamic states and integrate the
-    controller's ``linear_part`` exactly (Lawson); the drive's state joins the controller's
-    so both apply to it unchanged. ``control`` returns the inner law's command.
-    """
-
-    inner: Controller
-
-    @property
-    def state_size(self) -> int:
-        return self.inner.state_size + 1
-
-    @property
-    def linear_blocks(self):
-        blocks = self.inner.linear_blocks
-        n = self.inner.state_size
-        return None if blocks is None else tuple(blocks) + ((n, n + 1),)
-
-    def init(self, z0):
-        return jnp.concatenate([self.inner.init(z0), jnp.zeros((1,), jnp.result_type(z0))])
-
-    def control(self, xc, z, t):
-        return self.inner.control(xc[: self.inner.state_size], z, t)
-
-    def state_rhs(self, xc, z, u, zdot):
-        """The inner law's state derivative only (n,); the closed loop appends the drive's."""
-        return self.inner.state_rhs(xc[: self.inner.state_size], z, u, zdot)
-
-    def linear_part(self):
-        L = jnp.asarray(self.inner.linear_part())
-        return jnp.pad(L, [(0, 0)] * (L.ndim - 2) + [(0, 1), (0, 1)])
-
-    def singularity_margin(self, z):
-        return self.inner.singularity_margin(z)
-
-    def sliding_variable(self, z):
-        return self.inner.sliding_variable(z)
-
-    def validate(self):
-        self.inner.validate()
-        return self
-
+        u_cmd (N m), the actuator state (``()`` or ``(u_a,)``) and the motor's rate w1 (rad/s)."""
+        return self.applied(u_cmd, state, w1), self.state_rhs(state, None, u_cmd)

@@ -2,9 +2,9 @@
 
 Every command (``reproduce``, ``evaluate``, ``map``, ``tune``) carries one ``RigSettings``
 (options ``--u-max``, ``--slew-rate``, ``--friction``, ``--ts``, ``--delay``,
-``--encoder-counts``, ``--noise-std``, ``--noise-seed``, ``--velocity``, ``--preset``); it
-turns into the :class:`~furuta_jax.sim.simulation.SimConfig` parts ``actuator``, ``friction``
-and ``sampling`` (:meth:`RigSettings.sim_kwargs`) and into JSON for run records and
+``--encoder-counts``, ``--noise-std``, ``--noise-seed``, ``--velocity``, ``--preset``,
+``--backlash``); it turns into the :class:`~furuta_jax.sim.simulation.SimConfig` parts
+``actuator``, ``friction``, ``sampling`` and ``backlash`` (:meth:`RigSettings.sim_kwargs`) and into JSON for run records and
 fingerprints (:meth:`RigSettings.to_json`: only the settings that are on, so runs
 without rig options keep the fingerprints they had before these options existed).
 
@@ -21,7 +21,7 @@ from typing import Any, Mapping
 __all__ = ["RigSettings", "RIG_KEYS", "MOTOR_KEYS", "rig_from_args"]
 
 RIG_KEYS = ("u_max", "slew_rate", "friction", "ts", "delay", "encoder_counts", "noise_std", "noise_seed", "velocity",
-            "motor", "preset")
+            "motor", "preset", "backlash")
 """The settings' names, as in JSON records and settings files (options: dashes)."""
 MOTOR_KEYS = ("R", "kt", "ke", "gear", "v_max")
 """The fields of ``motor`` (:class:`~furuta_jax.rig.actuator.DCMotor`)."""
@@ -55,6 +55,8 @@ class RigSettings:
         velocity: ``"filter"`` (filtered difference) or ``"exact"`` velocities (needs ``ts``).
         motor: DC motor (R ohm, kt N m/A, ke V s/rad, gear, v_max V) (a preset sets it).
         preset: name of a :mod:`furuta_jax.rig.presets` rig (its plant and controller designs).
+        backlash: full dead-band width b of the gear between motor and arm (rad, >= 0; 0: off;
+            :class:`~furuta_jax.rig.backlash.Backlash` with its default inertia and contact).
     """
 
     u_max: float | None = None
@@ -68,6 +70,7 @@ class RigSettings:
     velocity: str | None = None
     motor: tuple[float, float, float, float, float] | None = None
     preset: str | None = None
+    backlash: float | None = None
 
     # -- construction
     @classmethod
@@ -125,6 +128,9 @@ class RigSettings:
             raise ValueError(f"--noise-std must be a finite number >= 0 (rad); got {self.noise_std!r}")
         if self.noise_seed is not None and not (_integer(self.noise_seed) and 0 <= self.noise_seed < 2**32):
             raise ValueError(f"--noise-seed must be an integer >= 0 and < 2**32; got {self.noise_seed!r}")
+        if self.backlash is not None and not (_number(self.backlash) and self.backlash >= 0):
+            raise ValueError(f"--backlash must be a finite number >= 0 (rad, the full dead-band width; 0: off); "
+                             f"got {self.backlash!r}")
         if self.velocity is not None and self.velocity not in ("filter", "exact"):
             raise ValueError(f"--velocity must be one of ['filter', 'exact']; got {self.velocity!r}")
         if self.preset is not None:
@@ -152,8 +158,10 @@ class RigSettings:
         return bool(self.to_json())
 
     def sim_kwargs(self) -> dict[str, Any]:
-        """``SimConfig`` keyword arguments ``actuator``, ``friction`` and ``sampling`` (validated settings)."""
+        """``SimConfig`` keyword arguments ``actuator``, ``friction``, ``sampling`` and ``backlash``
+        (validated settings; a backlash of 0 is none)."""
         from furuta_jax.rig.actuator import Actuator, DCMotor
+        from furuta_jax.rig.backlash import Backlash
         from furuta_jax.rig.friction import Friction
         from furuta_jax.rig.sensors import Sampling, Sensors
 
@@ -167,20 +175,21 @@ class RigSettings:
                               seed=int(self.noise_seed or 0), velocity=self.velocity or "filter")
             sampling = Sampling(Ts=float(self.ts), delay=self.delay, sensors=sensors)
         friction = Friction() if self.friction is None else Friction.from_values(self.friction)
-        return {"actuator": actuator, "friction": friction, "sampling": sampling}
+        backlash = Backlash(width=float(self.backlash)) if self.backlash else None
+        return {"actuator": actuator, "friction": friction, "sampling": sampling, "backlash": backlash}
 
     def to_json(self) -> dict[str, Any]:
         """The settings that are on, JSON-ready (``{}`` when all are off)."""
         out: dict[str, Any] = {}
         for key in RIG_KEYS:
             v = getattr(self, key)
-            if v is None or v is False:
+            if v is None or v is False or (key == "backlash" and v == 0):
                 continue
             if key == "motor":
                 v = dict(zip(MOTOR_KEYS, (float(x) for x in v)))
             elif isinstance(v, tuple):
                 v = [float(x) for x in v]
-            elif key in ("u_max", "slew_rate", "ts", "noise_std"):
+            elif key in ("u_max", "slew_rate", "ts", "noise_std", "backlash"):
                 v = float(v)
             out[key] = v
         return out
@@ -196,7 +205,7 @@ class RigSettings:
     def describe(self) -> str:
         """The settings that are on, for reports ('' when none): ``, u_max 0.5 N m, ts 0.001 s``."""
         units = {"u_max": "N m", "slew_rate": "N m/s", "friction": "(b1, tau_c1, b2, tau_c2)", "ts": "s",
-                 "noise_std": "rad", "encoder_counts": "counts/rev"}
+                 "noise_std": "rad", "encoder_counts": "counts/rev", "backlash": "rad"}
         return "".join(f", {k} {v}{' ' + units[k] if k in units else ''}" for k, v in self.to_json().items())
 
 

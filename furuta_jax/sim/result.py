@@ -16,14 +16,17 @@ _ANGLE = {"phi1": 0, "phi2": 1}
 
 
 class Trajectory(NamedTuple):
-    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size [+ 1: the
-    slew-limited drive's torque]), u (applied torque, N m), sigma."""
+    """Recorded samples, leading axis time (n_samples,): t (s), z (n, 4), xc (n, state_size: the
+    controller's), u (applied torque, N m), sigma; rig (n, m): the rig parts' slot (the
+    slew-limited drive's torque, the gear's play and motor rate, in that order), ``None`` when
+    no rig part has a state."""
 
     t: jnp.ndarray
     z: jnp.ndarray
     xc: jnp.ndarray
     u: jnp.ndarray
     sigma: jnp.ndarray
+    rig: jnp.ndarray | None = None
 
 
 class SimResult(NamedTuple):

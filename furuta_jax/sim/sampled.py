@@ -12,7 +12,8 @@ Per sample k (t_k = k Ts):
 2. the controller computes u_k from the reading (``Controller.sampled_control``);
 3. the command held over [t_k, t_k+1) is u_k, or u_{k-1} with a one-sample delay
    (``delay=True``; 0 over the first sample); the actuator (``SimConfig.actuator``: limits,
-   motor, slew rate) turns it into the applied torque, friction acts in the plant;
+   motor, slew rate) turns it into the applied torque, friction and the gear's backlash
+   (``SimConfig.backlash``) act in the plant;
 4. the controller's state advances one sample with the applied torque held
    (``Controller.sampled_update``; the NDO's linear part is discretised exactly).
 
@@ -31,7 +32,7 @@ import jax.numpy as jnp
 
 from furuta_jax._internal.pytree import pytree_dataclass
 from furuta_jax.sim.loops import _advance, _finish, _start
-from furuta_jax.sim.closed_loop import N_INTEGRALS, rhs
+from furuta_jax.sim.closed_loop import N_INTEGRALS, rhs, rig_parts
 from furuta_jax.controllers.base import Controller
 from furuta_jax.rig.sensors import VELOCITY_SOURCES, Sampling, Sensors  # noqa: F401 (re-exported)
 from furuta_jax.sim.result import Trajectory
@@ -72,14 +73,15 @@ def run_sampled(controller, params, z0, config, scale):
     Ts = n_sub * dt
     rk4 = RK4(dt)
     aux = controller.sampled_prepare(Ts)
-    actuator, friction = config.actuator, config.friction
-    m = actuator.state_size  # a slew-limited drive's state rides with the plant between samples
+    actuator, friction, backlash = config.actuator, config.friction, config.backlash
+    m = config.rig_size  # the rig parts' slot (drive, gear) rides with the plant between samples
     a = jnp.exp(-2.0 * jnp.pi * sensors.cutoff_hz * Ts)
     angles0 = sensors.read(z0[jnp.array([0, 2])], 0)
     # The velocity filter starts at rest: a rig's first difference needs two readings.
     velocity0 = z0[jnp.array([1, 3])] if sensors.velocity == "exact" else jnp.zeros(2, dtype)
     z_meas0 = jnp.stack([angles0[0], velocity0[0], angles0[1], velocity0[1]])
-    start = _SampleCarry(_start(jnp.concatenate([z0, jnp.zeros(m + N_INTEGRALS, dtype)])), controller.sampled_init(z_meas0),
+    rig0 = [p.init(z0) for p in rig_parts(actuator, backlash)]
+    start = _SampleCarry(_start(jnp.concatenate([z0, *rig0, jnp.zeros(N_INTEGRALS, dtype)])), controller.sampled_init(z_meas0),
                          angles0, velocity0, jnp.zeros((), dtype))
 
     def measure(c: _SampleCarry, k):
@@ -97,17 +99,17 @@ def run_sampled(controller, params, z0, config, scale):
         z_meas, angles, velocity = measure(c, k)
         u_cmd = controller.sampled_control(c.s, z_meas, t)
         u_held = jnp.where(k == 0, 0.0, c.pending) if sampling.delay else u_cmd
-        hold = actuator.extend(_Hold(u_held))
+        hold = _Hold(u_held)
 
         def f(ts, ds, y):
-            return rhs(hold, params, ts, ds, y, actuator, friction)
+            return rhs(hold, params, ts, ds, y, actuator, friction, backlash)
 
         def substep(i, state):
             x, u_first = state
             ti = t + i * dt
             table = scale * config.disturbance(jnp.stack([ti, ti + dt / 2, ti + dt]))
             d = tuple((table[j, 0], table[j, 1]) for j in range(3))
-            x, u, _ = rk4.step(f, hold, x, ti, d, None)
+            x, u, _ = rk4.step(f, hold, x, ti, d, None, m)
             return x, jnp.where(i == 0, u, u_first)
 
         # u: the torque the actuator applies at the sample (limits, motor and slew acting on the hold)
@@ -116,14 +118,17 @@ def run_sampled(controller, params, z0, config, scale):
         s = controller.sampled_update(c.s, z_meas, u_held if actuator.observer_input == "commanded" else u, aux)
         keep = loop.alive
         s = jax.tree_util.tree_map(lambda new, old: jnp.where(keep, new, old), s, c.s)
-        return _SampleCarry(loop, s, angles, velocity, u_cmd), Trajectory(t + Ts, jnp.stack(loop.x[:4]), s, u, controller.sliding_variable(z_meas))
+        rig = jnp.stack(loop.x[4 : 4 + m]) if m else None
+        return _SampleCarry(loop, s, angles, velocity, u_cmd), Trajectory(t + Ts, jnp.stack(loop.x[:4]), s, u,
+                                                                          controller.sliding_variable(z_meas), rig)
 
     # The state carries the last sample's record, so one loop over the samples of a chunk
     # holds the only copy of the per-sample program (a chunk's last sample is not traced apart).
     def chunk(state, k0, count):
         return jax.lax.fori_loop(0, count, lambda i, st: sample(st, k0 + i), state)
 
-    first = Trajectory(jnp.zeros((), dtype), z0, start.s, jnp.zeros((), dtype), controller.sliding_variable(z0))
+    first = Trajectory(jnp.zeros((), dtype), z0, start.s, jnp.zeros((), dtype), controller.sliding_variable(z0),
+                       jnp.stack(start.loop.x[4 : 4 + m]) if m else None)
     every = max(1, (config.save_every or 0) // n_sub) if config.save_every else None
     # Without recording the chunk only sets the checkpoint granularity: a divisor of the samples leaves no remainder loop.
     per_chunk = every or _largest_divisor(n_samples, max(1, min(config.chunk // n_sub, n_samples)))

@@ -17,8 +17,9 @@ import numpy as np
 
 from furuta_jax._internal.pytree import cast_floats, check, pytree_dataclass, replace_unchecked, static_field
 from furuta_jax.rig.actuator import Actuator
+from furuta_jax.rig.backlash import Backlash
 from furuta_jax.sim.closed_loop import closed_loop_jacobian  # noqa: F401 (re-exported)
-from furuta_jax.sim.closed_loop import N_INTEGRALS, closed_loop_rhs, initial_state, rhs, stack
+from furuta_jax.sim.closed_loop import N_INTEGRALS, closed_loop_rhs, initial_state, rhs, rig_size, stack, torques
 from furuta_jax.disturbances import Disturbance, Sinusoids
 from furuta_jax.rig.friction import Friction
 from furuta_jax.model.params import FurutaParams
@@ -64,6 +65,8 @@ class SimConfig:
         friction: joint friction of the plant (:class:`~furuta_jax.rig.friction.Friction`; default: none).
         sampling: sampled-data control (:class:`~furuta_jax.sim.sampled.Sampling`: controller and
             observer at Ts with a zero-order hold, sensors); ``None``: continuous control.
+        backlash: gear backlash between the actuator and the arm
+            (:class:`~furuta_jax.rig.backlash.Backlash`); ``None`` (default): none.
     """
 
     t_final: float = static_field(default=20.0)
@@ -77,11 +80,13 @@ class SimConfig:
     actuator: Actuator = Actuator()
     friction: Friction = Friction()
     sampling: Sampling | None = None
+    backlash: Backlash | None = None
 
     def __init__(self, t_final: float = 20.0, solver: Solver | str | None = None, *, dt: float | None = None,
                  save_every: int | None = None, chunk: int = 2000, checkpoint: bool = False, early_exit: bool = False,
                  disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None,
-                 actuator: Actuator | None = None, friction: Friction | None = None, sampling: Sampling | None = None):
+                 actuator: Actuator | None = None, friction: Friction | None = None, sampling: Sampling | None = None,
+                 backlash: Backlash | None = None):
         if solver is None or isinstance(solver, str):
             solver = solver_named(solver or "rk4", dt)
         elif not isinstance(solver, Solver):
@@ -92,11 +97,12 @@ class SimConfig:
                       early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
                       criteria=StatusCriteria() if criteria is None else criteria,
                       actuator=Actuator() if actuator is None else actuator, friction=Friction() if friction is None else friction,
-                      sampling=sampling)
+                      sampling=sampling, backlash=backlash)
         for name, value in values.items():
             object.__setattr__(self, name, value)
         for name, cls, kind in (("disturbance", Disturbance, "a Disturbance"), ("actuator", Actuator, "an Actuator"),
-                                ("friction", Friction, "a Friction"), ("sampling", (Sampling, type(None)), "a Sampling or None")):
+                                ("friction", Friction, "a Friction"), ("sampling", (Sampling, type(None)), "a Sampling or None"),
+                                ("backlash", (Backlash, type(None)), "a Backlash or None")):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"{name} must be {kind}; got {type(getattr(self, name)).__name__}")
 
@@ -137,7 +143,14 @@ class SimConfig:
         self.friction.validate()
         if self.sampling is not None:
             self.sampling.validate(self.dt, self.t_final)
+        if self.backlash is not None:
+            self.backlash.validate()
         return self
+
+    @property
+    def rig_size(self) -> int:
+        """m, the rig parts' states in the closed-loop state (the slew-limited drive's, the gear's)."""
+        return rig_size(self.actuator, self.backlash)
 
 
 def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d_table) -> _Carry:
@@ -147,9 +160,9 @@ def _step(controller, params, config: SimConfig, aux, scale, carry: _Carry, k, d
     d = tuple((scale * d_table[s, 0], scale * d_table[s, 1]) for s in range(3))
 
     def f(ts, ds, y):
-        return rhs(controller, params, ts, ds, y, config.actuator, config.friction)
+        return rhs(controller, params, ts, ds, y, config.actuator, config.friction, backlash=config.backlash)
 
-    x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux)
+    x_new, u, margin = config.solver.step(f, controller, carry.x, t, d, aux, config.rig_size)
     return _advance(carry, x_new, u, margin, k == 0, t + dt, config.criteria)
 
 
@@ -177,15 +190,14 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
         if lanes:
             return jax.vmap(run_sampled, in_axes=(controller_axes, 0, 0, None, 0))(controller, params, z0, config, scale)
         return run_sampled(controller, params, z0, config, scale)
-    controller = config.actuator.extend(controller)  # a slew-limited drive's state joins the controller's
-    c_axes = config.actuator.extend(controller_axes) if lanes and _is_batched(controller_axes) else None
+    c_axes = controller_axes if lanes and _is_batched(controller_axes) else None
 
     def per(f, *in_axes):  # f per lane (vmapped) or as it is for one trajectory
         return jax.vmap(f, in_axes=in_axes) if lanes else f
 
     n_steps = config.n_steps
-    n = controller.state_size
-    carry = per(lambda c, z: _start(initial_state(c, z)), c_axes, 0)(controller, z0)
+    n, m = controller.state_size, config.rig_size
+    carry = per(lambda c, z: _start(initial_state(c, z, config.actuator, config.backlash)), c_axes, 0)(controller, z0)
     x0 = carry.x
     chunk = config.save_every or min(config.chunk, n_steps)
     n_chunks, remainder = divmod(n_steps, chunk)
@@ -205,8 +217,9 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
     def sample_one(controller, carry, k):
         z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
-        u = config.actuator.recorded_torque(controller, xc, z, t)
-        return Trajectory(t, z, xc, u, controller.sliding_variable(z))
+        u = torques(controller, carry.x, t, config.actuator, config.backlash)[1]
+        rig = jnp.stack(carry.x[4 + n : 4 + n + m]) if m else None
+        return Trajectory(t, z, xc, u, controller.sliding_variable(z), rig)
 
     sample = per(sample_one, c_axes, 0, None)
 
@@ -240,7 +253,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
         if lanes:  # (T, N, ...) -> (N, T, ...), as a vmap of single runs returns it
             trajectory = jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, 1), trajectory)
 
-    result = per(lambda c: _finish(c, n, config, None), 0)(carry)
+    result = per(lambda c: _finish(c, n + m, config, None), 0)(carry)
     return result._replace(trajectory=trajectory)
 
 

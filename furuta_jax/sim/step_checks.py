@@ -82,7 +82,7 @@ def _stored_limit_path(controller, plant, config) -> Path | None:
 
 def step_limit(controller, plant, config: SimConfig) -> float:
     """The largest step (s) the solver's step-size rule allows for this controller on this
-    (scalar) plant with ``config``'s actuator, friction and sampling (``config.dt`` is not
+    (scalar) plant with ``config``'s actuator, friction, backlash and sampling (``config.dt`` is not
     used); ``inf`` where the Jacobian is not finite (nothing to size the step by).
 
     With a persistent compilation cache on (``jax_compilation_cache_dir``, as the CLI sets it)
@@ -112,10 +112,10 @@ def _step_limit(controller, plant, config: SimConfig) -> float:
         from furuta_jax.sim.sampled import _Hold
 
         controller, solver = _Hold(), RK4(config.dt)
-    jacobian = closed_loop_jacobian(controller, plant, config.actuator, config.friction)
+    jacobian = closed_loop_jacobian(controller, plant, config.actuator, config.friction, config.backlash)
     if not np.all(np.isfinite(jacobian)):
         return np.inf
-    return float(solver.max_dt(config.actuator.extend(controller), jacobian))
+    return float(solver.max_dt(controller, jacobian))
 
 
 def _check_step(controller, plant, config: SimConfig) -> None:

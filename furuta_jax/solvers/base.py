@@ -128,9 +128,12 @@ class Solver(abc.ABC):
     def max_dt(self, controller, jacobian) -> float:
         """The step-size rule: the largest dt (s) for which RK4 is stable, ``safety`` times
         over, on the eigenvalues of ``jacobian`` (the closed loop at the upright
-        equilibrium, (4+n, 4+n)) less :meth:`exact_part`."""
-        J = np.asarray(jacobian, dtype=float) - self.exact_part(controller)
-        return _largest_stable_dt(np.linalg.eigvals(J), self.safety)
+        equilibrium, (4+n+m, 4+n+m) with the rig parts' slot of m states last) less
+        :meth:`exact_part` (which leaves the rig slot out: it is never integrated exactly)."""
+        J = np.asarray(jacobian, dtype=float)
+        exact = self.exact_part(controller)
+        m = J.shape[0] - exact.shape[0]
+        return _largest_stable_dt(np.linalg.eigvals(J - np.pad(exact, [(0, m), (0, m)])), self.safety)
 
     def validate(self) -> "Solver":
         """Raise ``ValueError`` unless dt is finite and > 0."""
@@ -142,10 +145,12 @@ class Solver(abc.ABC):
         return None
 
     @abc.abstractmethod
-    def step(self, rhs, controller, x: tuple, t, d, aux):
+    def step(self, rhs, controller, x: tuple, t, d, aux, rig_size: int = 0):
         """One step from the unstacked closed-loop state ``x`` at time ``t``.
 
         ``rhs(t_s, d_s, y) -> (ydot, u, margin)``; ``d``: the disturbances (d_c1, d_c2)
-        at t, t + dt/2, t + dt; ``aux``: :meth:`prepare`'s result. Returns (x_new,
+        at t, t + dt/2, t + dt; ``aux``: :meth:`prepare`'s result; ``rig_size``: the
+        length m of the rig parts' slot after the controller's state (integrated like the
+        plant). Returns (x_new,
         the torque of the first stage, the smallest singularity margin of the stages).
         """

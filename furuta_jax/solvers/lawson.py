@@ -47,12 +47,13 @@ class LawsonRK4(Solver):
         half = expm_blocks(L * (self.dt / 2), controller.linear_blocks)
         return half, half @ half
 
-    def step(self, rhs, controller, x: tuple, t, d, aux):
+    def step(self, rhs, controller, x: tuple, t, d, aux, rig_size: int = 0):
         if aux is None:
-            return RK4(self.dt).step(rhs, controller, x, t, d, None)
+            return RK4(self.dt).step(rhs, controller, x, t, d, None, rig_size)
         dt = self.dt
         n = controller.state_size
-        nd = 4 + n
+        nc = 4 + n  # the exactly integrated controller block is x[4:nc]; the rig slot x[nc:nd] is not
+        nd = nc + rig_size
         blocks = controller.linear_blocks
         dtype = x[0].dtype
         half, full = aux
@@ -65,14 +66,14 @@ class LawsonRK4(Solver):
         b = jnp.asarray(_RK4_B, dtype)
 
         def apply(M, y):
-            return y[:4] + _small_matvec(M, y[4:nd], blocks) + y[nd:]
+            return y[:4] + _small_matvec(M, y[4:nc], blocks) + y[nc:]
 
         hx, fx = apply(half, x[:nd]), apply(full, x)
 
         def stage(s, y):
             xdot, u, m = rhs(ts[s], (ds[s, 0], ds[s, 1]), y)
-            linear = _small_matvec(L, y[4:nd], blocks)
-            return xdot[:4] + tuple(p - q for p, q in zip(xdot[4:nd], linear)) + xdot[nd:], u, m
+            linear = _small_matvec(L, y[4:nc], blocks)
+            return xdot[:4] + tuple(p - q for p, q in zip(xdot[4:nc], linear)) + xdot[nc:], u, m
 
         def update(s, k, acc):
             qk = apply(Q[s], k)

@@ -28,10 +28,10 @@ class RK4(Solver):
         n = 4 + controller.state_size
         return np.zeros((n, n))
 
-    def step(self, rhs, controller, x: tuple, t, d, aux):
+    def step(self, rhs, controller, x: tuple, t, d, aux, rig_size: int = 0):
         dt = self.dt
         dtype = x[0].dtype
-        nd = 4 + controller.state_size
+        nd = 4 + controller.state_size + rig_size
         ts, ds = _stage_inputs(t, dt, d)
         a = jnp.asarray([dt / 2, dt / 2, dt, 0.0], dtype)  # a[s]: input of stage s + 1 is x + a[s] k_s
         b = jnp.asarray(_RK4_B, dtype)
