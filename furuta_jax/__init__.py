@@ -29,6 +29,7 @@ from furuta_jax.disturbances import (
 )
 from furuta_jax.rig.friction import Friction
 from furuta_jax.rig.actuator import Actuator, DCMotor
+from furuta_jax.rig.backlash import Backlash
 from furuta_jax.solvers import RK4, LawsonRK4, Solver, solver_named
 from furuta_jax.status import STATUS_NAMES, StatusCriteria
 from furuta_jax.rig.sensors import Sampling, Sensors
@@ -67,7 +68,7 @@ __all__ = [
     "dynamics_matrix_form", "energy", "gravity_vector", "lagrangian", "mass_matrix", "care_residual", "linearize",
     "lqr", "lyap", "paper_lqr_gain", "sliding_poles", "sliding_surface", "FIELDS", "PAPER_VARIATION", "FurutaParams",
     "observer_matrix", "observer_poles", "Controller", "CoupledSmc", "NdoSmc", "StateFeedback", "SwingUp", "swing_up_criteria", "Disturbance",
-    "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named",
+    "NoDisturbance", "Scaled", "Sinusoids", "Actuator", "DCMotor", "Backlash", "Friction", "RK4", "LawsonRK4", "Solver", "solver_named",
     "STATUS_NAMES", "StatusCriteria", "Sampling", "Sensors", "controller_names", "make_controller", "register_controller",
     "unregister_controller",
     "SimConfig", "SimResult", "Trajectory", "batch_axes", "check_step", "rollout", "rollout_batch", "simulate", "simulate_batch",

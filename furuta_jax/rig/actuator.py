@@ -146,7 +146,7 @@ class Actuator:
         """Where the step-size rule samples the drive's rate: at rest."""
         return jnp.zeros((self.state_size,), dtype)
 
-    def state_rhs(self, state: tuple, z, u_cmd) -> tuple:
+    def state_rhs(self, state: tuple, z, u_cmd, params=None) -> tuple:
         """The drive's state derivative (``()`` or ``(u_a',)``) for the command u_cmd (N m)."""
         if not self.slew:
             return ()

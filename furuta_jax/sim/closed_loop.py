@@ -51,10 +51,10 @@ class RigState(Protocol):
     def check_state(self, dtype) -> jnp.ndarray:
         """The part's state (m_i,) at which the step-size rule samples its rates (the plant upright)."""
 
-    def state_rhs(self, state: tuple, z: tuple, u) -> tuple:
+    def state_rhs(self, state: tuple, z: tuple, u, params) -> tuple:
         """The part's state derivative (m_i scalars) from its state (m_i scalars), the plant
-        state z (4 scalars) and the torque entering the part (N m: the command for the
-        actuator, the actuator's torque for the gear)."""
+        state z (4 scalars), the torque entering the part (N m: the command for the
+        actuator, the actuator's torque for the gear) and the plant's parameters."""
 
 
 def rig_parts(actuator: Actuator | None = None, backlash: Backlash | None = None) -> tuple:
@@ -96,17 +96,18 @@ def _rig_states(xs: tuple, start: int, actuator, backlash) -> tuple:
     return tuple(out)
 
 
-def torques(controller, xs: tuple, t, actuator: Actuator | None = None, backlash: Backlash | None = None):
+def torques(controller, xs: tuple, t, actuator: Actuator | None = None, backlash: Backlash | None = None,
+            params: FurutaParams | None = None):
     """(command, applied torque u, arm torque) at the unstacked state xs and t: the
     controller's command, the actuator's torque (what the rig measures) and the torque the
-    plant gets (u, or the gear's with backlash)."""
+    plant gets (u, or the gear's with backlash, which needs the plant's ``params``)."""
     n = controller.state_size
     z = jnp.stack(xs[:4])
     u_cmd = controller.control(stack(xs[4 : 4 + n], z.dtype), z, t)
     drive, gear = _rig_states(xs, 4 + n, actuator, backlash)
     w_motor = xs[1] if backlash is None else backlash.motor_rate(gear, xs[:4])
     u = u_cmd if actuator is None else actuator.applied(u_cmd, drive, w_motor)
-    tau = u if backlash is None else backlash.torque(gear, xs[:4])
+    tau = u if backlash is None else backlash.torque(gear, xs[:4], params)
     return u_cmd, u, tau
 
 
@@ -117,12 +118,13 @@ def rhs(controller, params, t, d: tuple, xs: tuple, actuator: Actuator | None = 
     n = controller.state_size
     z = jnp.stack(xs[:4])
     xc = stack(xs[4 : 4 + n], z.dtype)
-    u_cmd, u, tau = torques(controller, xs, t, actuator, backlash)
+    u_cmd, u, tau = torques(controller, xs, t, actuator, backlash, params)
+    plant = params if backlash is None else backlash.arm_params(params)  # the arm without the gear's motor side
     if friction is not None and friction.active:
         f1, f2 = friction.torques(xs[1], xs[3])
-        f = unstack(_dynamics(params, z, tau - f1, *sincos(xs[2]), -f2), 4)
+        f = unstack(_dynamics(plant, z, tau - f1, *sincos(xs[2]), -f2), 4)
     else:  # no friction terms at all: the frictionless program is traced unchanged
-        f = unstack(_dynamics(params, z, tau, *sincos(xs[2])), 4)
+        f = unstack(_dynamics(plant, z, tau, *sincos(xs[2])), 4)
     d1, d2 = d
     zdot = (f[0], f[1] + d1, f[2], f[3] + d2)
     u_obs = u_cmd if actuator is not None and actuator.observer_input == "commanded" else u
@@ -130,9 +132,9 @@ def rhs(controller, params, t, d: tuple, xs: tuple, actuator: Actuator | None = 
     # The rig slot: each part's derivative from the torque entering it.
     drive, gear = _rig_states(xs, 4 + n, actuator, backlash)
     if actuator is not None and actuator.state_size:
-        xcdot = xcdot + tuple(actuator.state_rhs(drive, xs[:4], u_cmd))
+        xcdot = xcdot + tuple(actuator.state_rhs(drive, xs[:4], u_cmd, params))
     if backlash is not None:
-        xcdot = xcdot + tuple(backlash.state_rhs(gear, xs[:4], u))
+        xcdot = xcdot + tuple(backlash.state_rhs(gear, xs[:4], u, params))
     a1, a2 = jnp.abs(xs[0]), jnp.abs(xs[2])
     s1, s2 = xs[0] ** 2, xs[2] ** 2
     integrands = (a1, t * a1, s1, t * s1, a2, t * a2, s2, t * s2, u**2)

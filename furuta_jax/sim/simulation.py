@@ -214,18 +214,18 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
         body = lambda i, c: step(controller, params, config, aux, scale, c, k0 + i, table[i])  # noqa: E731
         return jax.lax.fori_loop(0, count, body, carry)
 
-    def sample_one(controller, carry, k):
+    def sample_one(controller, params, carry, k):
         z, xc = jnp.stack(carry.x[:4]), stack(carry.x[4 : 4 + n], dtype)
         t = jnp.asarray(k * config.dt, dtype)
-        u = torques(controller, carry.x, t, config.actuator, config.backlash)[1]
+        u = torques(controller, carry.x, t, config.actuator, config.backlash, params)[1]
         rig = jnp.stack(carry.x[4 + n : 4 + n + m]) if m else None
         return Trajectory(t, z, xc, u, controller.sliding_variable(z), rig)
 
-    sample = per(sample_one, c_axes, 0, None)
+    sample = per(sample_one, c_axes, 0, 0, None)
 
     def chunk_body(carry, k0):
         carry = steps(carry, k0, chunk)
-        return carry, (sample(controller, carry, k0 + chunk) if config.save_every else None)
+        return carry, (sample(controller, params, carry, k0 + chunk) if config.save_every else None)
 
     if config.checkpoint:
         chunk_body = jax.checkpoint(chunk_body)
@@ -248,7 +248,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
 
     trajectory = None
     if config.save_every:
-        first = sample(controller, _Carry(x0, *carry[1:]), 0)
+        first = sample(controller, params, _Carry(x0, *carry[1:]), 0)
         trajectory = jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), first, samples)
         if lanes:  # (T, N, ...) -> (N, T, ...), as a vmap of single runs returns it
             trajectory = jax.tree_util.tree_map(lambda a: jnp.moveaxis(a, 0, 1), trajectory)
