@@ -74,6 +74,7 @@ nav:
           - Objective, running, experiments: tuning.md
       - Animation: guide/animation.md
       - Rig presets: presets.md
+      - Rig parts with state, backlash: rig.md
       - python-control and CSV: guide/interop.md
       - Benchmarks: guide/benchmarks.md
       - Package layout: guide/layout.md
