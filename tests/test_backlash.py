@@ -10,6 +10,7 @@ import pytest
 
 import furuta_jax as fj
 from furuta_jax.model.dynamics import _dynamics, energy
+from furuta_jax.output.interop import trajectory_to_dict
 from furuta_jax.rig import RigSettings
 from furuta_jax.rig.backlash import Backlash
 from furuta_jax.sim.closed_loop import closed_loop_jacobian, closed_loop_rhs, initial_state, rig_size
@@ -145,6 +146,9 @@ def test_every_stateful_rig_part_has_its_slot_in_order(varied):
         if sampling is None:
             np.testing.assert_array_equal(np.asarray(tr.rig[:, 0]), np.asarray(tr.u))  # the drive's torque is u
         assert res.status_names() != "nonfinite" and np.max(np.abs(np.asarray(tr.rig[:, 1]))) < 0.05
+    columns = trajectory_to_dict(res)  # the slot's columns in the CSV export
+    assert [k for k in columns if k.startswith("rig_")] == ["rig_0", "rig_1", "rig_2"]
+    assert len(columns["rig_1"]) == len(columns["t"])
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -132,7 +132,7 @@ def _pick(result, index) -> Any:
         index = (index,) if np.ndim(index) == 0 else tuple(index)
         if len(index) != t.ndim - 1 or any(not 0 <= i < s for i, s in zip(index, t.shape[:-1])):
             raise ValueError(f"index must address one trajectory of batch shape {t.shape[:-1]}; got {index}")
-        traj = type(traj)(*(np.asarray(a)[index] for a in traj))
+        traj = type(traj)(*(None if a is None else np.asarray(a)[index] for a in traj))
     return traj
 
 
@@ -146,8 +146,9 @@ def trajectory_to_dict(result, index=None) -> dict[str, list[float]]:
 
     Returns:
         Columns ``t`` (s), ``phi1``, ``phi1dot``, ``phi2``, ``phi2dot`` (rad, rad/s), ``u`` (applied
-        torque, N m), ``sigma`` (sliding variable) and ``xc_0`` ... (the controller's internal state,
-        e.g. the observer's, in its own units), each of length n_samples.
+        torque, N m), ``sigma`` (sliding variable), ``xc_0`` ... (the controller's internal state,
+        e.g. the observer's, in its own units) and, where rig parts have a state, ``rig_0`` ... (the
+        slew-limited drive's torque, the gear's play and motor rate), each of length n_samples.
 
     Raises:
         ValueError: no trajectory was recorded, or ``index`` does not name one trajectory.
@@ -162,6 +163,11 @@ def trajectory_to_dict(result, index=None) -> dict[str, list[float]]:
     out["sigma"] = [float(v) for v in np.asarray(traj.sigma, dtype=float).reshape(-1)]
     for k in range(xc.shape[1]):
         out[f"xc_{k}"] = [float(v) for v in xc[:, k]]
+    rig = getattr(traj, "rig", None)
+    if rig is not None:
+        rig = np.asarray(rig, dtype=float).reshape(z.shape[0], -1)
+        for k in range(rig.shape[1]):
+            out[f"rig_{k}"] = [float(v) for v in rig[:, k]]
     return out
 
 

@@ -9,7 +9,8 @@ which is what a rig measures (the motor current). In order:
    drive follows the command with the small time constant tau (:data:`SLEW_TAU`) and
    at most at ``slew_max`` N m/s; u_a = 0 at t = 0 (the drive starts at rest);
 3. a :class:`DCMotor` (optional) delivers the torque only within its voltage limit,
-   taking the back-EMF of the arm's rate into account;
+   taking the back-EMF of the motor's rate into account (the arm's; with gear backlash,
+   :mod:`furuta_jax.rig.backlash`, the motor side's);
 4. the result is clipped to [-u_max, u_max] again (the drive's current limit), so the
    applied torque never exceeds u_max.
 
