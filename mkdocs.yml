@@ -82,6 +82,7 @@ nav:
           - Objective, running, experiments: tuning.md
       - Animation: guide/animation.md
       - Rig presets: presets.md
+      - Rig parts with state, backlash: rig.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
       - Benchmarks: guide/benchmarks.md
