@@ -46,25 +46,40 @@ def rk4_stable(rates, dt: float) -> bool:
 
 
 def _largest_stable_dt(rates, safety: float) -> float:
-    """Largest dt with RK4 stable for ``safety * rates`` (bisection on the amplification)."""
+    """Largest dt with RK4 stable for ``safety * rates`` (bisection on the amplification).
+
+    ``inf`` when no rate is left once rounding-level ones are dropped; raises
+    ``RuntimeError`` (an internal error) where the rule cannot give a finite limit > 0."""
     rates = np.asarray(rates, dtype=complex)
-    rates = rates[np.abs(rates) > 0]
+    if not np.all(np.isfinite(rates)):
+        raise RuntimeError(f"step-size rule: non-finite closed-loop rates {rates}")
+    scale = np.max(np.abs(rates), initial=0.0)
+    # eigvals is backward stable: a zero rate comes out as rounding, ~n eps ||J|| >= eps * scale,
+    # and a rate under 1e3 eps scale cannot bind (its own limit is >1e12 times the largest rate's).
+    rates = rates[np.abs(rates) > 1e3 * np.finfo(float).eps * scale]
     if rates.size == 0:
         return np.inf
     # A growing mode (Re > 0) grows in the exact solution too: it only has to be resolved,
     # |rate| dt <= 2.78 (RK4's reach on the imaginary axis), not damped.
     growing = rates[rates.real > 0]
     cap = 2.78 / np.max(np.abs(growing)) / safety if growing.size else np.inf
-    decaying = rates[rates.real <= 0]
+    decaying = rates[rates.real <= 0] * safety
     if decaying.size == 0:
         return cap
-    lo, hi = 0.0, 3.0 / np.min(np.abs(decaying)) / safety
-    if not rk4_stable(decaying * safety, hi):
-        for _ in range(60):
-            mid = (lo + hi) / 2
-            lo, hi = (mid, hi) if rk4_stable(decaying * safety, mid) else (lo, mid)
-        hi = lo
-    return min(hi, cap)
+    # Along every ray into Re <= 0, RK4's stable set is one segment from 0 to the boundary,
+    # at 2.62 <= |z| <= 2.96 (2.785 on the real axis): [0, 3/max|rate|] brackets the limit,
+    # which is >= 0.87 of the bracket, so ~45 halvings reach 1e-13 relative.
+    lo, hi = 0.0, 3.0 / np.max(np.abs(decaying))
+    if rk4_stable(decaying, hi):
+        raise RuntimeError(f"step-size rule: RK4 stable at the bracket {hi:g} s for the rates {decaying / safety}")
+    for _ in range(200):
+        if hi - lo <= 1e-13 * hi:
+            break
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if rk4_stable(decaying, mid) else (lo, mid)
+    if not (np.isfinite(lo) and lo > 0 and rk4_stable(decaying, lo)):
+        raise RuntimeError(f"step-size rule: no stable step found for the rates {decaying / safety} (got {lo:g} s)")
+    return min(lo, cap)
 
 
 def _stage_inputs(t, dt, d):

@@ -82,3 +82,66 @@ def test_limits_are_stored_beside_a_persistent_compilation_cache(varied, tmp_pat
     other = fj.NdoSmc.paper(Omega=0.02)  # another value: another key, computed again
     with pytest.raises(AssertionError, match="should have been read"):
         step_checks.step_limit(other, varied, config)
+
+
+# The solvers' rule itself (Solver.max_dt): RK4 stable, safety times over, on the sampled rates.
+RK4_REAL_LIMIT = 2.785293563405282
+"""RK4's stability boundary on the negative real axis: the root of 1 + z + z^2/2 + z^3/6 + z^4/24 = 1."""
+
+
+def _diagonal_limit(solver, rates):
+    """The rule on a closed loop whose Jacobian is diag(rates), for a law without state (4 rates)."""
+    return solver.max_dt(fj.CoupledSmc.paper(), np.diag(np.asarray(rates, dtype=float)))
+
+
+@pytest.mark.parametrize("rate", [-0.7, -10.0, -28000.0])
+def test_rule_limit_of_one_real_rate_is_rk4s_real_boundary(rate):
+    for solver in (fj.RK4(), fj.LawsonRK4()):
+        limit = _diagonal_limit(solver, [rate, 0.0, 0.0, 0.0])
+        assert limit == pytest.approx(RK4_REAL_LIMIT / abs(rate) / solver.safety, rel=1e-12)
+        assert rk4_stable([rate * solver.safety], limit)
+        assert not rk4_stable([rate * solver.safety], limit * (1 + 1e-9))
+
+
+def test_rule_ignores_rounding_level_rates():
+    """Rates at rounding level (-2.8e-28 is what eigvals gives for an exactly zero rate of the
+    printed compensation's Jacobian on some machines) give the limit of the rates without them."""
+    for solver in (fj.RK4(), fj.LawsonRK4()):
+        clean = _diagonal_limit(solver, [0.0, 0.0, -10.0, -28000.0])
+        assert clean == pytest.approx(RK4_REAL_LIMIT / 28000.0 / solver.safety, rel=1e-12)
+        assert _diagonal_limit(solver, [-2.8e-28, 1e-30, -10.0, -28000.0]) == pytest.approx(clean, rel=1e-9)
+        assert _diagonal_limit(solver, [-2.8e-28, 0.0, 0.0, -10.0]) == pytest.approx(clean * 2800.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("compensation", ["consistent", "as_printed"])
+def test_rule_on_the_closed_loop_is_unmoved_by_rounding(nominal, compensation):
+    """The real closed loops, with each entry of the Jacobian moved by rounding-level noise
+    (as another BLAS or compiler would): the limits move by no more than 1e-9 relative. The
+    printed compensation's limits equal the consistent one's (same sampled rates)."""
+    from furuta_jax.simulation import closed_loop_jacobian
+
+    rng = np.random.default_rng(7)
+    controller = fj.NdoSmc.paper(compensation=compensation)
+    reference = fj.NdoSmc.paper(compensation="consistent")
+    jacobian = closed_loop_jacobian(controller, nominal)
+    for solver in (fj.RK4(), fj.LawsonRK4()):
+        limit = solver.max_dt(controller, jacobian)
+        assert limit == pytest.approx(solver.max_dt(reference, closed_loop_jacobian(reference, nominal)), rel=1e-9)
+        for _ in range(3):
+            noisy = jacobian * (1 + 4 * np.finfo(float).eps * rng.standard_normal(jacobian.shape))
+            assert solver.max_dt(controller, noisy) == pytest.approx(limit, rel=1e-9)
+    assert fj.LawsonRK4().max_dt(controller, jacobian) > 1e-2  # the plant's rates, not the observer's
+
+
+def test_rule_raises_an_internal_error_where_it_finds_no_limit(monkeypatch):
+    """A limit of 0 s (or an unbracketed one) is a bug of the rule, not a user's error."""
+    import sys
+
+    rule = sys.modules[fj.Solver.__module__]  # the module of the rule and its stability test
+    monkeypatch.setattr(rule, "rk4_stable", lambda rates, dt: False)  # no step is stable: limit 0
+    with pytest.raises(RuntimeError, match="no stable step"):
+        _diagonal_limit(fj.RK4(), [0.0, 0.0, -10.0, -28000.0])
+    monkeypatch.setattr(rule, "rk4_stable", lambda rates, dt: True)  # stable at the bracket
+    with pytest.raises(RuntimeError, match="bracket"):
+        _diagonal_limit(fj.RK4(), [0.0, 0.0, -10.0, -28000.0])
+    assert _diagonal_limit(fj.RK4(), [0.0, 0.0, 0.0, 0.0]) == np.inf  # no rate to sample: no limit
