@@ -78,7 +78,7 @@ def test_inverse_of_blocks(rng):
 
 @pytest.mark.parametrize("M", [[[-14.0, 1.0], [-49.0, 0.0]], [[-14.0, 1.0], [-49.005, 0.0]], [[-3.0, 1.0], [-1.0, 0.0]],
                                [[-1.0, 1.0], [-8.0, 0.0]]])
-def test_gradient_matches_central_differences(M):
+def test_gradient_matches_central_differences(M, check_central_difference):
     # D = 0, |D| < 1e-2 (series), D > 0 and D < 0: the derivative of a scalar of exp(M) in every entry of M
     M = jnp.asarray(M)
     w = jnp.asarray([[1.0, -2.0], [0.5, 3.0]])
@@ -88,12 +88,6 @@ def test_gradient_matches_central_differences(M):
 
     grad = np.asarray(jax.grad(f)(M))
     assert np.all(np.isfinite(grad))
-    h = 1e-6
-    fd = np.zeros((2, 2))
-    for i in range(2):
-        for j in range(2):
-            e = np.zeros((2, 2))
-            e[i, j] = h
-            fd[i, j] = (f(M + e) - f(M - e)) / (2 * h)
-    np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-8)
+    # step 1e-4: the series case's D moves by 7e-4, staying in its branch (|D| < 1e-2)
+    check_central_difference(grad, jax.jit(f), M, 1e-4)
     np.testing.assert_allclose(grad, np.asarray(jax.grad(lambda m: jnp.sum(w * jax.scipy.linalg.expm(m)))(M)), rtol=1e-9, atol=1e-12)

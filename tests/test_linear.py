@@ -35,7 +35,7 @@ def test_lqr_matches_scipy_on_random_systems(rng):
         assert np.all(np.linalg.eigvals(A - B @ np.asarray(K)).real < 0)
 
 
-def test_lqr_gradient_matches_finite_differences():
+def test_lqr_gradient_matches_finite_differences(check_central_difference):
     def f(log_q):
         Q = jnp.diag(jnp.exp(log_q))
         K, _ = fj.lqr(paper.A, paper.B, Q, paper.R)
@@ -43,11 +43,9 @@ def test_lqr_gradient_matches_finite_differences():
 
     x = jnp.log(jnp.diag(paper.Q))
     g = jax.grad(f)(x)
-    eps = 1e-6
-    for i in range(4):
-        e = jnp.zeros(4).at[i].set(eps)
-        fd = (f(x + e) - f(x - e)) / (2 * eps)
-        assert float(g[i]) == pytest.approx(float(fd), rel=1e-6, abs=1e-10)
+    # The CARE solve's rounding is ~1e-12 relative (a plain 1e-6 step turned it into 3.5e-6 on
+    # one machine): a log-step of 1e-2 and Richardson keep both error terms near 1e-9.
+    check_central_difference(g, jax.jit(f), x, 1e-2)
 
 
 def test_sliding_poles_are_stable_for_both_surfaces():

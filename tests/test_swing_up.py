@@ -82,7 +82,7 @@ def test_pendulum_energy_rises_by_the_work_of_the_torque(nominal):
     assert np.all(np.diff(windows)[below[:-1]] > 0)
 
 
-def test_swing_up_is_jit_and_grad_safe(nominal):
+def test_swing_up_is_jit_and_grad_safe(nominal, check_central_difference):
     ctrl = _swing_up(nominal)
     z = jnp.array([0.1, 0.5, 3.0, -1.0])
     xc = ctrl.init(z)
@@ -92,9 +92,8 @@ def test_swing_up_is_jit_and_grad_safe(nominal):
         return law.control(xc, z, 0.0)
 
     g = jax.jit(jax.grad(torque))(20.0)
-    fd = (torque(20.0 + 1e-4) - torque(20.0 - 1e-4)) / 2e-4
     assert np.isfinite(g) and g != 0.0
-    np.testing.assert_allclose(g, fd, rtol=1e-6)
+    check_central_difference(g, torque, 20.0, 1e-2)  # a_max ~ 20 rad/s^2: step 1e-2
     near = jnp.array([0.0, 0.0, 2 * math.pi - 0.1, 0.0])  # inside the catch box once wrapped
     assert bool(ctrl.inside(near))
     np.testing.assert_allclose(ctrl.control(xc, near, 0.0),

@@ -50,7 +50,7 @@ def test_smoothmax_matches_numpy_and_bounds(temperature):
     assert got >= np.max(LOSSES) - temperature * math.log(LOSSES.size) - 1e-9
 
 
-def test_reduce_losses_switch_and_gradients_by_finite_differences():
+def test_reduce_losses_switch_and_gradients_by_finite_differences(check_central_difference):
     loss = jnp.asarray(LOSSES)
     cases = {"mean": np.mean(LOSSES), "cvar": cvar_numpy(LOSSES, 0.25),
              "smoothmax": 30.0 * (logsumexp(LOSSES / 30.0) - math.log(LOSSES.size))}
@@ -58,10 +58,9 @@ def test_reduce_losses_switch_and_gradients_by_finite_differences():
     for code, name in enumerate(REDUCTIONS):
         assert float(f(loss, float(code), 0.25, 30.0)) == pytest.approx(cases[name], rel=1e-12)
         grad = np.asarray(jax.grad(reduce_losses)(loss, float(code), 0.25, 30.0))
-        h = 1e-4
-        fd = [(float(f(loss.at[i].add(h), float(code), 0.25, 30.0)) - float(f(loss.at[i].add(-h), float(code), 0.25, 30.0)))
-              / (2 * h) for i in range(LOSSES.size)]
-        np.testing.assert_allclose(grad, fd, rtol=1e-6, atol=1e-9)
+        # step 1e-2 (losses ~100, temperature 30), far under half the least gap of LOSSES (0.72):
+        # the sort, and so CVaR's piecewise-linear branch, stay fixed
+        check_central_difference(grad, lambda x: f(x, float(code), 0.25, 30.0), LOSSES, 1e-2, atol=1e-12)
         assert grad.sum() == pytest.approx(1.0, rel=1e-9)  # every reduction is shift-equivariant
     worst = np.argsort(LOSSES)[::-1]
     g = np.asarray(jax.grad(reduce_losses)(loss, 1.0, 0.25, 30.0))

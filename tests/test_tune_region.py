@@ -13,7 +13,7 @@ from tuning.region import CAUGHT_MISS, band_around_edge, caught
 CRIT = fj.StatusCriteria()
 
 
-def test_caught_is_near_one_in_the_box_near_zero_when_fallen_and_half_at_the_edge():
+def test_caught_is_near_one_in_the_box_near_zero_when_fallen_and_half_at_the_edge(check_central_difference):
     box = np.array([CRIT.settle_phi1, CRIT.settle_rate, CRIT.settle_phi2, CRIT.settle_rate])
     inside = np.zeros(4)
     edge = box * math.sqrt(CAUGHT_MISS / 4)  # |z / z_settle|^2 = CAUGHT_MISS
@@ -25,10 +25,8 @@ def test_caught_is_near_one_in_the_box_near_zero_when_fallen_and_half_at_the_edg
     # smaller final deviation -> more caught, and the gradient matches central differences
     z = jnp.asarray(np.array([0.05, 0.3, 0.04, 0.2]))
     g = np.asarray(jax.grad(lambda z: caught(z[None], CRIT)[0])(z))
-    h = 1e-7
-    fd = [(float(caught((z.at[i].add(h))[None], CRIT)[0]) - float(caught((z.at[i].add(-h))[None], CRIT)[0])) / (2 * h)
-          for i in range(4)]
-    np.testing.assert_allclose(g, fd, rtol=1e-6, atol=1e-9)
+    # steps 1e-3 of the settle box (0.05 rad, 0.5 rad/s), the scale on which caught varies
+    check_central_difference(g, jax.jit(lambda z: caught(z[None], CRIT)[0]), z, 1e-3 * box)
     assert np.all(g < 0)  # every positive component of the end state lowers it
 
 

@@ -153,7 +153,9 @@ def test_gradient_matches_finite_differences_lawson(ic1_problem, theta0, grad0):
     value, aux, grad = grad0
     assert int(aux.status[0]) == fj.simulation.STABILIZED and np.isfinite(value)
     f = lambda t: float(obj.value_and_grad(t, ic1_problem, PARAM)[0][0])  # noqa: E731  (same compiled function)
-    fd = _central_fd(f, theta0, 1e-4)  # log-gain step 1e-4: truncation ~1e-8, round-off ~1e-10 relative
+    # log-gain step h = 1e-4: truncation f''' h^2 / 6 and round-off 3 s / h (s ~ 5e-15, the loss's
+    # measured noise) are each ~1e-10 absolute, 2e-6 of the smallest component (6.6e-5): 50x under 1e-4
+    fd = _central_fd(f, theta0, 1e-4)
     assert np.all(grad != 0)
     assert np.all(relerr(grad, fd) < 1e-4), dict(zip(PARAM.names, relerr(grad, fd)))
 
