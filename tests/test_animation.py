@@ -26,7 +26,12 @@ def test_drawn_pendulum_has_the_models_inertia_matrix_and_potential(varied, rng)
     # and the drawn centre's height its potential m2 g l2 cos(phi2). A mirrored lean flips D12's sign.
     p = varied
     m2, l1, l2, J1, J2, g = (float(getattr(p, f)) for f in ("m2", "l1", "l2", "J1", "J2", "g"))
-    h = 1e-6
+    # Central differences of the centre (|com| and its q-derivatives of any order <= r = l1 + l2, each
+    # coordinate computed to 3 eps r): each Jacobian entry is off by at most d = 3 eps r / h (rounding)
+    # + h^2 r / 6 (truncation), smallest near h = (9 eps)^(1/3) ~ 1e-5; m2 jac^T jac then by 6 m2 r d.
+    r = l1 + l2
+    h = 1e-5
+    tol = 2 * 6 * m2 * r * (3 * np.finfo(float).eps * r / h + h**2 * r / 6)  # 1e-11, twice the bound
     for q in rng.uniform(-np.pi, np.pi, size=(8, 2)):
         joint, tip, com = _positions_com(p, q)
         assert np.linalg.norm(joint[:2]) == pytest.approx(l1) and joint[2] == 0.0
@@ -34,7 +39,7 @@ def test_drawn_pendulum_has_the_models_inertia_matrix_and_potential(varied, rng)
         assert np.dot(tip - joint, joint) == pytest.approx(0.0, abs=1e-12)  # swings in the plane normal to the arm
         jac = np.stack([(_positions_com(p, q + h * e)[2] - _positions_com(p, q - h * e)[2]) / (2 * h) for e in np.eye(2)], -1)
         drawn = np.diag([J1, J2]) + m2 * jac.T @ jac
-        np.testing.assert_allclose(drawn, np.asarray(mass_matrix(p, q[1])), rtol=1e-7, atol=1e-12)
+        np.testing.assert_allclose(drawn, np.asarray(mass_matrix(p, q[1])), rtol=0, atol=tol)
         assert m2 * g * com[2] == pytest.approx(m2 * g * l2 * np.cos(q[1]), abs=1e-12)
 
 
