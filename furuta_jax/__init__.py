@@ -6,6 +6,7 @@ dtype of the initial state; for float64 (recommended: the observer's stiff pole 
 ``furuta-jax`` command does so itself.
 """
 
+from furuta_jax._internal import checkout as _checkout
 from furuta_jax._internal import moved as _moved
 from furuta_jax.model import paper
 from furuta_jax._internal.pytree import pytree_dataclass, static_field
@@ -52,6 +53,7 @@ from furuta_jax.rig import RigSettings
 from furuta_jax.rig.presets import PRESETS, preset
 
 _moved.install()
+_checkout.install(__path__[0])
 
 
 def __getattr__(name: str):
