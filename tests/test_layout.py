@@ -126,3 +126,13 @@ def test_tuning_is_part_of_the_package():
     import furuta_jax.tuning
 
     assert hasattr(furuta_jax.tuning, "TuneConfig")
+
+
+def test_a_checkout_run_in_place_finds_its_tuning_folder_and_never_the_working_directorys(tmp_path):
+    from furuta_jax._internal.checkout import CheckoutTuningFinder
+
+    spec = CheckoutTuningFinder(ROOT / "furuta_jax").find_spec("furuta_jax.tuning")
+    assert Path(spec.origin) == ROOT / "tuning" / "__init__.py"
+    assert CheckoutTuningFinder(ROOT / "furuta_jax").find_spec("furuta_jax.other") is None
+    (tmp_path / "tuning").mkdir()  # a folder named tuning elsewhere is not a checkout's
+    assert CheckoutTuningFinder(tmp_path / "elsewhere" / "furuta_jax").find_spec("furuta_jax.tuning") is None
