@@ -186,5 +186,5 @@ def test_monte_carlo_over_noise_seeds_is_a_vmap_and_std_a_gradient():
     assert np.all(np.isfinite(mc)) and len(set(np.asarray(mc).tolist())) == 3
     np.testing.assert_allclose(mc[1], fj.simulate(ctrl, plant, z0, fj.SimConfig.fast(
         t_final=0.2, disturbance=fj.BandLimitedNoise(std=(0.5, 0.5), seed=1))).metric("phi2", "ITSE"), rtol=1e-10)
-    g = jax.grad(lambda s: itse(1, s))(jnp.array([0.5, 0.5]))
+    g = jax.jit(jax.grad(lambda s: itse(1, s)))(jnp.array([0.5, 0.5]))  # one program: 2/3 of the eager grad's time
     assert np.all(np.isfinite(g)) and np.any(g != 0)

@@ -106,9 +106,9 @@ def test_tune_objective_takes_a_user_controller_and_disturbance(nominal):
     params = jax.tree_util.tree_map(lambda a: jnp.full((2,), a), nominal)
     cases = Cases(params, z0, jnp.ones(2))
     loss, J, res = jax.jit(lambda c: case_losses(c, cases, CFG, Weights()))(PendulumPD())
-    off = case_losses(PendulumPD(), cases._replace(disturbance=jnp.zeros(2)), CFG, Weights())[1]
+    off = jax.jit(lambda c: case_losses(c, cases._replace(disturbance=jnp.zeros(2)), CFG, Weights())[1])(PendulumPD())
     assert loss.shape == (2,) and np.all(np.asarray(J) != np.asarray(off))
-    g = jax.grad(lambda c: jnp.mean(case_losses(c, cases, CFG, Weights())[1]))(PendulumPD())
+    g = jax.jit(jax.grad(lambda c: jnp.mean(case_losses(c, cases, CFG, Weights())[1])))(PendulumPD())
     assert np.isfinite(float(g.kd))
 
 

@@ -76,11 +76,11 @@ def test_vmap_over_params_and_each_controller(nominal):
     z0 = jnp.asarray(paper.IC1)
     short = fj.SimConfig.fast(t_final=0.2)
     for ctrl in (fj.NdoSmc.paper(), fj.CoupledSmc.paper(), fj.StateFeedback.lqr()):
-        res = jax.vmap(lambda p, c=ctrl: fj.rollout(c, p, z0, short), in_axes=(axes,))(plants)
+        res = jax.jit(jax.vmap(lambda p, c=ctrl: fj.rollout(c, p, z0, short), in_axes=(axes,)))(plants)
         assert res.metrics.shape == (2, 2, 4)
         assert not np.allclose(res.metrics[0], res.metrics[1])
     gains = dataclasses.replace(fj.StateFeedback.lqr(), K=jnp.stack([fj.paper_lqr_gain(), 1.1 * fj.paper_lqr_gain()]))
-    res = jax.vmap(lambda c: fj.rollout(c, nominal, z0, short))(gains)
+    res = jax.jit(jax.vmap(lambda c: fj.rollout(c, nominal, z0, short)))(gains)
     assert res.metrics.shape == (2, 2, 4)
 
 

@@ -18,6 +18,10 @@ def _cfg(Ts, t_final=2.0, **kw):
     return fj.SimConfig(t_final=t_final, dt=5e-5, sampling=Sampling(Ts=Ts, **kw))
 
 
+NOISY = _cfg(1e-3, t_final=0.4, sensors=Sensors(noise_std=2e-3, seed=1))
+"""Noisy sensors, 1 ms samples: one compiled run shared by the noise and gradient tests."""
+
+
 def test_zero_order_hold_converges_to_continuous_control_at_first_order(varied):
     ctrl = fj.NdoSmc.paper()
     cont = float(fj.simulate(ctrl, varied, paper.IC1, fj.SimConfig(t_final=1.0)).metric("phi2", "ITSE"))
@@ -55,7 +59,7 @@ def test_sensor_reading_quantizes_with_a_straight_through_derivative():
 
 def test_noise_is_seeded_and_vmaps_over_seeds(varied):
     ctrl = fj.NdoSmc.paper()
-    base = _cfg(1e-3, t_final=0.4, sensors=Sensors(noise_std=2e-3, seed=1))
+    base = NOISY
     one = fj.simulate(ctrl, varied, paper.IC1, base)
     again = fj.simulate(ctrl, varied, paper.IC1, base)
     assert float(one.metric("phi2", "ITSE")) == float(again.metric("phi2", "ITSE"))
@@ -79,15 +83,20 @@ def test_delay_and_stateless_laws_run_sampled(varied):
 
 
 def test_gradient_through_the_sampled_loop_matches_finite_differences(varied):
-    cfg = _cfg(1e-3, t_final=0.3, sensors=Sensors(noise_std=1e-3, seed=4))
+    cfg = NOISY  # values by simulate: the program test_noise_is_seeded_and_vmaps_over_seeds compiled
     z0 = jnp.asarray(paper.IC1)
 
     def itse(c1):
         return fj.rollout(fj.NdoSmc.paper(c1=c1), varied, z0, cfg).metric("phi2", "ITSE")
 
+    def simulated(c1):
+        return float(fj.simulate(fj.NdoSmc.paper(c1=c1), varied, z0, cfg).metric("phi2", "ITSE"))
+
     g = float(jax.jit(jax.grad(itse))(15.0))
+    # c1 ~ 15, h = 1e-3: truncation h^2 f''' / 6 and round-off 3 s / h (s ~ 1e-17, measured) are 5e-9
+    # and 2e-9 of g, 2e4 times under the tolerance
     h = 1e-3
-    fd = float(itse(15.0 + h) - itse(15.0 - h)) / (2 * h)
+    fd = (simulated(15.0 + h) - simulated(15.0 - h)) / (2 * h)
     np.testing.assert_allclose(g, fd, rtol=1e-4)
 
 
