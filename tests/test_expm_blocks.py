@@ -76,18 +76,21 @@ def test_inverse_of_blocks(rng):
     np.testing.assert_allclose(got, np.linalg.inv(M), rtol=1e-12)
 
 
+_W = np.array([[1.0, -2.0], [0.5, 3.0]])
+_SCALAR_OF_EXP = jax.jit(lambda m: jnp.sum(_W * expm_blocks(m, ((0, 2),))))
+_GRADS = jax.jit(lambda m: (jax.grad(lambda a: jnp.sum(_W * expm_blocks(a, ((0, 2),))))(m),
+                            jax.grad(lambda a: jnp.sum(_W * jax.scipy.linalg.expm(a)))(m)))
+"""A scalar of exp(M) and its gradient by the closed form and by jax.scipy's expm: compiled
+once for the four matrices below (each op compiled eagerly took twice as long)."""
+
+
 @pytest.mark.parametrize("M", [[[-14.0, 1.0], [-49.0, 0.0]], [[-14.0, 1.0], [-49.005, 0.0]], [[-3.0, 1.0], [-1.0, 0.0]],
                                [[-1.0, 1.0], [-8.0, 0.0]]])
 def test_gradient_matches_central_differences(M, check_central_difference):
     # D = 0, |D| < 1e-2 (series), D > 0 and D < 0: the derivative of a scalar of exp(M) in every entry of M
     M = jnp.asarray(M)
-    w = jnp.asarray([[1.0, -2.0], [0.5, 3.0]])
-
-    def f(m):
-        return jnp.sum(w * expm_blocks(m, ((0, 2),)))
-
-    grad = np.asarray(jax.grad(f)(M))
+    grad, dense = (np.asarray(g) for g in _GRADS(M))
     assert np.all(np.isfinite(grad))
     # step 1e-4: the series case's D moves by 7e-4, staying in its branch (|D| < 1e-2)
-    check_central_difference(grad, jax.jit(f), M, 1e-4)
-    np.testing.assert_allclose(grad, np.asarray(jax.grad(lambda m: jnp.sum(w * jax.scipy.linalg.expm(m)))(M)), rtol=1e-9, atol=1e-12)
+    check_central_difference(grad, _SCALAR_OF_EXP, M, 1e-4)
+    np.testing.assert_allclose(grad, dense, rtol=1e-9, atol=1e-12)

@@ -42,7 +42,7 @@ def test_lqr_gradient_matches_finite_differences(check_central_difference):
         return jnp.sum(K * jnp.array([1.0, -2.0, 0.5, 3.0]))
 
     x = jnp.log(jnp.diag(paper.Q))
-    g = jax.grad(f)(x)
+    g = jax.jit(jax.grad(f))(x)  # eager, the CARE solve's gradient takes 3x longer
     # The CARE solve's rounding is ~1e-12 relative (a plain 1e-6 step turned it into 3.5e-6 on
     # one machine): a log-step of 1e-2 and Richardson keep both error terms near 1e-9.
     check_central_difference(g, jax.jit(f), x, 1e-2)

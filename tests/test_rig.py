@@ -107,11 +107,14 @@ def test_gradient_through_active_saturation(varied):
     def itse(c1, u_max):
         ctrl = simulation.replace_unchecked(CTRL, c1=c1)
         config = simulation.replace_unchecked(cfg, actuator=simulation.replace_unchecked(cfg.actuator, u_max=u_max))
-        return fj.rollout(ctrl, varied, z0, config).metric("phi2", "ITSE")
+        res = fj.rollout(ctrl, varied, z0, config)
+        return res.metric("phi2", "ITSE"), res.max_abs_u
 
-    f = jax.jit(itse)
-    assert float(fj.simulate(CTRL, varied, z0, cfg).max_abs_u) == 2.0  # saturated
-    g_c1, g_u = jax.jit(jax.grad(itse, argnums=(0, 1)))(jnp.asarray(15.0), jnp.asarray(2.0))
+    # One compiled program gives the values (for the differences), the gradient and the peak torque.
+    run = jax.jit(jax.value_and_grad(itse, argnums=(0, 1), has_aux=True))
+    f = lambda c1, u_max: run(jnp.asarray(c1), jnp.asarray(u_max))[0][0]  # noqa: E731
+    (_, peak), (g_c1, g_u) = run(jnp.asarray(15.0), jnp.asarray(2.0))
+    assert float(peak) == 2.0  # saturated
     for g, (x, h) in ((g_c1, (15.0, 1e-3)), (g_u, (2.0, 1e-4))):
         args = lambda v: (v, 2.0) if x == 15.0 else (15.0, v)  # noqa: E731
         fd = (f(*args(x + h)) - f(*args(x - h))) / (2 * h)
