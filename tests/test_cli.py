@@ -34,6 +34,7 @@ def _one_line_error(capsys, code, expected, rc=2):
     return err
 
 
+@pytest.mark.slow
 def test_evaluate_end_to_end(tmp_path):
     cases = [{"ic": list(paper.IC1), "scale": VARIATION}, {"ic": [0, 0, 0, 0], "disturbance": False}, {"ic": [0, 0, 1.5, 0]}]
     gains = dict(GAINS, history=[1, 2], config={"x": 1})  # metadata keys are accepted
@@ -66,6 +67,7 @@ def _umask():
     return mask
 
 
+@pytest.mark.slow
 def test_evaluate_defaults_to_the_fast_solver_and_config_file(tmp_path):
     """--config (TOML, dashes or underscores) sets options; flags override it; the default is Lawson RK4 at 1e-3 s."""
     cfg = tmp_path / "settings.toml"
@@ -150,6 +152,7 @@ def test_tuned_file_format_is_accepted():
     assert float(ctrl.Omega) == 0.1
 
 
+@pytest.mark.slow
 def test_reproduce_writes_every_artifact(tmp_path, capsys):
     out = tmp_path / "rep"
     code = main(["reproduce", "--out", str(out), "--t-final", "0.5", "--no-sensitivity", "--no-budget"])
@@ -327,6 +330,7 @@ def test_nonfinite_metrics_become_null():
     json.dumps(json_safe(rec), allow_nan=False)
 
 
+@pytest.mark.slow
 def test_cli_process_uses_every_core_and_a_compilation_cache(tmp_path):
     import os
     import subprocess

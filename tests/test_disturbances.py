@@ -163,6 +163,7 @@ def test_validation_names_the_field(make, match):
         make()
 
 
+@pytest.mark.slow
 def test_closed_loop_with_new_disturbances():
     ctrl, plant = fj.NdoSmc.paper(), fj.FurutaParams.paper()
     run = lambda d: fj.simulate(ctrl, plant, paper.IC1, fj.SimConfig.fast(t_final=0.5, disturbance=d))  # noqa: E731
@@ -175,6 +176,7 @@ def test_closed_loop_with_new_disturbances():
         assert np.isfinite(float(res.metric("phi1", "ITSE")))
 
 
+@pytest.mark.slow
 def test_monte_carlo_over_noise_seeds_is_a_vmap_and_std_a_gradient():
     ctrl, plant, z0 = fj.NdoSmc.paper(), fj.FurutaParams.paper(), jnp.asarray(paper.IC1, jnp.float64)
 

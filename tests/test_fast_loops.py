@@ -49,6 +49,7 @@ def test_option_is_added_to_existing_flags():
     assert xla_setup.fast_loops_enabled(merged) and not xla_setup.fast_loops_enabled("--xla_cpu_enable_fast_math=false")
 
 
+@pytest.mark.slow
 def test_fast_loops_give_the_same_results(varied):
     # A fresh process with the option (this one started without it): same statuses, metrics
     # to rounding, the simulation loop compiled as one XLA "small call".

@@ -273,6 +273,7 @@ def test_monte_carlo_is_vmapped_over_draws_and_matches_per_draw_runs(lqr_map):
     assert s["n_draws"] == 3 and s["stabilized_fraction"] == pytest.approx(float(np.mean(r.status == 0)))
 
 
+@pytest.mark.slow
 def test_default_ndo_smc_map_via_cli(tmp_path, capsys):
     """The default configuration (NDO-SMC, varied plant, disturbances, 10 s, Lawson RK4) at 4 x 4."""
     out = tmp_path / "ndo"
@@ -318,6 +319,7 @@ np.savez(sys.argv[2], status=r.status, itse=r.itse, n_devices=r.n_devices, shard
 """
 
 
+@pytest.mark.slow
 def test_sharded_over_four_cpu_devices_matches_one_device(tmp_path, lqr_map):
     # chunk_size 6 on 4 devices: chunks of 6, 6, 4 points, each padded to 8.
     spec = {"grid": 4, "t_final": 4.0, "controller": "lqr", "ranges": {"phi1": [-0.4, 0.4], "phi2": [-1.4, 1.4]}, "chunk_size": 6}

@@ -48,6 +48,7 @@ def test_scaled_unknown_field(nominal):
         nominal.scaled(mass=2.0)
 
 
+@pytest.mark.slow
 def test_three_constructions_of_the_dynamics_agree(nominal, rng):
     z = jnp.asarray(rng.uniform(-3, 3, size=(64, 4)))
     u = jnp.asarray(rng.uniform(-2, 2, size=64))

@@ -36,6 +36,7 @@ def test_unknown_assignment_is_rejected():
         fj.NdoSmc.paper(assignment="transposed")
 
 
+@pytest.mark.slow
 def test_observer_tracks_lumped_disturbance(varied):
     # Swapped gains give a fast observer: by 0.8 s dhat must track the true lumped d.
     ctrl = fj.NdoSmc.paper(assignment="swapped")

@@ -24,6 +24,7 @@ def _f64(v):
     return jnp.asarray(v, dtype=jnp.float64)
 
 
+@pytest.mark.slow
 def test_new_gains_ics_and_parameters_do_not_retrace(varied, nominal):
     ctrl = fj.NdoSmc.paper()
     traces = []
@@ -61,6 +62,7 @@ def reference_run(varied):
     return ctrl, cfg, np.asarray(r.status), np.asarray(r.metrics)
 
 
+@pytest.mark.slow
 def test_numpy_reference_agrees_with_furuta_jax(varied, reference_run):
     from benchmarks import numpy_ref
 
@@ -126,6 +128,7 @@ def test_observer_propagators_are_exactly_block_diagonal(assignment):
                 assert np.all(M[:2, 2:] == 0) and np.all(M[2:, :2] == 0)
 
 
+@pytest.mark.slow
 def test_block_skipping_equals_dense_products(varied, monkeypatch):
     ctrl = fj.NdoSmc.paper()
     cfg = fj.SimConfig.fast(t_final=0.5)
@@ -152,6 +155,7 @@ def test_closed_loop_rhs_is_the_integrated_right_hand_side(varied):
     assert float(u) == float(u2)
 
 
+@pytest.mark.slow
 def test_early_exit_gives_the_same_results(varied):
     ctrl = fj.NdoSmc.paper()
     z0 = np.array([paper.IC1, [0.0, 0.0, 1.5, 0.0], [2.0, 0.0, -1.4, 0.0], [0.0, 0.0, 1.56, 3.0]])

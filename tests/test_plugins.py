@@ -46,6 +46,7 @@ def registered():
     fj.unregister_controller("pendulum_pd")
 
 
+@pytest.mark.slow
 def test_user_controller_and_disturbance_in_simulate(nominal):
     res = fj.simulate(PendulumPD(), nominal, [0.0, 0.0, 0.05, 0.0], CFG)
     off = fj.simulate(PendulumPD(), nominal, [0.0, 0.0, 0.05, 0.0], fj.SimConfig.fast(t_final=0.2, disturbance=fj.NoDisturbance()))
@@ -58,6 +59,7 @@ def test_user_controller_and_disturbance_in_simulate(nominal):
                                                           fj.SimConfig.fast(t_final=0.2, disturbance=fj.NoDisturbance())).metric("phi2", "ITSE")))
 
 
+@pytest.mark.slow
 def test_user_controller_gradient(nominal):
     g = jax.grad(lambda c: fj.rollout(c, nominal, jnp.array([0.0, 0.0, 0.05, 0.0]), CFG).metric("phi2", "ITSE"))(PendulumPD())
     assert isinstance(g, PendulumPD) and np.isfinite(float(g.kp)) and float(g.kp) != 0.0
@@ -71,6 +73,7 @@ def test_registry_rejects_unknown_names_and_options():
         fj.make_controller("pendulum_pd", ki=1.0)
 
 
+@pytest.mark.slow
 def test_evaluate_path_takes_a_registered_controller(tmp_path, capsys):
     from furuta_jax import cli
     from furuta_jax.evaluate import controller_from_gains, evaluate_cases
@@ -99,6 +102,7 @@ def test_map_path_takes_a_registered_controller_and_a_disturbance():
     assert not np.allclose(with_step.itse, without.itse)
 
 
+@pytest.mark.slow
 def test_tune_objective_takes_a_user_controller_and_disturbance(nominal):
     from tuning.objective import Cases, Weights, case_losses
 
@@ -112,6 +116,7 @@ def test_tune_objective_takes_a_user_controller_and_disturbance(nominal):
     assert np.isfinite(float(g.kd))
 
 
+@pytest.mark.slow
 def test_reproduce_table_takes_a_registered_controller():
     from furuta_jax.reproduce import ReproduceOptions, table1
 

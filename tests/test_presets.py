@@ -64,6 +64,7 @@ def test_preset_lqr_and_coupled_smc_use_the_preset():
     assert design_options("ndo_smc", None) == {}
 
 
+@pytest.mark.slow
 def test_cli_evaluate_with_the_preset(tmp_path):
     gains = {"p1": 28000, "p2": 600, "p3": 1500, "p4": 50, "c1": 15, "c2": 10, "gamma": 0.5}
     (tmp_path / "g.json").write_text(json.dumps(gains))

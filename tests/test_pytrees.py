@@ -49,6 +49,7 @@ def itse_of_plant():
     return jax.jit(itse), jax.jit(jax.grad(itse))
 
 
+@pytest.mark.slow
 def test_grad_wrt_plant_matches_finite_differences(nominal, itse_of_plant):
     itse, grad = itse_of_plant
     g = grad(nominal)
@@ -62,6 +63,7 @@ def test_grad_wrt_plant_matches_finite_differences(nominal, itse_of_plant):
         np.testing.assert_allclose(float(getattr(g, name)), fd, rtol=2e-4, err_msg=name)
 
 
+@pytest.mark.slow
 def test_jacfwd_wrt_plant_agrees_with_grad(nominal, itse_of_plant):
     itse, grad = itse_of_plant
     jac = jax.jacfwd(lambda p: fj.rollout(fj.NdoSmc.paper(), p, jnp.asarray(paper.IC1), CFG).metric("phi2", "ITSE"))(nominal)
@@ -69,6 +71,7 @@ def test_jacfwd_wrt_plant_agrees_with_grad(nominal, itse_of_plant):
         np.testing.assert_allclose(float(getattr(jac, name)), float(getattr(grad(nominal), name)), rtol=1e-8)
 
 
+@pytest.mark.slow
 def test_vmap_over_params_and_each_controller(nominal):
     m2 = nominal.m2 * jnp.array([1.0, 1.2])
     plants = dataclasses.replace(nominal, m2=m2)
@@ -84,6 +87,7 @@ def test_vmap_over_params_and_each_controller(nominal):
     assert res.metrics.shape == (2, 2, 4)
 
 
+@pytest.mark.slow
 def test_constructors_trace():
     c1 = jax.jit(lambda c: fj.NdoSmc.paper(c1=c).c1)(3.0)
     assert float(c1) == 3.0

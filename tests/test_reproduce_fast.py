@@ -23,6 +23,7 @@ def fast_and_reference():
     return run_cases(picked, SHORT), run_cases(picked, dataclasses.replace(SHORT, reference=True))
 
 
+@pytest.mark.slow
 def test_fast_plan_agrees_with_the_reference_within_the_documented_tolerance(fast_and_reference):
     fast, ref = fast_and_reference
     names = ("ndo_smc", "coupled_smc")
@@ -34,6 +35,7 @@ def test_fast_plan_agrees_with_the_reference_within_the_documented_tolerance(fas
     assert fast[("table", "ndo_smc", "IC1")].metrics.tolist() != ref[("table", "ndo_smc", "IC1")].metrics.tolist()
 
 
+@pytest.mark.slow
 def test_budget_runs_clip_the_applied_torque_and_figures_get_a_suffix(fast_and_reference, tmp_path):
     opts = dataclasses.replace(SHORT, t_final=0.3, budget=True)
     picked = [c for c in cases(opts) if c.key[0] == "budget" and c.name == "lqr"]

@@ -29,6 +29,7 @@ def _equal(a, b):
     return all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True) for x, y in zip(a[:7], b[:7]))
 
 
+@pytest.mark.slow
 def test_defaults_reproduce_the_run_without_actuator_and_friction(varied, monkeypatch):
     z0 = jnp.asarray(fj.paper.IC2)
     default = fj.simulate(CTRL, varied, z0, FAST)
@@ -58,6 +59,7 @@ def test_recorded_torque_is_the_applied_one(varied):
     assert float(np.max(np.abs(res.trajectory.u))) <= 1.5 and float(res.max_abs_u) == 1.5
 
 
+@pytest.mark.slow
 def test_slew_rate_limits_the_applied_torque(varied):
     slew = 50.0
     cfg = _fast(t_final=0.5, save_every=1, actuator=Actuator(u_max=3.0, slew_max=slew))
@@ -69,6 +71,7 @@ def test_slew_rate_limits_the_applied_torque(varied):
     assert np.max(np.abs(u)) <= 3.0
 
 
+@pytest.mark.slow
 def test_observer_input_switch(varied):
     # IC-(1): the command leaves the limit after a while, so the observer's input shows.
     runs = [fj.simulate(CTRL, varied, fj.paper.IC1, _fast(actuator=Actuator(u_max=1.0, observer_input=o)))
@@ -78,6 +81,7 @@ def test_observer_input_switch(varied):
         Actuator(observer_input="measured")
 
 
+@pytest.mark.slow
 def test_friction_energy_law(nominal):
     friction = Friction(b1=0.02, tau_c1=0.01, b2=0.001, tau_c2=0.0005)
     zero = fj.StateFeedback(K=np.zeros(4))
@@ -100,6 +104,7 @@ def test_friction_energy_law(nominal):
     assert np.ptp(E0) < 1e-6 * np.abs(E0).max()
 
 
+@pytest.mark.slow
 def test_gradient_through_active_saturation(varied):
     cfg = _fast(t_final=1.0, actuator=Actuator(u_max=2.0))
     z0 = jnp.asarray(fj.paper.IC1)
@@ -185,6 +190,7 @@ def test_rig_settings_enter_the_fingerprints():
         TuneConfig(rig=RigSettings(u_max=-1.0)).validate()
 
 
+@pytest.mark.slow
 def test_cli_evaluate_u_max(tmp_path):
     (tmp_path / "g.json").write_text(json.dumps(GAINS))
     (tmp_path / "c.json").write_text(json.dumps([{"ic": list(fj.paper.IC2), "scale": dict(fj.PAPER_VARIATION)},

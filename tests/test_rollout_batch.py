@@ -13,6 +13,8 @@ from furuta_jax.simulation import DIVERGED
 ICS = np.array([[0.0, 0.0, 0.3, 0.0], [0.2, -0.1, 1.4, 0.5], [-0.5, 0.0, 0.9, 1.0], [0.0, 0.0, 1.3, -3.0]])
 """Two of these stabilize and two diverge within the horizons below (checked in the test)."""
 
+pytestmark = pytest.mark.slow  # each test compiles a batched and a vmapped run
+
 
 def _lanes(plant):
     return jax.tree_util.tree_map(lambda a: jnp.full((len(ICS),), a, float), plant)

@@ -22,6 +22,7 @@ NOISY = _cfg(1e-3, t_final=0.4, sensors=Sensors(noise_std=2e-3, seed=1))
 """Noisy sensors, 1 ms samples: one compiled run shared by the noise and gradient tests."""
 
 
+@pytest.mark.slow
 def test_zero_order_hold_converges_to_continuous_control_at_first_order(varied):
     ctrl = fj.NdoSmc.paper()
     cont = float(fj.simulate(ctrl, varied, paper.IC1, fj.SimConfig(t_final=1.0)).metric("phi2", "ITSE"))
@@ -57,6 +58,7 @@ def test_sensor_reading_quantizes_with_a_straight_through_derivative():
     np.testing.assert_array_equal(np.asarray(grad), [1.0, 1.0])
 
 
+@pytest.mark.slow
 def test_noise_is_seeded_and_vmaps_over_seeds(varied):
     ctrl = fj.NdoSmc.paper()
     base = NOISY
@@ -74,6 +76,7 @@ def test_noise_is_seeded_and_vmaps_over_seeds(varied):
     np.testing.assert_allclose(itse[1], float(one.metric("phi2", "ITSE")), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_delay_and_stateless_laws_run_sampled(varied):
     for ctrl in (fj.NdoSmc.paper(), fj.CoupledSmc.paper()):
         plain = fj.simulate(ctrl, varied, paper.IC1, _cfg(1e-3, t_final=0.3))
@@ -82,6 +85,7 @@ def test_delay_and_stateless_laws_run_sampled(varied):
         assert float(plain.metric("phi2", "ITSE")) != float(late.metric("phi2", "ITSE"))
 
 
+@pytest.mark.slow
 def test_gradient_through_the_sampled_loop_matches_finite_differences(varied):
     cfg = NOISY  # values by simulate: the program test_noise_is_seeded_and_vmaps_over_seeds compiled
     z0 = jnp.asarray(paper.IC1)

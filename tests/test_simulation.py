@@ -22,6 +22,7 @@ def ic1_default(varied):
     return np.asarray(fj.simulate(fj.NdoSmc.paper(), varied, paper.IC1, FULL).metrics)
 
 
+@pytest.mark.slow
 def test_default_step_is_converged_for_ic1(varied, ic1_default):
     half = fj.SimConfig(dt=DEFAULT_DT / 2)
     m_half = np.asarray(fj.simulate(fj.NdoSmc.paper(), varied, paper.IC1, half).metrics)
@@ -29,6 +30,7 @@ def test_default_step_is_converged_for_ic1(varied, ic1_default):
     assert np.all(rel < 1e-3), rel
 
 
+@pytest.mark.slow
 def test_metrics_match_scipy_solve_ivp(varied, ic1_default):
     ctrl = fj.NdoSmc.paper()
     dist = FULL.disturbance
@@ -42,11 +44,13 @@ def test_metrics_match_scipy_solve_ivp(varied, ic1_default):
     np.testing.assert_allclose(ic1_default, m_ref, rtol=5e-3)
 
 
+@pytest.mark.slow
 def test_fast_solver_matches_reference(varied, ic1_default):
     m = np.asarray(fj.simulate(fj.NdoSmc.paper(), varied, paper.IC1, fj.SimConfig.fast()).metrics)
     np.testing.assert_allclose(m, ic1_default, rtol=1e-4)
 
 
+@pytest.mark.slow
 def test_paper_statuses(varied):
     ics = np.stack([paper.IC1, paper.IC2])
     ndo = fj.simulate_batch(fj.NdoSmc.paper(), varied, ics, fj.SimConfig.fast())
@@ -77,6 +81,7 @@ def test_divergence_is_detected_with_event_time(varied):
     assert abs(float(res.final_z[2])) <= np.pi / 2 + 0.1
 
 
+@pytest.mark.slow
 def test_vmap_over_initial_conditions_equals_single_runs(varied, rng):
     ctrl = fj.NdoSmc.paper()
     ics = rng.uniform([-1, -0.5, -0.5, -0.5], [1, 0.5, 0.5, 0.5], size=(3, 4))
@@ -86,6 +91,7 @@ def test_vmap_over_initial_conditions_equals_single_runs(varied, rng):
         np.testing.assert_allclose(np.asarray(batch.metrics[i]), np.asarray(one.metrics), rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_vmap_over_parameter_sets(nominal):
     ctrl = fj.NdoSmc.paper()
     m2 = nominal.m2 * np.array([1.0, 1.5])

@@ -29,6 +29,7 @@ def test_rule_step_is_stable_with_margin_on_the_sampled_rates(varied):
     assert not rk4_stable(rates, 3 * AUTO_MARGIN * dt)  # and not far from the limit
 
 
+@pytest.mark.slow
 def test_labels_and_metrics_at_the_rule_step(varied):
     ctrl = fj.NdoSmc.paper()
     x, y = np.meshgrid(np.linspace(-3.0, 3.0, 4), np.linspace(-1.5, 1.5, 4))

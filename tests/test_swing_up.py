@@ -34,6 +34,7 @@ def batch(nominal, varied):
     return fj.simulate_batch(_swing_up(nominal), varied, HANGING, config)
 
 
+@pytest.mark.slow
 def test_swing_up_from_hanging_balances_every_case_of_a_batch_under_u_max(batch):
     assert [fj.STATUS_NAMES[int(s)] for s in batch.status] == ["stabilized"] * len(HANGING)
     traj = batch.trajectory
@@ -50,6 +51,7 @@ def test_swing_up_from_hanging_balances_every_case_of_a_batch_under_u_max(batch)
     assert np.max(np.abs(np.asarray(traj.u))) > 0.9 * U_MAX  # the limit is reached (the test can fail)
 
 
+@pytest.mark.slow  # reads the 8 s batch
 def test_switching_happens_once_and_stays(batch):
     handed = np.asarray(batch.trajectory.xc[..., 4]) > 0
     switches = np.count_nonzero(np.diff(handed.astype(int), axis=1), axis=1)
@@ -57,6 +59,7 @@ def test_switching_happens_once_and_stays(batch):
     assert not handed[:, 0].any()
 
 
+@pytest.mark.slow
 def test_pendulum_energy_rises_by_the_work_of_the_torque(nominal):
     """Unforced plant (no disturbance, no friction): the total energy changes by the work of
     the applied torque, int u phi1dot dt; the pendulum's own energy, computed here from the
@@ -135,6 +138,7 @@ def test_bad_observer_mode_and_balance_raise(nominal):
         SwingUp(balance=fj.StateFeedback(K=[1.0, 2.0, 3.0, 4.0]), params=nominal)
 
 
+@pytest.mark.slow
 def test_evaluate_cli_runs_a_swing_up_from_hanging(tmp_path):
     gains, cases, out = tmp_path / "g.json", tmp_path / "c.json", tmp_path / "r.json"
     gains.write_text(json.dumps({"controller": "swing_up", "u_limit": U_MAX}))

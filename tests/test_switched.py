@@ -23,6 +23,7 @@ def _stacked(laws):
 
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["lawson", "sampled"])
 def test_each_lane_runs_its_own_law(laws, varied, kind):
     if kind == "lawson":

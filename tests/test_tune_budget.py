@@ -65,6 +65,7 @@ def test_budgeted_results_are_committed_with_their_budget_in_the_config():
         assert {"paper", "tuned"} <= set(summary) and ("K_LQR" in summary or "start" in summary)
 
 
+@pytest.mark.slow
 def test_evaluate_with_u_max_reproduces_a_budgeted_result(tmp_path, capsys):
     path = RESULTS / "tune_fixed_K_umax2_tuned.json"
     tuned = json.loads(path.read_text())

@@ -98,6 +98,7 @@ def test_reduction_settings_round_trip_and_keep_old_fingerprints():
     assert TuneConfig.from_dict(json.loads(json.dumps(cv.as_dict()))) == cv
 
 
+@pytest.mark.slow
 def test_objective_value_uses_the_reduction():
     """The compiled objective returns the chosen reduction of its own per-case losses (two cases, 1 s)."""
     crit = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)

@@ -59,6 +59,7 @@ def test_draws_are_seeded_reproducible_and_differ_between_cases():
     assert off.friction is None and off.seed is None  # nothing to vary: the run's rig
 
 
+@pytest.mark.slow
 def test_losses_move_with_the_draws_and_equal_the_draw_free_ones_at_zero_spread():
     none = np.asarray(obj.objective_value(THETA, _problem(None), PARAM)[1].loss)
     zero_value, zero = obj.objective_value(THETA, _problem(0.0), PARAM)
@@ -73,6 +74,7 @@ def test_losses_move_with_the_draws_and_equal_the_draw_free_ones_at_zero_spread(
     np.testing.assert_array_equal(np.asarray(again.loss), np.asarray(drawn.loss))
 
 
+@pytest.mark.slow
 def test_gradient_with_friction_draws_matches_central_differences():
     problem = _problem(0.5)
     (value, _), grad = obj.value_and_grad(THETA, problem, PARAM)
@@ -86,6 +88,7 @@ def test_gradient_with_friction_draws_matches_central_differences():
     assert np.all(np.abs(np.asarray(grad)) > 0)
 
 
+@pytest.mark.slow
 def test_noise_seed_and_delay_draws_in_the_sampled_loop():
     """Noise seeds move J; rows with the drawn delay equal the all-delayed run and the others the undelayed
     one, in row order (4 rows of one case, 0.1 s; three compiles)."""

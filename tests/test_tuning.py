@@ -148,6 +148,7 @@ def _central_fd(f, theta, h):
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_gradient_matches_finite_differences_lawson(ic1_problem, theta0, grad0):
     """Reverse mode through the checkpointed Lawson-RK4 scan (and expm of the observer matrix)."""
     value, aux, grad = grad0
@@ -160,6 +161,7 @@ def test_gradient_matches_finite_differences_lawson(ic1_problem, theta0, grad0):
     assert np.all(relerr(grad, fd) < 1e-4), dict(zip(PARAM.names, relerr(grad, fd)))
 
 
+@pytest.mark.slow
 def test_checkpoint_chunk_changes_neither_loss_nor_gradient(varied, theta0, grad0):
     """Why TuneConfig's fingerprint ignores chunk: 100-step chunks give the 500-step run's numbers."""
     value, _, grad = grad0
@@ -171,6 +173,7 @@ def test_checkpoint_chunk_changes_neither_loss_nor_gradient(varied, theta0, grad
     assert TuneConfig(chunk=100).fingerprint() == TuneConfig(chunk=1000).fingerprint()
 
 
+@pytest.mark.slow
 def test_gradient_matches_finite_differences_rk4(varied, theta0):
     """The RK4 reference solver (dt = 5e-5 s), forward mode, over 0.1 s."""
     config = fj.SimConfig(t_final=0.1, dt=5e-5, chunk=1000, checkpoint=True, criteria=LOOSE)
@@ -181,6 +184,7 @@ def test_gradient_matches_finite_differences_rk4(varied, theta0):
     assert np.all(relerr(grad, fd) < 1e-4), dict(zip(PARAM.names, relerr(grad, fd)))
 
 
+@pytest.mark.slow
 def test_objective_compiles_once_per_shape(ic1_problem, theta0, grad0, varied):
     key = "value_and_grad/reverse"
     before = obj.TRACES[key]
@@ -201,6 +205,7 @@ def test_objective_compiles_once_per_shape(ic1_problem, theta0, grad0, varied):
     assert obj.TRACES["value"] == n_value + 1
 
 
+@pytest.mark.slow
 def test_diverging_candidate_has_large_finite_loss_and_finite_gradient(ic1_problem, theta0, grad0):
     # c2 = 1e4 makes the reaching law unstable at dt = 1e-3 s (c2 dt = 10): the state blows up.
     theta = theta0.at[PARAM.names.index("c2")].set(np.log(1e4))
@@ -210,6 +215,7 @@ def test_diverging_candidate_has_large_finite_loss_and_finite_gradient(ic1_probl
     assert np.all(np.isfinite(np.asarray(grad)))
 
 
+@pytest.mark.slow
 def test_gradient_finite_on_the_surface(ic1_problem, theta0, grad0):
     # z0 = 0 without disturbance: sigma = K z stays exactly 0 for the whole run.
     still = ic1_problem._replace(cases=ic1_problem.cases._replace(z0=jnp.zeros((1, 4)), disturbance=jnp.zeros(1)))
@@ -300,6 +306,7 @@ def test_tune_config_round_trip():
 # ----------------------------------------------------------------------------- tiny tune runs
 
 
+@pytest.mark.slow
 def test_tiny_tune_run_writes_loadable_gains_and_resumes(tmp_path, capsys, grad0):
     traces = obj.TRACES["value_and_grad/reverse"]
     out = tmp_path / "run"

@@ -16,6 +16,8 @@ from furuta_jax import maps
 
 TUTORIAL = Path(__file__).resolve().parents[1] / "docs" / "tutorial.py"
 
+pytestmark = pytest.mark.slow  # every test reads the one run of the whole tutorial
+
 
 CALLS = []
 
