@@ -29,6 +29,7 @@ def _equal(a, b):
     return all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True) for x, y in zip(a[:7], b[:7]))
 
 
+@pytest.mark.slow
 def test_defaults_reproduce_the_run_without_actuator_and_friction(varied, monkeypatch):
     z0 = jnp.asarray(fj.paper.IC2)
     default = fj.simulate(CTRL, varied, z0, FAST)
@@ -58,6 +59,7 @@ def test_recorded_torque_is_the_applied_one(varied):
     assert float(np.max(np.abs(res.trajectory.u))) <= 1.5 and float(res.max_abs_u) == 1.5
 
 
+@pytest.mark.slow
 def test_slew_rate_limits_the_applied_torque(varied):
     slew = 50.0
     cfg = _fast(t_final=0.5, save_every=1, actuator=Actuator(u_max=3.0, slew_max=slew))
@@ -71,6 +73,7 @@ def test_slew_rate_limits_the_applied_torque(varied):
     assert np.max(np.abs(u)) <= 3.0
 
 
+@pytest.mark.slow
 def test_observer_input_switch(varied):
     # IC-(1): the command leaves the limit after a while, so the observer's input shows.
     runs = [fj.simulate(CTRL, varied, fj.paper.IC1, _fast(actuator=Actuator(u_max=1.0, observer_input=o)))
@@ -80,6 +83,7 @@ def test_observer_input_switch(varied):
         Actuator(observer_input="measured")
 
 
+@pytest.mark.slow
 def test_friction_energy_law(nominal):
     friction = Friction(b1=0.02, tau_c1=0.01, b2=0.001, tau_c2=0.0005)
     zero = fj.StateFeedback(K=np.zeros(4))
@@ -102,6 +106,7 @@ def test_friction_energy_law(nominal):
     assert np.ptp(E0) < 1e-6 * np.abs(E0).max()
 
 
+@pytest.mark.slow
 def test_gradient_through_active_saturation(varied):
     cfg = _fast(t_final=1.0, actuator=Actuator(u_max=2.0))
     z0 = jnp.asarray(fj.paper.IC1)
@@ -109,11 +114,14 @@ def test_gradient_through_active_saturation(varied):
     def itse(c1, u_max):
         ctrl = simulation.replace_unchecked(CTRL, c1=c1)
         config = simulation.replace_unchecked(cfg, actuator=simulation.replace_unchecked(cfg.actuator, u_max=u_max))
-        return fj.rollout(ctrl, varied, z0, config).metric("phi2", "ITSE")
+        res = fj.rollout(ctrl, varied, z0, config)
+        return res.metric("phi2", "ITSE"), res.max_abs_u
 
-    f = jax.jit(itse)
-    assert float(fj.simulate(CTRL, varied, z0, cfg).max_abs_u) == 2.0  # saturated
-    g_c1, g_u = jax.jit(jax.grad(itse, argnums=(0, 1)))(jnp.asarray(15.0), jnp.asarray(2.0))
+    # One compiled program gives the values (for the differences), the gradient and the peak torque.
+    run = jax.jit(jax.value_and_grad(itse, argnums=(0, 1), has_aux=True))
+    f = lambda c1, u_max: run(jnp.asarray(c1), jnp.asarray(u_max))[0][0]  # noqa: E731
+    (_, peak), (g_c1, g_u) = run(jnp.asarray(15.0), jnp.asarray(2.0))
+    assert float(peak) == 2.0  # saturated
     for g, (x, h) in ((g_c1, (15.0, 1e-3)), (g_u, (2.0, 1e-4))):
         args = lambda v: (v, 2.0) if x == 15.0 else (15.0, v)  # noqa: E731
         fd = (f(*args(x + h)) - f(*args(x - h))) / (2 * h)
@@ -184,6 +192,7 @@ def test_rig_settings_enter_the_fingerprints():
         TuneConfig(rig=RigSettings(u_max=-1.0)).validate()
 
 
+@pytest.mark.slow
 def test_cli_evaluate_u_max(tmp_path):
     (tmp_path / "g.json").write_text(json.dumps(GAINS))
     (tmp_path / "c.json").write_text(json.dumps([{"ic": list(fj.paper.IC2), "scale": dict(fj.PAPER_VARIATION)},
