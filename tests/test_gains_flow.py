@@ -79,6 +79,7 @@ def evaluated(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow  # a CLI run: compiles a simulation
 def test_evaluate_takes_ic_cases_and_writes_what_it_ran(evaluated, capsys):
     doc = json.loads(evaluated.read_text())
     assert len(doc["results"]) == 2
@@ -89,6 +90,7 @@ def test_evaluate_takes_ic_cases_and_writes_what_it_ran(evaluated, capsys):
     assert set(resolved["nominal_plant"]) >= {"m2", "l1", "l2", "J1", "J2"}
 
 
+@pytest.mark.slow  # a CLI run: compiles a simulation
 def test_evaluate_prints_a_table_per_case(tmp_path, capsys):
     code = run_cli(["evaluate", "--ic", "IC1", "--t-final", "0.2", "--out", str(tmp_path / "o.json"), "--no-progress"])
     assert code == 0
@@ -98,6 +100,7 @@ def test_evaluate_prints_a_table_per_case(tmp_path, capsys):
     assert out[1].split()[1] == record["status"]
 
 
+@pytest.mark.slow  # a CLI run: compiles a simulation
 def test_an_evaluate_output_is_a_gains_file(evaluated, tmp_path):
     again = tmp_path / "again.json"
     code = run_cli(["evaluate", "--gains", str(evaluated), "--ic", "IC1", "--ic", "0,0,0.8,0", "--t-final", "0.2",
@@ -112,6 +115,7 @@ def test_evaluate_wants_cases_or_ic(tmp_path, capsys):
     assert len(err) == 1 and "--ic" in err[0]
 
 
+@pytest.mark.slow  # a CLI run: compiles a simulation
 def test_map_takes_a_tuning_result(tmp_path):
     out = tmp_path / "m"
     code = run_cli(["map", "--gains", str(TUNED[0]), "--ic", "IC1", "--ic", "0,0,0.3,0", "--t-final", "0.2",
@@ -127,6 +131,7 @@ def test_map_refuses_a_controller_that_differs_from_the_gains_file(tmp_path, cap
     assert "--controller lqr differs" in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a CLI run: compiles a simulation
 def test_map_takes_the_swing_up_with_its_status_rules(tmp_path):
     out = tmp_path / "m"
     code = run_cli(["map", "--controller", "swing_up", "--ic", "0,0,3.14159,0", "--t-final", "0.2", "--out", str(out),

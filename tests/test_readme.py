@@ -14,6 +14,7 @@ def _python_blocks() -> list[str]:
     return re.findall(r"^```python\n(.*?)^```$", README, flags=re.M | re.S)
 
 
+@pytest.mark.slow  # compiles the example's simulate, grad and vmap
 def test_readme_python_example_runs(tmp_path):
     blocks = _python_blocks()
     assert len(blocks) == 1
