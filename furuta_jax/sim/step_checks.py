@@ -23,7 +23,7 @@ from furuta_jax.solvers import RK4
 
 if TYPE_CHECKING:
     from furuta_jax.model.params import FurutaParams
-    from furuta_jax.sim.simulation import SimConfig
+    from furuta_jax.sim.config import SimConfig
 
 __all__ = ["check_step", "step_limit", "AccuracyWarning", "accuracy_warning"]
 
