@@ -18,7 +18,6 @@ anything.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import subprocess
 import sys
@@ -27,7 +26,7 @@ import time
 from pathlib import Path
 
 from benchmarks import report
-from benchmarks.runner import ROOT, cpu_name, run_task
+from benchmarks.runner import ROOT, cpu_name, finish, run_task
 
 BEFORE_COMMIT = "dd2e8743f3d899df8a0336b4f22b70cca5cad031"
 """main before the latency changes that BENCHMARKS.md describes."""
@@ -96,17 +95,9 @@ def main(argv=None) -> int:
             results["tasks"].append({"task": name, "variant": variant, "devices": devices,
                                      "args": {k: v for k, v in args.items() if k != "work"}, "result": out})
         results["labels"] = _labels(Path(work))
-    results["meta"]["wall_s"] = time.perf_counter() - t_start
-    results["meta"]["load_average_end"] = list(os.getloadavg())
-    if opts.no_write:
-        from benchmarks.report_latency import render
+    from benchmarks.report_latency import render
 
-        print(render(results))
-        return 0
-    report.LATENCY_RESULTS.write_text(json.dumps(results, indent=1) + "\n")
-    report.write()
-    log(f"wrote {report.REPORT} and {report.LATENCY_RESULTS} ({results['meta']['wall_s']:.0f} s)")
-    return 0
+    return finish(results, t_start, report.LATENCY_RESULTS, render=render, no_write=opts.no_write, rewrite_page=True, log=log)
 
 
 if __name__ == "__main__":

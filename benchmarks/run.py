@@ -16,7 +16,6 @@ reported as medians with min and max, and compared as ratios.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
@@ -25,7 +24,7 @@ import time
 from pathlib import Path
 
 from benchmarks import report
-from benchmarks.runner import cpu_name, run_task
+from benchmarks.runner import cpu_name, finish, run_task
 
 BASELINE_COMMIT = "7090c072595f4664e7f9c4b4bd037a8efdb1f654"
 """The simulator before the hot-loop changes (flat state, RK4 and Lawson RK4 as in SimConfig.fast)."""
@@ -86,20 +85,10 @@ def main(argv=None) -> int:
             out = run_task(name, devices, args, log)
             results["tasks"].append({"task": name, "devices": devices, "args": {k: v for k, v in args.items() if k != "work"}, "result": out})
         _label_agreement(results, Path(work))
-    results["meta"]["wall_s"] = time.perf_counter() - t_start
-    results["meta"]["load_average_end"] = list(os.getloadavg())
-    if opts.no_write:
-        from benchmarks.report_suite import render
+    from benchmarks.report_suite import render
 
-        print(render(results))
-        return 0
-    opts.results.write_text(json.dumps(results, indent=1) + "\n")
-    if opts.results == report.SUITE_RESULTS:
-        report.write()
-        log(f"wrote {report.REPORT} and {opts.results} ({results['meta']['wall_s']:.0f} s)")
-    else:
-        log(f"wrote {opts.results} ({results['meta']['wall_s']:.0f} s)")
-    return 0
+    return finish(results, t_start, opts.results, render=render, no_write=opts.no_write,
+                  rewrite_page=opts.results == report.SUITE_RESULTS, log=log)
 
 
 def _label_agreement(results: dict, work: Path) -> None:

@@ -58,3 +58,22 @@ def cpu_name() -> str:
     except OSError:
         pass
     return platform.processor()
+
+
+def finish(results: dict, t_start: float, path: Path, *, render, no_write: bool, rewrite_page: bool, log) -> int:
+    """End a suite's run: stamp its wall time and the load average; print its section (``render``, with
+    ``no_write``) or write ``path`` and, with ``rewrite_page``, BENCHMARKS.md (:mod:`benchmarks.report`)."""
+    results["meta"]["wall_s"] = time.perf_counter() - t_start
+    results["meta"]["load_average_end"] = list(os.getloadavg())
+    if no_write:
+        print(render(results))
+        return 0
+    path.write_text(json.dumps(results, indent=1) + "\n")
+    wrote = str(path)
+    if rewrite_page:
+        from benchmarks import report
+
+        report.write()
+        wrote = f"{report.REPORT} and {path}"
+    log(f"wrote {wrote} ({results['meta']['wall_s']:.0f} s)")
+    return 0
