@@ -330,4 +330,7 @@ def _animate(args) -> None:
     log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
 
 
-COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}
+from furuta_jax.cli.export_command import export_command  # noqa: E402 (after the commands it may call)
+
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate,
+            "export": export_command}

@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_map_parser(sub)
     _add_tune_parser(sub)
     _add_animate_parser(sub)
+    from furuta_jax.cli.export_command import add_export_parser
+
+    add_export_parser(sub)
     return parser
 
 
