@@ -83,6 +83,7 @@ nav:
       - Animation: guide/animation.md
       - Rig presets: presets.md
       - Rig parts with state, backlash: rig.md
+      - Export a controller to a rig: guide/export.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
       - Benchmarks: guide/benchmarks.md
