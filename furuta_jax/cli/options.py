@@ -215,6 +215,14 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
                    help=f"simulate a real rig ({', '.join(PRESETS)}; docs/presets.md): its plant, motor, friction, "
                         f"encoder and sample period, and the controllers redesigned for it; flags override its values "
                         f"(default: the paper's plant)")
+    p.add_argument("--input", type=_choice("--input", ("torque", "volts")), default=None, metavar="KIND",
+                   help="what the motor's drive is given: torque (the drive cancels the back-EMF with the true arm "
+                        "rate) or volts (as a real amplifier: the controller computes the voltage with its own arm-rate "
+                        "estimate, held over the sample); needs a motor, e.g. --preset qube_servo2 (default: torque)")
+    p.add_argument("--arm-inertia", type=_choice("--arm-inertia", ("rod-end", "published")), default=None, metavar="READING",
+                   help="the preset's arm inertia: rod-end (the arm a rod about its end plus the pendulum's mass at the "
+                        "tip; QUBE D11 = 4.02e-4 kg m^2) or published (as Quanser's linear model uses, D11 = 2.31e-4 "
+                        "kg m^2); needs --preset (docs/presets.md; default: rod-end)")
 
 
 def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:

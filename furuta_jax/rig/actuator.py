@@ -35,12 +35,15 @@ import numpy as np
 from furuta_jax._internal.pytree import check, is_concrete, pytree_dataclass, static_field
 from furuta_jax.rig.friction import as_setting
 
-__all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS"]
+__all__ = ["Actuator", "DCMotor", "SLEW_TAU", "OBSERVER_INPUTS", "MOTOR_INPUTS"]
 
 SLEW_TAU = 1e-3
 """Default time constant (s) with which a slew-limited drive follows the command: fast
 against the plant (its rates are ~10 rad/s) and still stable for RK4 at dt = 1e-3 s."""
 OBSERVER_INPUTS = ("applied", "commanded")
+MOTOR_INPUTS = ("torque", "volts")
+"""What a :class:`DCMotor`'s drive is given: a torque it delivers by cancelling the back-EMF with the
+true motor rate (an idealised current drive), or a voltage, as a real amplifier is."""
 
 
 def _positive(name: str, value, unit: str, *, infinite: bool = True) -> None:
@@ -52,9 +55,12 @@ def _positive(name: str, value, unit: str, *, infinite: bool = True) -> None:
 class DCMotor:
     """A geared DC motor with a voltage limit (all values leaves, > 0; ke >= 0).
 
-    The drive applies the voltage V = u R / (gear kt) + ke gear w1 that would give the
-    torque u at the arm rate w1, clipped to [-v_max, v_max]; the arm torque is
-    gear kt (V - ke gear w1) / R. Within the voltage limit it equals u.
+    The voltage V = u R / (gear kt) + ke gear w is what gives the torque u at the arm rate w,
+    clipped to [-v_max, v_max]; the arm torque is gear kt (V - ke gear w1) / R at the true
+    rate w1. ``input="torque"`` (default): the drive computes V from the true rate, w = w1, so
+    within the voltage limit it delivers u exactly. ``input="volts"``: the controller computes V
+    with the rate it measures (in a sampled loop its filtered estimate, held over the sample),
+    so the back-EMF is cancelled only as well as that estimate follows the true rate.
 
     Attributes:
         R: armature resistance (ohm). kt: torque constant (N m/A).
@@ -67,8 +73,11 @@ class DCMotor:
     ke: float = 0.1
     gear: float = 1.0
     v_max: float = 24.0
+    input: str = static_field(default="torque")
 
     def __check_init__(self) -> None:
+        if self.input not in MOTOR_INPUTS:
+            raise ValueError(f"DCMotor.input must be one of {list(MOTOR_INPUTS)}; got {self.input!r}")
         for n in ("R", "kt", "ke", "gear", "v_max"):
             object.__setattr__(self, n, as_setting(n, getattr(self, n)))
         self.validate()
@@ -82,11 +91,20 @@ class DCMotor:
         _positive("v_max", self.v_max, "V")
         return self
 
-    def torque(self, u, w1):
-        """Arm torque (N m) the motor delivers for the requested torque u (N m) at the arm rate w1 (rad/s)."""
-        back_emf = self.ke * self.gear * w1
-        v = jnp.clip(u * self.R / (self.gear * self.kt) + back_emf, -self.v_max, self.v_max)
-        return self.gear * self.kt * (v - back_emf) / self.R
+    def volts(self, u, w):
+        """The voltage (V, before the limit) that gives the torque u (N m) at the arm rate w (rad/s)."""
+        return u * self.R / (self.gear * self.kt) + self.ke * self.gear * w
+
+    def torque_of_volts(self, v, w1):
+        """Arm torque (N m) for the voltage v (V; clipped to the limit) at the true arm rate w1 (rad/s)."""
+        return self.gear * self.kt * (jnp.clip(v, -self.v_max, self.v_max) - self.ke * self.gear * w1) / self.R
+
+    def torque(self, u, w1, w_measured=None):
+        """Arm torque (N m) the motor delivers for the requested torque u (N m) at the arm rate w1
+        (rad/s); with ``input="volts"`` the voltage is computed from ``w_measured`` (rad/s; the
+        controller's rate, ``None``: w1)."""
+        w = w1 if self.input == "torque" or w_measured is None else w_measured
+        return self.torque_of_volts(self.volts(u, w), w1)
 
 
 @pytree_dataclass
@@ -156,14 +174,15 @@ class Actuator:
         return (jnp.clip((u - u_a) / self.tau, -self.slew_max, self.slew_max),)
 
     # -- the torque
-    def applied(self, u_cmd, state: tuple, w):
+    def applied(self, u_cmd, state: tuple, w, w_measured=None):
         """The applied torque (N m) for the command u_cmd (N m), the drive's state (``()`` or
-        ``(u_a,)``) and the motor's rate w (rad/s, arm side: the arm's, or the gear's motor side)."""
+        ``(u_a,)``) and the motor's rate w (rad/s, arm side: the arm's, or the gear's motor side);
+        ``w_measured``: the arm rate the controller measured (rad/s), used by a motor driven in volts."""
         u = jnp.clip(u_cmd, -self.u_max, self.u_max)
         if self.slew:
             (u,) = state
         if self.motor is not None:
-            u = self.motor.torque(u, w)
+            u = self.motor.torque(u, w, w_measured)
         if self.slew or self.motor is not None:
             u = jnp.clip(u, -self.u_max, self.u_max)
         return u

@@ -17,6 +17,14 @@ mass), J1 = Jr (arm inertia about its axis), J2 = mp Lp^2 / 12 (the rod about it
 gravity); DCMotor(R = Rm, kt = kt, ke = km, gear = 1, v_max = 10 V); Friction(b1 = br,
 b2 = bp, no Coulomb terms); a 1 ms sample period (a typical rig loop, our choice).
 
+The arm's inertia is disputed (:data:`ARM_INERTIA`, ``--arm-inertia``): ``"rod-end"`` (default) is
+the mapping above, the arm a rod about its end plus the pendulum's mass at its tip, D11 at upright
+= mr r^2 / 3 + mp r^2 = 4.02e-4 kg m^2; ``"published"`` is what Quanser's linear model,
+BlueRiverTech/quanser-openai-driver and TU Darmstadt's quanser_robots act as if it were, about
+2.3e-4 kg m^2: here J1 = mr r^2 / 12 (the arm as a rod about its centre) with the tip mass,
+D11 = 2.306e-4 kg m^2 (leaving the tip mass out of mr r^2 / 3 instead gives 2.288e-4, 0.8 % less).
+Only the rig's data can settle which is right.
+
 The redesign (:func:`design_options`): the NDO-SMC's nominal model (A, B) is the preset's
 upright linearization, K is K_LQR of it with the paper's Q, R; the observer gains p are
 chosen for every assignment so that the observer error poles are those of the paper's
@@ -35,9 +43,13 @@ import numpy as np
 
 from furuta_jax.model import paper
 from furuta_jax.controllers.observer import observer_gains_for_poles  # noqa: F401 (re-exported)
-from furuta_jax.model.params import FurutaParams
+from furuta_jax.model.params import FIELDS, FurutaParams
 
-__all__ = ["Preset", "PRESETS", "preset", "design_options", "make_controller", "observer_gains_for_poles"]
+__all__ = ["Preset", "PRESETS", "ARM_INERTIA", "preset", "preset_plant", "design_options", "make_controller",
+           "observer_gains_for_poles"]
+
+ARM_INERTIA = ("rod-end", "published")
+"""Readings of a preset's arm inertia (module docstring); the first is the default."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,6 +64,7 @@ class Preset:
         encoder_counts: counts per revolution of both encoders.
         ts: sample period of the control loop (s).
         source: where the numbers come from (text).
+        published_J1: J1 (kg m^2) of the ``"published"`` arm-inertia reading (None: the preset has one reading).
     """
 
     name: str
@@ -61,6 +74,7 @@ class Preset:
     encoder_counts: int
     ts: float
     source: str
+    published_J1: float | None = None
 
     @property
     def tau_max(self) -> float:
@@ -75,7 +89,7 @@ def _qube_servo2() -> Preset:
     Rm, kt, km = 8.4, 0.042, 0.042  # motor: ohm, N m/A, V s/rad
     params = FurutaParams(m2=mp, l1=r, l2=Lp / 2, J1=mr * r**2 / 3, J2=mp * Lp**2 / 12, g=9.81)
     return Preset(name="qube_servo2", params=params, motor=(Rm, kt, km, 1.0, 10.0), friction=(1e-3, 0.0, 5e-5, 0.0),
-                  encoder_counts=2048, ts=1e-3,
+                  encoder_counts=2048, ts=1e-3, published_J1=mr * r**2 / 12,
                   source="Quanser QUBE-Servo 2: qube2_rotpen_param.m in github.com/quanser/Quanser_Interactive_Labs_Resources "
                          "(motor, arm, pendulum, damping, 10 V limit); QUBE-Servo 2 user manual (2048 counts/rev); "
                          "Ts = 1 ms and the FurutaParams mapping are furuta-jax's (docs/presets.md)")
@@ -93,6 +107,19 @@ def preset(name: str) -> Preset:
         raise ValueError(f"--preset must be one of {list(PRESETS)}; got {name!r}") from None
 
 
+def preset_plant(name: str, arm_inertia: str | None = None) -> FurutaParams:
+    """The plant of preset ``name`` with the arm-inertia reading ``arm_inertia`` (:data:`ARM_INERTIA`;
+    ``None``: the default, ``"rod-end"``). ``ValueError`` names ``--arm-inertia``."""
+    rig = preset(name)
+    if arm_inertia in (None, ARM_INERTIA[0]):
+        return rig.params
+    if arm_inertia not in ARM_INERTIA:
+        raise ValueError(f"--arm-inertia must be one of {list(ARM_INERTIA)}; got {arm_inertia!r}")
+    if rig.published_J1 is None:
+        raise ValueError(f"--arm-inertia published: the preset {name} has one arm inertia only")
+    return dataclasses.replace(rig.params, J1=rig.published_J1)
+
+
 _HAND_SET = {"qube_servo2": {"swing_up": {"k_energy": 20.0, "a_max": 60.0}}}
 """Options per preset and controller set by hand (:attr:`~furuta_jax.controllers.registry.RigDesign.options`):
 the swing-up gains (experiments/swing_up.py --qube): on the QUBE the
@@ -101,22 +128,28 @@ viscous friction."""
 
 
 @functools.lru_cache(maxsize=8)
-def _linear_design(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A (4, 4), B (4,), K_LQR (4,)) of preset ``name`` with the paper's Q, R (cached)."""
+def _linear_design(values: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(A (4, 4), B (4,), K_LQR (4,)) of the plant with these FurutaParams values, the paper's Q, R (cached)."""
     import jax
     import jax.numpy as jnp
 
     from furuta_jax.model.linear import linearize, lqr
 
     with jax.ensure_compile_time_eval():
-        A, B = linearize(preset(name).params)
+        A, B = linearize(FurutaParams(**dict(zip(FIELDS, values))))
         K, _ = lqr(A, B, jnp.asarray(paper.Q), paper.R)
     return np.asarray(A, float), np.asarray(B, float), np.asarray(K, float)
 
 
-def design_options(controller: str, name: str | None, assignment: str = "as_printed") -> dict[str, Any]:
+def _values(params: FurutaParams) -> tuple:
+    return tuple(float(getattr(params, n)) for n in FIELDS)
+
+
+def design_options(controller: str, name: str | None, assignment: str = "as_printed",
+                   plant: FurutaParams | None = None) -> dict[str, Any]:
     """The controller's options redesigned for preset ``name`` by its registry entry's ``redesign``
-    ({} without a preset, or for a law registered without one): see the module docstring."""
+    ({} without a preset, or for a law registered without one): see the module docstring.
+    ``plant``: the plant to redesign on in place of the preset's (an arm-inertia reading, a fitted plant)."""
     if name is None:
         return {}
     from furuta_jax.controllers.registry import RigDesign, controller_entry
@@ -124,19 +157,20 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
     entry = controller_entry(controller)
     if entry.redesign is None:
         return {}
-    A, B, K = _linear_design(name)
-    design = RigDesign(A=A, B=B, K=K, params=preset(name).params, options=_HAND_SET.get(name, {}).get(controller, {}))
+    plant = preset(name).params if plant is None else plant
+    A, B, K = _linear_design(_values(plant))
+    design = RigDesign(A=A, B=B, K=K, params=plant, options=_HAND_SET.get(name, {}).get(controller, {}))
     return entry.redesign(design, assignment)
 
 
-def make_controller(controller: str, preset_name: str | None = None, **options):
+def make_controller(controller: str, preset_name: str | None = None, plant: FurutaParams | None = None, **options):
     """:func:`furuta_jax.controllers.registry.make_controller` with preset ``preset_name``'s design
-    (:func:`design_options`) as the defaults; options given (not ``None``) win, except a
-    named sliding surface (``K="printed"`` or ``"lqr"``), which a preset replaces by its K_LQR."""
+    (:func:`design_options`, on ``plant`` when given) as the defaults; options given (not ``None``) win,
+    except a named sliding surface (``K="printed"`` or ``"lqr"``), which a preset replaces by its K_LQR."""
     from furuta_jax.controllers import registry
 
     given = {k: v for k, v in options.items() if v is not None}
     if preset_name is not None and isinstance(given.get("K"), str):
         given.pop("K")
-    defaults = design_options(controller, preset_name, given.get("assignment", "as_printed"))
+    defaults = design_options(controller, preset_name, given.get("assignment", "as_printed"), plant)
     return registry.make_controller(controller, **{**defaults, **given})

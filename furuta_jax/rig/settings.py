@@ -21,7 +21,7 @@ from typing import Any, Mapping
 __all__ = ["RigSettings", "RIG_KEYS", "MOTOR_KEYS", "rig_from_args"]
 
 RIG_KEYS = ("u_max", "slew_rate", "friction", "ts", "delay", "encoder_counts", "noise_std", "noise_seed", "velocity",
-            "motor", "preset", "backlash")
+            "motor", "preset", "backlash", "input", "arm_inertia")
 """The settings' names, as in JSON records and settings files (options: dashes)."""
 MOTOR_KEYS = ("R", "kt", "ke", "gear", "v_max")
 """The fields of ``motor`` (:class:`~furuta_jax.rig.actuator.DCMotor`)."""
@@ -57,6 +57,11 @@ class RigSettings:
         preset: name of a :mod:`furuta_jax.rig.presets` rig (its plant and controller designs).
         backlash: full dead-band width b of the gear between motor and arm (rad, >= 0; 0: off;
             :class:`~furuta_jax.rig.backlash.Backlash` with its default inertia and contact).
+        input: what the motor's drive is given (needs a motor): ``"torque"`` (default: the drive
+            cancels the back-EMF with the true rate) or ``"volts"`` (the controller computes the
+            voltage with its own arm-rate estimate; :class:`~furuta_jax.rig.actuator.DCMotor`).
+        arm_inertia: the preset's arm-inertia reading, ``"rod-end"`` (default) or ``"published"``
+            (needs a preset; :func:`~furuta_jax.rig.presets.preset_plant`).
     """
 
     u_max: float | None = None
@@ -71,6 +76,8 @@ class RigSettings:
     motor: tuple[float, float, float, float, float] | None = None
     preset: str | None = None
     backlash: float | None = None
+    input: str | None = None
+    arm_inertia: str | None = None
 
     # -- construction
     @classmethod
@@ -137,6 +144,19 @@ class RigSettings:
             from furuta_jax.rig.presets import preset
 
             preset(self.preset)
+        if self.input is not None and self.input not in ("torque", "volts"):
+            raise ValueError(f"--input must be one of ['torque', 'volts']; got {self.input!r}")
+        if self.input == "volts" and self.motor is None:
+            raise ValueError("--input volts needs a motor that takes the voltage: give --preset qube_servo2 "
+                             "(or a motor in the rig settings)")
+        if self.arm_inertia is not None:
+            from furuta_jax.rig.presets import ARM_INERTIA, preset_plant
+
+            if self.arm_inertia not in ARM_INERTIA:
+                raise ValueError(f"--arm-inertia must be one of {list(ARM_INERTIA)}; got {self.arm_inertia!r}")
+            if self.preset is None:
+                raise ValueError("--arm-inertia requires --preset (it picks a reading of the preset's arm inertia)")
+            preset_plant(self.preset, self.arm_inertia)
         if self.ts is None:
             for key in _NEEDS_TS:
                 if getattr(self, key) not in (None, False):
@@ -168,7 +188,8 @@ class RigSettings:
         self.validate()
         actuator = Actuator(u_max=math.inf if self.u_max is None else float(self.u_max),
                             slew_max=math.inf if self.slew_rate is None else float(self.slew_rate),
-                            motor=None if self.motor is None else DCMotor(*(float(v) for v in self.motor)))
+                            motor=None if self.motor is None else DCMotor(*(float(v) for v in self.motor),
+                                                                          input=self.input or "torque"))
         sampling = None
         if self.ts is not None:
             sensors = Sensors(encoder_counts=self.encoder_counts, noise_std=float(self.noise_std or 0.0),
@@ -195,12 +216,13 @@ class RigSettings:
         return out
 
     def plant(self, default):
-        """The preset's plant (:class:`~furuta_jax.model.params.FurutaParams`), or ``default`` without a preset."""
+        """The preset's plant (:class:`~furuta_jax.model.params.FurutaParams`; with ``arm_inertia``'s
+        reading), or ``default`` without a preset."""
         if self.preset is None:
             return default
-        from furuta_jax.rig.presets import preset
+        from furuta_jax.rig.presets import preset_plant
 
-        return preset(self.preset).params
+        return preset_plant(self.preset, self.arm_inertia)
 
     def describe(self) -> str:
         """The settings that are on, for reports ('' when none): ``, u_max 0.5 N m, ts 0.001 s``."""

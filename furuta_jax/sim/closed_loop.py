@@ -97,28 +97,29 @@ def _rig_states(xs: tuple, start: int, actuator, backlash) -> tuple:
 
 
 def torques(controller, xs: tuple, t, actuator: Actuator | None = None, backlash: Backlash | None = None,
-            params: FurutaParams | None = None):
+            params: FurutaParams | None = None, w_measured=None):
     """(command, applied torque u, arm torque) at the unstacked state xs and t: the
     controller's command, the actuator's torque (what the rig measures) and the torque the
-    plant gets (u, or the gear's with backlash, which needs the plant's ``params``)."""
+    plant gets (u, or the gear's with backlash, which needs the plant's ``params``).
+    ``w_measured``: the arm rate the controller measured (a motor driven in volts uses it; ``None``: the true one)."""
     n = controller.state_size
     z = jnp.stack(xs[:4])
     u_cmd = controller.control(stack(xs[4 : 4 + n], z.dtype), z, t)
     drive, gear = _rig_states(xs, 4 + n, actuator, backlash)
     w_motor = xs[1] if backlash is None else backlash.motor_rate(gear, xs[:4])
-    u = u_cmd if actuator is None else actuator.applied(u_cmd, drive, w_motor)
+    u = u_cmd if actuator is None else actuator.applied(u_cmd, drive, w_motor, w_measured)
     tau = u if backlash is None else backlash.torque(gear, xs[:4], params)
     return u_cmd, u, tau
 
 
 def rhs(controller, params, t, d: tuple, xs: tuple, actuator: Actuator | None = None, friction: Friction | None = None,
-        backlash: Backlash | None = None):
+        backlash: Backlash | None = None, w_measured=None):
     """:func:`closed_loop_rhs` on the unstacked state with the disturbances ``d = (d_c1, d_c2)``
-    at t given; returns (xdot tuple, applied u, margin)."""
+    at t given (``w_measured``: :func:`torques`); returns (xdot tuple, applied u, margin)."""
     n = controller.state_size
     z = jnp.stack(xs[:4])
     xc = stack(xs[4 : 4 + n], z.dtype)
-    u_cmd, u, tau = torques(controller, xs, t, actuator, backlash, params)
+    u_cmd, u, tau = torques(controller, xs, t, actuator, backlash, params, w_measured)
     plant = params if backlash is None else backlash.arm_params(params)  # the arm without the gear's motor side
     if friction is not None and friction.active:
         f1, f2 = friction.torques(xs[1], xs[3])

@@ -99,7 +99,8 @@ def gains_controller_name(data: Any) -> str:
 
 def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None = None, *, preset: str | None = None):
     """The controller of a gains file (see the module docstring); ``nominal``: the plant the coupled
-    SMC and the swing-up law are built on; ``preset``: its redesign fills the gains not given.
+    SMC and the swing-up law are built on, and the preset's redesign is made on; ``preset``: its
+    redesign fills the gains not given.
 
     Raises ``ValueError`` naming the first key that is unknown, does not apply or is out of range.
     """
@@ -122,16 +123,16 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
                          f"{list(allowed) if allowed else 'no gains (the paper design)'}")
     K = _surface(data["K"]) if "K" in data else None
     if kind == "coupled_smc":
-        return design(kind, preset, params=nominal)
+        return design(kind, preset, nominal, params=nominal)
     if kind == "lqr":
         if isinstance(K, str):
             raise ValueError("K of the lqr controller must be 4 numbers (default: K_LQR)")
-        return design(kind, preset, K=K)
+        return design(kind, preset, nominal, K=K)
     for key, choices in (("assignment", ASSIGNMENTS), ("compensation", COMPENSATIONS)):
         if key in data and data[key] not in choices:
             raise ValueError(f"{key} must be one of {list(choices)}; got {_show(data[key])}")
     assignment = data.get("assignment", "as_printed")
-    defaults = design_options("ndo_smc", preset, assignment)
+    defaults = design_options("ndo_smc", preset, assignment, nominal)
     p_default = defaults.get("p", paper.P_GAINS)
     p = [_number(f"p{i + 1}", data[f"p{i + 1}"]) if f"p{i + 1}" in data else float(p_default[i]) for i in range(4)]
     options = {"K": K, "p": p, "Omega": _number("Omega", data.get("Omega", DEFAULT_OMEGA)), "assignment": assignment,
@@ -140,7 +141,7 @@ def controller_from_gains(gains: Mapping[str, Any], nominal: FurutaParams | None
     if kind == "swing_up":
         options.update({k: data[k] if k == "observer" else _number(k, data[k]) for k in SWING_UP_OPTIONS if k in data})
         options["params"] = nominal
-    return design(kind, preset, **options)
+    return design(kind, preset, nominal, **options)
 
 
 def _floats(value) -> Any:

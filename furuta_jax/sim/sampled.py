@@ -101,8 +101,9 @@ def run_sampled(controller, params, z0, config, scale):
         u_held = jnp.where(k == 0, 0.0, c.pending) if sampling.delay else u_cmd
         hold = _Hold(u_held)
 
+        # A motor driven in volts gets the voltage the controller computed from its own rate estimate, held.
         def f(ts, ds, y):
-            return rhs(hold, params, ts, ds, y, actuator, friction, backlash)
+            return rhs(hold, params, ts, ds, y, actuator, friction, backlash, w_measured=z_meas[1])
 
         def substep(i, state):
             x, u_first = state
