@@ -29,7 +29,7 @@ from furuta_jax.controllers.swing_up import wrap_angle
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig.actuator import Actuator, DCMotor
 from furuta_jax.rig.friction import Friction
-from furuta_jax.rig.sensors import Sensors
+from furuta_jax.rig.sensors import Sensors, filtered_velocity
 from furuta_jax.sim.closed_loop import N_INTEGRALS, rhs
 from furuta_jax.sim.sampled import _Hold
 from furuta_jax.solvers import RK4
@@ -172,8 +172,7 @@ def step(params: EnvParams, state: EnvState, action) -> tuple[EnvState, jnp.ndar
     z = jnp.stack(x[:4])
     k = state.k + 1
     reading = _read(params, state.seed, z, k)
-    a = jnp.exp(-2.0 * jnp.pi * params.sensors.cutoff_hz * params.Ts)
-    velocity = a * state.velocity + (1 - a) * (reading - state.reading) / params.Ts
+    velocity = filtered_velocity(params.sensors.filter_pole(params.Ts), state.velocity, reading, state.reading, params.Ts)
     new = EnvState(z, reading, velocity, k, state.seed, u)
     reward = jnp.cos(z[2]) - 0.1 * z[0] ** 2 - 0.01 * (u / params.torque_scale) ** 2
     terminated = (jnp.abs(z[0]) > params.arm_limit) | ~jnp.all(jnp.isfinite(z))

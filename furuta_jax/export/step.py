@@ -23,6 +23,7 @@ import numpy as np
 
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
 from furuta_jax.controllers.base import Controller
+from furuta_jax.rig.sensors import Sensors, filtered_velocity
 
 __all__ = ["SampledController", "ControllerState"]
 
@@ -66,7 +67,7 @@ class SampledController:
 
     def filter_pole(self):
         """a = exp(-2 pi f_c Ts), the velocity filter's pole (as the sampled loop computes it)."""
-        return jnp.exp(-2.0 * jnp.pi * self.cutoff_hz * self.Ts)
+        return Sensors(cutoff_hz=self.cutoff_hz).filter_pole(self.Ts)
 
     def prepare(self):
         """The law's constants of the sample-to-sample update (``Controller.sampled_prepare``)."""
@@ -89,7 +90,7 @@ class SampledController:
         angles = jnp.stack([jnp.asarray(phi1, state.previous.dtype), jnp.asarray(phi2, state.previous.dtype)])
         # At the first sample the reading equals the one at init, so the difference is 0 and the
         # estimate stays at rest, as the sampled loop starts it.
-        velocity = a * state.velocity + (1 - a) * (angles - state.previous) / self.Ts
+        velocity = filtered_velocity(a, state.velocity, angles, state.previous, self.Ts)
         z = jnp.stack([angles[0], velocity[0], angles[1], velocity[1]])
         u = jnp.clip(self.controller.sampled_control(state.s, z, 0.0), -self.u_max, self.u_max)
         s = self.controller.sampled_update(state.s, z, u, aux)

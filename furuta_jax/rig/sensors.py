@@ -14,7 +14,7 @@ import numpy as np
 
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
 
-__all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES"]
+__all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES", "filtered_velocity"]
 
 VELOCITY_SOURCES = ("filter", "exact")
 
@@ -46,6 +46,10 @@ class Sensors:
         check("Sensors.noise_std", self.noise_std, lambda v: np.isfinite(v) & (v >= 0), "finite and >= 0 (rad)")
         check("Sensors.cutoff_hz", self.cutoff_hz, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (Hz)")
 
+    def filter_pole(self, Ts: float):
+        """a = exp(-2 pi f_c Ts), the pole of the velocity filter at the sample period Ts (s)."""
+        return jnp.exp(-2.0 * jnp.pi * self.cutoff_hz * Ts)
+
     def read(self, angles: jnp.ndarray, k) -> jnp.ndarray:
         """The reading (2,) of the true angles (2,) (rad) at sample k."""
         noise = jax.random.normal(jax.random.fold_in(jax.random.PRNGKey(self.seed), k), (2,), angles.dtype)
@@ -54,6 +58,12 @@ class Sensors:
             return measured
         q = 2.0 * jnp.pi / self.encoder_counts
         return measured + jax.lax.stop_gradient(jnp.round(measured / q) * q - measured)
+
+
+def filtered_velocity(a, velocity, reading, previous, Ts: float):
+    """The velocity estimate one sample on: v_k = a v_{k-1} + (1 - a) (theta_k - theta_{k-1}) / Ts
+    (rad/s), from the last estimate, this and the last reading (rad) and the filter's pole a."""
+    return a * velocity + (1 - a) * (reading - previous) / Ts
 
 
 @pytree_dataclass

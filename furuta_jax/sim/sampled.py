@@ -34,7 +34,7 @@ from furuta_jax._internal.pytree import pytree_dataclass
 from furuta_jax.sim.loops import _advance, _finish, _start
 from furuta_jax.sim.closed_loop import N_INTEGRALS, rhs, rig_parts
 from furuta_jax.controllers.base import Controller
-from furuta_jax.rig.sensors import VELOCITY_SOURCES, Sampling, Sensors  # noqa: F401 (re-exported)
+from furuta_jax.rig.sensors import VELOCITY_SOURCES, Sampling, Sensors, filtered_velocity  # noqa: F401 (re-exported)
 from furuta_jax.sim.result import Trajectory
 from furuta_jax.solvers import RK4
 
@@ -75,7 +75,7 @@ def run_sampled(controller, params, z0, config, scale):
     aux = controller.sampled_prepare(Ts)
     actuator, friction, backlash = config.actuator, config.friction, config.backlash
     m = config.rig_size  # the rig parts' slot (drive, gear) rides with the plant between samples
-    a = jnp.exp(-2.0 * jnp.pi * sensors.cutoff_hz * Ts)
+    a = sensors.filter_pole(Ts)
     angles0 = sensors.read(z0[jnp.array([0, 2])], 0)
     # The velocity filter starts at rest: a rig's first difference needs two readings.
     velocity0 = z0[jnp.array([1, 3])] if sensors.velocity == "exact" else jnp.zeros(2, dtype)
@@ -90,7 +90,7 @@ def run_sampled(controller, params, z0, config, scale):
         if sensors.velocity == "exact":
             velocity = z[jnp.array([1, 3])]
         else:
-            velocity = jnp.where(k == 0, c.velocity, a * c.velocity + (1 - a) * (angles - c.previous) / Ts)
+            velocity = jnp.where(k == 0, c.velocity, filtered_velocity(a, c.velocity, angles, c.previous, Ts))
         return jnp.stack([angles[0], velocity[0], angles[1], velocity[1]]), angles, velocity
 
     def sample(state, k):
