@@ -84,6 +84,7 @@ nav:
       - Rig presets: presets.md
       - Rig parts with state, backlash: rig.md
       - Export a controller to a rig: guide/export.md
+      - A gymnasium environment: guide/environment.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
       - Benchmarks: guide/benchmarks.md
