@@ -96,6 +96,7 @@ nav:
       - Controllers and registry: api/controllers.md
       - Disturbances: api/disturbances.md
       - "Rig: actuator, friction, sampling, presets": api/rig.md
+      - Export and environments: api/export.md
       - Simulation and results: api/simulation.md
       - Metrics and statuses: api/metrics.md
       - Pytrees: api/pytrees.md
