@@ -31,10 +31,11 @@ def make_params(*, preset: str | None = None, plant=None, ts: float | None = Non
         ts: sample period = step length (s; default: the preset's, else 1e-3).
         u_max: torque bound of the action (N m; default: the preset's stall torque, else 2).
         input: ``"torque"`` (action in N m) or ``"volts"`` (action in V; needs a motor).
-        encoder_counts, noise_std: encoder counts per revolution and the angle noise (rad) (default:
-            the preset's encoders, else exact; no noise).
+        encoder_counts: encoder counts per revolution (default: the preset's, else exact readings).
+        noise_std: Gaussian noise on each angle reading (rad; default: none).
         arm_inertia: the preset's arm-inertia reading (``"rod-end"``, ``"published"``).
-        task: ``"balance"`` or ``"swing_up"``. max_steps: steps before truncation.
+        task: ``"balance"`` or ``"swing_up"``.
+        max_steps: steps before truncation.
         dt: RK4 step inside a sample (s; default: Ts / ceil(Ts / 1e-3)).
     """
     from furuta_jax.model.params import FurutaParams
