@@ -157,6 +157,11 @@ def test_the_command_writes_the_files_of_each_target(tmp_path, capsys):
     assert "#define FURUTA_CONTROLLER_TS 0.001" in header and "double latch;" in header
     assert main(["export", "--ts", "2e-3", "--target", "python", "--out", str(tmp_path / "py")]) == 0
     assert "TS = 0.002" in (tmp_path / "py" / "furuta_controller.py").read_text()
+    plant = tmp_path / "plant.json"
+    plant.write_text('{"m2": 0.03, "l1": 0.1, "l2": 0.07, "J1": 3e-4, "J2": 4e-5, "friction": {"b1": 1e-3}}')
+    assert main(["export", "--gains", str(gains), "--plant", str(plant), "--preset", "qube_servo2", "--target", "python",
+                 "--out", str(tmp_path / "fit")]) == 0
+    assert "sw_m2 = 0.03\n" in (tmp_path / "fit" / "furuta_controller.py").read_text()
     assert "furuta_controller.py" in capsys.readouterr().out
 
 
@@ -164,6 +169,8 @@ def test_the_command_writes_the_files_of_each_target(tmp_path, capsys):
     (["--target", "c"], "--ts: give the sample period"),
     (["--target", "rust", "--ts", "1e-3"], "--target must be one of"),
     (["--target", "c", "--ts", "-1"], "--ts"),
+    (["--target", "c", "--ts", "1e-3", "--arm-inertia", "published"], "--arm-inertia requires --preset"),
+    (["--target", "c", "--ts", "1e-3", "--plant", "missing.json"], "--plant"),
 ])
 def test_bad_input_is_one_line_and_status_2(tmp_path, capsys, argv, message):
     from furuta_jax.cli import main

@@ -37,9 +37,13 @@ def add_export_parser(sub) -> None:
     ex.add_argument("--preset", type=_choice("--preset", tuple(PRESETS)), default=None, metavar="NAME",
                     help=f"the rig ({', '.join(PRESETS)}; docs/presets.md): its plant, sample period and the "
                          f"controllers redesigned for it (default: the paper's plant)")
+    ex.add_argument("--arm-inertia", type=_choice("--arm-inertia", ("rod-end", "published")), default=None,
+                    metavar="READING", help="the preset's arm inertia: rod-end or published (needs --preset; "
+                                            "docs/presets.md; default: rod-end)")
     ex.add_argument("--plant", type=_text("--plant"), default=None, metavar="FILE.json",
-                    help="the plant the coupled SMC and the swing-up law are built on: a plant file (m2, l1, l2, J1, "
-                         "J2 in SI units, e.g. a fitted plant.json) (default: the --preset's or the paper's)")
+                    help="the nominal plant: a plant file (m2, l1, l2, J1, J2 in SI units, e.g. a fitted plant.json); "
+                         "the coupled SMC and the swing-up law are built on it, and with --preset the redesign is made "
+                         "on it (default: the --preset's or the paper's)")
     ex.set_defaults(config=None)
 
 
@@ -50,12 +54,14 @@ def export_command(args: argparse.Namespace) -> None:
     from furuta_jax.export import SampledController, write_controller
     from furuta_jax.model.params import FurutaParams
     from furuta_jax.rig.plant_file import read_plant
-    from furuta_jax.rig.presets import preset
+    from furuta_jax.rig.presets import preset, preset_plant
     from furuta_jax.rig.sensors import Sensors
     from furuta_jax.sim.gains import controller_from_gains
 
     rig = None if args.preset is None else preset(args.preset)
-    nominal = FurutaParams.paper() if rig is None else rig.params
+    if args.arm_inertia is not None and rig is None:
+        raise CliError("--arm-inertia requires --preset (it picks a reading of the preset's arm inertia)")
+    nominal = FurutaParams.paper() if rig is None else preset_plant(args.preset, args.arm_inertia)
     if args.plant is not None:
         nominal, _ = read_plant(args.plant)
     ts = args.ts if args.ts is not None else (None if rig is None else rig.ts)
