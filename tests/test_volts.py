@@ -100,3 +100,13 @@ def test_bad_rig_options_are_one_line(tmp_path, capsys, argv, message):
     status = main(["evaluate", "--ic", "0.1,0,0.1,0", "--t-final", "0.1", "--out", str(tmp_path / "o.json"), *argv])
     err = capsys.readouterr().err.strip()
     assert status == 2 and message in err and len(err.splitlines()) == 1
+
+
+def test_every_command_redesigns_on_the_reading_it_simulates():
+    from furuta_jax.rig.presets import design_options
+
+    rig = RigSettings(preset="qube_servo2", arm_inertia="published").with_preset()
+    assert rig.preset == "qube_servo2/published" and rig.with_preset() == rig
+    on_plant = design_options("lqr", "qube_servo2", plant=preset_plant("qube_servo2", "published"))["K"]
+    np.testing.assert_array_equal(design_options("lqr", rig.preset)["K"], on_plant)
+    assert rig.plant(None).J1 == preset_plant("qube_servo2", "published").J1

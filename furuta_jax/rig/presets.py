@@ -100,11 +100,17 @@ PRESETS: dict[str, Preset] = {"qube_servo2": _qube_servo2()}
 
 
 def preset(name: str) -> Preset:
-    """The preset ``name``; ``ValueError`` naming ``--preset`` and the known names."""
+    """The preset ``name``; ``ValueError`` naming ``--preset`` and the known names. ``"NAME/READING"``
+    is preset NAME with the arm-inertia reading READING (:func:`preset_plant`; how
+    :class:`~furuta_jax.rig.RigSettings` names a preset with ``arm_inertia="published"``)."""
+    base, _, reading = name.partition("/") if isinstance(name, str) else (name, "", "")
     try:
-        return PRESETS[name]
+        rig = PRESETS[base]
     except (KeyError, TypeError):
         raise ValueError(f"--preset must be one of {list(PRESETS)}; got {name!r}") from None
+    if not reading:
+        return rig
+    return dataclasses.replace(rig, name=name, params=preset_plant(base, reading))
 
 
 def preset_plant(name: str, arm_inertia: str | None = None) -> FurutaParams:
@@ -113,6 +119,7 @@ def preset_plant(name: str, arm_inertia: str | None = None) -> FurutaParams:
     rig = preset(name)
     if arm_inertia in (None, ARM_INERTIA[0]):
         return rig.params
+    rig = preset(name.partition("/")[0])
     if arm_inertia not in ARM_INERTIA:
         raise ValueError(f"--arm-inertia must be one of {list(ARM_INERTIA)}; got {arm_inertia!r}")
     if rig.published_J1 is None:
@@ -159,7 +166,7 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
         return {}
     plant = preset(name).params if plant is None else plant
     A, B, K = _linear_design(_values(plant))
-    design = RigDesign(A=A, B=B, K=K, params=plant, options=_HAND_SET.get(name, {}).get(controller, {}))
+    design = RigDesign(A=A, B=B, K=K, params=plant, options=_HAND_SET.get(name.partition("/")[0], {}).get(controller, {}))
     return entry.redesign(design, assignment)
 
 

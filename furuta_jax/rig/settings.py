@@ -113,7 +113,11 @@ class RigSettings:
 
         p = preset(self.preset)
         fill = {"motor": p.motor, "friction": p.friction, "encoder_counts": p.encoder_counts, "ts": p.ts}
-        return dataclasses.replace(self, **{k: v for k, v in fill.items() if getattr(self, k) is None})
+        # A reading of the arm inertia other than the default names its own preset ("qube_servo2/published"),
+        # so every command's redesign (keyed by the preset's name) is made on that plant.
+        if self.arm_inertia not in (None, "rod-end") and "/" not in self.preset:
+            fill["preset"] = f"{self.preset}/{self.arm_inertia}"
+        return dataclasses.replace(self, **{k: v for k, v in fill.items() if getattr(self, k) is None or k == "preset"})
 
     # -- checks
     def validate(self, dt: float | None = None, t_final: float | None = None) -> "RigSettings":
