@@ -10,7 +10,6 @@ The renderers in this module are the only place that knows either language's syn
 from __future__ import annotations
 
 import math
-from typing import Any
 
 __all__ = ["Expr", "Program", "where", "call", "clip", "sign", "fmod_floor", "both", "either", "render_c", "render_python"]
 
