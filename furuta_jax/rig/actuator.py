@@ -10,7 +10,8 @@ which is what a rig measures (the motor current). In order:
    at most at ``slew_max`` N m/s; u_a = 0 at t = 0 (the drive starts at rest);
 3. a :class:`DCMotor` (optional) delivers the torque only within its voltage limit,
    taking the back-EMF of the motor's rate into account (the arm's; with gear backlash,
-   :mod:`furuta_jax.rig.backlash`, the motor side's);
+   :mod:`furuta_jax.rig.backlash`, the motor side's); driven in volts (``DCMotor.input``)
+   the voltage is computed from the arm rate the controller measured, not the true one;
 4. the result is clipped to [-u_max, u_max] again (the drive's current limit), so the
    applied torque never exceeds u_max.
 
