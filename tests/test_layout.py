@@ -19,7 +19,7 @@ LAYERS = (
     ("solvers",),
     ("sim",),
     ("output",),
-    ("maps", "reproduce", "tuning"),
+    ("maps", "reproduce", "tuning", "identify"),
     ("cli",),
 )
 """Subpackages (and top-level modules) from the bottom up: a module imports only from its own layer or below."""

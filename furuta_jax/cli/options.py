@@ -215,6 +215,26 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
                    help=f"simulate a real rig ({', '.join(PRESETS)}; docs/presets.md): its plant, motor, friction, "
                         f"encoder and sample period, and the controllers redesigned for it; flags override its values "
                         f"(default: the paper's plant)")
+    _add_plant(p)
+
+
+def _add_plant(p: argparse.ArgumentParser) -> None:
+    """``--plant FILE.json``: a plant file (:mod:`furuta_jax.rig.plant_file`), e.g. written by ``identify``."""
+    p.add_argument("--plant", type=_plant_path, default=None, metavar="FILE.json",
+                   help="simulate this plant file (e.g. DIR/plant.json written by identify): its plant (m2, l1, l2, J1, "
+                        "J2) and joint friction, on the rig it names (motor, encoder, sample period), with the "
+                        "controllers redesigned for it; replaces --preset (default: none)")
+
+
+def _plant_path(text: str) -> str:
+    from furuta_jax.rig.plant_file import is_plant_file
+
+    if not is_plant_file(text):
+        raise argparse.ArgumentTypeError(f"--plant must be a plant file ending in .json; got {text!r}")
+    return text
+
+
+_plant_path.__name__ = "plant file"
 
 
 def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:

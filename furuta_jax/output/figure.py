@@ -137,7 +137,12 @@ def run_subtitle(rig=None, *, variations: bool | str | None = True, disturbance:
     from furuta_jax.rig import RigSettings
 
     rig = RigSettings() if rig is None else rig
-    plant = f"preset {rig.preset} plant" if rig.preset is not None else "paper plant"
+    if rig.plant is not None:
+        import os
+
+        plant = f"plant file {os.path.basename(rig.plant)}"
+    else:
+        plant = f"preset {rig.preset} plant" if rig.preset is not None else "paper plant"
     if variations is True or variations is False:
         plant += " (varied)" if variations else " (nominal)"
     elif variations:

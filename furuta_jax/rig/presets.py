@@ -52,19 +52,25 @@ class Preset:
         encoder_counts: counts per revolution of both encoders.
         ts: sample period of the control loop (s).
         source: where the numbers come from (text).
+        base: for a plant file (:mod:`furuta_jax.rig.plant_file`), the preset whose motor, encoder
+            and sample period it uses (``None``: a preset itself, or a plant file on no preset's rig,
+            whose ``motor``, ``encoder_counts`` and ``ts`` are then ``None``).
     """
 
     name: str
     params: FurutaParams
-    motor: tuple[float, float, float, float, float]
+    motor: tuple[float, float, float, float, float] | None
     friction: tuple[float, float, float, float]
-    encoder_counts: int
-    ts: float
+    encoder_counts: int | None
+    ts: float | None
     source: str
+    base: str | None = None
 
     @property
     def tau_max(self) -> float:
-        """Stall torque at the voltage limit, kt v_max gear / R (N m)."""
+        """Stall torque at the voltage limit, kt v_max gear / R (N m; inf without a motor)."""
+        if self.motor is None:
+            return float("inf")
         R, kt, _, gear, v_max = self.motor
         return kt * v_max * gear / R
 
@@ -86,11 +92,32 @@ PRESETS: dict[str, Preset] = {"qube_servo2": _qube_servo2()}
 
 
 def preset(name: str) -> Preset:
-    """The preset ``name``; ``ValueError`` naming ``--preset`` and the known names."""
+    """The preset ``name``, or the plant file at the path ``name`` (``*.json``, :mod:`furuta_jax.rig.plant_file`)
+    on its rig; ``ValueError`` naming ``--preset`` and the known names, or ``--plant`` and the file's problem."""
+    from furuta_jax.rig.plant_file import file_stamp, is_plant_file
+
+    if is_plant_file(name):
+        return _plant_preset(name, file_stamp(name))
     try:
         return PRESETS[name]
     except (KeyError, TypeError):
         raise ValueError(f"--preset must be one of {list(PRESETS)}; got {name!r}") from None
+
+
+@functools.lru_cache(maxsize=16)
+def _plant_preset(path: str, stamp: tuple) -> Preset:
+    """A plant file as a :class:`Preset` (cached per file version: ``stamp``)."""
+    from furuta_jax.rig.plant_file import read_plant_file
+
+    data = read_plant_file(path)
+    base = None if data["preset"] is None else preset(data["preset"])
+    try:
+        params = FurutaParams(**data["params"])
+    except ValueError as e:
+        raise ValueError(f"--plant: {path}: {e}") from None
+    return Preset(name=path, params=params, motor=base and base.motor, friction=data["friction"],
+                  encoder_counts=base and base.encoder_counts, ts=base and base.ts,
+                  source=f"plant file {path}" + (f" on the {base.name} rig" if base else ""), base=data["preset"])
 
 
 _HAND_SET = {"qube_servo2": {"swing_up": {"k_energy": 20.0, "a_max": 60.0}}}
@@ -100,9 +127,15 @@ default pump (k_E = 5, a_max = 20 rad/s^2) stalls at E = -0.15 m2 g l2 against t
 viscous friction."""
 
 
-@functools.lru_cache(maxsize=8)
 def _linear_design(name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(A (4, 4), B (4,), K_LQR (4,)) of preset ``name`` with the paper's Q, R (cached)."""
+    """(A (4, 4), B (4,), K_LQR (4,)) of preset ``name`` with the paper's Q, R (cached, per version of a plant file)."""
+    from furuta_jax.rig.plant_file import file_stamp, is_plant_file
+
+    return _linear_design_cached(name, file_stamp(name) if is_plant_file(name) else None)
+
+
+@functools.lru_cache(maxsize=16)
+def _linear_design_cached(name: str, stamp) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     import jax
     import jax.numpy as jnp
 
@@ -125,7 +158,8 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
     if entry.redesign is None:
         return {}
     A, B, K = _linear_design(name)
-    design = RigDesign(A=A, B=B, K=K, params=preset(name).params, options=_HAND_SET.get(name, {}).get(controller, {}))
+    rig = preset(name)
+    design = RigDesign(A=A, B=B, K=K, params=rig.params, options=_HAND_SET.get(rig.base or name, {}).get(controller, {}))
     return entry.redesign(design, assignment)
 
 

@@ -3,13 +3,15 @@
 Every command (``reproduce``, ``evaluate``, ``map``, ``tune``) carries one ``RigSettings``
 (options ``--u-max``, ``--slew-rate``, ``--friction``, ``--ts``, ``--delay``,
 ``--encoder-counts``, ``--noise-std``, ``--noise-seed``, ``--velocity``, ``--preset``,
-``--backlash``); it turns into the :class:`~furuta_jax.sim.simulation.SimConfig` parts
+``--backlash``, ``--plant``); it turns into the :class:`~furuta_jax.sim.simulation.SimConfig` parts
 ``actuator``, ``friction``, ``sampling`` and ``backlash`` (:meth:`RigSettings.sim_kwargs`) and into JSON for run records and
 fingerprints (:meth:`RigSettings.to_json`: only the settings that are on, so runs
 without rig options keep the fingerprints they had before these options existed).
 
 A preset (:mod:`furuta_jax.rig.presets`) fills the motor, friction, encoder and sample
-period it defines wherever the settings leave them unset; explicit values win.
+period it defines wherever the settings leave them unset; explicit values win. A plant file
+(``--plant``, :mod:`furuta_jax.rig.plant_file`) acts as a preset: its plant and friction, the
+motor, encoder and sample period of the rig it names.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from typing import Any, Mapping
 __all__ = ["RigSettings", "RIG_KEYS", "MOTOR_KEYS", "rig_from_args"]
 
 RIG_KEYS = ("u_max", "slew_rate", "friction", "ts", "delay", "encoder_counts", "noise_std", "noise_seed", "velocity",
-            "motor", "preset", "backlash")
+            "motor", "preset", "backlash", "plant")
 """The settings' names, as in JSON records and settings files (options: dashes)."""
 MOTOR_KEYS = ("R", "kt", "ke", "gear", "v_max")
 """The fields of ``motor`` (:class:`~furuta_jax.rig.actuator.DCMotor`)."""
@@ -57,6 +59,8 @@ class RigSettings:
         preset: name of a :mod:`furuta_jax.rig.presets` rig (its plant and controller designs).
         backlash: full dead-band width b of the gear between motor and arm (rad, >= 0; 0: off;
             :class:`~furuta_jax.rig.backlash.Backlash` with its default inertia and contact).
+        plant: path of a plant file (``*.json``, :mod:`furuta_jax.rig.plant_file`), used as the
+            preset (:meth:`with_preset` sets ``preset`` to it); not combined with a named preset.
     """
 
     u_max: float | None = None
@@ -71,6 +75,7 @@ class RigSettings:
     motor: tuple[float, float, float, float, float] | None = None
     preset: str | None = None
     backlash: float | None = None
+    plant: str | None = None
 
     # -- construction
     @classmethod
@@ -99,7 +104,10 @@ class RigSettings:
         return cls(**values).with_preset()
 
     def with_preset(self) -> "RigSettings":
-        """A copy with the preset's motor, friction, encoder and sample period where unset."""
+        """A copy with the preset's (or the plant file's) motor, friction, encoder and sample period where unset."""
+        if self.plant is not None:
+            _check_plant(self)
+            self = dataclasses.replace(self, preset=self.plant)
         if self.preset is None:
             return self
         from furuta_jax.rig.presets import preset
@@ -133,6 +141,8 @@ class RigSettings:
                              f"got {self.backlash!r}")
         if self.velocity is not None and self.velocity not in ("filter", "exact"):
             raise ValueError(f"--velocity must be one of ['filter', 'exact']; got {self.velocity!r}")
+        if self.plant is not None:
+            _check_plant(self)
         if self.preset is not None:
             from furuta_jax.rig.presets import preset
 
@@ -183,7 +193,7 @@ class RigSettings:
         out: dict[str, Any] = {}
         for key in RIG_KEYS:
             v = getattr(self, key)
-            if v is None or v is False or (key == "backlash" and v == 0):
+            if v is None or v is False or (key == "backlash" and v == 0) or (key == "preset" and v == self.plant):
                 continue
             if key == "motor":
                 v = dict(zip(MOTOR_KEYS, (float(x) for x in v)))
@@ -195,18 +205,30 @@ class RigSettings:
         return out
 
     def plant(self, default):
-        """The preset's plant (:class:`~furuta_jax.model.params.FurutaParams`), or ``default`` without a preset."""
-        if self.preset is None:
+        """The preset's or plant file's plant (:class:`~furuta_jax.model.params.FurutaParams`), or ``default``
+        without either."""
+        name = self.plant if self.plant is not None else self.preset
+        if name is None:
             return default
         from furuta_jax.rig.presets import preset
 
-        return preset(self.preset).params
+        return preset(name).params
 
     def describe(self) -> str:
         """The settings that are on, for reports ('' when none): ``, u_max 0.5 N m, ts 0.001 s``."""
         units = {"u_max": "N m", "slew_rate": "N m/s", "friction": "(b1, tau_c1, b2, tau_c2)", "ts": "s",
                  "noise_std": "rad", "encoder_counts": "counts/rev", "backlash": "rad"}
         return "".join(f", {k} {v}{' ' + units[k] if k in units else ''}" for k, v in self.to_json().items())
+
+
+def _check_plant(rig: RigSettings) -> None:
+    from furuta_jax.rig.plant_file import is_plant_file
+
+    if not (isinstance(rig.plant, str) and is_plant_file(rig.plant)):
+        raise ValueError(f"--plant must be the path of a plant file ending in .json; got {rig.plant!r}")
+    if rig.preset not in (None, rig.plant):
+        raise ValueError("--plant and --preset: give one; a plant file names the rig it belongs to in its "
+                         "\"preset\" field (furuta-jax identify --preset NAME writes it)")
 
 
 def rig_from_args(args) -> RigSettings:
