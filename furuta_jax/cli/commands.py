@@ -331,3 +331,6 @@ def _animate(args) -> None:
 
 
 COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}
+from furuta_jax.cli.bench import COMMANDS as _BENCH_COMMANDS  # noqa: E402 (excite, identify)
+
+COMMANDS.update(_BENCH_COMMANDS)

@@ -220,7 +220,7 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
 
 def _add_plant(p: argparse.ArgumentParser) -> None:
     """``--plant FILE.json``: a plant file (:mod:`furuta_jax.rig.plant_file`), e.g. written by ``identify``."""
-    p.add_argument("--plant", type=_plant_path, default=None, metavar="FILE.json",
+    p.add_argument("--plant", dest="plant_file", type=_plant_path, default=None, metavar="FILE.json",
                    help="simulate this plant file (e.g. DIR/plant.json written by identify): its plant (m2, l1, l2, J1, "
                         "J2) and joint friction, on the rig it names (motor, encoder, sample period), with the "
                         "controllers redesigned for it; replaces --preset (default: none)")

@@ -69,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_map_parser(sub)
     _add_tune_parser(sub)
     _add_animate_parser(sub)
+    from furuta_jax.cli.bench import add_parsers as _add_bench_parsers
+
+    _add_bench_parsers(sub)
     return parser
 
 

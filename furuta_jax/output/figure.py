@@ -137,10 +137,10 @@ def run_subtitle(rig=None, *, variations: bool | str | None = True, disturbance:
     from furuta_jax.rig import RigSettings
 
     rig = RigSettings() if rig is None else rig
-    if rig.plant is not None:
+    if rig.plant_file is not None:
         import os
 
-        plant = f"plant file {os.path.basename(rig.plant)}"
+        plant = f"plant file {os.path.basename(rig.plant_file)}"
     else:
         plant = f"preset {rig.preset} plant" if rig.preset is not None else "paper plant"
     if variations is True or variations is False:

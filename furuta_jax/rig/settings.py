@@ -23,7 +23,7 @@ from typing import Any, Mapping
 __all__ = ["RigSettings", "RIG_KEYS", "MOTOR_KEYS", "rig_from_args"]
 
 RIG_KEYS = ("u_max", "slew_rate", "friction", "ts", "delay", "encoder_counts", "noise_std", "noise_seed", "velocity",
-            "motor", "preset", "backlash", "plant")
+            "motor", "preset", "backlash", "plant_file")
 """The settings' names, as in JSON records and settings files (options: dashes)."""
 MOTOR_KEYS = ("R", "kt", "ke", "gear", "v_max")
 """The fields of ``motor`` (:class:`~furuta_jax.rig.actuator.DCMotor`)."""
@@ -59,7 +59,7 @@ class RigSettings:
         preset: name of a :mod:`furuta_jax.rig.presets` rig (its plant and controller designs).
         backlash: full dead-band width b of the gear between motor and arm (rad, >= 0; 0: off;
             :class:`~furuta_jax.rig.backlash.Backlash` with its default inertia and contact).
-        plant: path of a plant file (``*.json``, :mod:`furuta_jax.rig.plant_file`), used as the
+        plant_file: path of a plant file (``*.json``, :mod:`furuta_jax.rig.plant_file`), used as the
             preset (:meth:`with_preset` sets ``preset`` to it); not combined with a named preset.
     """
 
@@ -75,7 +75,7 @@ class RigSettings:
     motor: tuple[float, float, float, float, float] | None = None
     preset: str | None = None
     backlash: float | None = None
-    plant: str | None = None
+    plant_file: str | None = None
 
     # -- construction
     @classmethod
@@ -105,9 +105,9 @@ class RigSettings:
 
     def with_preset(self) -> "RigSettings":
         """A copy with the preset's (or the plant file's) motor, friction, encoder and sample period where unset."""
-        if self.plant is not None:
+        if self.plant_file is not None:
             _check_plant(self)
-            self = dataclasses.replace(self, preset=self.plant)
+            self = dataclasses.replace(self, preset=self.plant_file)
         if self.preset is None:
             return self
         from furuta_jax.rig.presets import preset
@@ -141,7 +141,7 @@ class RigSettings:
                              f"got {self.backlash!r}")
         if self.velocity is not None and self.velocity not in ("filter", "exact"):
             raise ValueError(f"--velocity must be one of ['filter', 'exact']; got {self.velocity!r}")
-        if self.plant is not None:
+        if self.plant_file is not None:
             _check_plant(self)
         if self.preset is not None:
             from furuta_jax.rig.presets import preset
@@ -193,7 +193,7 @@ class RigSettings:
         out: dict[str, Any] = {}
         for key in RIG_KEYS:
             v = getattr(self, key)
-            if v is None or v is False or (key == "backlash" and v == 0) or (key == "preset" and v == self.plant):
+            if v is None or v is False or (key == "backlash" and v == 0) or (key == "preset" and v == self.plant_file):
                 continue
             if key == "motor":
                 v = dict(zip(MOTOR_KEYS, (float(x) for x in v)))
@@ -207,7 +207,7 @@ class RigSettings:
     def plant(self, default):
         """The preset's or plant file's plant (:class:`~furuta_jax.model.params.FurutaParams`), or ``default``
         without either."""
-        name = self.plant if self.plant is not None else self.preset
+        name = self.plant_file if self.plant_file is not None else self.preset
         if name is None:
             return default
         from furuta_jax.rig.presets import preset
@@ -224,9 +224,9 @@ class RigSettings:
 def _check_plant(rig: RigSettings) -> None:
     from furuta_jax.rig.plant_file import is_plant_file
 
-    if not (isinstance(rig.plant, str) and is_plant_file(rig.plant)):
-        raise ValueError(f"--plant must be the path of a plant file ending in .json; got {rig.plant!r}")
-    if rig.preset not in (None, rig.plant):
+    if not (isinstance(rig.plant_file, str) and is_plant_file(rig.plant_file)):
+        raise ValueError(f"--plant must be the path of a plant file ending in .json; got {rig.plant_file!r}")
+    if rig.preset not in (None, rig.plant_file):
         raise ValueError("--plant and --preset: give one; a plant file names the rig it belongs to in its "
                          "\"preset\" field (furuta-jax identify --preset NAME writes it)")
 
