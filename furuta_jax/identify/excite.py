@@ -15,6 +15,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import functools
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -106,7 +109,7 @@ def plan_excitation(params, friction=(0.0, 0.0, 0.0, 0.0), *, u_max: float, phi1
     scale = 1.0
     for _ in range(40):
         u = scale * u_max * shape
-        states = np.asarray(simulate_segment(kappa, z0, jnp.asarray(u), ts, 0.0, float(params.g), substeps))
+        states = np.asarray(_simulate(kappa, z0, jnp.asarray(u), ts, 0.0, g=float(params.g), substeps=substeps))
         ratios = [np.max(np.abs(states[:, 0])) / phi1_max, np.max(np.abs(states[:, 2] - math.pi)) / SWING_MAX]
         volts = None if motor is None else (u + b_emf * states[:, 1]) / gain
         if volts is not None:
@@ -121,6 +124,9 @@ def plan_excitation(params, friction=(0.0, 0.0, 0.0, 0.0), *, u_max: float, phi1
     which = ["--phi1-max", "the pendulum's swing", "the motor's voltage"][int(np.argmax(ratios))]
     raise ValueError(f"excite: no multisine down to 1/100 of --u-max {u_max:g} N m keeps {which} within its limit; "
                      f"raise --phi1-max, shorten --t-final or raise --f-min")
+
+
+_simulate = functools.partial(jax.jit, static_argnames=("g", "substeps"))(simulate_segment)
 
 
 def quantise(angle: np.ndarray, counts: int | None, noise_std: float, rng: np.random.Generator) -> np.ndarray:

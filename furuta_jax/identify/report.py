@@ -9,7 +9,7 @@ from typing import Sequence
 import numpy as np
 
 from furuta_jax.identify.data import Run
-from furuta_jax.identify.fit import SEPARATION, Fit
+from furuta_jax.identify.shooting import SEPARATION, Fit
 from furuta_jax.identify.model import COMBINATIONS, FRICTION, LABELS, UNITS
 from furuta_jax.output.figure import FigureOptions, label, save_figure, subplots
 from furuta_jax.output.io import write_json, write_text
