@@ -82,6 +82,7 @@ nav:
           - Objective, running, experiments: tuning.md
       - Animation: guide/animation.md
       - Rig presets: presets.md
+      - "From the bench and back: identify a rig": guide/bench.md
       - Rig parts with state, backlash: rig.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
