@@ -141,12 +141,12 @@ def _rows(n=30, dt=1e-3):
 
 
 @pytest.mark.parametrize("name, text, words", [
-    ("unsorted.csv", "t,u,phi1,phi2\n" + _rows(5) + "0.002,0,0,3.14\n" + _rows(25).replace("0.0,0.01", "9.0,0.01"),
+    ("unsorted.csv", "t,u,phi1,phi2\n" + _rows(5) + "0.002,0,0,3.14\n" + _rows(25),
      "row 7: t = 0.002 s does not increase"),
     ("gappy.csv", "t,u,phi1,phi2\n" + _rows(10) + "".join(f"{0.0105 + k * 1e-3!r},0,0,3.14\n" for k in range(20)),
      "row 12: time step"),
     ("columns.csv", "t,u,phi1\n" + "".join(f"{k * 1e-3},0,0\n" for k in range(30)), "row 1: missing column(s) phi2"),
-    ("nan.csv", "t,u,phi1,phi2\n" + _rows(10) + "0.01,nan,0,3.14\n" + _rows(30)[300:], "row 12: column u is 'nan'"),
+    ("nan.csv", "t,u,phi1,phi2\n" + _rows(10) + "0.01,nan,0,3.14\n" + _rows(20), "row 12: column u is 'nan'"),
     ("single.csv", "t,u,phi1,phi2\n0,0,0,3.14\n", "1 sample(s)"),
 ])
 def test_bad_files_are_refused_with_one_line_naming_the_file_and_row(tmp_path, capsys, name, text, words):
