@@ -102,3 +102,4 @@ nav:
       - Animation: api/animation.md
       - Maps: api/maps.md
       - Tuning: api/tuning.md
+      - Identification: api/identify.md

@@ -2,17 +2,15 @@
 
 A run is a CSV file with a header row and one row per sample, uniformly sampled in time:
 
-========  ======  ==========================================================================
-column    unit    meaning
-========  ======  ==========================================================================
-t         s       sample time, increasing by one sample period (1 % tolerance)
-u         N m     torque applied to the arm over [t, t + Ts) (zero-order hold)
-V         V       instead of ``u``, for a motor-driven rig: the motor voltage (needs the motor)
-phi1      rad     arm angle
-phi2      rad     pendulum angle, 0 upright, pi hanging (the project's convention)
-phi1dot   rad/s   optional arm rate (used to start the fit's segments)
-phi2dot   rad/s   optional pendulum rate
-========  ======  ==========================================================================
+| column | unit | meaning |
+|---|---|---|
+| t | s | sample time, increasing by one sample period (1 % tolerance) |
+| u | N m | torque applied to the arm over [t, t + Ts) (zero-order hold) |
+| V | V | instead of ``u``, for a motor-driven rig: the motor voltage (needs the motor) |
+| phi1 | rad | arm angle |
+| phi2 | rad | pendulum angle, 0 upright, pi hanging (the project's convention) |
+| phi1dot | rad/s | optional arm rate (used to start the fit's segments) |
+| phi2dot | rad/s | optional pendulum rate |
 """
 
 from __future__ import annotations

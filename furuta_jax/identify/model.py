@@ -3,15 +3,13 @@
 The equations of motion (:func:`furuta_jax.model.dynamics.dynamics`) depend on the five fields
 (m2, l1, l2, J1, J2) only through five combinations, with g known:
 
-=====  ===============  =======  ===================================================================
-name   combination      unit     where it acts
-=====  ===============  =======  ===================================================================
-a      J1 + m2 l1^2     kg m^2   the arm's inertia with the pendulum upright or hanging (D11 at phi2 = 0)
-b      m2 l1 l2         kg m^2   the coupling of arm and pendulum (D12 = b cos phi2)
-c      J2 + m2 l2^2     kg m^2   the pendulum's inertia about its joint (D22)
-d      m2 l2^2          kg m^2   the arm's extra inertia as the pendulum swings out (D11 - a = d sin^2 phi2)
-e      m2 l2 g          N m      the pendulum's gravity torque amplitude
-=====  ===============  =======  ===================================================================
+| name | combination | unit | where it acts |
+|---|---|---|---|
+| a | J1 + m2 l1^2 | kg m^2 | the arm's inertia with the pendulum upright or hanging (D11 at phi2 = 0) |
+| b | m2 l1 l2 | kg m^2 | the coupling of arm and pendulum (D12 = b cos phi2) |
+| c | J2 + m2 l2^2 | kg m^2 | the pendulum's inertia about its joint (D22) |
+| d | m2 l2^2 | kg m^2 | the arm's extra inertia as the pendulum swings out (D11 - a = d sin^2 phi2) |
+| e | m2 l2 g | N m | the pendulum's gravity torque amplitude |
 
 The fields follow from them (g known): m2 l2 = e / g, l2 = d / (m2 l2), m2 = (m2 l2) / l2,
 l1 = b / (m2 l2), J1 = a - b^2 / d, J2 = c - d. a, b, c, e are set by any motion; d only by
