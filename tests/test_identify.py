@@ -102,6 +102,24 @@ def test_the_segments_fit_to_the_noise_level(result):
     assert all(1e-3 < s < 3e-3 for sig in result.sigma for s in sig)
 
 
+def test_small_swings_leave_m2_l2_squared_to_the_convention_and_the_report_names_it():
+    from furuta_jax.identify.report import report_text
+
+    rng = np.random.default_rng(3)
+    t = np.arange(1501) * TS
+    u = np.stack([0.006 * multisine(t, np.array(f)) for f in ([0.7, 1.3, 2.1, 3.4, 5.0], [0.5, 1.1, 1.9, 2.9, 4.3])])
+    states = _simulate([[0, 0, math.pi, 0], [0, 0, math.pi, 0]], u)  # swings of ~0.1 rad: sin^2 phi2 < 0.02
+    small = [Run(f"small{i}.csv", t, u[i], _encoder(states[i, :, 0], rng), _encoder(states[i, :, 2], rng), None, 0.0)
+             for i in range(2)]
+    res = fit(small, segment=0.5, starts=1)
+    assert not res.d_from_data
+    assert any(set(weights) == {"d"} for _, weights in res.separation)
+    true = np.asarray(combinations(HIDDEN))
+    assert [res.kappa[n] for n in "abce"] == pytest.approx(true[[0, 1, 2, 4]], rel=0.02)
+    text = report_text(res, small, [(None, (0.0, 0.0))] * 2, figures=["a.png", "b.png"])
+    assert "The data do not fix d = m2 l2^2" in text and "1 m2 l2^2" in text
+
+
 @pytest.mark.slow
 def test_block_levenberg_marquardt_reaches_optimistix_s_minimum(runs):
     optx = pytest.importorskip("optimistix")
@@ -196,12 +214,18 @@ def test_identify_on_the_excite_output_recovers_the_plant_it_was_simulated_on(tm
                     "--t-final", "3", "--encoder-counts", str(COUNTS), "--noise-std", str(2 * math.pi / COUNTS),
                     "--no-progress"]) == 0
     assert (tmp_path / "plan.png").is_file()
+    check = tmp_path / "check.csv"  # another band: a held-out run
+    assert run_cli(["excite", "--plant", str(plant), "--out", str(check), "--u-max", "0.04", "--t-final", "3",
+                    "--f-min", "0.8", "--f-max", "5", "--encoder-counts", str(COUNTS), "--no-progress"]) == 0
     out = tmp_path / "fit"
-    assert run_cli(["identify", "--data", str(plan), "--out", str(out), "--starts", "2", "--no-progress"]) == 0
+    assert run_cli(["identify", "--data", str(plan), "--check", str(check), "--out", str(out), "--starts", "2",
+                    "--no-progress"]) == 0
     fitted = json.loads((out / "plant.json").read_text())
     got = FurutaParams(**fitted["params"])
     assert np.asarray(combinations(got))[[0, 1, 2, 4]] == pytest.approx(np.asarray(combinations(HIDDEN))[[0, 1, 2, 4]], rel=0.02)
     assert set(fitted["standard_error"]["params"]) == {"m2", "l1", "l2", "J1", "J2"}
     report = (out / "report.md").read_text()
     assert "plan.csv" in report and "What the data cannot separate" in report
-    assert (out / "fit_plan.png").is_file()
+    held = next(line for line in report.splitlines() if "check.csv (held out)" in line).split("|")
+    assert max(float(held[6].strip(" %")), float(held[7].strip(" %"))) < 5.0  # free-run normalised RMS error, %
+    assert (out / "fit_plan.png").is_file() and (out / "check_check.png").is_file()

@@ -70,6 +70,9 @@ def add_parsers(sub) -> None:
                                      "measured against predicted angles per run.")
     idf.add_argument("--data", action="append", required=True, type=_text("--data"), metavar="RUN.csv", help=_CSV_HELP + " (repeatable)")
     idf.add_argument("--out", required=True, type=_text("--out"), metavar="DIR", help="output folder (created if missing)")
+    idf.add_argument("--check", action="append", default=None, type=_text("--check"), metavar="RUN.csv",
+                     help="a held-out run in the same format, predicted with the fitted plant but not fitted: its "
+                          "normalised RMS errors go into the report (repeatable; default: none)")
     _add_rig_source(idf)
     idf.add_argument("--segment", type=_number("--segment"), default=0.5, metavar="S",
                      help="length of the multiple-shooting segments in seconds (default: 0.5)")
@@ -159,6 +162,7 @@ def _identify(args) -> None:
 
     rig = _rig(args)
     runs = [read_run(path, motor=rig.motor) for path in args.data]
+    held_out = [read_run(path, motor=rig.motor) for path in args.check or ()]
     check_out(args.out, kind="dir")
     log = _log(args)
     g = float(rig.plant(None).g) if rig.preset is not None else 9.81
@@ -166,6 +170,7 @@ def _identify(args) -> None:
     start = time.perf_counter()
     result = fit(runs, segment=args.segment, starts=args.starts, max_steps=args.max_steps, seed=args.seed, g=g)
     predictions = [predict(result, run) for run in runs]
+    checks = [(run, predict(result, run)) for run in held_out]
     seconds = time.perf_counter() - start
     base = args.preset
     if args.plant_file is not None:
@@ -174,10 +179,11 @@ def _identify(args) -> None:
         base = preset(args.plant_file).base
     command = "furuta-jax identify " + " ".join(args.argv) if getattr(args, "argv", None) else None
     paths = write_outputs(args.out, result, runs, predictions, preset=base, figure=_figure_options(args), command=command,
-                          seconds=seconds)
+                          seconds=seconds, checks=checks)
     worst = max(max(n) for n in result.nrms)
-    log(f"fitted in {seconds:.1f} s; worst normalised RMS error of the segments {worst:.2%}; "
-        f"wrote {Path(args.out) / 'plant.json'}, report.md, {len(paths) - 2} figure(s)")
+    log(f"fitted in {seconds:.1f} s; worst normalised RMS error of the segments {worst:.2%}"
+        + "".join(f"; held out {Path(r.name).name}: {p[1][0]:.2%} (phi1), {p[1][1]:.2%} (phi2)" for r, p in checks)
+        + f"; wrote {Path(args.out) / 'plant.json'}, report.md, {len(paths) - 2} figure(s)")
 
 
 COMMANDS = {"excite": _excite, "identify": _identify}

@@ -53,8 +53,9 @@ def _separation_lines(result: Fit) -> list[str]:
 
 
 def report_text(result: Fit, runs: Sequence[Run], predictions: Sequence[tuple], *, figures: Sequence[str],
-                command: str | None = None, seconds: float | None = None) -> str:
-    """``report.md``: the fit per file, the combinations and fields with standard errors, what is not separated."""
+                command: str | None = None, seconds: float | None = None, checks: Sequence[tuple] = ()) -> str:
+    """``report.md``: the fit per file, the combinations and fields with standard errors, what is not separated;
+    ``checks``: (run, prediction, figure name) of held-out runs (predicted, not fitted)."""
     out = ["# Plant identification", ""]
     if command:
         out += [f"Command: `{command}`", ""]
@@ -70,6 +71,9 @@ def report_text(result: Fit, runs: Sequence[Run], predictions: Sequence[tuple], 
     for run, nrms, (_, free), fig, sigma in zip(runs, result.nrms, predictions, figures, result.sigma):
         rows.append([os.path.basename(run.name), len(run.t), _fmt(run.dt), f"{nrms[0]:.2%}", f"{nrms[1]:.2%}",
                      f"{free[0]:.2%}", f"{free[1]:.2%}", f"{sigma[0]:.3g}, {sigma[1]:.3g}", fig])
+    for run, (_, free), fig in checks:
+        rows.append([os.path.basename(run.name) + " (held out)", len(run.t), _fmt(run.dt), "-", "-", f"{free[0]:.2%}",
+                     f"{free[1]:.2%}", "-", fig])
     out += [table(["file", "samples", "Ts (s)", "phi1 segments", "phi2 segments", "phi1 free run", "phi2 free run",
                    "noise phi1, phi2 (rad)", "figure"], rows), ""]
     out += ["## Combinations", "", table(["quantity", "value", "standard error", "unit"],
@@ -86,10 +90,11 @@ def report_text(result: Fit, runs: Sequence[Run], predictions: Sequence[tuple], 
     return "\n".join(out)
 
 
-def figure_of_run(run: Run, result: Fit, index: int, prediction: np.ndarray, path: Path, dpi: int | None) -> Path:
-    """Measured angles of a run against the fitted segments and the free run, with their differences."""
+def figure_of_run(run: Run, result: Fit, index: int | None, prediction: np.ndarray, path: Path, dpi: int | None) -> Path:
+    """Measured angles of a run against the fitted segments (``index`` of the run in the fit; ``None``: a
+    held-out run, no segments) and the free run, with their differences."""
     fig, axes = subplots(2, 2, figsize=(11, 6), sharex=True)
-    starts, states = result.segments[index]
+    starts, states = result.segments[index] if index is not None else ((), ())
     L = result.segment_samples
     for col, (name, j, y) in enumerate((("phi1", 0, run.phi1), ("phi2", 2, run.phi2))):
         ax, err_ax = axes[0, col], axes[1, col]
@@ -104,15 +109,17 @@ def figure_of_run(run: Run, result: Fit, index: int, prediction: np.ndarray, pat
         err_ax.set_xlabel(label("t"))
         ax.legend(fontsize=8)
         err_ax.legend(fontsize=8)
-    fig.suptitle(f"{os.path.basename(run.name)}: measured against the identified plant", fontsize=10)
+    held = "" if index is not None else " (held out)"
+    fig.suptitle(f"{os.path.basename(run.name)}{held}: measured against the identified plant", fontsize=10)
     fig.tight_layout()
     return save_figure(fig, path, dpi=dpi)
 
 
 def write_outputs(out: str | os.PathLike, result: Fit, runs: Sequence[Run], predictions: Sequence[tuple], *,
                   preset: str | None = None, figure: FigureOptions | None = None, command: str | None = None,
-                  seconds: float | None = None) -> dict[str, Path]:
-    """Write ``plant.json``, ``report.md`` and ``fit_<file stem>.<format>`` per run into ``out``; the paths by name."""
+                  seconds: float | None = None, checks: Sequence[tuple] = ()) -> dict[str, Path]:
+    """Write ``plant.json``, ``report.md`` and ``fit_<file stem>.<format>`` per run into ``out`` (``checks``:
+    (run, prediction) of held-out runs, ``check_<file stem>.<format>``); the paths by name."""
     figure = figure or FigureOptions()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -122,7 +129,13 @@ def write_outputs(out: str | os.PathLike, result: Fit, runs: Sequence[Run], pred
         p = figure_of_run(run, result, i, states, figure.path(out, stem), figure.dpi)
         names.append(p.name)
         paths[p.name] = p
+    check_rows = []
+    for i, (run, prediction) in enumerate(checks):
+        stem = f"check_{i + 1}_{Path(run.name).stem}" if len(checks) > 1 else f"check_{Path(run.name).stem}"
+        p = figure_of_run(run, result, None, prediction[0], figure.path(out, stem), figure.dpi)
+        paths[p.name] = p
+        check_rows.append((run, prediction, p.name))
     paths["plant.json"] = write_json(out / "plant.json", plant_object(result, preset=preset, data=[r.name for r in runs]))
     paths["report.md"] = write_text(out / "report.md", report_text(result, runs, predictions, figures=names, command=command,
-                                                                   seconds=seconds))
+                                                                   seconds=seconds, checks=check_rows))
     return paths
