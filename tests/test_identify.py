@@ -127,8 +127,10 @@ def test_block_levenberg_marquardt_reaches_optimistix_s_minimum(runs):
 
     from furuta_jax.identify import shooting as F
 
-    short = [Run(r.name, r.t[:120], r.u[:120], r.phi1[:120], r.phi2[:120], None, 0.0) for r in runs[0]]
-    data, _, _ = F._segments(short, 60)
+    # 0.6 s of each training run in segments of 0.3 s: long enough that no friction term sits at zero, where
+    # the problem is flat and two solvers may stop at different points of equal cost
+    short = [Run(r.name, r.t[:600], r.u[:600], r.phi1[:600], r.phi2[:600], None, 0.0) for r in runs[0]]
+    data, _, _ = F._segments(short, 300)
     ref, scale = F.initial_kappa(short)
     theta0 = jnp.asarray(F._theta_of(ref, ref, scale))
     theta, delta, cost, _ = F._levenberg_marquardt(theta0, jnp.zeros((4, 4)), ref, scale, data, g=9.81, substeps=1,
@@ -140,9 +142,9 @@ def test_block_levenberg_marquardt_reaches_optimistix_s_minimum(runs):
     sol = optx.least_squares(fn, optx.LevenbergMarquardt(rtol=1e-12, atol=1e-12), (theta0, jnp.zeros((4, 4))),
                              max_steps=200, throw=False)
     other = 0.5 * float(jnp.sum(fn(sol.value, None) ** 2))
-    assert cost == pytest.approx(other, rel=1e-6)
-    assert np.asarray(F._kappa_of(theta, jnp.asarray(ref), jnp.asarray(scale)))[:5] == pytest.approx(
-        np.asarray(F._kappa_of(sol.value[0], jnp.asarray(ref), jnp.asarray(scale)))[:5], rel=1e-4)
+    assert cost == pytest.approx(other, rel=1e-9)
+    assert np.asarray(F._kappa_of(theta, jnp.asarray(ref), jnp.asarray(scale))) == pytest.approx(
+        np.asarray(F._kappa_of(sol.value[0], jnp.asarray(ref), jnp.asarray(scale))), rel=1e-5)
 
 
 # ----------------------------------------------------------------------------- bad files

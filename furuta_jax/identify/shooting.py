@@ -198,7 +198,7 @@ def _levenberg_marquardt(theta, delta, ref, scale, data, *, g, substeps, max_ste
         r = np.asarray(_segment_residuals(k, dl, data, g=g, substeps=substeps))
         return 0.5 * (np.sum(r**2) + float(_prior(k)) ** 2)
 
-    lam, cost, steps = 1e-3, cost_at(theta, delta), 0
+    lam, cost, steps, small = 1e-3, cost_at(theta, delta), 0, 0
     for steps in range(1, max_steps + 1):
         kappa, dk = _kappa_jac(theta, ref, scale)
         r, Jk, Jd = (np.asarray(x) for x in _linearise(kappa, delta, data, g=g, substeps=substeps))
@@ -223,11 +223,13 @@ def _levenberg_marquardt(theta, delta, ref, scale, data, *, g, substeps, max_ste
             lam *= 4.0
             if lam > 1e12:
                 return theta, delta, cost, steps
-        theta, delta, lam = theta + dtheta, delta + ddelta, max(lam / 3.0, 1e-9)
-        done = cost - trial <= rtol * cost
-        cost = trial
-        if done:
+        # converged: a negligible decrease from a nearly undamped (Gauss-Newton) step, or five in a row (a
+        # heavily damped step's small decrease only says the step was short)
+        small = small + 1 if cost - trial <= rtol * cost else 0
+        theta, delta, cost = theta + dtheta, delta + ddelta, trial
+        if small and (lam < 1e-2 or small >= 5):
             break
+        lam = max(lam / 3.0, 1e-9)
     return theta, delta, cost, steps
 
 
