@@ -1,4 +1,4 @@
-"""Command-line interface: ``furuta-jax {reproduce,evaluate,map,tune,animate} ...``.
+"""Command-line interface: ``furuta-jax {reproduce,evaluate,map,tune,animate,excite,identify} ...``.
 
 Every command takes the same simulation options where they apply (``--t-final``, ``--dt``,
 ``--solver``, ``--dtype``, ``--seed``, ``--config``, ``--no-progress``), with the same

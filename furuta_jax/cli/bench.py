@@ -19,13 +19,20 @@ _CSV_HELP = ("CSV with a header row and columns t,u,phi1,phi2 (s, N m applied ar
              "in place of u with --preset for a motor-driven rig")
 
 
-def _add_rig_source(p: argparse.ArgumentParser) -> None:
+def _add_rig_source(p: argparse.ArgumentParser, *, identify: bool = False) -> None:
     from furuta_jax.rig.presets import PRESETS
 
-    p.add_argument("--preset", type=_choice("--preset", tuple(PRESETS)), default=None, metavar="NAME",
-                   help=f"the rig ({', '.join(PRESETS)}; docs/presets.md): its plant, friction, motor, encoder and "
-                        f"sample period (default: the paper's plant, no motor)")
-    _add_plant(p)
+    if identify:
+        preset_help = (f"the rig the runs come from ({', '.join(PRESETS)}; docs/presets.md): its motor turns a V column "
+                       f"into torque, its g is used, and plant.json names it (default: none)")
+        plant_help = ("a plant file of the rig the runs come from (e.g. an earlier identify's plant.json): its rig's motor "
+                      "and g as with --preset; replaces --preset (default: none)")
+    else:
+        preset_help = (f"the rig ({', '.join(PRESETS)}; docs/presets.md): its plant, friction, motor, encoder and "
+                       f"sample period (default: the paper's plant, no motor)")
+        plant_help = None
+    p.add_argument("--preset", type=_choice("--preset", tuple(PRESETS)), default=None, metavar="NAME", help=preset_help)
+    _add_plant(p, plant_help)
 
 
 def add_parsers(sub) -> None:
@@ -73,7 +80,7 @@ def add_parsers(sub) -> None:
     idf.add_argument("--check", action="append", default=None, type=_text("--check"), metavar="RUN.csv",
                      help="a held-out run in the same format, predicted with the fitted plant but not fitted: its "
                           "normalised RMS errors go into the report (repeatable; default: none)")
-    _add_rig_source(idf)
+    _add_rig_source(idf, identify=True)
     idf.add_argument("--segment", type=_number("--segment"), default=0.5, metavar="S",
                      help="length of the multiple-shooting segments in seconds (default: 0.5)")
     idf.add_argument("--starts", type=_integer("--starts", 1, 64), default=4, metavar="N",

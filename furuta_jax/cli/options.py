@@ -218,10 +218,10 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
     _add_plant(p)
 
 
-def _add_plant(p: argparse.ArgumentParser) -> None:
+def _add_plant(p: argparse.ArgumentParser, help: str | None = None) -> None:
     """``--plant FILE.json``: a plant file (:mod:`furuta_jax.rig.plant_file`), e.g. written by ``identify``."""
     p.add_argument("--plant", dest="plant_file", type=_plant_path, default=None, metavar="FILE.json",
-                   help="simulate this plant file (e.g. DIR/plant.json written by identify): its plant (m2, l1, l2, J1, "
+                   help=help or "simulate this plant file (e.g. DIR/plant.json written by identify): its plant (m2, l1, l2, J1, "
                         "J2) and joint friction, on the rig it names (motor, encoder, sample period), with the "
                         "controllers redesigned for it; replaces --preset (default: none)")
 
