@@ -179,6 +179,13 @@ def test_bad_files_are_refused_with_one_line_naming_the_file_and_row(tmp_path, c
     assert not (tmp_path / "out").exists()
 
 
+def test_angles_read_modulo_one_turn_are_unwrapped(tmp_path):
+    phi2 = np.pi + 0.01 * np.arange(30) - 0.15  # crosses pi: wrapped into (-pi, pi] it jumps by 2 pi
+    wrapped = np.angle(np.exp(1j * phi2))
+    path = _write(tmp_path, "wrap.csv", "t,u,phi1,phi2\n" + "".join(f"{k * 1e-3!r},0,0,{float(w)!r}\n" for k, w in enumerate(wrapped)))
+    assert read_run(path).phi2 - read_run(path).phi2[0] == pytest.approx(phi2 - phi2[0], abs=1e-12)
+
+
 def test_volts_become_torque_with_the_motors_back_emf_as_arm_damping(tmp_path):
     motor = (8.4, 0.042, 0.042, 1.0, 10.0)
     path = _write(tmp_path, "volts.csv", "t,V,phi1,phi2\n" + "".join(f"{k * 1e-3!r},2.0,0.0,3.14\n" for k in range(30)))

@@ -9,6 +9,8 @@ A run is a CSV file with a header row and one row per sample, uniformly sampled 
 | V | V | instead of ``u``, for a motor-driven rig: the motor voltage (needs the motor) |
 | phi1 | rad | arm angle |
 | phi2 | rad | pendulum angle, 0 upright, pi hanging (the project's convention) |
+
+Angles read modulo one turn are unwrapped (a jump of more than pi between two samples is taken as a wrap).
 | phi1dot | rad/s | optional arm rate (used to start the fit's segments) |
 | phi2dot | rad/s | optional pendulum rate |
 """
@@ -132,7 +134,9 @@ def read_run(path, *, motor=None) -> Run:
         gain, b_emf = motor_torque_model(motor)
         u = gain * col["V"]
     rates = np.stack([col["phi1dot"], col["phi2dot"]], axis=1) if "phi1dot" in col and "phi2dot" in col else None
-    return Run(name=name, t=col["t"], u=u, phi1=col["phi1"], phi2=col["phi2"], rates=rates, b_emf=b_emf)
+    # an angle read modulo one turn jumps by ~2 pi where it wraps; no joint turns by pi within one sample
+    return Run(name=name, t=col["t"], u=u, phi1=np.unwrap(col["phi1"]), phi2=np.unwrap(col["phi2"]), rates=rates,
+               b_emf=b_emf)
 
 
 def savgol(y: np.ndarray, dt: float, *, half_width: int = 15, order: int = 3) -> np.ndarray:
