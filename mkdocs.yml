@@ -82,6 +82,7 @@ nav:
           - Objective, running, experiments: tuning.md
       - Animation: guide/animation.md
       - Rig presets: presets.md
+      - "From the bench and back: identify a rig": guide/bench.md
       - Rig parts with state, backlash: rig.md
       - Export a controller to a rig: guide/export.md
       - A gymnasium environment: guide/environment.md
@@ -104,3 +105,4 @@ nav:
       - Animation: api/animation.md
       - Maps: api/maps.md
       - Tuning: api/tuning.md
+      - Identification: api/identify.md

@@ -158,7 +158,7 @@ def test_the_command_writes_the_files_of_each_target(tmp_path, capsys):
     assert main(["export", "--ts", "2e-3", "--target", "python", "--out", str(tmp_path / "py")]) == 0
     assert "TS = 0.002" in (tmp_path / "py" / "furuta_controller.py").read_text()
     plant = tmp_path / "plant.json"
-    plant.write_text('{"m2": 0.03, "l1": 0.1, "l2": 0.07, "J1": 3e-4, "J2": 4e-5, "friction": {"b1": 1e-3}}')
+    plant.write_text('{"params": {"m2": 0.03, "l1": 0.1, "l2": 0.07, "J1": 3e-4, "J2": 4e-5}, "friction": {"b1": 1e-3}}')
     assert main(["export", "--gains", str(gains), "--plant", str(plant), "--preset", "qube_servo2", "--target", "python",
                  "--out", str(tmp_path / "fit")]) == 0
     assert "sw_m2 = 0.03\n" in (tmp_path / "fit" / "furuta_controller.py").read_text()

@@ -330,7 +330,8 @@ def _animate(args) -> None:
     log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
 
 
+COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}
 from furuta_jax.cli.export_command import export_command  # noqa: E402 (after the commands it may call)
+from furuta_jax.cli.bench import COMMANDS as _BENCH_COMMANDS  # noqa: E402 (excite, identify)
 
-COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate,
-            "export": export_command}
+COMMANDS.update(_BENCH_COMMANDS, export=export_command)

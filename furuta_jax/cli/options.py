@@ -223,6 +223,26 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
                    help="the preset's arm inertia: rod-end (the arm a rod about its end plus the pendulum's mass at the "
                         "tip; QUBE D11 = 4.02e-4 kg m^2) or published (as Quanser's linear model uses, D11 = 2.31e-4 "
                         "kg m^2); needs --preset (docs/presets.md; default: rod-end)")
+    _add_plant(p)
+
+
+def _add_plant(p: argparse.ArgumentParser, help: str | None = None) -> None:
+    """``--plant FILE.json``: a plant file (:mod:`furuta_jax.rig.plant_file`), e.g. written by ``identify``."""
+    p.add_argument("--plant", dest="plant_file", type=_plant_path, default=None, metavar="FILE.json",
+                   help=help or "simulate this plant file (e.g. DIR/plant.json written by identify): its plant (m2, l1, l2, J1, "
+                        "J2) and joint friction, on the rig it names (motor, encoder, sample period), with the "
+                        "controllers redesigned for it; replaces --preset (default: none)")
+
+
+def _plant_path(text: str) -> str:
+    from furuta_jax.rig.plant_file import is_plant_file
+
+    if not is_plant_file(text):
+        raise argparse.ArgumentTypeError(f"--plant must be a plant file ending in .json; got {text!r}")
+    return text
+
+
+_plant_path.__name__ = "plant file"
 
 
 def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:

@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     from furuta_jax.cli.export_command import add_export_parser
 
     add_export_parser(sub)
+    from furuta_jax.cli.bench import add_parsers as _add_bench_parsers
+
+    _add_bench_parsers(sub)
     return parser
 
 

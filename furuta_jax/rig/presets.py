@@ -65,20 +65,26 @@ class Preset:
         ts: sample period of the control loop (s).
         source: where the numbers come from (text).
         published_J1: J1 (kg m^2) of the ``"published"`` arm-inertia reading (None: the preset has one reading).
+        base: for a plant file (:mod:`furuta_jax.rig.plant_file`), the preset whose motor, encoder
+            and sample period it uses (``None``: a preset itself, or a plant file on no preset's rig,
+            whose ``motor``, ``encoder_counts`` and ``ts`` are then ``None``).
     """
 
     name: str
     params: FurutaParams
-    motor: tuple[float, float, float, float, float]
+    motor: tuple[float, float, float, float, float] | None
     friction: tuple[float, float, float, float]
-    encoder_counts: int
-    ts: float
+    encoder_counts: int | None
+    ts: float | None
     source: str
     published_J1: float | None = None
+    base: str | None = None
 
     @property
     def tau_max(self) -> float:
-        """Stall torque at the voltage limit, kt v_max gear / R (N m)."""
+        """Stall torque at the voltage limit, kt v_max gear / R (N m; inf without a motor)."""
+        if self.motor is None:
+            return float("inf")
         R, kt, _, gear, v_max = self.motor
         return kt * v_max * gear / R
 
@@ -100,9 +106,14 @@ PRESETS: dict[str, Preset] = {"qube_servo2": _qube_servo2()}
 
 
 def preset(name: str) -> Preset:
-    """The preset ``name``; ``ValueError`` naming ``--preset`` and the known names. ``"NAME/READING"``
-    is preset NAME with the arm-inertia reading READING (:func:`preset_plant`; how
+    """The preset ``name``, or the plant file at the path ``name`` (``*.json``, :mod:`furuta_jax.rig.plant_file`)
+    on its rig; ``ValueError`` naming ``--preset`` and the known names, or ``--plant`` and the file's problem.
+    ``"NAME/READING"`` is preset NAME with the arm-inertia reading READING (:func:`preset_plant`; how
     :class:`~furuta_jax.rig.RigSettings` names a preset with ``arm_inertia="published"``)."""
+    from furuta_jax.rig.plant_file import file_stamp, is_plant_file
+
+    if is_plant_file(name):
+        return _plant_preset(name, file_stamp(name))
     base, _, reading = name.partition("/") if isinstance(name, str) else (name, "", "")
     try:
         rig = PRESETS[base]
@@ -119,12 +130,32 @@ def preset_plant(name: str, arm_inertia: str | None = None) -> FurutaParams:
     rig = preset(name)
     if arm_inertia in (None, ARM_INERTIA[0]):
         return rig.params
+    from furuta_jax.rig.plant_file import is_plant_file
+
+    if is_plant_file(name):
+        raise ValueError(f"--arm-inertia: the plant file {name} has its own arm inertia; leave --arm-inertia out")
     rig = preset(name.partition("/")[0])
     if arm_inertia not in ARM_INERTIA:
         raise ValueError(f"--arm-inertia must be one of {list(ARM_INERTIA)}; got {arm_inertia!r}")
     if rig.published_J1 is None:
         raise ValueError(f"--arm-inertia published: the preset {name} has one arm inertia only")
     return dataclasses.replace(rig.params, J1=rig.published_J1)
+
+
+@functools.lru_cache(maxsize=16)
+def _plant_preset(path: str, stamp: tuple) -> Preset:
+    """A plant file as a :class:`Preset` (cached per file version: ``stamp``)."""
+    from furuta_jax.rig.plant_file import read_plant_file
+
+    data = read_plant_file(path)
+    base = None if data["preset"] is None else preset(data["preset"])
+    try:
+        params = FurutaParams(**data["params"])
+    except ValueError as e:
+        raise ValueError(f"--plant: {path}: {e}") from None
+    return Preset(name=path, params=params, motor=base and base.motor, friction=data["friction"],
+                  encoder_counts=base and base.encoder_counts, ts=base and base.ts,
+                  source=f"plant file {path}" + (f" on the {base.name} rig" if base else ""), base=data["preset"])
 
 
 _HAND_SET = {"qube_servo2": {"swing_up": {"k_energy": 20.0, "a_max": 60.0}}}
@@ -164,9 +195,11 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
     entry = controller_entry(controller)
     if entry.redesign is None:
         return {}
-    plant = preset(name).params if plant is None else plant
+    rig = preset(name)
+    plant = rig.params if plant is None else plant
     A, B, K = _linear_design(_values(plant))
-    design = RigDesign(A=A, B=B, K=K, params=plant, options=_HAND_SET.get(name.partition("/")[0], {}).get(controller, {}))
+    hand_set = _HAND_SET.get(rig.base or name.partition("/")[0], {})
+    design = RigDesign(A=A, B=B, K=K, params=plant, options=hand_set.get(controller, {}))
     return entry.redesign(design, assignment)
 
 
