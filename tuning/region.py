@@ -1,4 +1,16 @@
-"""A differentiable surrogate of the stabilized region, to tune for a larger catch region.
+"""The stabilized region as a tuning target: the map's own count, and smooth surrogates of it.
+
+**The map's objective** (:func:`map_problem`, :func:`map_region`): the very runs ``furuta-jax map``
+makes for a :class:`~furuta_jax.maps.MapSpec` (its grid, plant, disturbances, horizon, step, rig and
+the controller's status rules, from :func:`furuta_jax.maps.compute.prepare`), for a population of
+candidate gains in one batch. Its hard part is the map's count of ``stabilized`` points, exactly;
+its smooth part, :func:`region_margin`, credits each point in [0, 1]: 1 where it is stabilized, the
+``caught`` margin below where the run had no event but ended outside the settle box
+(``unsettled``: it may be converging), 0 after an event. Tune on a coarse grid of the map you
+want to grow: raising the count raises the map's.
+
+**The band surrogate** (:func:`region_term`, differentiable in the gains), kept for gradient
+tuning:
 
 The stabilized fraction of a map is a count of 0/1 labels: flat almost everywhere, no
 gradient. The surrogate replaces each label by a smooth margin of the state where the run
@@ -22,9 +34,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax.sim.simulation import SimConfig, rollout_batch
+from typing import Any, NamedTuple
 
-__all__ = ["CAUGHT_MISS", "SHARPNESS", "caught", "region_term", "band_around_edge"]
+from furuta_jax.sim.simulation import STABILIZED, UNSETTLED, SimConfig, rollout_batch
+
+__all__ = ["CAUGHT_MISS", "SHARPNESS", "caught", "region_term", "band_around_edge", "MapProblem", "map_problem",
+           "map_region", "region_margin", "population_axes"]
 
 CAUGHT_MISS = 1.0
 """|z_end / z_settle|^2 at which caught = 1/2 (the edge of the settle box)."""
@@ -33,8 +48,11 @@ SHARPNESS = 1.0
 
 
 def caught(final_z, criteria, c: float = CAUGHT_MISS, tau: float = SHARPNESS):
-    """Smooth 'ended in the settle box' (N,) in (0, 1) of final states (N, 4) (rad, rad/s)."""
+    """Smooth 'ended in the settle box' (N,) in (0, 1) of final states (N, 4) (rad, rad/s); phi2 wrapped
+    where the criteria wrap it (a swing-up)."""
     box = jnp.stack([criteria.settle_phi1, criteria.settle_rate, criteria.settle_phi2, criteria.settle_rate])
+    if criteria.wrap_phi2:
+        final_z = final_z.at[..., 2].set(jnp.pi - jnp.mod(jnp.pi - final_z[..., 2], 2.0 * jnp.pi))
     z = jnp.where(jnp.isfinite(final_z), final_z, 1e3 * box)  # non-finite: far outside
     miss = jnp.sum((z / box) ** 2, axis=-1)
     return jax.nn.sigmoid((math.log1p(c) - jnp.log1p(miss)) / tau)
@@ -70,3 +88,70 @@ def band_around_edge(ics, stabilized, grid: tuple[int, int], n: int, seed: int =
     pick = rng.choice(idx, size=n, replace=idx.size < n)
     step = np.abs(ics[min(1, len(ics) - 1)] - ics[0]) + np.abs(ics[min(nx, len(ics) - 1)] - ics[0])
     return ics[pick] + rng.uniform(-jitter, jitter, size=(n, 4)) * step
+
+
+class MapProblem(NamedTuple):
+    """The runs of one map: controller (the spec's, a template for candidates), params (the map's plant,
+    scalar fields), config (its :class:`SimConfig`, status rules included), ics (N, 4) (rad, rad/s),
+    grid (nx, ny)."""
+
+    controller: Any
+    params: Any
+    config: SimConfig
+    ics: np.ndarray
+    grid: tuple[int, int]
+
+
+def map_problem(spec) -> MapProblem:
+    """The runs ``furuta-jax map`` makes for ``spec`` (a :class:`~furuta_jax.maps.MapSpec` without
+    parameter draws; its first controller), from the map's own :func:`~furuta_jax.maps.compute.prepare`."""
+    from furuta_jax.maps.compute import prepare
+
+    spec = spec.resolved()
+    if spec.param_samples:
+        raise ValueError("map_problem: the spec must have no parameter draws (param_samples=None)")
+    prep = prepare(spec, spec.controller_names()[0])
+    params = jax.tree_util.tree_map(lambda a: np.asarray(a)[0], prep.params)
+    return MapProblem(prep.controller, params, prep.config, prep.ics, spec.grid_shape)
+
+
+def population_axes(controller, fields):
+    """The ``controller_axes`` of a population whose ``fields`` (names) are batched along axis 0."""
+    from furuta_jax.sim.simulation import batch_axes
+
+    return batch_axes(controller, **{f: 0 for f in fields})
+
+
+def map_region(problem: MapProblem, population=None, fields=(), config: SimConfig | None = None):
+    """Every map point for every candidate: one batch of P x N runs (traceable).
+
+    Args:
+        problem: :func:`map_problem`. population: a controller whose ``fields`` have shape (P,)
+            (``None``: the problem's controller, P = 1). config: replaces the map's settings
+            (e.g. with ``save_every`` for trajectories; the status rules stay the controller's).
+    Returns: the :class:`~furuta_jax.sim.result.SimResult` with leading axes (P, N).
+    """
+    config = problem.config if config is None else config
+    ics = jnp.asarray(problem.ics)
+    n = ics.shape[0]
+    if population is None:
+        res = rollout_batch(problem.controller, problem.params, ics, config)
+        return jax.tree_util.tree_map(lambda a: a[None], res)
+    p = int(np.shape(getattr(population, fields[0]))[0])
+    lanes = replace_fields(population, {f: jnp.repeat(jnp.asarray(getattr(population, f)), n, axis=0) for f in fields})
+    res = rollout_batch(lanes, problem.params, jnp.tile(ics, (p, 1)), config, controller_axes=population_axes(lanes, fields))
+    return jax.tree_util.tree_map(lambda a: a.reshape((p, n) + a.shape[1:]), res)
+
+
+def replace_fields(controller, values):
+    """``controller`` with fields replaced without the range checks (values may be batched or traced)."""
+    from furuta_jax._internal.pytree import replace_unchecked
+
+    return replace_unchecked(controller, **values)
+
+
+def region_margin(status, final_z, criteria):
+    """Per point credit in [0, 1] (shape of ``status``): 1 stabilized, ``caught(final_z)`` unsettled, 0 after an
+    event. Its sum is >= the map's stabilized count and equals it when no run is unsettled."""
+    soft = caught(final_z, criteria)
+    return jnp.where(status == STABILIZED, 1.0, jnp.where(status == UNSETTLED, soft, 0.0))

@@ -125,7 +125,7 @@ def _lqr(K=None):
     return StateFeedback.lqr() if K is None else StateFeedback(K=K)
 
 
-SWING_UP_OPTIONS = ("k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", "catch_arm_rate",
+SWING_UP_OPTIONS = ("k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", "catch_arm_rate", "release_angle",
                     "u_limit", "observer")
 """Option names of the ``swing_up`` controller that go to :class:`furuta_jax.SwingUp` (the others go to its NDO-SMC)."""
 _NDO_OPTIONS = ("K", "A", "B", "p", "c1", "c2", "gamma", "Omega", "assignment", "compensation")

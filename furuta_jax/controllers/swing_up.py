@@ -14,16 +14,27 @@ so drives E to E_target (sgn(0) = +1: from rest at the bottom the first push sta
 while the arm-position term keeps phi1 from running away. The torque is the computed torque
 of the nominal model (``params``) that gives that arm acceleration, clipped to +-``u_limit``.
 
-Hand-over: the first time the measured state, phi2 wrapped to (-pi, pi], lies in the catch
+Hand-over and release: when the measured state, phi2 wrapped to (-pi, pi], lies in the catch
 set, the half of the box |phi2| <= ``catch_angle``, |phi2dot| <= ``catch_rate``,
 |phi1dot| <= ``catch_arm_rate`` in which the pendulum moves towards upright (phi2 phi2dot <= 0;
 the maps under a torque limit lose the corners moving away first), the law latches to the
-NDO-SMC on the wrapped state for good (``jnp.where``: jit, vmap and grad safe). The latch is the
-controller state's last entry m, m' = 1 inside the catch set (m > 0: handed over; m never
-decreases); the sampled-data form keeps it as a 0/1 flag. The NDO is reset at the hand-over (``observer="reset"``, default): it is
-held at its start state (e = 0, dhat = 0) during the swing-up and starts at the hand-over as it
-starts in every map run, so the catch region the maps measure applies; ``"running"`` runs it
-from t = 0 on the swing (its estimate then enters the catch with the lag of the swing).
+NDO-SMC on the wrapped state. It stays latched until the pendulum falls past ``release_angle``
+(|phi2| wrapped > release_angle: a failed catch); the swing-up law then takes over again and
+pumps for the next catch. The latch is the controller state's last entry m: it rises at
+``LATCH_RATE`` (1/s) inside the catch set up to 1 and falls at the same rate past the release
+angle down to 0; the law is latched where m > 0 and the pendulum is within the release angle,
+or inside the catch set (``jnp.where``: jit, vmap and grad safe). The sampled-data form keeps it
+as a 0/1 flag. The NDO is reset at each hand-over (``observer="reset"``, default): while the
+swing-up law drives, its state decays at ``LATCH_RATE`` to its start state (e = 0, dhat = 0; it
+stays there from t = 0 until the first catch), so it starts as it starts in every map run and
+the catch region the maps measure applies; ``"running"`` runs it from t = 0 on the swing (its
+estimate then enters the catch with the lag of the swing).
+
+The energy pump saturates: ``a_max sat(k_E (E - E_target) / (m2 g l2))`` commands the full
+arm acceleration while the energy is short by more than 1/k_E of m2 g l2, so a large k_E keeps
+pumping until the target is reached (the swing-up law runs on the nominal model: on a heavier
+pendulum its energy estimate reads high, and a weak pump near the target stalls short of the
+catch set). ``e_target`` > 0 aims above the upright energy, which makes up for that bias.
 """
 
 from __future__ import annotations
@@ -38,10 +49,12 @@ from furuta_jax.controllers.base import Controller, sat
 from furuta_jax.controllers.ndo_smc import NdoSmc
 from furuta_jax.model.params import FurutaParams
 
-__all__ = ["SwingUp", "OBSERVER_MODES", "wrap_angle", "pendulum_energy", "swing_up_criteria", "status_criteria"]
+__all__ = ["SwingUp", "OBSERVER_MODES", "LATCH_RATE", "wrap_angle", "pendulum_energy", "swing_up_criteria", "status_criteria"]
 
 OBSERVER_MODES = ("reset", "running")
-_POSITIVE = ("k_energy", "a_max", "catch_angle", "catch_rate", "catch_arm_rate", "u_limit")
+_POSITIVE = ("k_energy", "a_max", "catch_angle", "catch_rate", "catch_arm_rate", "release_angle", "u_limit")
+LATCH_RATE = 20.0
+"""Rate (1/s) of the latch state m and of the NDO's reset while swinging: m goes 0 -> 1 in 50 ms."""
 
 
 def wrap_angle(phi: jnp.ndarray) -> jnp.ndarray:
@@ -66,13 +79,15 @@ class SwingUp(Controller):
             pump (rad/s^2, > 0). k_p (1/s^2), k_d (1/s): arm-position term (>= 0).
         e_target: energy target as a fraction of m2 g l2 (0: upright at rest; finite).
         catch_angle (rad), catch_rate (rad/s), catch_arm_rate (rad/s): the catch set (> 0).
+        release_angle: |phi2| wrapped (rad, > 0) past which a latched catch is given up and the
+            pendulum swung up again (module docstring).
         u_limit: torque limit of the swing-up law (N m, > 0; inf: none).
         observer: ``"reset"`` or ``"running"`` (static).
     """
 
     balance: NdoSmc
     params: FurutaParams
-    k_energy: jnp.ndarray = 5.0
+    k_energy: jnp.ndarray = 20.0
     a_max: jnp.ndarray = 20.0
     k_p: jnp.ndarray = 4.0
     k_d: jnp.ndarray = 2.0
@@ -80,6 +95,7 @@ class SwingUp(Controller):
     catch_angle: jnp.ndarray = 0.3
     catch_rate: jnp.ndarray = 3.0
     catch_arm_rate: jnp.ndarray = 2.0
+    release_angle: jnp.ndarray = 0.8
     u_limit: jnp.ndarray = math.inf
     observer: str = static_field(default="reset")
 
@@ -141,9 +157,16 @@ class SwingUp(Controller):
     def _wrapped(self, z):
         return jnp.stack([z[0], z[1], wrap_angle(z[2]), z[3]])
 
+    def released(self, z: jnp.ndarray) -> jnp.ndarray:
+        """True where the pendulum (z (4,)) lies past the release angle: a latched catch is given up."""
+        return jnp.abs(wrap_angle(z[2])) > self.release_angle
+
+    def _latched(self, m, z):
+        return self.inside(z) | ((m > 0.0) & ~self.released(z))
+
     def handed_over(self, xc: jnp.ndarray, z: jnp.ndarray) -> jnp.ndarray:
-        """True once the law has latched to the NDO-SMC (xc (5,), z (4,))."""
-        return (xc[4] > 0.0) | self.inside(z)
+        """True where the NDO-SMC drives (xc (5,), z (4,)): latched and within the release angle, or in the catch set."""
+        return self._latched(xc[4], z)
 
     # -- Controller interface
     def init(self, z0):
@@ -154,10 +177,14 @@ class SwingUp(Controller):
         return jnp.where(on, self.balance.control(xc[:4], self._wrapped(z), t), self.swing_torque(z))
 
     def state_rhs(self, xc, z, u, zdot):
+        on = self.handed_over(xc, z)
         observer = self.balance.state_rhs(xc[:4], self._wrapped(z), u, zdot)
         if self.observer == "reset":
-            observer = jnp.where(self.handed_over(xc, z), observer, 0.0)
-        mode = jnp.where(self.inside(z), 1.0, 0.0)
+            observer = jnp.where(on, observer, -LATCH_RATE * xc[:4])
+        m = xc[4]
+        rising = self.inside(z) & (m < 1.0)
+        falling = self.released(z) & (m > 0.0)
+        mode = LATCH_RATE * (jnp.where(rising, 1.0, 0.0) - jnp.where(falling, 1.0, 0.0))
         return jnp.concatenate([observer, mode[None]])
 
     def linear_part(self):
@@ -181,12 +208,12 @@ class SwingUp(Controller):
         return jnp.where(s[4] > 0.0, s[:4], self.balance.sampled_init(self._wrapped(z)))
 
     def sampled_control(self, s, z, t):
-        on = self.handed_over(s, z)
+        on = self._latched(s[4], z)
         return jnp.where(on, self.balance.sampled_control(self._sampled_ndo(s, z), self._wrapped(z), t),
                          self.swing_torque(z))
 
     def sampled_update(self, s, z, u, aux):
-        on = self.handed_over(s, z)
+        on = self._latched(s[4], z)
         ndo = self._sampled_ndo(s, z)
         new = self.balance.sampled_update(ndo, self._wrapped(z), u, aux)
         if self.observer == "reset":
