@@ -10,7 +10,9 @@ batch. Score (lower is better): ``-W_COUNT (stabilized count + smooth margin of 
 hard part being the map's count on that grid (``tuning.region.region_margin``); for ``swing_up`` plus the mean
 time to balance over the horizon (the last time the state is outside the settle box; the horizon where it is not
 stabilized) and (ITSE(phi1) + ITSE(phi2 wrapped)) / ``ITSE_SCALE`` (rad^2 s^2), so that at an equal count it
-balances sooner with less error.
+balances sooner with less error, and the mean final |phi1dot| over the settle rate, plus 5 times its excess over
+0.7 at the worst stabilized point (at 0.25 N m the last points of the fine map to fail are balanced ones whose arm
+still turns at the settle rate, 0.5 rad/s, at 10 s: the coarse map needs a margin there).
 
 Search: our own batched random search (cross-entropy style; not the package's tuner): generation 0 is the start
 gains and ``--population - 1`` log-normal draws around them; every next generation is drawn around the mean
@@ -50,7 +52,7 @@ SPACES = {
     "ndo_smc": {"K": (0.5, "log"), "c1": (0.7, "log"), "c2": (0.7, "log"), "p": (0.5, "log")},
     "swing_up": {"k_energy": (0.5, "log"), "a_max": (0.4, "log"), "k_p": (0.5, "log"), "k_d": (0.5, "log"),
                  "e_target": (0.03, "lin"), "catch_angle": (0.25, "log"), "catch_rate": (0.3, "log"),
-                 "catch_arm_rate": (0.4, "log"), "release_angle": (0.2, "log")},
+                 "catch_arm_rate": (0.4, "log"), "release_angle": (0.2, "log"), "balance.K": (0.3, "log")},
 }
 
 
@@ -63,8 +65,9 @@ def spec_for(controller: str, u_max: float, grid: int, gains=None):
 
 def encode(ctrl, fields):
     """Search coordinates of ``ctrl``'s fields: log |value| (sign kept apart) or the value."""
-    return {f: (np.log(np.abs(np.asarray(getattr(ctrl, f), float))) if kind == "log" else np.asarray(getattr(ctrl, f), float))
-            for f, (_, kind) in fields.items()}
+    from furuta_jax.tuning.region import field_value
+
+    return encode_values({f: field_value(ctrl, f) for f in fields}, fields)
 
 
 def decode(x, signs, fields):
@@ -94,7 +97,7 @@ def score_fn(problem, controller: str, fields):
         pop = replace_fields(problem.controller, values)
         res = map_region(problem, pop, names, config)
         ok = res.status == STABILIZED
-        margin = region_margin(res.status, res.final_z, crit)
+        margin = region_margin(res.status, res.final_z, res.t_event, config.t_final, crit)
         out = {"count": jnp.sum(ok, axis=1), "margin": jnp.mean(margin, axis=1),
                "itse_phi1": jnp.mean(jnp.where(ok, res.metrics[..., 0, 3], 0.0), axis=1)}
         score = -W_COUNT * out["margin"]
@@ -110,7 +113,10 @@ def score_fn(problem, controller: str, fields):
             itse2 = jnp.sum(t * phi2**2, axis=-1) * dt_s
             out.update(t_balance=jnp.mean(t_bal, axis=1), t_balance_max=jnp.max(t_bal, axis=1),
                        itse_phi2=jnp.mean(jnp.where(ok, itse2, 0.0), axis=1))
-            score = score + out["t_balance"] / config.t_final + (out["itse_phi1"] + out["itse_phi2"]) / ITSE_SCALE
+            arm = jnp.abs(res.final_z[..., 1]) / crit.settle_rate
+            out.update(final_arm_rate=jnp.mean(arm, axis=1), final_arm_rate_max=jnp.max(jnp.where(ok, arm, 0.0), axis=1))
+            score = (score + out["t_balance"] / config.t_final + (out["itse_phi1"] + out["itse_phi2"]) / ITSE_SCALE
+                     + out["final_arm_rate"] + 5.0 * jnp.maximum(out["final_arm_rate_max"] - 0.7, 0.0))
         out["score"] = score
         return out
 
@@ -118,13 +124,13 @@ def score_fn(problem, controller: str, fields):
 
 
 def search(controller: str, u_max: float, grid: int, population: int, generations: int, seed: int, log=print):
-    from furuta_jax.tuning.region import map_problem
+    from furuta_jax.tuning.region import field_value, map_problem
 
     problem = map_problem(spec_for(controller, u_max, grid))
     fields = SPACES[controller]
     start = problem.controller
     x0 = encode(start, fields)
-    signs = {f: np.sign(np.asarray(getattr(start, f), float)) if kind == "log" else None for f, (_, kind) in fields.items()}
+    signs = {f: np.sign(np.asarray(field_value(start, f), float)) if kind == "log" else None for f, (_, kind) in fields.items()}
     run = score_fn(problem, controller, fields)
     rng = np.random.default_rng(seed)
     mean = {f: v.copy() for f, v in x0.items()}
@@ -168,6 +174,7 @@ def gains_file(controller: str, values) -> dict:
     out = {"controller": controller}
     for f, v in values.items():
         v = np.asarray(v, float)
+        f = f.removeprefix("balance.")  # a gains file gives the balance's NDO-SMC gains at the top level
         if f == "p":
             out.update({f"p{i + 1}": float(v[i]) for i in range(4)})
         else:

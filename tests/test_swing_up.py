@@ -1,7 +1,9 @@
 """The energy swing-up (furuta_jax.controllers.swing_up): it pumps the pendulum's energy up
-(checked against the energy law dE_total/dt = u phi1dot of the plant), hands over once and
-balances from hanging under a torque limit, batched, and rejects bad gains."""
+(checked against the energy law dE_total/dt = u phi1dot of the plant), hands over and
+balances from hanging under a torque limit, batched, over a spread of pendulum masses, gives up a
+failed catch and swings up again, and rejects bad gains."""
 
+import dataclasses
 import json
 import math
 
@@ -12,9 +14,10 @@ import pytest
 
 import furuta_jax as fj
 from furuta_jax.rig.actuator import Actuator
-from furuta_jax.controllers.swing_up import SwingUp, swing_up_criteria, wrap_angle
+from furuta_jax.controllers.swing_up import LATCH_RATE, SwingUp, swing_up_criteria, wrap_angle
 from furuta_jax.disturbances import NoDisturbance
 from furuta_jax.model.dynamics import energy
+from furuta_jax.sim.simulation import batch_axes
 
 from cli_helpers import run_cli
 
@@ -52,7 +55,7 @@ def test_swing_up_from_hanging_balances_every_case_of_a_batch_under_u_max(batch)
 
 
 @pytest.mark.slow  # reads the 8 s batch
-def test_switching_happens_once_and_stays(batch):
+def test_from_hanging_the_law_hands_over_once_and_stays(batch):
     handed = np.asarray(batch.trajectory.xc[..., 4]) > 0
     switches = np.count_nonzero(np.diff(handed.astype(int), axis=1), axis=1)
     np.testing.assert_array_equal(switches, 1)
@@ -119,12 +122,68 @@ def test_sampled_form_latches_once_and_resets_the_ndo_at_the_hand_over(nominal):
     s = ctrl.sampled_update(s, inside, 0.1, aux)
     assert float(s[4]) == 1.0
     s = ctrl.sampled_update(s, outside, 0.1, aux)
-    assert float(s[4]) == 1.0  # latched: leaving the catch set does not switch back
+    assert float(s[4]) == 1.0  # latched: leaving the catch set within the release angle does not switch back
     np.testing.assert_allclose(ctrl.sampled_control(s, outside, 0.0), ctrl.balance.sampled_control(s[:4], outside, 0.0))
+    fallen = jnp.array([0.0, 0.0, float(ctrl.release_angle) + 0.05, 2.0])
+    s = ctrl.sampled_update(s, fallen, 0.1, aux)
+    assert float(s[4]) == 0.0  # past the release angle: swinging up again, the NDO restarts at the next catch
+    np.testing.assert_allclose(ctrl.sampled_control(s, fallen, 0.0), ctrl.swing_torque(fallen))
+
+
+def test_the_continuous_latch_rises_in_the_catch_set_and_falls_past_the_release_angle(nominal):
+    ctrl = _swing_up(nominal)
+    inside, between, fallen = (jnp.array(v) for v in ([0.0, 0.0, 0.1, -1.0], [0.0, 0.0, 0.5, 2.0],
+                                                       [0.0, 0.0, float(ctrl.release_angle) + 0.05, 2.0]))
+    on = jnp.concatenate([jnp.full(4, 0.3), jnp.ones(1)])
+    zdot = jnp.zeros(4)
+    assert float(ctrl.state_rhs(ctrl.init(inside), inside, 0.0, zdot)[4]) > 0  # rises
+    assert float(ctrl.state_rhs(on, between, 0.0, zdot)[4]) == 0.0 and bool(ctrl.handed_over(on, between))  # holds
+    falling = ctrl.state_rhs(on, fallen, 0.0, zdot)
+    assert float(falling[4]) < 0 and not bool(ctrl.handed_over(on, fallen))  # released at once, the latch falls
+    np.testing.assert_allclose(falling[:4], -on[:4] * LATCH_RATE)  # the NDO decays to its start
+
+
+RESWING = np.array([-0.238, 1.674, -0.069, 2.74])
+"""In the catch set at t = 0, but under 0.25 N m the NDO-SMC loses it (released at 0.72 s); caught again at 3.66 s."""
+
+
+@pytest.fixture(scope="module")
+def reswing(nominal, varied):
+    """RESWING under 0.25 N m, 5 s: the default release angle and one past pi (never released: the old latch)."""
+    config = fj.SimConfig(t_final=5.0, solver="lawson_rk4", save_every=5, actuator=Actuator(u_max=0.25),
+                          criteria=swing_up_criteria())
+    law = _swing_up(nominal, u_limit=0.25)
+    laws = dataclasses.replace(law, release_angle=np.array([float(law.release_angle), 4.0]))
+    return law, fj.simulate_batch(laws, varied, np.stack([RESWING, RESWING]), config,
+                                  controller_axes=batch_axes(laws, release_angle=0))
+
+
+def test_a_failed_catch_is_released_and_the_second_catch_balances(reswing):
+    law, res = reswing
+    tr = res.trajectory
+    on = np.asarray(jax.vmap(jax.vmap(law.handed_over))(tr.xc, tr.z))
+    final = np.asarray(res.final_z)
+    phi2 = np.asarray(wrap_angle(final[:, 2]))
+    # released: on at t = 0, off after the failed catch, on again, and upright at the end
+    assert on[0, 0] and np.count_nonzero(np.diff(on[0].astype(int))) == 2
+    assert abs(phi2[0]) <= 0.05 and abs(final[0, 3]) <= 0.5
+    # the latch that never releases keeps the NDO-SMC on a lost pendulum: not balanced
+    assert fj.STATUS_NAMES[int(res.status[1])] != "stabilized" and not (abs(phi2[1]) <= 0.05 and abs(final[1, 3]) <= 0.5)
+
+
+def test_swing_up_balances_from_hanging_over_a_spread_of_pendulum_masses(nominal, varied):
+    """m2 of the varied plant scaled 0.7 ... 1.3 (one batch), 0.5 N m, 6 s: every case stabilized."""
+    scales = np.array([0.7, 0.85, 1.0, 1.15, 1.2, 1.3])
+    plants = fj.FurutaParams(**{f: np.asarray(getattr(varied, f)) * (scales if f == "m2" else np.ones_like(scales))
+                                for f in ("m2", "l1", "l2", "J1", "J2", "g")})
+    config = fj.SimConfig(t_final=6.0, solver="lawson_rk4", actuator=Actuator(u_max=U_MAX), criteria=swing_up_criteria())
+    res = fj.simulate_batch(_swing_up(nominal), plants, np.tile([0.0, 0.0, math.pi, 0.0], (len(scales), 1)), config)
+    assert [fj.STATUS_NAMES[int(s)] for s in res.status] == ["stabilized"] * len(scales)
+    assert np.all(np.asarray(res.max_abs_u) <= U_MAX + 1e-9)
 
 
 @pytest.mark.parametrize("field, value", [("k_energy", 0.0), ("a_max", -1.0), ("catch_angle", 0.0),
-                                          ("catch_rate", float("nan")), ("u_limit", -0.5), ("k_p", -1.0),
+                                          ("catch_rate", float("nan")), ("u_limit", -0.5), ("k_p", -1.0), ("release_angle", 0.0),
                                           ("e_target", float("inf"))])
 def test_bad_gains_raise_naming_the_field(nominal, field, value):
     with pytest.raises(ValueError, match=f"SwingUp.{field}"):

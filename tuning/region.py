@@ -6,7 +6,8 @@ the controller's status rules, from :func:`furuta_jax.maps.compute.prepare`), fo
 candidate gains in one batch. Its hard part is the map's count of ``stabilized`` points, exactly;
 its smooth part, :func:`region_margin`, credits each point in [0, 1]: 1 where it is stabilized, the
 ``caught`` margin below where the run had no event but ended outside the settle box
-(``unsettled``: it may be converging), 0 after an event. Tune on a coarse grid of the map you
+(``unsettled``: it may be converging), and after an event half the fraction of the horizon it
+lasted (a fall that comes later is nearer to a catch). Tune on a coarse grid of the map you
 want to grow: raising the count raises the map's.
 
 **The band surrogate** (:func:`region_term`, differentiable in the gains), kept for gradient
@@ -39,7 +40,7 @@ from typing import Any, NamedTuple
 from furuta_jax.sim.simulation import STABILIZED, UNSETTLED, SimConfig, rollout_batch
 
 __all__ = ["CAUGHT_MISS", "SHARPNESS", "caught", "region_term", "band_around_edge", "MapProblem", "map_problem",
-           "map_region", "region_margin", "population_axes"]
+           "map_region", "region_margin", "population_axes", "replace_fields", "field_value"]
 
 CAUGHT_MISS = 1.0
 """|z_end / z_settle|^2 at which caught = 1/2 (the edge of the settle box)."""
@@ -115,20 +116,42 @@ def map_problem(spec) -> MapProblem:
     return MapProblem(prep.controller, params, prep.config, prep.ics, spec.grid_shape)
 
 
-def population_axes(controller, fields):
-    """The ``controller_axes`` of a population whose ``fields`` (names) are batched along axis 0."""
-    from furuta_jax.sim.simulation import batch_axes
+def field_value(controller, name: str):
+    """The value of field ``name`` of ``controller``; a dotted name reaches into a part (``"balance.K"``)."""
+    for part in name.split("."):
+        controller = getattr(controller, part)
+    return controller
 
-    return batch_axes(controller, **{f: 0 for f in fields})
+
+def replace_fields(controller, values):
+    """``controller`` with fields replaced without the range checks (values may be batched or traced);
+    dotted names (``"balance.K"``) replace a part's field."""
+    from furuta_jax._internal.pytree import replace_unchecked
+
+    own = {k: v for k, v in values.items() if "." not in k}
+    parts: dict[str, dict] = {}
+    for k, v in values.items():
+        if "." in k:
+            head, rest = k.split(".", 1)
+            parts.setdefault(head, {})[rest] = v
+    own.update({head: replace_fields(getattr(controller, head), sub) for head, sub in parts.items()})
+    return replace_unchecked(controller, **own)
+
+
+def population_axes(controller, fields):
+    """The ``controller_axes`` of a population whose ``fields`` (names, dotted for a part's) are batched along axis 0."""
+    axes = jax.tree_util.tree_map(lambda _: None, controller)
+    return replace_fields(axes, {f: 0 for f in fields})
 
 
 def map_region(problem: MapProblem, population=None, fields=(), config: SimConfig | None = None):
     """Every map point for every candidate: one batch of P x N runs (traceable).
 
     Args:
-        problem: :func:`map_problem`. population: a controller whose ``fields`` have shape (P,)
-            (``None``: the problem's controller, P = 1). config: replaces the map's settings
-            (e.g. with ``save_every`` for trajectories; the status rules stay the controller's).
+        problem: :func:`map_problem`. population: a controller whose ``fields`` (names; dotted for a
+            part's, ``"balance.K"``) have a leading axis P (``None``: the problem's controller, P = 1).
+        config: replaces the map's settings (e.g. with ``save_every`` for trajectories; the status
+            rules stay the controller's).
     Returns: the :class:`~furuta_jax.sim.result.SimResult` with leading axes (P, N).
     """
     config = problem.config if config is None else config
@@ -137,21 +160,16 @@ def map_region(problem: MapProblem, population=None, fields=(), config: SimConfi
     if population is None:
         res = rollout_batch(problem.controller, problem.params, ics, config)
         return jax.tree_util.tree_map(lambda a: a[None], res)
-    p = int(np.shape(getattr(population, fields[0]))[0])
-    lanes = replace_fields(population, {f: jnp.repeat(jnp.asarray(getattr(population, f)), n, axis=0) for f in fields})
+    p = int(np.shape(field_value(population, fields[0]))[0])
+    lanes = replace_fields(population, {f: jnp.repeat(jnp.asarray(field_value(population, f)), n, axis=0) for f in fields})
     res = rollout_batch(lanes, problem.params, jnp.tile(ics, (p, 1)), config, controller_axes=population_axes(lanes, fields))
     return jax.tree_util.tree_map(lambda a: a.reshape((p, n) + a.shape[1:]), res)
 
 
-def replace_fields(controller, values):
-    """``controller`` with fields replaced without the range checks (values may be batched or traced)."""
-    from furuta_jax._internal.pytree import replace_unchecked
-
-    return replace_unchecked(controller, **values)
-
-
-def region_margin(status, final_z, criteria):
-    """Per point credit in [0, 1] (shape of ``status``): 1 stabilized, ``caught(final_z)`` unsettled, 0 after an
-    event. Its sum is >= the map's stabilized count and equals it when no run is unsettled."""
+def region_margin(status, final_z, t_event, t_final, criteria):
+    """Per point credit in [0, 1] (shape of ``status``): 1 stabilized, ``caught(final_z)`` unsettled, after an event
+    (at ``t_event``, s) t_event / (2 t_final). Its sum is >= the map's stabilized count, and that count is
+    the number of points credited 1."""
     soft = caught(final_z, criteria)
-    return jnp.where(status == STABILIZED, 1.0, jnp.where(status == UNSETTLED, soft, 0.0))
+    lasted = 0.5 * jnp.clip(jnp.where(jnp.isfinite(t_event), t_event, 0.0) / t_final, 0.0, 1.0)
+    return jnp.where(status == STABILIZED, 1.0, jnp.where(status == UNSETTLED, jnp.minimum(soft, 0.999), lasted))
