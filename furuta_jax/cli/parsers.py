@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
                          'the keys that apply to it: ndo_smc "p1","p2","p3","p4","c1","c2","gamma", "K", "Omega", '
                          '"assignment", "compensation"; lqr "K"; coupled_smc none; swing_up (from hanging, phi2 = pi) '
                          '"u_limit" (N m), "k_energy", "a_max", "k_p", "k_d", "e_target", "catch_angle", "catch_rate", '
-                         '"catch_arm_rate", "observer" and the ndo_smc keys of its balancing law. Keys not given take the '
+                         '"catch_arm_rate", "release_angle", "observer" and the ndo_smc keys of its balancing law. Keys not given take the '
                          'design\'s value (the paper\'s, or the --preset redesign). A tuning result (tuned.json) or an '
                          'evaluate output works as it is. Default: the NDO-SMC\'s design')
     ev.add_argument("--cases", default=None, type=_text("--cases"), metavar="CASES.json",
