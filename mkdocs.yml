@@ -75,6 +75,7 @@ nav:
       - Stability-region maps:
           - Results: guide/maps_summary.md
           - Running, output, scale: maps.md
+          - Growing the region at a torque budget: guide/grow_region.md
       - Torque budget: guide/torque_budget.md
       - "Swing-up: from hanging to upright": guide/swing_up.md
       - Tuning the gains:

@@ -182,11 +182,22 @@ def gains_file(controller: str, values) -> dict:
     return out
 
 
+def grid_arg(text: str):
+    from furuta_jax.maps.parse import parse_grid
+
+    try:
+        return parse_grid(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.grow_region", description=__doc__.split("\n\n")[0])
     p.add_argument("--controller", choices=tuple(SPACES), default="ndo_smc")
     p.add_argument("--u-max", type=float, default=2.0, help="torque limit (N m) of the map and the search")
-    p.add_argument("--grid", type=int, default=16, help="points per axis of the coarse map searched (default 16)")
+    p.add_argument("--grid", type=grid_arg, default=16,
+                   help="points per axis of the coarse map searched, N or NX,NY (default 16; the NDO-SMC's region does "
+                        "not depend on phi1(0): 4,128 keeps the fine map's rows of phi2(0))")
     p.add_argument("--population", type=int, default=24, help="candidates per generation, one batch (default 24)")
     p.add_argument("--generations", type=int, default=5, help="generations (default 5)")
     p.add_argument("--seed", type=int, default=0)
@@ -210,7 +221,7 @@ def main(argv=None) -> int:
     tmp = Path(str(out) + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1) + "\n")
     tmp.replace(out)
-    log(f"coarse {args.grid} x {args.grid}: start {int(first['count'])}/{n}, best {int(best['count'])}/{n}; wrote {out} "
+    log(f"coarse {args.grid}: start {int(first['count'])}/{n}, best {int(best['count'])}/{n}; wrote {out} "
         f"({doc['result']['wall_s']} s, load {os.getloadavg()[0]:.2f})")
     return 0
 

@@ -4,7 +4,7 @@
 
 Runs ``furuta-jax map --gains FILE --u-max U --out results/region_maps/NAME`` for each entry of ``MAPS`` (the
 paper's NDO-SMC and the region-grown one at 2 N m; the swing-up hand-over as it was, a latch that never releases
-and the unsaturated pump k_E = 5, and the grown one at 0.25 N m), then writes the stabilized counts with the
+and the unsaturated pump k_E = 5, with today's defaults, and the grown one at 0.25 N m), then writes the stabilized counts with the
 wall time and load average to ``experiments/results/region_maps.json`` and a small figure of the four labelled
 maps to ``docs/img/region_maps.png``.
 """
@@ -24,11 +24,12 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
 OLD_SWING_UP = {"controller": "swing_up", "k_energy": 5.0, "release_angle": 4.0}
 """The swing-up as it was: k_E = 5 and a latch that never releases (|phi2| wrapped never exceeds 4 rad)."""
-MAPS = (  # name, title, gains (a file under experiments/results or a dict), u_max (N m)
-    ("ndo_paper", "NDO-SMC, paper's gains", {"controller": "ndo_smc"}, 2.0),
-    ("ndo_grown", "NDO-SMC, region-grown gains", "grow_region_ndo_smc_umax2.json", 2.0),
-    ("swing_old", "swing-up hand-over as it was", OLD_SWING_UP, 0.25),
-    ("swing_grown", "swing-up hand-over, grown gains", "grow_region_swing_up_umax0.25.json", 0.25),
+MAPS = (  # name, title, gains (a file under experiments/results or a dict), u_max (N m), in the figure
+    ("ndo_paper", "NDO-SMC, paper's gains", {"controller": "ndo_smc"}, 2.0, True),
+    ("ndo_grown", "NDO-SMC, region-grown gains", "grow_region_ndo_smc_umax2.json", 2.0, True),
+    ("swing_old", "swing-up hand-over as it was", OLD_SWING_UP, 0.25, True),
+    ("swing_default", "swing-up hand-over, defaults", {"controller": "swing_up"}, 0.25, False),
+    ("swing_grown", "swing-up hand-over, grown gains", "grow_region_swing_up_umax0.25.json", 0.25, True),
 )
 
 
@@ -89,11 +90,12 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     records = {}
-    for name, title, gains, u_max in MAPS:
+    for name, title, gains, u_max, _ in MAPS:
         records[name] = run_map(name, gains, u_max, args.grid, args.out)
         print(f"{title}: {records[name]['counts']} ({records[name]['wall_s']} s)", file=sys.stderr)
-    figure(records, {n: t for n, t, _, _ in MAPS}, ROOT / "docs" / "img" / "region_maps.png")
-    doc = {"grid": args.grid, "cpu_count": os.cpu_count(),
+    shown = {n: records[n] for n, *_, drawn in MAPS if drawn}
+    figure(shown, {n: t for n, t, *_ in MAPS}, ROOT / "docs" / "img" / "region_maps.png")
+    doc = {"grid": args.grid, "cpu_count": os.cpu_count(), "titles": {n: t for n, t, *_ in MAPS},
            "maps": {n: {k: v for k, v in r.items() if k != "npz"} for n, r in records.items()}}
     (RESULTS / "region_maps.json").write_text(json.dumps(doc, indent=1) + "\n")
     return 0
