@@ -150,7 +150,7 @@ RESWING = np.array([-0.238, 1.674, -0.069, 2.74])
 @pytest.fixture(scope="module")
 def reswing(nominal, varied):
     """RESWING under 0.25 N m, 5 s: the default release angle and one past pi (never released: the old latch)."""
-    config = fj.SimConfig(t_final=5.0, solver="lawson_rk4", save_every=5, actuator=Actuator(u_max=0.25),
+    config = fj.SimConfig(t_final=5.0, solver="lawson_rk4", dt=0.01, save_every=5, actuator=Actuator(u_max=0.25),
                           criteria=swing_up_criteria())
     law = _swing_up(nominal, u_limit=0.25)
     laws = dataclasses.replace(law, release_angle=np.array([float(law.release_angle), 4.0]))
@@ -176,7 +176,8 @@ def test_swing_up_balances_from_hanging_over_a_spread_of_pendulum_masses(nominal
     scales = np.array([0.7, 0.85, 1.0, 1.15, 1.2, 1.3])
     plants = fj.FurutaParams(**{f: np.asarray(getattr(varied, f)) * (scales if f == "m2" else np.ones_like(scales))
                                 for f in ("m2", "l1", "l2", "J1", "J2", "g")})
-    config = fj.SimConfig(t_final=6.0, solver="lawson_rk4", actuator=Actuator(u_max=U_MAX), criteria=swing_up_criteria())
+    config = fj.SimConfig(t_final=6.0, solver="lawson_rk4", dt=0.01, actuator=Actuator(u_max=U_MAX),
+                          criteria=swing_up_criteria())
     res = fj.simulate_batch(_swing_up(nominal), plants, np.tile([0.0, 0.0, math.pi, 0.0], (len(scales), 1)), config)
     assert [fj.STATUS_NAMES[int(s)] for s in res.status] == ["stabilized"] * len(scales)
     assert np.all(np.asarray(res.max_abs_u) <= U_MAX + 1e-9)

@@ -121,10 +121,12 @@ class MapResult:
 
     @property
     def balanced(self) -> np.ndarray:
-        """(M, N): no event and the pendulum inside the settle box at the horizon, whatever the arm does."""
-        crit = SimConfig().criteria
+        """(M, N): no event and the pendulum inside the settle box at the horizon, whatever the arm does
+        (phi2 wrapped where the controller's status rules wrap it: a swing-up)."""
+        crit = self.spec.build_controller(self.controller).status_criteria(SimConfig().criteria)
         z = self.final_z
-        ok = ~np.isfinite(self.t_event) & (np.abs(z[..., 2]) <= crit.settle_phi2) & (np.abs(z[..., 3]) <= crit.settle_rate)
+        phi2 = np.pi - np.mod(np.pi - z[..., 2], 2.0 * np.pi) if crit.wrap_phi2 else z[..., 2]
+        ok = ~np.isfinite(self.t_event) & (np.abs(phi2) <= crit.settle_phi2) & (np.abs(z[..., 3]) <= crit.settle_rate)
         return ok & (self.status != SINGULAR) & (self.status != NONFINITE)
 
     @property

@@ -96,7 +96,7 @@ def preset(name: str) -> Preset:
 _HAND_SET = {"qube_servo2": {"swing_up": {"k_energy": 20.0, "a_max": 60.0}}}
 """Options per preset and controller set by hand (:attr:`~furuta_jax.controllers.registry.RigDesign.options`):
 the swing-up gains (experiments/swing_up.py --qube): on the QUBE the
-default pump (k_E = 5, a_max = 20 rad/s^2) stalls at E = -0.15 m2 g l2 against the pendulum's
+former default pump (k_E = 5, a_max = 20 rad/s^2) stalled at E = -0.15 m2 g l2 against the pendulum's
 viscous friction."""
 
 
