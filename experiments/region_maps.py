@@ -40,7 +40,7 @@ def run_map(name: str, gains, u_max: float, grid: int, out_root: Path) -> dict:
     if isinstance(gains, dict):
         path = out_root / f"{name}.json"
         path.write_text(json.dumps(gains))
-        shown = json.dumps(gains)
+        shown = "GAINS.json"
     else:
         path = RESULTS / gains
         shown = str(path.relative_to(ROOT))
@@ -53,7 +53,7 @@ def run_map(name: str, gains, u_max: float, grid: int, out_root: Path) -> dict:
     summary = json.loads((out / "summary.json").read_text())
     (controller, record), = summary["controllers"].items()
     return {"command": f"furuta-jax map --gains {shown} --u-max {u_max:g}" + ("" if grid == 128 else f" --grid {grid}"),
-            "controller": controller, "u_max_Nm": u_max, "counts": record["counts"],
+            **({"gains_json": gains} if isinstance(gains, dict) else {}), "controller": controller, "u_max_Nm": u_max, "counts": record["counts"],
             "stabilized_fraction": record["stabilized_fraction"], "n_points": record["n_points"], "wall_s": round(wall, 1),
             "loadavg_1min_before_after": [round(load, 2), round(os.getloadavg()[0], 2)], "npz": str(out / controller / "map.npz")}
 
