@@ -81,3 +81,17 @@ def test_a_swing_up_gains_file_round_trips_through_map_and_evaluate(tmp_path):
                     "--out", str(tmp_path / "m2"), "--no-progress"]) == 0
     second = json.loads((tmp_path / "m2" / "summary.json").read_text())["controllers"]["swing_up"]["counts"]
     assert second == summary["controllers"]["swing_up"]["counts"]
+
+
+def test_a_swing_up_maps_balanced_pendulum_is_tested_wrapped():
+    """A swing-up run may end upright at phi2 = 2 pi: the map's 'balanced' counts it (its status rules wrap phi2)."""
+    import math
+
+    from furuta_jax import maps
+
+    spec = MapSpec(grid=(2, 2), controller="swing_up").validate()
+    final = np.zeros((1, 4, 4))
+    final[0, :, 2] = [0.0, 2 * math.pi + 0.01, math.pi, -2 * math.pi]
+    r = maps.MapResult("swing_up", spec, spec.initial_conditions(), np.zeros((1, 4), np.int8), np.ones((1, 4, 2)), final,
+                       np.full((1, 4), np.nan), np.ones((1, 5)), 1.0, 4, 1.0, 1)
+    np.testing.assert_array_equal(r.balanced[0], [True, True, False, True])
