@@ -111,7 +111,8 @@ def test_default_contact_is_stiff_and_rk4_stable_at_the_default_steps():
     rates = np.linalg.eigvals(J)
     assert np.max(np.abs(rates[np.abs(rates.imag) > 100])) == pytest.approx(700.0, rel=0.05)  # the contact's mode
     fast, ref = fj.SimConfig.fast(backlash=GEAR), fj.SimConfig(backlash=GEAR)
-    assert step_limit(CTRL, PLANT, fast) > 1.5e-3 and step_limit(CTRL, PLANT, ref) > 5e-5
+    # Lawson RK4: the accuracy bound |rate| dt <= 1 on the contact's 700 1/s binds (1.43e-3 s), above the default step
+    assert step_limit(CTRL, PLANT, fast) > 1.4e-3 and step_limit(CTRL, PLANT, ref) > 5e-5
     # the rule sees the contact: a contact far stiffer than the step allows is refused
     with pytest.raises(ValueError, match="dt must be at most"):
         fj.simulate(CTRL, PLANT, fj.paper.IC1, fj.SimConfig.fast(t_final=0.01, backlash=Backlash(width=2e-3, frequency=1e4)))

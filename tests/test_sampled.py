@@ -106,7 +106,8 @@ def test_gradient_through_the_sampled_loop_matches_finite_differences(varied):
 
 @pytest.mark.parametrize("build, match", [
     (lambda: fj.SimConfig(t_final=1.0, dt=5e-5, sampling=Sampling(Ts=7e-5)).validate(), "Ts must be a multiple of dt"),
-    (lambda: fj.SimConfig(t_final=1.0, dt=5e-5, sampling=Sampling(Ts=3e-1)).validate(), "Ts must be a divisor of t_final"),
+    (lambda: fj.SimConfig(t_final=1.0, dt=5e-5, sampling=Sampling(Ts=3e-2)).validate(), "Ts must be a divisor of t_final"),
+    (lambda: fj.SimConfig(t_final=1.0, dt=5e-5, sampling=Sampling(Ts=0.2)).validate(), "Ts must be at most t_final / 10"),
     (lambda: Sampling(Ts=-1.0), "Ts must be finite and > 0"),
     (lambda: Sensors(encoder_counts=2), "Sensors.encoder_counts must be"),
     (lambda: Sensors(velocity="kalman"), "Sensors.velocity must be one of"),

@@ -91,8 +91,16 @@ RK4_REAL_LIMIT = 2.785293563405282
 
 
 def _diagonal_limit(solver, rates):
-    """The rule on a closed loop whose Jacobian is diag(rates), for a law without state (4 rates)."""
-    return solver.max_dt(fj.CoupledSmc.paper(), np.diag(np.asarray(rates, dtype=float)))
+    """The rule's stability part on a closed loop whose Jacobian is diag(rates), for a law
+    without state (4 rates): max_dt, with the accuracy bound (if any) scaled out of reach."""
+    jacobian = np.diag(np.asarray(rates, dtype=float))
+    limit = solver.max_dt(fj.CoupledSmc.paper(), jacobian)
+    if solver.accuracy_reach:  # the bound is reach / max|rate|: compare it with the stability part alone
+        top = np.max(np.abs(rates))
+        assert limit == pytest.approx(min(solver.stability_limit(np.asarray(rates, complex)), solver.accuracy_reach / top),
+                                      rel=1e-12)
+        return solver.stability_limit(np.linalg.eigvals(jacobian))
+    return limit
 
 
 @pytest.mark.parametrize("rate", [-0.7, -10.0, -28000.0])

@@ -45,7 +45,16 @@ _FINGERPRINT_CHUNK = 1000
 
 
 def _is_number(v) -> bool:
-    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+    try:  # an integer beyond float range is not a number a run can use
+        return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+    except OverflowError:
+        return False
+
+
+MAX_LEARNING_RATE = 10.0
+"""Largest learning rate (log-gain units per step: one step may multiply a gain by e^10 = 2.2e4)."""
+MAX_LOSS_SCALE = 1e12
+"""Largest penalty and objective weight: losses stay finite, so the log and tuned.json can be written as JSON."""
 
 
 def _is_int(v) -> bool:
@@ -202,6 +211,14 @@ class TuneConfig:
             v = getattr(self, key)
             if not _is_number(v) or not v > 0:
                 raise ValueError(f"{key} must be a finite number > 0; got {v!r}")
+        for key, cap in (("learning_rate", MAX_LEARNING_RATE), ("penalty", MAX_LOSS_SCALE)):
+            if getattr(self, key) > cap:
+                raise ValueError(f"{key} must be at most {cap:g} (a larger one makes the losses or gains overflow); "
+                                 f"got {getattr(self, key):g}")
+        for key in WEIGHT_NAMES:
+            if self.weights[key] > MAX_LOSS_SCALE:
+                raise ValueError(f"weights.{key} must be at most {MAX_LOSS_SCALE:g} (a larger one makes the losses "
+                                 f"overflow); got {self.weights[key]:g}")
         check_reduction(self.objective, self.alpha, self.temperature)
         if self.clip is not None and (not _is_number(self.clip) or not self.clip > 0):
             raise ValueError(f"clip must be a finite number > 0 (or null: no clipping); got {self.clip!r}")

@@ -73,9 +73,12 @@ def _case_table(records: list[dict], limit: int = 40) -> str:
                      f"{num(r['phi2']['ITSE'], '.4g'):>21} {num(r['max_abs_u'], '.4g'):>13}")
     if len(records) > limit:
         lines.append(f"... {len(records) - limit} more case(s) in the output file")
-    counts: dict[str, int] = {}
-    for r in records:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    if hasattr(records, "status_counts"):  # a lazy sequence (evaluate_cases(lazy=True)): counted on its arrays
+        counts = records.status_counts()
+    else:
+        counts: dict[str, int] = {}
+        for r in records:
+            counts[r["status"]] = counts.get(r["status"], 0) + 1
     lines.append("status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     return "\n".join(lines)
 
@@ -85,7 +88,7 @@ def _evaluate(args) -> None:
 
     from furuta_jax.sim.evaluate import controller_from_gains, evaluate_cases, parse_cases
     from furuta_jax.sim.gains import gains_controller_name, resolved_gains
-    from furuta_jax.output.io import package_version, read_json, write_json, SCHEMA_VERSION
+    from furuta_jax.output.io import package_version, read_json, SCHEMA_VERSION
     from furuta_jax.model.params import FurutaParams
 
     if (args.cases is None) == (not args.ic):
@@ -112,7 +115,7 @@ def _evaluate(args) -> None:
 
     compile_notice(("evaluate", type(controller).__name__), f"the simulation of {len(cases)} case(s)", 5.0,
                    enabled=not args.no_progress)
-    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype), nominal=nominal)
+    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype), nominal=nominal, lazy=True)
     document = {
         "schema_version": SCHEMA_VERSION,
         "furuta_jax_version": package_version(),
@@ -124,7 +127,9 @@ def _evaluate(args) -> None:
                      "rig": rig.to_json()},
         "results": records,
     }
-    write_json(args.out, document)
+    from furuta_jax.output.json_stream import write_json_items
+
+    write_json_items(args.out, document, "results", records)  # one record at a time: a million cases fit in memory
     print(_case_table(records), flush=True)
     _log(args)(f"wrote {len(records)} result(s) to {args.out}")
 
@@ -160,7 +165,7 @@ def _map(args) -> None:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"
         raise CliError(f"{option}: {n_points} points x {spec.n_draws} plant draws is {n_points * spec.n_draws} "
                        f"simulations; at most {MAX_SIMULATIONS}")
-    _precheck([spec.build_controller(name) for name in spec.controller_names()], config, spec.plant())
+    _precheck([spec.build_controller(name) for name in spec.controller_names()], config, spec.draws()[1])
     check_out(args.out, kind="dir")
     if args.resume:
         _check_map_resume(spec, Path(args.out))
@@ -307,9 +312,14 @@ def _animate(args) -> None:
     except ValueError as e:
         raise CliError(str(e)) from None
     check_out(args.out, kind="file")
-    if len(animation.frame_times(args.t_final, args.fps, args.speed)) > animation.MAX_FRAMES:
+    n_frames = animation.frame_count(args.t_final, args.fps, args.speed)
+    if n_frames > animation.MAX_FRAMES:
         raise CliError(f"--t-final: {args.t_final:g} s at --fps {args.fps} and --speed {args.speed:g} is more than "
                        f"{animation.MAX_FRAMES} frames; shorten --t-final, lower --fps or raise --speed")
+    try:
+        animation.check_memory(n_frames, len(controllers), args.dpi, Path(args.out).suffix.lower())
+    except ValueError as e:
+        raise CliError(f"--dpi, --fps, --t-final, --speed: {e}") from None
     _precheck(controllers.values(), config, plant)
     log = _log(args)
     log(f"simulating {', '.join(controllers)} from z(0) = [{', '.join(f'{v:.3g}' for v in z0)}] "

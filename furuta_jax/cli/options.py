@@ -257,6 +257,9 @@ def load_settings(path: str) -> dict[str, Any]:
             raise CliError(f"--config: not valid TOML ({path}: {' '.join(str(e).split())})") from None
         except RecursionError:
             raise CliError(f"--config: {path} is nested too deeply") from None
+        from furuta_jax.output.json_numbers import check_numbers
+
+        check_numbers(data, "--config", path)
     else:
         data = read_json(path, "--config")
     if not isinstance(data, Mapping):

@@ -251,7 +251,7 @@ class MapSpec:
         from furuta_jax.sim.stepsize import auto_dt
 
         try:
-            return auto_dt([self.build_controller(n) for n in self.controller_names()], self.plant(), self.solver,
+            return auto_dt([self.build_controller(n) for n in self.controller_names()], self.draws()[1], self.solver,
                            float(self.t_final), **self.rig.sim_kwargs())
         except ValueError:  # no step fits (a bad --ts or --t-final): the checks at FAST_DT name the option
             return FAST_DT

@@ -20,7 +20,8 @@ from furuta_jax.model.params import FurutaParams
 from furuta_jax.sim.result import SimResult
 from furuta_jax.status import STATUS_NAMES
 
-__all__ = ["ANIMATION_FORMATS", "MAX_PANELS", "MAX_FRAMES", "animate", "arm_and_pendulum", "check_output", "frame_times"]
+__all__ = ["ANIMATION_FORMATS", "MAX_PANELS", "MAX_FRAMES", "MAX_GIF_BYTES", "animate", "arm_and_pendulum", "check_output",
+           "frame_times", "frame_count", "frame_pixels", "check_memory"]
 
 ANIMATION_FORMATS = (".gif", ".mp4")
 """Suffixes :func:`animate` writes: ``.gif`` (Pillow) or ``.mp4`` (needs ffmpeg)."""
@@ -28,6 +29,8 @@ MAX_PANELS = 6
 """Most runs one animation shows side by side."""
 MAX_FRAMES = 10_000
 """Most frames of one animation (duration x fps / speed)."""
+MAX_GIF_BYTES = 4 * 2**30
+"""Most memory (bytes) the frames of one GIF may take (one byte per pixel and frame)."""
 
 
 def arm_and_pendulum(params: FurutaParams, z) -> tuple[np.ndarray, np.ndarray]:
@@ -50,11 +53,39 @@ def arm_and_pendulum(params: FurutaParams, z) -> tuple[np.ndarray, np.ndarray]:
     return joint, tip
 
 
+def frame_count(duration: float, fps: int, speed: float = 1.0) -> int:
+    """``floor(duration fps / speed) + 1``, the frames of :func:`frame_times`, computed without
+    allocating them (``MAX_FRAMES + 1`` where it is larger or not finite)."""
+    n = duration * fps / speed
+    if not (math.isfinite(n) and n <= MAX_FRAMES):
+        return MAX_FRAMES + 1
+    return int(math.floor(n + 1e-9)) + 1
+
+
 def frame_times(duration: float, fps: int, speed: float = 1.0) -> np.ndarray:
     """Simulation times (s) of the frames: every ``speed / fps`` s from 0 to ``duration``, both ends
-    included where they fall on the grid; ``floor(duration fps / speed) + 1`` frames."""
-    n = int(math.floor(duration * fps / speed + 1e-9)) + 1
+    included where they fall on the grid; ``floor(duration fps / speed) + 1`` frames (``ValueError``
+    above ``MAX_FRAMES``, before anything is allocated)."""
+    n = frame_count(duration, fps, speed)
+    if n > MAX_FRAMES:
+        raise ValueError(f"the animation would have more than {MAX_FRAMES} frames: lower fps, raise speed or shorten the runs")
     return np.arange(n) * (speed / fps)
+
+
+def frame_pixels(panels: int, dpi: int) -> tuple[int, int]:
+    """(width, height) in pixels of a frame with ``panels`` runs side by side at ``dpi`` (even, for H.264)."""
+    return tuple(2 * round(s * dpi / 2) for s in (3.3 * panels + 0.8, 5.6))
+
+
+def check_memory(n_frames: int, panels: int, dpi: int, suffix: str) -> None:
+    """Raise ``ValueError`` where a GIF's frames would need more than ``MAX_GIF_BYTES`` of memory
+    (a GIF is assembled in memory, one byte per pixel and frame; an MP4 is streamed to ffmpeg)."""
+    width, height = frame_pixels(panels, dpi)
+    need = n_frames * width * height
+    if suffix == ".gif" and need > MAX_GIF_BYTES:
+        raise ValueError(f"{n_frames} frames of {width} x {height} pixels need {need / 2**30:.1f} GiB of memory for a GIF, "
+                         f"at most {MAX_GIF_BYTES / 2**30:g} GiB: lower the dpi or fps, raise speed, shorten the runs "
+                         f"or write .mp4")
 
 
 class _Run:
@@ -144,7 +175,7 @@ class _Scene:
 
         k = len(runs)
         self.fig = figure(figsize=(3.3 * k + 0.8, 5.6))
-        width, height = (2 * round(s * dpi / 2) for s in self.fig.get_size_inches())  # even pixels (H.264)
+        width, height = frame_pixels(k, dpi)
         self.fig.set_size_inches(width / dpi, height / dpi)
         self.fig.set_dpi(dpi)
         self.canvas = FigureCanvasAgg(self.fig)
@@ -235,6 +266,7 @@ class _Scene:
 def _write_gif(frames, path: Path, fps: int) -> None:
     from PIL import Image
 
+    # Each frame is quantized as it is drawn: only the 1-byte-per-pixel images are kept (check_memory).
     images = [Image.fromarray(f).convert("RGB").quantize(colors=128, method=Image.Quantize.MEDIANCUT) for f in frames]
     images[0].save(path, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0,
                    optimize=True)
@@ -289,9 +321,7 @@ def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params
     if isinstance(trace_s, bool) or not isinstance(trace_s, (int, float)) or not (math.isfinite(trace_s) and trace_s >= 0):
         raise ValueError(f"trace_s must be a finite number >= 0 (s); got {trace_s!r}")
     times = frame_times(max(r.t_end for r in runs), fps, speed)
-    if len(times) > MAX_FRAMES:
-        raise ValueError(f"the animation would have {len(times)} frames; at most {MAX_FRAMES}: "
-                         f"lower fps, raise speed or shorten the runs")
+    check_memory(len(times), len(runs), dpi, suffix)
     if subtitle is not None and not isinstance(subtitle, str):
         raise ValueError(f"subtitle must be a string or None; got {type(subtitle).__name__}")
     if u_max is not None and (isinstance(u_max, bool) or not isinstance(u_max, (int, float)) or not u_max > 0):
@@ -301,7 +331,7 @@ def animate(results: Mapping[str, SimResult], path: str | os.PathLike, *, params
     frames = (scene.frame(float(t)) for t in times)
     with atomic_path(path) as tmp:
         if suffix == ".gif":
-            _write_gif(list(frames), tmp, fps)
+            _write_gif(frames, tmp, fps)
         else:
             width, height = scene.canvas.get_width_height()
             _write_mp4(frames, tmp, fps, (width, height))

@@ -22,6 +22,7 @@ from typing import Any, Iterator
 
 from furuta_jax._internal.atomic import atomic_path
 from furuta_jax._internal.version import package_version
+from furuta_jax.output.json_numbers import check_numbers, parse_int
 
 __all__ = ["SCHEMA_VERSION", "STAMP_KEYS", "package_version", "stamp", "stamped", "atomic_path", "write_text",
            "write_json", "write_csv", "read_json", "read_text"]
@@ -104,11 +105,12 @@ def read_json(path, what: str) -> Any:
         raise ValueError(f"{what}: {token} is not a number JSON allows ({path})")
 
     try:
-        data = json.loads(text, parse_constant=refuse)
+        data = json.loads(text, parse_constant=refuse, parse_int=parse_int)
     except json.JSONDecodeError as e:
         raise ValueError(f"{what}: not valid JSON ({path}: line {e.lineno}: {e.msg})") from None
     except RecursionError:
         raise ValueError(f"{what}: {path} is nested too deeply") from None
+    check_numbers(data, what, path)
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if k not in STAMP_KEYS}
     return data

@@ -14,9 +14,11 @@ import numpy as np
 
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
 
-__all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES"]
+__all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES", "MIN_SAMPLES"]
 
 VELOCITY_SOURCES = ("filter", "exact")
+MIN_SAMPLES = 10
+"""Fewest samples of the sampled loop per horizon (Ts <= t_final / 10): fewer leave the labels and metrics without data."""
 
 
 @pytree_dataclass
@@ -76,8 +78,11 @@ class Sampling:
             raise ValueError(f"Sampling.sensors must be a Sensors; got {type(self.sensors).__name__}")
 
     def validate(self, dt: float, t_final: float) -> "Sampling":
-        """Raise ``ValueError`` unless Ts is a multiple of dt and a divisor of t_final."""
+        """Raise ``ValueError`` unless Ts is a multiple of dt and a divisor of t_final, with at
+        least ``MIN_SAMPLES`` samples per horizon."""
         ratio, samples = self.Ts / dt, t_final / self.Ts
+        check("Ts", self.Ts, samples >= MIN_SAMPLES * (1 - 1e-9),
+              f"at most t_final / {MIN_SAMPLES} = {t_final / MIN_SAMPLES:g} s (at least {MIN_SAMPLES} samples per horizon)")
         check("Ts", self.Ts, abs(ratio - round(ratio)) < 1e-9 * max(ratio, 1.0) and round(ratio) >= 1,
               f"a multiple of dt = {dt:g} s")
         check("Ts", self.Ts, abs(samples - round(samples)) < 1e-6 * max(samples, 1.0), f"a divisor of t_final = {t_final:g} s")

@@ -18,6 +18,8 @@ import dataclasses
 import math
 from typing import Any, Mapping
 
+from furuta_jax.rig.sensors import MIN_SAMPLES
+
 __all__ = ["RigSettings", "RIG_KEYS", "MOTOR_KEYS", "rig_from_args"]
 
 RIG_KEYS = ("u_max", "slew_rate", "friction", "ts", "delay", "encoder_counts", "noise_std", "noise_seed", "velocity",
@@ -147,6 +149,10 @@ class RigSettings:
                 raise ValueError(f"--ts must be a multiple of --dt ({dt:g} s); got {self.ts:g} s")
             if t_final is not None:
                 samples = t_final / self.ts
+                if not samples >= MIN_SAMPLES * (1 - 1e-9):
+                    raise ValueError(f"--ts must be at most --t-final / {MIN_SAMPLES} = {t_final / MIN_SAMPLES:g} s "
+                                     f"(at least {MIN_SAMPLES} samples per horizon); got --ts {self.ts:g} s "
+                                     f"with --t-final {t_final:g} s")
                 if abs(samples - round(samples)) > 1e-6 * max(samples, 1.0):
                     raise ValueError(f"--ts must divide --t-final ({t_final:g} s); got {self.ts:g} s")
         return self

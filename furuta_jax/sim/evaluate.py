@@ -106,20 +106,42 @@ RECORD_KEYS = ("status", "t_event", "phi1", "phi2", "max_abs_u", "effort", "chat
 """Keys of one result record (see :func:`furuta_jax.sim.metrics.result_records`)."""
 
 
+class _SafeRecords(Sequence):
+    """The records of a result, each made JSON-safe when it is read (see ``evaluate_cases(lazy=True)``)."""
+
+    def __init__(self, records):
+        self._records = records
+
+    def __len__(self) -> int:
+        return len(self._records)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        r = self._records[i]
+        return json_safe({k: r[k] for k in RECORD_KEYS})
+
+    def status_counts(self) -> dict[str, int]:
+        """{status name: count} of the records."""
+        return self._records.status_counts()
+
+
 def evaluate_cases(controller, cases: Sequence[Mapping[str, Any]], config: SimConfig = SimConfig(), *, dtype=jnp.float64,
-                   nominal: FurutaParams | None = None):
+                   nominal: FurutaParams | None = None, lazy: bool = False):
     """Run every case (one vmapped call) and return one record per case, in order.
 
     Each record: ``status``, ``t_event`` (s or None), ``phi1`` and ``phi2`` (IAE, ITAE, ISE,
     ITSE), ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s); values that
-    are not finite (a ``nonfinite`` run) are ``None``.
+    are not finite (a ``nonfinite`` run) are ``None``. ``lazy``: a sequence that builds each
+    record when it is read (with ``status_counts()``), for batches too large for a list of dicts.
     """
     params, z0, dist = parse_cases(cases, nominal)
     params = FurutaParams(**{f: np.asarray(getattr(params, f), dtype=dtype) for f in FIELDS})
     result = simulate_batch(controller, params, jnp.asarray(z0, dtype), config, disturbance_scale=jnp.asarray(dist, dtype))
-    from furuta_jax.sim.metrics import result_records
+    from furuta_jax.sim.metrics import RecordList
 
-    return [json_safe({k: r[k] for k in RECORD_KEYS}) for r in result_records(result)]
+    records = _SafeRecords(RecordList(result))
+    return records if lazy else list(records)
 
 
 def json_safe(value: Any) -> Any:

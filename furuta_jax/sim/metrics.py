@@ -7,13 +7,14 @@ rad s, rad s^2, rad^2 s, rad^2 s^2; reference 0, over [0, horizon] or up to the 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from furuta_jax.sim.simulation import STABILIZED, STATUS_NAMES
 
-__all__ = ["INDEX_NAMES", "ANGLE_NAMES", "metrics_dict", "result_records", "batch_summary"]
+__all__ = ["INDEX_NAMES", "ANGLE_NAMES", "metrics_dict", "result_records", "RecordList", "batch_summary"]
 
 INDEX_NAMES = ("IAE", "ITAE", "ISE", "ITSE")
 ANGLE_NAMES = ("phi1", "phi2")
@@ -29,24 +30,42 @@ def _finite_or_none(x: float) -> float | None:
     return float(x) if np.isfinite(x) else None
 
 
+class RecordList(Sequence):
+    """The records of :func:`result_records` as a lazy sequence: each built when it is read
+    (a million records as dicts take gigabytes; the arrays behind them take megabytes)."""
+
+    def __init__(self, result):
+        status = np.atleast_1d(np.asarray(result.status))
+        n = status.size
+        self._status = status.reshape(n)
+        self._metrics = np.asarray(result.metrics).reshape(n, 2, 4)
+        self._t_event = np.asarray(result.t_event).reshape(n)
+        self._fields = {k: np.asarray(getattr(result, k)).reshape(n) for k in ("max_abs_u", "effort", "chattering")}
+
+    def __len__(self) -> int:
+        return self._status.size
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        rec = {"status": STATUS_NAMES[int(self._status[i])], "t_event": _finite_or_none(self._t_event[i])}
+        rec.update(metrics_dict(self._metrics[i]))
+        rec.update({k: float(v[i]) for k, v in self._fields.items()})
+        return rec
+
+    def status_counts(self) -> dict[str, int]:
+        """{status name: count} of the records (only the names that occur)."""
+        codes, counts = np.unique(self._status, return_counts=True)
+        return {STATUS_NAMES[int(c)]: int(k) for c, k in zip(codes, counts)}
+
+
 def result_records(result) -> list[dict[str, Any]]:
     """One JSON-ready dict per trajectory of a (possibly batched) ``SimResult``.
 
     Each has ``status`` (name), ``t_event`` (s or None), ``phi1``/``phi2`` indices,
     ``max_abs_u`` (N m), ``effort`` (N^2 m^2 s) and ``chattering`` (N m / s).
     """
-    status = np.atleast_1d(np.asarray(result.status))
-    batch = status.shape
-    metrics = np.asarray(result.metrics).reshape(*batch, 2, 4)
-    t_event = np.asarray(result.t_event).reshape(batch)
-    fields = {k: np.asarray(getattr(result, k)).reshape(batch) for k in ("max_abs_u", "effort", "chattering")}
-    out = []
-    for i in np.ndindex(*batch):
-        rec = {"status": STATUS_NAMES[int(status[i])], "t_event": _finite_or_none(t_event[i])}
-        rec.update(metrics_dict(metrics[i]))
-        rec.update({k: float(v[i]) for k, v in fields.items()})
-        out.append(rec)
-    return out
+    return list(RecordList(result))
 
 
 def batch_summary(result) -> dict[str, Any]:

@@ -41,21 +41,26 @@ def _fingerprint(tree):
 
 def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
     """Raise ``ValueError`` if ``config.dt`` breaks the solver's step-size rule for this
-    controller on this plant (a batch is checked at its first controller and its mean plant).
+    controller on this plant; a batch of plants (fields of shape (N,)) is checked on every
+    distinct plant, the stiffest decides (:func:`furuta_jax.sim.member_steps.check_members`).
 
     A triple that passed is remembered (by value), so repeated calls of :func:`simulate` with
     the same inputs skip the Jacobian and its eigenvalues."""
     if not (is_concrete(controller, params)):
         return
-    plant = jax.tree_util.tree_map(lambda a: np.mean(np.asarray(a)), params)
+    from furuta_jax.sim.member_steps import check_members, distinct_plants
+
     try:
-        key = _fingerprint((controller, plant, config))
+        key = _fingerprint((controller, params, config))
         hash(key)
     except TypeError:  # an unhashable static field: check every time
         key = None
     if key is not None and key in _STEP_CHECKED:
         return
-    _check_step(controller, plant, config)
+    if distinct_plants(params)[0].shape[0] == 1:  # one plant: its limit may be stored
+        _check_step(controller, jax.tree_util.tree_map(lambda a: np.asarray(a).reshape(-1)[0], params), config)
+    else:
+        check_members(controller, params, config)
     if key is not None:
         if len(_STEP_CHECKED) >= _STEP_CHECKED_MAX:
             _STEP_CHECKED.pop(next(iter(_STEP_CHECKED)))
@@ -122,8 +127,9 @@ def _check_step(controller, plant, config: SimConfig) -> None:
     solver = config.solver if config.sampling is None else RK4(config.dt)
     limit = step_limit(controller, plant, config)
     if config.dt > limit:
+        bound = f" and |rate| dt <= {solver.accuracy_reach:g} on the fastest (accuracy)" if solver.accuracy_reach else ""
         raise ValueError(f"dt must be at most {limit:.3g} s for the {solver.name} solver with this "
-                         f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples); "
+                         f"controller and plant (step-size rule: RK4 stable on the closed-loop rates it samples{bound}); "
                          f"got dt = {config.dt:g} s")
 
 

@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 from typing import Iterable
 
-from furuta_jax.sim.simulation import SimConfig, step_limit
+from furuta_jax.sim.member_steps import rule_limit
+from furuta_jax.sim.simulation import SimConfig
 
 __all__ = ["LADDER", "MAX_AUTO_DT", "AUTO_MARGIN", "auto_dt"]
 
@@ -42,12 +43,13 @@ def _divides(dt: float, span: float) -> bool:
 
 def auto_dt(controllers: Iterable, params, solver: str = "lawson_rk4", t_final: float = 10.0, *,
             margin: float = AUTO_MARGIN, **config_kwargs) -> float:
-    """The rule's step (s) for ``controllers`` on the (scalar) plant ``params``.
+    """The rule's step (s) for ``controllers`` on the plant ``params`` (a batch: on every plant of it).
 
     Args:
         controllers: the controllers the run simulates (the smallest limit and the smallest
             ``auto_dt_cap`` attribute count).
-        params: the plant (:class:`~furuta_jax.model.params.FurutaParams`, scalar fields).
+        params: the plant (:class:`~furuta_jax.model.params.FurutaParams`, scalar fields), or a
+            batch of plants (fields (N,)): the stiffest decides.
         solver: ``"lawson_rk4"`` or ``"rk4"``.
         t_final: horizon (s); the step divides it.
         margin: the step is at most the rule's stability limit / margin (>= 1).
@@ -68,7 +70,7 @@ def auto_dt(controllers: Iterable, params, solver: str = "lawson_rk4", t_final: 
         except ValueError:  # e.g. a sample period that is not a multiple of dt
             continue
         if limit is None:  # the rule's limit does not depend on dt
-            limit = min(step_limit(c, params, config) for c in controllers)
+            limit = min(rule_limit(c, params, config) for c in controllers)
             cap = min([MAX_AUTO_DT] + [getattr(c, "auto_dt_cap", MAX_AUTO_DT) for c in controllers])
             checked = min(limit / margin, cap)
         if dt <= checked * (1 + 1e-12):

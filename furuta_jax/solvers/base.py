@@ -135,6 +135,8 @@ class Solver(abc.ABC):
 
     name: ClassVar[str]
     safety: ClassVar[float] = 1.0
+    accuracy_reach: ClassVar[float | None] = None
+    """Largest ``|rate| dt`` the rule accepts on the fastest sampled rate (an accuracy bound; None: none)."""
     sized_by_rule: ClassVar[bool] = False
     """Long batched runs (maps) without a given dt take the step-size rule's step (else the default dt)."""
 
@@ -150,11 +152,27 @@ class Solver(abc.ABC):
         """The step-size rule: the largest dt (s) for which RK4 is stable, ``safety`` times
         over, on the eigenvalues of ``jacobian`` (the closed loop at the upright
         equilibrium, (4+n+m, 4+n+m) with the rig parts' slot of m states last) less
-        :meth:`exact_part` (which leaves the rig slot out: it is never integrated exactly)."""
+        :meth:`exact_part` (which leaves the rig slot out: it is never integrated exactly), and
+        with an ``accuracy_reach`` at most that reach over the fastest of those rates."""
         J = np.asarray(jacobian, dtype=float)
         exact = self.exact_part(controller)
         m = J.shape[0] - exact.shape[0]
-        return _largest_stable_dt(np.linalg.eigvals(J - np.pad(exact, [(0, m), (0, m)])), self.safety)
+        return self.rule_limit(np.linalg.eigvals(J - np.pad(exact, [(0, m), (0, m)])))
+
+    def rule_limit(self, rates) -> float:
+        """The step-size rule on the sampled rates (complex, 1/s; of one plant or of several:
+        the limit over several is the limit of their union): :meth:`stability_limit`, and at
+        most ``accuracy_reach / max |rate|``."""
+        return min(self.stability_limit(rates), self.accuracy_limit(rates))
+
+    def stability_limit(self, rates) -> float:
+        """Largest dt (s) with RK4 stable, ``safety`` times over, on ``rates``."""
+        return _largest_stable_dt(rates, self.safety)
+
+    def accuracy_limit(self, rates) -> float:
+        """``accuracy_reach / max |rate|`` (s), ``inf`` without a reach or a rate."""
+        top = np.max(np.abs(np.asarray(rates, dtype=complex)), initial=0.0)
+        return self.accuracy_reach / top if self.accuracy_reach and top > 0 else np.inf
 
     def validate(self) -> "Solver":
         """Raise ``ValueError`` unless dt is finite and > 0."""

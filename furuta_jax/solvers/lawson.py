@@ -12,7 +12,10 @@ from furuta_jax._internal.pytree import pytree_dataclass, static_field
 from furuta_jax.solvers.base import _RK4_B, FAST_DT, Solver, _small_matvec, _stage_inputs, _stage_loop
 from furuta_jax.solvers.rk4 import RK4
 
-__all__ = ["LawsonRK4"]
+__all__ = ["LawsonRK4", "ACCURACY_REACH"]
+
+ACCURACY_REACH = 1.0
+"""Largest ``|rate| dt`` Lawson RK4 accepts on its fastest sampled closed-loop rate (see :class:`LawsonRK4`)."""
 
 
 @pytree_dataclass
@@ -23,7 +26,13 @@ class LawsonRK4(Solver):
     With H = exp(L dt/2), F = exp(L dt) acting on the controller state: stage inputs x,
     H x + dt/2 H k1, H x + dt/2 k2, F x + dt H k3 and x_new = F x + dt/6 (F k1 + 2 H k2 +
     2 H k3 + k4). For a controller without state it is classic RK4. Its rule keeps a
-    safety factor of 2 on the remaining rates (RK4 stays stable at twice the step).
+    safety factor of 2 on the remaining rates (RK4 stays stable at twice the step) and an
+    accuracy bound: ``|rate| dt <= ACCURACY_REACH`` (1.0) on the fastest of them. RK4's
+    local error on a linear mode is ``|z|^5 / 120`` per step (z = rate dt), about
+    ``|z|^4 / 120`` over one time constant of the mode (1 / |z| steps): at most 0.8 % of the
+    mode's amplitude at the bound, 3 % at the stability limit (|z| = 1.39). Measured on a
+    32 x 32 map of the paper's setup (fastest rate 25.7 1/s): every label equal to dt = 1e-3 s
+    up to dt = 0.025 s (z = 0.64), 32 % at dt = 0.05 s (z = 1.28; docs/guide/input-checks.md).
 
     Attributes:
         dt: step (s), static; default 1e-3 s.
@@ -32,6 +41,7 @@ class LawsonRK4(Solver):
     dt: float = static_field(default=FAST_DT)
     name: ClassVar[str] = "lawson_rk4"
     safety: ClassVar[float] = 2.0
+    accuracy_reach: ClassVar[float | None] = ACCURACY_REACH
     sized_by_rule: ClassVar[bool] = True
 
     def accuracy_warning(self, controller) -> str | None:
