@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
+from furuta_jax.cli.input_checks import check_out_apart
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_RIG_DRAWS, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
@@ -286,6 +287,9 @@ def _animate(args) -> None:
     if len(names) != len(given):
         raise CliError(f"--controller: each controller at most once; got {' '.join(given)}")
     gain_files = list(args.gains or [])
+    if not names and not gain_files:
+        raise CliError(f"--controller: give one or more names of {list(controller_names())} (or --gains FILE); got "
+                       f"{' '.join(chosen)!r}")
     if len(names) + len(gain_files) > animation.MAX_PANELS:
         raise CliError(f"--controller, --gains: at most {animation.MAX_PANELS} panels side by side; "
                        f"got {len(names) + len(gain_files)}")
@@ -340,4 +344,15 @@ def _animate(args) -> None:
     log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
 
 
+def _apart(name: str, run):
+    """``run`` after :func:`furuta_jax.cli.input_checks.check_out_apart` (no output overwrites an input)."""
+    def command(args) -> None:
+        check_out_apart(args, name)
+        run(args)
+
+    command.__name__ = run.__name__
+    return command
+
+
 COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}
+COMMANDS = {name: _apart(name, run) for name, run in COMMANDS.items()}

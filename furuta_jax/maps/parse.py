@@ -9,10 +9,13 @@ from typing import Sequence
 
 from furuta_jax.model import paper
 
-__all__ = ["AXIS_NAMES", "parse_number", "parse_ranges", "parse_fixed", "parse_grid", "parse_ic"]
+__all__ = ["AXIS_NAMES", "MAX_STATE", "parse_number", "parse_ranges", "parse_fixed", "parse_grid", "parse_ic"]
 
 AXIS_NAMES = ("phi1", "phi1dot", "phi2", "phi2dot")
 """The four initial states a map can span (rad, rad/s), in state order."""
+MAX_STATE = 1e6
+"""Largest magnitude of a map's range ends and fixed states (rad, rad/s): far beyond any basin, and
+``hi - lo`` of the grid stays a finite float."""
 
 _PI_RE = re.compile(r"^([+-]?)(\d*\.?\d*(?:e[+-]?\d+)?)\s*\*?\s*pi(?:\s*/\s*(\d*\.?\d+))?$", re.IGNORECASE)
 
@@ -27,11 +30,15 @@ def parse_number(text: str, option: str) -> float:
         if not m:
             raise ValueError(f"{option}: {text!r} is not a number (use e.g. 1.2, -pi/2, 0.5pi)") from None
         sign, factor, div = m.groups()
-        value = (-1.0 if sign == "-" else 1.0) * (float(factor) if factor else 1.0) * math.pi
-        if div:
-            if float(div) == 0:
+        try:
+            value = (-1.0 if sign == "-" else 1.0) * (float(factor) if factor else 1.0) * math.pi
+            divisor = float(div) if div else None
+        except ValueError:  # a lone "." before pi
+            raise ValueError(f"{option}: {text!r} is not a number (use e.g. 1.2, -pi/2, 0.5pi)") from None
+        if divisor is not None:
+            if divisor == 0:
                 raise ValueError(f"{option}: {text!r} divides by zero")
-            value /= float(div)
+            value /= divisor
     if not math.isfinite(value):
         raise ValueError(f"{option}: {text!r} is not finite")
     return value
@@ -54,6 +61,8 @@ def parse_ranges(items: Sequence[str] | None, option: str = "--range") -> dict[s
         if value.count(":") != 1:
             raise ValueError(f"{option}: expected {name}=LO:HI; got {item!r}")
         lo, hi = (parse_number(v, option) for v in value.split(":"))
+        if name in out:
+            raise ValueError(f"{option}: {name} is given twice; give each axis's range once")
         out[name] = (lo, hi)
     return out
 
@@ -63,6 +72,8 @@ def parse_fixed(items: Sequence[str] | None, option: str = "--fixed") -> dict[st
     out = {}
     for item in items or ():
         name, value = _split_assignment(item, option)
+        if name in out:
+            raise ValueError(f"{option}: {name} is given twice; give each state's value once")
         out[name] = parse_number(value, option)
     return out
 

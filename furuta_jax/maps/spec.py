@@ -23,7 +23,7 @@ from furuta_jax.controllers.observer import ASSIGNMENTS
 from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
 from furuta_jax.output.rundir import fingerprint as run_fingerprint
 from furuta_jax.sim.simulation import DEFAULT_DT, FAST_DT, SOLVERS, SimConfig
-from furuta_jax.maps.parse import (AXIS_NAMES, parse_fixed, parse_grid, parse_ic, parse_number,  # noqa: F401 (re-exported)
+from furuta_jax.maps.parse import (AXIS_NAMES, MAX_STATE, parse_fixed, parse_grid, parse_ic, parse_number,  # noqa: F401 (re-exported)
                                    parse_ranges)
 
 __all__ = ["AXIS_NAMES", "AXIS_UNITS", "AXIS_LABELS", "DEFAULT_RANGES", "MAP_CONTROLLERS", "CONTROLLER_CHOICES",
@@ -170,13 +170,19 @@ class MapSpec:
             lo, hi = (float(v) for v in rng)
             if not lo < hi:
                 _fail("--range", f"{name}={lo:g}:{hi:g} is {'empty' if lo == hi else 'inverted'} (need LO < HI)")
+            if max(abs(lo), abs(hi)) > MAX_STATE:
+                _fail("--range", f"{name}={lo:g}:{hi:g} is beyond the states a map can span, "
+                                 f"-{MAX_STATE:g} to {MAX_STATE:g} (rad or rad/s)")
+        if self.ics is not None and (self.ranges or self.fixed):
+            _fail("--fixed" if self.fixed else "--range", "applies to the grid only; with --ic give each initial "
+                                                         "condition in full (phi1,phi1dot,phi2,phi2dot)")
         for name, value in dict(self.fixed).items():
             if name not in AXIS_NAMES:
                 _fail("--fixed", f"unknown state {name!r}; allowed: {list(AXIS_NAMES)}")
             if name in axes and self.ics is None:
                 _fail("--fixed", f"{name} is a map axis; its values come from --range")
-            if not math.isfinite(float(value)):
-                _fail("--fixed", f"{name} must be finite; got {value!r}")
+            if not math.isfinite(float(value)) or abs(float(value)) > MAX_STATE:
+                _fail("--fixed", f"{name} must be finite, from -{MAX_STATE:g} to {MAX_STATE:g} (rad or rad/s); got {value!r}")
         try:
             grid = self.grid_shape
         except TypeError:

@@ -115,6 +115,8 @@ def initial_states() -> np.ndarray:
 def solver_plan(name: str, compensation: str | None, solver: str | None, dt: float | None, reference: bool):
     """(solver name, dt in s) of a controller's runs: the reference, an explicit choice, or the fast plan."""
     if reference:
+        if solver not in (None, "rk4"):
+            raise ValueError(f"--reference is the RK4 reference; it conflicts with --solver {solver} (give one of them)")
         return "rk4", dt or DEFAULT_DT
     if solver is not None or dt is not None:  # one integrator for every run (rk4 unless named)
         solver = solver or "rk4"
