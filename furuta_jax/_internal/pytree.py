@@ -127,6 +127,10 @@ def as_float(name: str, value: Any) -> Any:
     JAX arrays and tracers pass through; strings, booleans and other objects raise a
     ``ValueError`` naming ``name``."""
     if isinstance(value, jax.Array) or isinstance(value, jax.core.Tracer):
+        concrete = not isinstance(value, jax.core.Tracer)
+        if concrete and (value.dtype == bool or not (np.issubdtype(value.dtype, np.floating) or
+                                                   np.issubdtype(value.dtype, np.integer))):
+            raise ValueError(f"{name} must be a real number or an array of them; got dtype {value.dtype}")
         if not np.issubdtype(value.dtype, np.floating):
             return value.astype(float)
         return value

@@ -32,6 +32,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal.arguments import real_array
 from furuta_jax.model import paper
 from furuta_jax._internal.linalg import dot, matvec
 
@@ -53,13 +54,20 @@ def channel_gains(p: jnp.ndarray, assignment: Assignment = "as_printed") -> tupl
     return printed if assignment == "as_printed" else printed[::-1]
 
 
-@functools.partial(jax.jit, static_argnames="assignment")  # called on the host by the step-size rules
 def observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
     """The observer's linear self-coupling L (..., 4, 4): xhat' = L xhat + (terms in z, u, z').
 
     Block diagonal, [[-k_z, -1], [k_d, 0]] per channel; its eigenvalues are the observer
-    error poles, and it is the stiff part of the closed loop.
+    error poles, and it is the stiff part of the closed loop. ``p``: (..., 4) gains.
     """
+    real_array("p", p, last=(4,), finite=False)
+    if assignment not in ASSIGNMENTS:
+        raise ValueError(f"assignment must be one of {ASSIGNMENTS}; got {assignment!r}")
+    return _observer_matrix(p, assignment)
+
+
+@functools.partial(jax.jit, static_argnames="assignment")  # called on the host by the step-size rules
+def _observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
     kd, kz = channel_gains(p, assignment)
     L = jnp.zeros(kd.shape[:-1] + (4, 4), dtype=kd.dtype)
     for j in range(2):
@@ -73,6 +81,7 @@ def observer_poles(p, assignment: Assignment = "as_printed") -> np.ndarray:
 
     Returns a complex array of shape (4,): channel 1 (arm) poles, then channel 2 (pendulum).
     """
+    p = real_array("p", p, shape=(4,))
     kd, kz = (np.asarray(g, dtype=float) for g in channel_gains(np.asarray(p, dtype=float), assignment))
     return np.concatenate([np.roots([1.0, kz[j], kd[j]]).astype(complex) for j in range(2)])
 

@@ -75,6 +75,8 @@ def register_controller(name: str, factory: Callable[..., Any], *, label: str | 
 
 def unregister_controller(name: str) -> None:
     """Remove a user-registered controller (built-ins stay)."""
+    if not isinstance(name, str):
+        raise ValueError(f"name must be a string; got {type(name).__name__}")
     if name in BUILTIN_CONTROLLERS:
         raise ValueError(f"{name!r} is built in and cannot be removed")
     _REGISTRY.pop(name, None)

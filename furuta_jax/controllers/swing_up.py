@@ -203,6 +203,8 @@ def swing_up_criteria(base=None):
     from furuta_jax.status import StatusCriteria
 
     base = StatusCriteria() if base is None else base
+    if not isinstance(base, StatusCriteria):
+        raise ValueError(f"base must be a StatusCriteria or None; got {type(base).__name__}")
     return dataclasses.replace(base, phi2_max=4.0, wrap_phi2=True)
 
 

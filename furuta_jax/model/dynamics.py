@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 
 from furuta_jax.model.params import FurutaParams
+from furuta_jax._internal.arguments import real_array, require
 
 __all__ = [
     "mass_matrix",
@@ -27,8 +28,16 @@ __all__ = [
 ]
 
 
+def _args(params, **arrays) -> None:
+    require("params", params, FurutaParams, "a FurutaParams")
+    for name, (value, shape) in arrays.items():
+        real_array(name, value, shape=shape, finite=False)
+
+
 def mass_matrix(params: FurutaParams, phi2: jnp.ndarray) -> jnp.ndarray:
     """D(q) of (3), shape (2, 2), kg m^2."""
+    _args(params, phi2=(phi2, None))
+    phi2 = jnp.asarray(phi2)
     p = params
     d11 = p.J1 + p.m2 * (p.l1**2 + p.l2**2 * jnp.sin(phi2) ** 2)
     d12 = p.m2 * p.l1 * p.l2 * jnp.cos(phi2)
@@ -42,6 +51,7 @@ def coriolis_matrix(params: FurutaParams, z: jnp.ndarray) -> jnp.ndarray:
     c11 = h phi2dot, c12 = h phi1dot - m2 l1 l2 sin(phi2) phi2dot, c21 = -h phi1dot,
     c22 = 0 with h = m2 l2^2 sin(2 phi2) / 2; D' - 2C is skew-symmetric.
     """
+    _args(params, z=(z, (4,)))
     p = params
     _, w1, phi2, w2 = z
     h = 0.5 * p.m2 * p.l2**2 * jnp.sin(2.0 * phi2)
@@ -51,6 +61,8 @@ def coriolis_matrix(params: FurutaParams, z: jnp.ndarray) -> jnp.ndarray:
 
 def gravity_vector(params: FurutaParams, phi2: jnp.ndarray) -> jnp.ndarray:
     """G(q) of (3), shape (2,), N m."""
+    _args(params, phi2=(phi2, None))
+    phi2 = jnp.asarray(phi2)
     return jnp.array([0.0, -params.m2 * params.g * params.l2 * jnp.sin(phi2)])
 
 
@@ -62,6 +74,7 @@ def dynamics(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) -> jnp.ndarra
         z: state [phi1, phi1dot, phi2, phi2dot], shape (4,), rad and rad/s.
         u: arm torque, scalar, N m.
     """
+    _args(params, z=(z, (4,)), u=(u, None))
     return _dynamics(params, z, u, jnp.sin(z[2]), jnp.cos(z[2]))
 
 
@@ -87,6 +100,7 @@ def _dynamics(params: FurutaParams, z, u, sin, cos, u2=None):
 
 def dynamics_matrix_form(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) -> jnp.ndarray:
     """:func:`dynamics` as D^-1 ([u, 0] - C qdot - G) from :func:`mass_matrix` etc."""
+    _args(params, z=(z, (4,)), u=(u, None))
     qdot = jnp.array([z[1], z[3]])
     D = mass_matrix(params, z[2])
     rhs = jnp.array([u, 0.0]) - coriolis_matrix(params, z) @ qdot - gravity_vector(params, z[2])
@@ -95,7 +109,8 @@ def dynamics_matrix_form(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) -
 
 
 def lagrangian(params: FurutaParams, q: jnp.ndarray, qdot: jnp.ndarray) -> jnp.ndarray:
-    """L = T - P (J) with T = qdot^T D(q) qdot / 2 and P = m2 g l2 cos(phi2)."""
+    """L = T - P (J) with T = qdot^T D(q) qdot / 2 and P = m2 g l2 cos(phi2); q, qdot (2,)."""
+    _args(params, q=(q, (2,)), qdot=(qdot, (2,)))
     p = params
     w1, w2 = qdot
     T = 0.5 * (p.J1 + p.m2 * (p.l1**2 + p.l2**2 * jnp.sin(q[1]) ** 2)) * w1**2
@@ -108,6 +123,7 @@ def dynamics_lagrangian(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) ->
 
     Solves d/dt dL/dqdot - dL/dq = [u, 0] for qddot.
     """
+    _args(params, z=(z, (4,)), u=(u, None))
     q, qdot = jnp.array([z[0], z[2]]), jnp.array([z[1], z[3]])
     M = jax.hessian(lagrangian, argnums=2)(params, q, qdot)
     mixed = jax.jacfwd(jax.grad(lagrangian, argnums=2), argnums=1)(params, q, qdot)
@@ -117,6 +133,7 @@ def dynamics_lagrangian(params: FurutaParams, z: jnp.ndarray, u: jnp.ndarray) ->
 
 
 def energy(params: FurutaParams, z: jnp.ndarray) -> jnp.ndarray:
-    """Total mechanical energy T + P (J); constant along unforced (u = 0) motion."""
+    """Total mechanical energy T + P (J); constant along unforced (u = 0) motion; z (4,)."""
+    _args(params, z=(z, (4,)))
     q, qdot = jnp.array([z[0], z[2]]), jnp.array([z[1], z[3]])
     return qdot @ mass_matrix(params, z[2]) @ qdot / 2.0 + params.m2 * params.g * params.l2 * jnp.cos(z[2])

@@ -14,6 +14,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal.arguments import real_array, require
+from furuta_jax._internal.pytree import is_concrete
 from furuta_jax.model import paper
 from furuta_jax.model.dynamics import dynamics
 from furuta_jax.model.params import FurutaParams
@@ -24,22 +26,39 @@ __all__ = ["linearize", "lqr", "lyap", "sliding_poles", "care_residual", "paper_
 UPRIGHT = np.zeros(4)  # NumPy: importing the package must not start a JAX backend
 
 
-@jax.jit  # one compiled program per process; op by op it would compile some 50 small ones
 def linearize(params: FurutaParams, z0: jnp.ndarray | None = None, u0: float = 0.0):
     """Jacobians (A, B) of :func:`dynamics` at (z0, u0), upright equilibrium by default.
 
     Returns:
         A: (4, 4) state matrix (1/s, 1/s^2 entries). B: (4,) input vector (1/(kg m^2)).
     """
+    require("params", params, FurutaParams, "a FurutaParams")
+    if z0 is not None:
+        real_array("z0", z0, shape=(4,))
+    real_array("u0", u0, shape=())
+    return _linearize(params, z0, u0)
+
+
+@jax.jit  # one compiled program per process; op by op it would compile some 50 small ones
+def _linearize(params: FurutaParams, z0: jnp.ndarray | None = None, u0: float = 0.0):
     z0 = jnp.asarray(UPRIGHT if z0 is None else z0)
     A = jax.jacfwd(dynamics, argnums=1)(params, z0, u0)
     B = jax.jacfwd(dynamics, argnums=2)(params, z0, jnp.asarray(u0, z0.dtype))
     return A, B
 
 
+def _square(name: str, M) -> int:
+    M = real_array(name, M)
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise ValueError(f"{name} must be a square matrix (n, n); got shape {tuple(M.shape)}")
+    return M.shape[0]
+
+
 def lyap(A: jnp.ndarray, Q: jnp.ndarray) -> jnp.ndarray:
     """X solving A^T X + X A + Q = 0 (A Hurwitz), by a Kronecker-product solve."""
-    n = A.shape[0]
+    n = _square("A", A)
+    real_array("Q", Q, shape=(n, n))
+    A = jnp.asarray(A)
     eye = jnp.eye(n, dtype=A.dtype)
     # Row-major vec: vec(A^T X) = (A^T kron I) vec(X), vec(X A) = (I kron A^T) vec(X).
     lhs = jnp.kron(A.T, eye) + jnp.kron(eye, A.T)
@@ -84,6 +103,7 @@ def lqr(A: jnp.ndarray, B: jnp.ndarray, Q: jnp.ndarray, R) -> tuple[jnp.ndarray,
         K: gain of u = -K z, shape (n,) when B is a vector, else (m, n).
         P: (n, n) stabilizing solution of A^T P + P A - P B R^-1 B^T P + Q = 0.
     """
+    _check_design(A, B, Q, R)
     vector_input = jnp.ndim(B) == 1
     A = jnp.asarray(A)
     Q = jnp.asarray(Q, dtype=A.dtype)
@@ -97,13 +117,53 @@ def lqr(A: jnp.ndarray, B: jnp.ndarray, Q: jnp.ndarray, R) -> tuple[jnp.ndarray,
     return (K[0] if vector_input else K), P
 
 
+def _check_design(A, B, Q, R) -> None:
+    """``ValueError`` naming the argument unless (concrete) A, B, Q, R make an LQR problem with a
+    stabilizing solution: A (n, n), B (n,) or (n, m), Q (n, n) symmetric >= 0, R (m, m) symmetric
+    > 0 (a scalar for m = 1), all finite, and (A, B) stabilizable (every mode with Re >= 0
+    reachable from u: rank [A - lambda I, B] = n, the Popov-Belevitch-Hautus test)."""
+    n = _square("A", A)
+    B = real_array("B", B)
+    if B.ndim not in (1, 2) or B.shape[0] != n:
+        raise ValueError(f"B must have shape ({n},) or ({n}, m); got {tuple(B.shape)}")
+    m = 1 if B.ndim == 1 else B.shape[1]
+    Q = real_array("Q", Q, shape=(n, n))
+    R = real_array("R", R)
+    if R.ndim > 2 or (R.ndim and R.shape != (m, m)) or (R.ndim == 0 and m != 1):
+        raise ValueError(f"R must be a scalar (one input) or of shape ({m}, {m}); got shape {tuple(R.shape)}")
+    if not is_concrete(A, B, Q, R):
+        return
+    A, B, Q, R = (np.asarray(v, dtype=float) for v in (A, B, Q, R))
+    B, R = B.reshape(n, -1), R.reshape(m, m)
+    for name, M in (("Q", Q), ("R", R)):
+        if not np.allclose(M, M.T, rtol=1e-10, atol=1e-12 * max(1.0, np.max(np.abs(M)))):
+            raise ValueError(f"{name} must be symmetric; got {np.array2string(M, precision=4, threshold=16)}")
+    if np.min(np.linalg.eigvalsh(Q)) < -1e-10 * max(1.0, np.max(np.abs(Q))):
+        raise ValueError(f"Q must be positive semidefinite (Q >= 0); its smallest eigenvalue is {np.min(np.linalg.eigvalsh(Q)):.3g}")
+    if not np.min(np.linalg.eigvalsh(R)) > 0:
+        raise ValueError(f"R must be positive definite (R > 0); got {np.array2string(R, precision=4, threshold=16)}")
+    scale = max(1.0, np.linalg.norm(np.hstack([A, B]), 2))
+    for lam in np.linalg.eigvals(A):
+        if lam.real < -1e-9 * scale:
+            continue  # a decaying mode needs no control
+        pbh = np.hstack([A - lam * np.eye(n), B.astype(complex)])
+        if np.linalg.svd(pbh, compute_uv=False)[-1] <= 1e-9 * scale:
+            raise ValueError(f"(A, B) must be stabilizable: the mode {complex(lam):.4g} of A (Re >= 0) cannot be "
+                             f"moved by the input B (rank [A - lambda I, B] < {n})")
+
+
 def care_residual(A, B, Q, R, P) -> jnp.ndarray:
     """A^T P + P A - P B R^-1 B^T P + Q; zero at a Riccati solution."""
+    n = _square("A", A)
+    real_array("B", B)
+    real_array("Q", Q, shape=(n, n))
+    real_array("P", P, shape=(n, n))
+    real_array("R", R)
+    A, P, Q = jnp.asarray(A), jnp.asarray(P), jnp.asarray(Q)
     B2, R2 = _as_2d(B, R)
     return A.T @ P + P @ A - P @ B2 @ jnp.linalg.solve(R2, B2.T @ P) + Q
 
 
-@jax.jit
 def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray:
     """Poles of the ideal sliding motion on sigma = K z = 0 (n - 1 of them).
 
@@ -111,6 +171,14 @@ def sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray
     (I - B K / (K B)) A, which has one zero eigenvalue (the direction off the surface)
     and the n - 1 sliding-mode poles returned here, sorted by real part.
     """
+    n = _square("A", A)
+    real_array("B", np.reshape(B, -1) if not isinstance(B, jax.core.Tracer) and np.size(B) == n else B, shape=(n,))
+    real_array("K", np.reshape(K, -1) if not isinstance(K, jax.core.Tracer) and np.size(K) == n else K, shape=(n,))
+    return _sliding_poles(A, B, K)
+
+
+@jax.jit
+def _sliding_poles(A: jnp.ndarray, B: jnp.ndarray, K: jnp.ndarray) -> jnp.ndarray:
     B = jnp.reshape(B, -1)
     K = jnp.reshape(K, -1)
     Aeq = (jnp.eye(A.shape[0]) - jnp.outer(B, K) / (K @ B)) @ A
@@ -179,8 +247,8 @@ def paper_lqr_gain(A=None, B=None, Q=None, R=None) -> np.ndarray:
     """
     if A is None and B is None and Q is None and R is None:
         return _paper_lqr_gain(bool(jax.config.jax_enable_x64)).copy()
-    pick = lambda v, d: jnp.asarray(d if v is None else v)  # noqa: E731
-    K, _ = lqr(pick(A, paper.A), pick(B, paper.B), pick(Q, paper.Q), paper.R if R is None else R)
+    pick = lambda name, v, d: jnp.asarray(d if v is None else real_array(name, v))  # noqa: E731
+    K, _ = lqr(pick("A", A, paper.A), pick("B", B, paper.B), pick("Q", Q, paper.Q), paper.R if R is None else R)
     return np.asarray(K)
 
 

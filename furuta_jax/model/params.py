@@ -102,6 +102,8 @@ class FurutaParams:
 
         Unknown field names raise ``ValueError``; a missing field keeps factor 1.
         """
+        if factors is not None and not isinstance(factors, Mapping):
+            raise ValueError(f"factors must be a mapping like {{'m2': 1.5}} or None; got {type(factors).__name__}")
         merged = {**(factors or {}), **kwargs}
         unknown = sorted(set(merged) - set(FIELDS))
         if unknown:

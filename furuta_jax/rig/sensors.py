@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal.arguments import integer_seed
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
 
 __all__ = ["Sensors", "Sampling", "VELOCITY_SOURCES", "MIN_SAMPLES"]
@@ -45,6 +46,7 @@ class Sensors:
                              f"got {self.encoder_counts!r}")
         if self.velocity not in VELOCITY_SOURCES:
             raise ValueError(f"Sensors.velocity must be one of {list(VELOCITY_SOURCES)}; got {self.velocity!r}")
+        integer_seed("Sensors.seed", self.seed)
         check("Sensors.noise_std", self.noise_std, lambda v: np.isfinite(v) & (v >= 0), "finite and >= 0 (rad)")
         check("Sensors.cutoff_hz", self.cutoff_hz, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (Hz)")
 

@@ -65,6 +65,9 @@ class SimConfig:
                  disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None,
                  actuator: Actuator | None = None, friction: Friction | None = None, sampling: Sampling | None = None,
                  backlash: Backlash | None = None):
+        for name, value in (("t_final", t_final), ("dt", dt)):
+            if value is not None and (isinstance(value, (bool, str)) or not isinstance(value, (int, float, np.integer, np.floating))):
+                raise ValueError(f"{name} must be a number (s); got {value!r}")
         if solver is None or isinstance(solver, str):
             solver = solver_named(solver or "rk4", dt)
         elif not isinstance(solver, Solver):
@@ -79,6 +82,7 @@ class SimConfig:
         for name, value in values.items():
             object.__setattr__(self, name, value)
         for name, cls, kind in (("disturbance", Disturbance, "a Disturbance"), ("actuator", Actuator, "an Actuator"),
+                                ("criteria", StatusCriteria, "a StatusCriteria"), ("solver", Solver, "a Solver"),
                                 ("friction", Friction, "a Friction"), ("sampling", (Sampling, type(None)), "a Sampling or None"),
                                 ("backlash", (Backlash, type(None)), "a Backlash or None")):
             if not isinstance(getattr(self, name), cls):

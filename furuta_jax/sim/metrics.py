@@ -22,7 +22,9 @@ ANGLE_NAMES = ("phi1", "phi2")
 
 def metrics_dict(metrics) -> dict[str, dict[str, float]]:
     """{"phi1": {"IAE": ..., ...}, "phi2": {...}} from one (2, 4) metrics array."""
-    m = np.asarray(metrics, dtype=float)
+    from furuta_jax._internal.arguments import real_array
+
+    m = real_array("metrics", metrics, shape=(2, 4), finite=False)
     return {a: {n: float(m[i, j]) for j, n in enumerate(INDEX_NAMES)} for i, a in enumerate(ANGLE_NAMES)}
 
 
@@ -35,6 +37,10 @@ class RecordList(Sequence):
     (a million records as dicts take gigabytes; the arrays behind them take megabytes)."""
 
     def __init__(self, result):
+        from furuta_jax.sim.result import SimResult
+
+        if not isinstance(result, SimResult):
+            raise ValueError(f"result must be a SimResult (of simulate or simulate_batch); got {type(result).__name__}")
         status = np.atleast_1d(np.asarray(result.status))
         n = status.size
         self._status = status.reshape(n)
@@ -74,6 +80,10 @@ def batch_summary(result) -> dict[str, Any]:
     A diverged or non-finite member never leaks into the statistics: they are taken over
     ``status == stabilized`` and are None when no trajectory stabilized.
     """
+    from furuta_jax.sim.result import SimResult
+
+    if not isinstance(result, SimResult):
+        raise ValueError(f"result must be a SimResult (of simulate or simulate_batch); got {type(result).__name__}")
     status = np.asarray(result.status).reshape(-1)
     metrics = np.asarray(result.metrics).reshape(-1, 2, 4)
     ok = status == STABILIZED

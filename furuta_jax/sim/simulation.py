@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal.arguments import real_array, require
 from furuta_jax._internal.pytree import cast_floats, check, pytree_dataclass, replace_unchecked, static_field
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.backlash import Backlash
@@ -203,11 +204,13 @@ def _warn_float32(dtype) -> None:
 def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, controller_axes=None) -> None:
     """Raise ``ValueError`` for bad inputs to :func:`simulate` (values only, not tracers);
     warn (:class:`AccuracyWarning`) where the solver is known to be inaccurate for the controller."""
+    check_types(controller, params, config)
     config.validate()
-    if not isinstance(params, FurutaParams):
-        raise ValueError(f"params must be a FurutaParams; got {type(params).__name__}")
     params.validate()
     controller.validate()
+    if controller_axes is not None and type(controller_axes) is not type(controller):
+        raise ValueError(f"controller_axes must be None or an in_axes tree of the controller's type "
+                         f"(batch_axes(controller, Omega=0)); got {type(controller_axes).__name__}")
     check("z0", z0, lambda v: v.shape[-1:] == (4,), "of shape (4,): [phi1, phi1dot, phi2, phi2dot]")
     check("z0", z0, lambda v: np.all(np.isfinite(v)), "finite")
     member = _member(controller, controller_axes)
@@ -215,6 +218,15 @@ def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, con
     message = accuracy_warning(member, config)
     if message:
         warnings.warn(message, AccuracyWarning, stacklevel=3)
+
+
+def check_types(controller, params, config) -> None:
+    """Raise ``ValueError`` naming the argument unless controller, params and config have the simulator's types."""
+    from furuta_jax.controllers.base import Controller
+
+    require("controller", controller, Controller, "a Controller (NdoSmc, CoupledSmc, StateFeedback, SwingUp or your own)")
+    require("params", params, FurutaParams, "a FurutaParams")
+    require("config", config, SimConfig, "a SimConfig")
 
 
 def _as_state(z0, name: str = "z0") -> jnp.ndarray:
@@ -238,6 +250,10 @@ def batch_axes(tree, **batched: int):
 
     Example: ``batch_axes(ndo_smc, Omega=0)`` batches only the boundary layer.
     """
+    import dataclasses
+
+    if not dataclasses.is_dataclass(tree) or isinstance(tree, type):
+        raise ValueError(f"tree must be a dataclass instance (a controller or another pytree dataclass); got {type(tree).__name__}")
     axes = jax.tree_util.tree_map(lambda _: None, tree)
     return replace_unchecked(axes, **batched)
 
@@ -267,6 +283,10 @@ def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = Sim
         disturbance_scale = disturbance
     z0 = _as_state(z0)
     check("z0", z0, z0.ndim == 2 and z0.shape[-1] == 4, "of shape (N, 4)")
+    if disturbance_scale is not None:
+        real_array("disturbance_scale", disturbance_scale)
+        check("disturbance_scale", disturbance_scale, lambda v: (v.ndim == 0 or v.shape == (z0.shape[0],)) & np.all(np.isfinite(v)),
+              f"finite, a scalar or of shape ({z0.shape[0]},)")
     validate_inputs(controller, params, z0, config, controller_axes)
     _warn_float32(z0.dtype)
     n = z0.shape[0]
@@ -289,6 +309,9 @@ def simulate(controller, params: FurutaParams, z0, config: SimConfig = SimConfig
 
     Wrap in ``jax.vmap`` to batch over initial conditions, parameters or gains; inputs are
     validated where they are concrete. Compiled once per controller type, static config and shape.
+    It also runs inside your own ``jax.jit``/``jax.grad`` (the concrete inputs checked once, at
+    tracing); :func:`rollout` is the pure, traceable core without checks for ``jit``/``vmap``/``grad``
+    or ``shard_map`` code of your own.
     """
     z0 = _as_state(z0)
     validate_inputs(controller, params, z0, config)

@@ -46,9 +46,12 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
 
     A triple that passed is remembered (by value), so repeated calls of :func:`simulate` with
     the same inputs skip the Jacobian and its eigenvalues."""
+    from furuta_jax.sim.member_steps import check_members, distinct_plants
+    from furuta_jax.sim.simulation import check_types
+
+    check_types(controller, params, config)
     if not (is_concrete(controller, params)):
         return
-    from furuta_jax.sim.member_steps import check_members, distinct_plants
 
     try:
         key = _fingerprint((controller, params, config))
@@ -57,10 +60,13 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
         key = None
     if key is not None and key in _STEP_CHECKED:
         return
-    if distinct_plants(params)[0].shape[0] == 1:  # one plant: its limit may be stored
-        _check_step(controller, jax.tree_util.tree_map(lambda a: np.asarray(a).reshape(-1)[0], params), config)
-    else:
-        check_members(controller, params, config)
+    # Concrete inputs inside someone's jax.jit (simulate traced with the controller and plant closed
+    # over): the Jacobian and the observer matrix are evaluated now, not traced.
+    with jax.ensure_compile_time_eval():
+        if distinct_plants(params)[0].shape[0] == 1:  # one plant: its limit may be stored
+            _check_step(controller, jax.tree_util.tree_map(lambda a: np.asarray(a).reshape(-1)[0], params), config)
+        else:
+            check_members(controller, params, config)
     if key is not None:
         if len(_STEP_CHECKED) >= _STEP_CHECKED_MAX:
             _STEP_CHECKED.pop(next(iter(_STEP_CHECKED)))
@@ -144,4 +150,10 @@ def accuracy_warning(controller, config: SimConfig) -> str | None:
     the NDO-SMC's ``compensation="as_printed"``). Sampled-data runs are not affected (the
     controller is updated at the samples, only the plant is integrated).
     """
+    from furuta_jax.controllers.base import Controller
+    from furuta_jax.sim.config import SimConfig
+
+    if not isinstance(controller, Controller) or not isinstance(config, SimConfig):
+        bad = ("controller", controller, "a Controller") if not isinstance(controller, Controller) else ("config", config, "a SimConfig")
+        raise ValueError(f"{bad[0]} must be {bad[2]}; got {type(bad[1]).__name__}")
     return config.solver.accuracy_warning(controller) if config.sampling is None else None

@@ -23,7 +23,9 @@ SOLVERS = {"rk4": RK4, "lawson_rk4": LawsonRK4}
 
 def solver_named(name: str, dt: float | None = None) -> Solver:
     """A solver by name (``"rk4"`` or ``"lawson_rk4"``) with step ``dt`` (None: its default)."""
-    if name not in SOLVERS:
+    if not isinstance(name, str) or name not in SOLVERS:
         raise ValueError(f"solver must be one of {list(SOLVERS)}; got {name!r}")
     cls = SOLVERS[name]
+    if dt is not None and (isinstance(dt, bool) or not isinstance(dt, (int, float)) and not hasattr(dt, "__float__")):
+        raise ValueError(f"dt must be a number (s); got {type(dt).__name__}")
     return cls() if dt is None else cls(dt=float(dt))
