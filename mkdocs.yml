@@ -87,6 +87,7 @@ nav:
       - Speed: guide/speed.md
       - Benchmarks: guide/benchmarks.md
       - Package layout: guide/layout.md
+      - Input checks: guide/input-checks.md
   - API reference:
       - Overview: api/index.md
       - Model: api/model.md

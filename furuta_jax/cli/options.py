@@ -91,6 +91,8 @@ def _integer(option: str, lo: int | None = None, hi: int | None = None) -> Calla
             value = int(str(text).strip())
         except ValueError:
             raise argparse.ArgumentTypeError(f"{option} must be an integer; got {text!r}") from None
+        if abs(value) > 2**63 - 1:  # no count or seed is that large; it would overflow a 64-bit array later
+            raise argparse.ArgumentTypeError(f"{option} must be an integer of at most 19 digits; got {len(str(abs(value)))} digits")
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             span = f">= {lo}" if hi is None else (f"<= {hi}" if lo is None else f">= {lo} and <= {hi}")
             raise argparse.ArgumentTypeError(f"{option} must be an integer {span}; got {value}")
