@@ -201,7 +201,7 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
 
     p.add_argument("--ts", type=_number("--ts"), default=None, metavar="S",
                    help="sample period in seconds: sampled-data control with a zero-order hold, a multiple of --dt "
-                        "(default: continuous control)")
+                        "and at most --t-final / 10 (default: continuous control)")
     p.add_argument("--delay", action="store_true", default=None if none else False,
                    help="apply each torque one sample late (requires --ts; default: no delay)")
     p.add_argument("--encoder-counts", type=_integer("--encoder-counts", 4), default=None, metavar="N",

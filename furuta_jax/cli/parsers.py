@@ -136,7 +136,7 @@ def _add_tune_parser(sub) -> None:
     tp.add_argument("--K", choices=("printed", "lqr"), help="starting sliding surface (default: printed)")
     tp.add_argument("--steps", type=_integer("--steps", 1, MAX_TUNE_STEPS), metavar="N", help="optimiser steps (default: 50)")
     tp.add_argument("--learning-rate", "--lr", dest="learning_rate", type=_number("--learning-rate"), metavar="X",
-                    help="learning rate in log-gain units per step, > 0 (default: 0.05; --lr is an alias)")
+                    help="learning rate in log-gain units per step, > 0 and at most 10 (default: 0.05; --lr is an alias)")
     tp.add_argument("--optimizer", type=_choice("--optimizer", OPTIMIZERS), metavar="NAME", help=f"optimiser: one of {', '.join(OPTIMIZERS)} (default: adam)")
     tp.add_argument("--schedule", type=_choice("--schedule", SCHEDULES), metavar="NAME", help=f"learning-rate schedule: one of {', '.join(SCHEDULES)} (default: constant)")
     tp.add_argument("--clip", type=_number("--clip"), metavar="X", help="clip_by_global_norm threshold, > 0 (default: 10)")
@@ -146,7 +146,7 @@ def _add_tune_parser(sub) -> None:
                          "(N^2 m^2 s) + chattering TV(u)/T (N m/s); phi1, phi2 > 0, effort, chattering >= 0; repeatable "
                          "(default: phi1=1, phi2=1, effort=0, chattering=0)")
     tp.add_argument("--penalty", type=_number("--penalty"), metavar="X",
-                    help="loss of a failed case: X (1 + log(1 + |z_end / z_settle|^2)), in the units of J, > 0 (default: 1e4)")
+                    help="loss of a failed case: X (1 + log(1 + |z_end / z_settle|^2)), in the units of J, > 0 and at most 1e12 (default: 1e4)")
     tp.add_argument("--objective", type=_choice("--objective", REDUCTIONS), metavar="NAME",
                     help="reduction of the per-case losses: mean, cvar (mean of the worst --alpha fraction) or smoothmax "
                          "(T log mean exp(loss / T), T = --temperature) (default: mean)")
