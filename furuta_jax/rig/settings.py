@@ -20,6 +20,11 @@ from typing import Any, Mapping
 
 from furuta_jax.rig.sensors import MIN_SAMPLES
 
+MAX_TORQUE = 1e6
+"""Largest torque limit (N m) a rig may set; a larger one is no limit (leave it out)."""
+MAX_SLEW_RATE = 1e12
+"""Largest slew-rate limit (N m/s) a rig may set."""
+
 __all__ = ["RigSettings", "RIG_KEYS", "MOTOR_KEYS", "rig_from_args"]
 
 RIG_KEYS = ("u_max", "slew_rate", "friction", "ts", "delay", "encoder_counts", "noise_std", "noise_seed", "velocity",
@@ -118,6 +123,10 @@ class RigSettings:
             v = getattr(self, key)
             if v is not None and not (_number(v) and v > 0):
                 raise ValueError(f"{_option(key)} must be a finite number > 0; got {v!r}")
+        for key, cap, unit in (("u_max", MAX_TORQUE, "N m"), ("slew_rate", MAX_SLEW_RATE, "N m/s")):
+            v = getattr(self, key)
+            if v is not None and v > cap:  # squares and products of it would overflow (effort, reports)
+                raise ValueError(f"{_option(key)} must be at most {cap:g} {unit} (leave it out for no limit); got {v:g}")
         for key, n, what in (("friction", 4, "B1,TC1,B2,TC2"), ("motor", 5, "R, kt, ke, gear, v_max")):
             v = getattr(self, key)
             if v is not None and (not isinstance(v, tuple) or len(v) != n or not all(_number(x) and x >= 0 for x in v)):
