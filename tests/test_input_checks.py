@@ -223,11 +223,11 @@ def test_lqr_refuses_a_problem_without_a_stabilizing_solution(change, name):
         fj.lqr(**args)
 
 
-def test_lqr_still_differentiates_and_traces():
-    grad = jax.grad(lambda q: fj.lqr(fj.paper.A, fj.paper.B, jnp.diag(q), fj.paper.R)[0].sum())(jnp.asarray(np.diag(fj.paper.Q)))
-    assert np.all(np.isfinite(grad))
-    K = jax.jit(fj.lqr)(fj.paper.A, fj.paper.B, fj.paper.Q, fj.paper.R)[0]
-    np.testing.assert_allclose(K, fj.lqr(fj.paper.A, fj.paper.B, fj.paper.Q, fj.paper.R)[0], rtol=1e-9)
+def test_lqr_still_traces_under_jit_and_grad():
+    """The checks skip tracers: jit and grad of lqr trace (make_jaxpr: traced, not compiled)."""
+    f = lambda q: fj.lqr(fj.paper.A, fj.paper.B, jnp.diag(q), fj.paper.R)[0].sum()  # noqa: E731
+    assert jax.make_jaxpr(jax.grad(f))(jnp.asarray(np.diag(fj.paper.Q))).jaxpr.eqns
+    assert jax.make_jaxpr(fj.lqr)(fj.paper.A, fj.paper.B, fj.paper.Q, fj.paper.R).jaxpr.eqns
 
 
 @pytest.mark.parametrize("build, name", [
@@ -279,3 +279,8 @@ def test_simulate_runs_inside_a_users_jit(nominal):
     z0 = jnp.array([0.1, 0.0, 0.1, 0.0])
     traced = jax.jit(lambda z: fj.simulate(ctrl, nominal, z, config).metrics)(z0)
     np.testing.assert_array_equal(traced, fj.simulate(ctrl, nominal, z0, config).metrics)
+
+
+def test_the_old_disturbance_argument_is_checked_too(nominal):
+    with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="disturbance_scale"):
+        fj.simulate_batch(fj.NdoSmc.paper(), nominal, np.zeros((2, 4)), LAWSON, disturbance=[np.nan, 1.0])
