@@ -284,3 +284,14 @@ def test_simulate_runs_inside_a_users_jit(nominal):
 def test_the_old_disturbance_argument_is_checked_too(nominal):
     with pytest.warns(DeprecationWarning), pytest.raises(ValueError, match="disturbance_scale"):
         fj.simulate_batch(fj.NdoSmc.paper(), nominal, np.zeros((2, 4)), LAWSON, disturbance=[np.nan, 1.0])
+
+
+def test_every_distinct_controller_of_a_batch_is_checked(nominal):
+    """A batch of controllers (controller_axes): the stiff member (c2 = 1000) is refused, not only the first."""
+    controllers = [fj.NdoSmc.paper(), fj.NdoSmc.paper(), fj.NdoSmc.paper(c2=1000.0)]
+    stacked = jax.tree_util.tree_map(lambda *a: np.stack([np.asarray(x) for x in a]), *controllers)
+    axes = jax.tree_util.tree_map(lambda _: 0, stacked)
+    with pytest.raises(ValueError, match="dt must be at most"):
+        fj.check_step(controllers[2], nominal, LAWSON)
+    with pytest.raises(ValueError, match="dt must be at most"):
+        fj.simulate_batch(stacked, nominal, np.zeros((3, 4)), LAWSON, controller_axes=axes)

@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._internal.arguments import real_array, require
-from furuta_jax._internal.pytree import cast_floats, check, pytree_dataclass, replace_unchecked, static_field
+from furuta_jax._internal.pytree import cast_floats, check, is_concrete, pytree_dataclass, replace_unchecked, static_field
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.backlash import Backlash
 from furuta_jax.sim.closed_loop import closed_loop_jacobian  # noqa: F401 (re-exported)
@@ -178,16 +178,39 @@ def rollout_batch(controller, params: FurutaParams, z0, config: SimConfig = SimC
 _run_jit = jax.jit(_run)
 
 
-def _member(tree, axes):
-    """The first member of a batched tree (axes: a vmap in_axes prefix, None: unbatched)."""
+def _member(tree, axes, index: int = 0):
+    """Member ``index`` of a batched tree (axes: a vmap in_axes prefix, None: unbatched)."""
     if axes is None:
         return tree
-    def first(ax, leaf):  # NumPy for values: an eager jnp.take compiles a program per shape
+    def take(ax, leaf):  # NumPy for values: an eager jnp.take compiles a program per shape
         if ax is None:
             return leaf
-        return jnp.take(leaf, 0, axis=ax) if isinstance(leaf, jax.core.Tracer) else np.take(np.asarray(leaf), 0, axis=ax)
+        return jnp.take(leaf, index, axis=ax) if isinstance(leaf, jax.core.Tracer) else np.take(np.asarray(leaf), index, axis=ax)
 
-    return jax.tree_util.tree_map(first, axes, tree, is_leaf=lambda a: a is None)
+    return jax.tree_util.tree_map(take, axes, tree, is_leaf=lambda a: a is None)
+
+
+def _members(tree, axes) -> list:
+    """[(member, rows)]: each distinct member of a batched tree and the batch rows it takes
+    (rows None: every row; a traced or unbatched tree is one member)."""
+    from furuta_jax.sim.step_checks import _fingerprint
+
+    if axes is None or not _is_batched(axes) or not is_concrete(tree):
+        return [(_member(tree, axes), None)]
+    sizes = [np.shape(leaf)[ax] for ax, leaf in zip(jax.tree_util.tree_leaves(axes), jax.tree_util.tree_leaves(
+        jax.tree_util.tree_map(lambda ax, leaf: leaf, axes, tree, is_leaf=lambda a: a is None)))]
+    groups: dict = {}
+    for i in range(max(sizes, default=1)):
+        member = _member(tree, axes, i)
+        groups.setdefault(_fingerprint(member), (member, []))[1].append(i)
+    return [(member, np.asarray(rows)) for member, rows in groups.values()]
+
+
+def _rows(params: FurutaParams, rows):
+    """The plants of ``rows`` of a batch (fields scalar or (N,))."""
+    if rows is None:
+        return params
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[rows] if np.ndim(a) else a, params)
 
 
 _X64_WARNED = []
@@ -213,11 +236,11 @@ def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, con
                          f"(batch_axes(controller, Omega=0)); got {type(controller_axes).__name__}")
     check("z0", z0, lambda v: v.shape[-1:] == (4,), "of shape (4,): [phi1, phi1dot, phi2, phi2dot]")
     check("z0", z0, lambda v: np.all(np.isfinite(v)), "finite")
-    member = _member(controller, controller_axes)
-    check_step(member, params, config)
-    message = accuracy_warning(member, config)
-    if message:
-        warnings.warn(message, AccuracyWarning, stacklevel=3)
+    for member, rows in _members(controller, controller_axes):  # every distinct controller on its plants
+        check_step(member, _rows(params, rows), config)
+        message = accuracy_warning(member, config)
+        if message:
+            warnings.warn(message, AccuracyWarning, stacklevel=3)
 
 
 def check_types(controller, params, config) -> None:
