@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
+from furuta_jax.cli.input_checks import check_out_apart
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_RIG_DRAWS, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
 
@@ -73,9 +74,12 @@ def _case_table(records: list[dict], limit: int = 40) -> str:
                      f"{num(r['phi2']['ITSE'], '.4g'):>21} {num(r['max_abs_u'], '.4g'):>13}")
     if len(records) > limit:
         lines.append(f"... {len(records) - limit} more case(s) in the output file")
-    counts: dict[str, int] = {}
-    for r in records:
-        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    if hasattr(records, "status_counts"):  # a lazy sequence (evaluate_cases(lazy=True)): counted on its arrays
+        counts = records.status_counts()
+    else:
+        counts: dict[str, int] = {}
+        for r in records:
+            counts[r["status"]] = counts.get(r["status"], 0) + 1
     lines.append("status: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
     return "\n".join(lines)
 
@@ -85,7 +89,7 @@ def _evaluate(args) -> None:
 
     from furuta_jax.sim.evaluate import controller_from_gains, evaluate_cases, parse_cases
     from furuta_jax.sim.gains import gains_controller_name, resolved_gains
-    from furuta_jax.output.io import package_version, read_json, write_json, SCHEMA_VERSION
+    from furuta_jax.output.io import package_version, read_json, SCHEMA_VERSION
     from furuta_jax.model.params import FurutaParams
 
     if (args.cases is None) == (not args.ic):
@@ -112,7 +116,7 @@ def _evaluate(args) -> None:
 
     compile_notice(("evaluate", type(controller).__name__), f"the simulation of {len(cases)} case(s)", 5.0,
                    enabled=not args.no_progress)
-    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype), nominal=nominal)
+    records = evaluate_cases(controller, cases, config, dtype=getattr(jnp, args.dtype), nominal=nominal, lazy=True)
     document = {
         "schema_version": SCHEMA_VERSION,
         "furuta_jax_version": package_version(),
@@ -124,7 +128,9 @@ def _evaluate(args) -> None:
                      "rig": rig.to_json()},
         "results": records,
     }
-    write_json(args.out, document)
+    from furuta_jax.output.json_stream import write_json_items
+
+    write_json_items(args.out, document, "results", records)  # one record at a time: a million cases fit in memory
     print(_case_table(records), flush=True)
     _log(args)(f"wrote {len(records)} result(s) to {args.out}")
 
@@ -160,7 +166,7 @@ def _map(args) -> None:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"
         raise CliError(f"{option}: {n_points} points x {spec.n_draws} plant draws is {n_points * spec.n_draws} "
                        f"simulations; at most {MAX_SIMULATIONS}")
-    _precheck([spec.build_controller(name) for name in spec.controller_names()], config, spec.plant())
+    _precheck([spec.build_controller(name) for name in spec.controller_names()], config, spec.draws()[1])
     check_out(args.out, kind="dir")
     if args.resume:
         _check_map_resume(spec, Path(args.out))
@@ -281,6 +287,9 @@ def _animate(args) -> None:
     if len(names) != len(given):
         raise CliError(f"--controller: each controller at most once; got {' '.join(given)}")
     gain_files = list(args.gains or [])
+    if not names and not gain_files:
+        raise CliError(f"--controller: give one or more names of {list(controller_names())} (or --gains FILE); got "
+                       f"{' '.join(chosen)!r}")
     if len(names) + len(gain_files) > animation.MAX_PANELS:
         raise CliError(f"--controller, --gains: at most {animation.MAX_PANELS} panels side by side; "
                        f"got {len(names) + len(gain_files)}")
@@ -307,9 +316,14 @@ def _animate(args) -> None:
     except ValueError as e:
         raise CliError(str(e)) from None
     check_out(args.out, kind="file")
-    if len(animation.frame_times(args.t_final, args.fps, args.speed)) > animation.MAX_FRAMES:
+    n_frames = animation.frame_count(args.t_final, args.fps, args.speed)
+    if n_frames > animation.MAX_FRAMES:
         raise CliError(f"--t-final: {args.t_final:g} s at --fps {args.fps} and --speed {args.speed:g} is more than "
                        f"{animation.MAX_FRAMES} frames; shorten --t-final, lower --fps or raise --speed")
+    try:
+        animation.check_memory(n_frames, len(controllers), args.dpi, Path(args.out).suffix.lower())
+    except ValueError as e:
+        raise CliError(f"--dpi, --fps, --t-final, --speed: {e}") from None
     _precheck(controllers.values(), config, plant)
     log = _log(args)
     log(f"simulating {', '.join(controllers)} from z(0) = [{', '.join(f'{v:.3g}' for v in z0)}] "
@@ -330,8 +344,19 @@ def _animate(args) -> None:
     log(f"wrote {args.out} ({n_frames} frames at {args.fps} fps); {status}")
 
 
+def _apart(name: str, run):
+    """``run`` after :func:`furuta_jax.cli.input_checks.check_out_apart` (no output overwrites an input)."""
+    def command(args) -> None:
+        check_out_apart(args, name)
+        run(args)
+
+    command.__name__ = run.__name__
+    return command
+
+
 COMMANDS = {"reproduce": _reproduce, "evaluate": _evaluate, "map": _map, "tune": _tune, "animate": _animate}
 from furuta_jax.cli.export_command import export_command  # noqa: E402 (after the commands it may call)
 from furuta_jax.cli.bench import COMMANDS as _BENCH_COMMANDS  # noqa: E402 (excite, identify)
 
 COMMANDS.update(_BENCH_COMMANDS, export=export_command)
+COMMANDS = {name: _apart(name, run) for name, run in COMMANDS.items()}

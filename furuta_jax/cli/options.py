@@ -91,6 +91,8 @@ def _integer(option: str, lo: int | None = None, hi: int | None = None) -> Calla
             value = int(str(text).strip())
         except ValueError:
             raise argparse.ArgumentTypeError(f"{option} must be an integer; got {text!r}") from None
+        if abs(value) > 2**63 - 1:  # no count or seed is that large; it would overflow a 64-bit array later
+            raise argparse.ArgumentTypeError(f"{option} must be an integer of at most 19 digits; got {len(str(abs(value)))} digits")
         if (lo is not None and value < lo) or (hi is not None and value > hi):
             span = f">= {lo}" if hi is None else (f"<= {hi}" if lo is None else f">= {lo} and <= {hi}")
             raise argparse.ArgumentTypeError(f"{option} must be an integer {span}; got {value}")
@@ -199,7 +201,7 @@ def _add_rig(p: argparse.ArgumentParser, *, none: bool) -> None:
 
     p.add_argument("--ts", type=_number("--ts"), default=None, metavar="S",
                    help="sample period in seconds: sampled-data control with a zero-order hold, a multiple of --dt "
-                        "(default: continuous control)")
+                        "and at most --t-final / 10 (default: continuous control)")
     p.add_argument("--delay", action="store_true", default=None if none else False,
                    help="apply each torque one sample late (requires --ts; default: no delay)")
     p.add_argument("--encoder-counts", type=_integer("--encoder-counts", 4), default=None, metavar="N",
@@ -285,6 +287,9 @@ def load_settings(path: str) -> dict[str, Any]:
             raise CliError(f"--config: not valid TOML ({path}: {' '.join(str(e).split())})") from None
         except RecursionError:
             raise CliError(f"--config: {path} is nested too deeply") from None
+        from furuta_jax.output.json_numbers import check_numbers
+
+        check_numbers(data, "--config", path)
     else:
         data = read_json(path, "--config")
     if not isinstance(data, Mapping):

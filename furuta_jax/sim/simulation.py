@@ -15,7 +15,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from furuta_jax._internal.pytree import cast_floats, check, pytree_dataclass, replace_unchecked, static_field
+from furuta_jax._internal.arguments import real_array, require
+from furuta_jax._internal.pytree import cast_floats, check, is_concrete, pytree_dataclass, replace_unchecked, static_field
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.backlash import Backlash
 from furuta_jax.sim.closed_loop import closed_loop_jacobian  # noqa: F401 (re-exported)
@@ -177,16 +178,39 @@ def rollout_batch(controller, params: FurutaParams, z0, config: SimConfig = SimC
 _run_jit = jax.jit(_run)
 
 
-def _member(tree, axes):
-    """The first member of a batched tree (axes: a vmap in_axes prefix, None: unbatched)."""
+def _member(tree, axes, index: int = 0):
+    """Member ``index`` of a batched tree (axes: a vmap in_axes prefix, None: unbatched)."""
     if axes is None:
         return tree
-    def first(ax, leaf):  # NumPy for values: an eager jnp.take compiles a program per shape
+    def take(ax, leaf):  # NumPy for values: an eager jnp.take compiles a program per shape
         if ax is None:
             return leaf
-        return jnp.take(leaf, 0, axis=ax) if isinstance(leaf, jax.core.Tracer) else np.take(np.asarray(leaf), 0, axis=ax)
+        return jnp.take(leaf, index, axis=ax) if isinstance(leaf, jax.core.Tracer) else np.take(np.asarray(leaf), index, axis=ax)
 
-    return jax.tree_util.tree_map(first, axes, tree, is_leaf=lambda a: a is None)
+    return jax.tree_util.tree_map(take, axes, tree, is_leaf=lambda a: a is None)
+
+
+def _members(tree, axes) -> list:
+    """[(member, rows)]: each distinct member of a batched tree and the batch rows it takes
+    (rows None: every row; a traced or unbatched tree is one member)."""
+    from furuta_jax.sim.step_checks import _fingerprint
+
+    if axes is None or not _is_batched(axes) or not is_concrete(tree):
+        return [(_member(tree, axes), None)]
+    sizes = [np.shape(leaf)[ax] for ax, leaf in zip(jax.tree_util.tree_leaves(axes), jax.tree_util.tree_leaves(
+        jax.tree_util.tree_map(lambda ax, leaf: leaf, axes, tree, is_leaf=lambda a: a is None)))]
+    groups: dict = {}
+    for i in range(max(sizes, default=1)):
+        member = _member(tree, axes, i)
+        groups.setdefault(_fingerprint(member), (member, []))[1].append(i)
+    return [(member, np.asarray(rows)) for member, rows in groups.values()]
+
+
+def _rows(params: FurutaParams, rows):
+    """The plants of ``rows`` of a batch (fields scalar or (N,))."""
+    if rows is None:
+        return params
+    return jax.tree_util.tree_map(lambda a: np.asarray(a)[rows] if np.ndim(a) else a, params)
 
 
 _X64_WARNED = []
@@ -203,18 +227,29 @@ def _warn_float32(dtype) -> None:
 def validate_inputs(controller, params: FurutaParams, z0, config: SimConfig, controller_axes=None) -> None:
     """Raise ``ValueError`` for bad inputs to :func:`simulate` (values only, not tracers);
     warn (:class:`AccuracyWarning`) where the solver is known to be inaccurate for the controller."""
+    check_types(controller, params, config)
     config.validate()
-    if not isinstance(params, FurutaParams):
-        raise ValueError(f"params must be a FurutaParams; got {type(params).__name__}")
     params.validate()
     controller.validate()
+    if controller_axes is not None and type(controller_axes) is not type(controller):
+        raise ValueError(f"controller_axes must be None or an in_axes tree of the controller's type "
+                         f"(batch_axes(controller, Omega=0)); got {type(controller_axes).__name__}")
     check("z0", z0, lambda v: v.shape[-1:] == (4,), "of shape (4,): [phi1, phi1dot, phi2, phi2dot]")
     check("z0", z0, lambda v: np.all(np.isfinite(v)), "finite")
-    member = _member(controller, controller_axes)
-    check_step(member, params, config)
-    message = accuracy_warning(member, config)
-    if message:
-        warnings.warn(message, AccuracyWarning, stacklevel=3)
+    for member, rows in _members(controller, controller_axes):  # every distinct controller on its plants
+        check_step(member, _rows(params, rows), config)
+        message = accuracy_warning(member, config)
+        if message:
+            warnings.warn(message, AccuracyWarning, stacklevel=3)
+
+
+def check_types(controller, params, config) -> None:
+    """Raise ``ValueError`` naming the argument unless controller, params and config have the simulator's types."""
+    from furuta_jax.controllers.base import Controller
+
+    require("controller", controller, Controller, "a Controller (NdoSmc, CoupledSmc, StateFeedback, SwingUp or your own)")
+    require("params", params, FurutaParams, "a FurutaParams")
+    require("config", config, SimConfig, "a SimConfig")
 
 
 def _as_state(z0, name: str = "z0") -> jnp.ndarray:
@@ -238,6 +273,10 @@ def batch_axes(tree, **batched: int):
 
     Example: ``batch_axes(ndo_smc, Omega=0)`` batches only the boundary layer.
     """
+    import dataclasses
+
+    if not dataclasses.is_dataclass(tree) or isinstance(tree, type):
+        raise ValueError(f"tree must be a dataclass instance (a controller or another pytree dataclass); got {type(tree).__name__}")
     axes = jax.tree_util.tree_map(lambda _: None, tree)
     return replace_unchecked(axes, **batched)
 
@@ -267,6 +306,10 @@ def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = Sim
         disturbance_scale = disturbance
     z0 = _as_state(z0)
     check("z0", z0, z0.ndim == 2 and z0.shape[-1] == 4, "of shape (N, 4)")
+    if disturbance_scale is not None:
+        real_array("disturbance_scale", disturbance_scale)
+        check("disturbance_scale", disturbance_scale, lambda v: (v.ndim == 0 or v.shape == (z0.shape[0],)) & np.all(np.isfinite(v)),
+              f"finite, a scalar or of shape ({z0.shape[0]},)")
     validate_inputs(controller, params, z0, config, controller_axes)
     _warn_float32(z0.dtype)
     n = z0.shape[0]
@@ -289,6 +332,9 @@ def simulate(controller, params: FurutaParams, z0, config: SimConfig = SimConfig
 
     Wrap in ``jax.vmap`` to batch over initial conditions, parameters or gains; inputs are
     validated where they are concrete. Compiled once per controller type, static config and shape.
+    It also runs inside your own ``jax.jit``/``jax.grad`` (the concrete inputs checked once, at
+    tracing); :func:`rollout` is the pure, traceable core without checks for ``jit``/``vmap``/``grad``
+    or ``shard_map`` code of your own.
     """
     z0 = _as_state(z0)
     validate_inputs(controller, params, z0, config)
