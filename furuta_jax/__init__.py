@@ -6,6 +6,12 @@ dtype of the initial state; for float64 (recommended: the observer's stiff pole 
 ``furuta-jax`` command does so itself.
 """
 
+# First, before anything heavy is imported: in the furuta-jax command, Ctrl-C and SIGTERM end the
+# process with one line and status 130 / 143 from this point on (furuta_jax._internal.interrupts).
+from furuta_jax._internal import interrupts as _interrupts
+
+_interrupts.install_for_command()
+
 from furuta_jax._internal import checkout as _checkout
 from furuta_jax._internal import moved as _moved
 from furuta_jax.model import paper

@@ -25,7 +25,7 @@ def _good_checkpoint(cfg):
     (lambda c: [], "expected a JSON object, got list"),
     (lambda c: {k: v for k, v in c.items() if k != "step"}, "missing 'step'"),
     (lambda c: {**c, "theta": c["theta"][:3]}, "theta has 3 entries; the configuration tunes 7 gain(s)"),
-    (lambda c: {**c, "step": "two"}, "step must be an integer >= 0"),
+    (lambda c: {**c, "step": "two"}, "step must be an integer from 0 to"),
     (lambda c: {**c, "best": {"step": 0, "loss": 1.0, "theta": [1.0]}}, "best theta has 1 entries"),
     (lambda c: {**c, "opt_state": [{"dtype": "float64"}]}, "opt_state does not match"),
 ])

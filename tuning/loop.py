@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -31,13 +32,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal.folders import hold, open_append
 from furuta_jax.controllers import NdoSmc
 from furuta_jax.output.io import read_json, write_json, write_text
 from furuta_jax.output.progress import Progress, compile_notice
 from furuta_jax.output.rundir import RunDir
 from furuta_jax.sim.simulation import STABILIZED
 from furuta_jax.tuning.cases import as_arrays
-from furuta_jax.tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, save_checkpoint
+from furuta_jax.tuning.checkpoint import CHECKPOINT, Checkpoint, load_checkpoint, log_records, save_checkpoint
 from furuta_jax.tuning.config import RESUME_MUTABLE, TuneConfig
 from furuta_jax.tuning.objective import Weights, make_problem, value_and_grad
 from furuta_jax.tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
@@ -155,21 +157,14 @@ def _resume_state(cfg: TuneConfig, out: Path, n_theta: int, opt_template) -> Che
     saved = TuneConfig.from_dict(read_json(cfg_path, "--resume config"), where=str(cfg_path))
     if cfg.fingerprint() != saved.fingerprint():
         raise ValueError(f"--resume: the configuration differs from the one in {cfg_path} (only {list(RESUME_MUTABLE)} may change)")
-    return load_checkpoint(RunDir(out, saved.fingerprint()), n_theta, opt_template, owner=str(cfg_path))
+    return load_checkpoint(RunDir(out, saved.fingerprint()), n_theta, opt_template, owner=str(cfg_path), steps=cfg.steps)
 
 
-def _keep_log_before(log_path: Path, start: int) -> None:
-    """Drop the log lines of steps >= ``start`` (they are run again)."""
-    kept = []
-    if log_path.exists():
-        for line in log_path.read_text(encoding="utf-8").splitlines():
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(rec, dict) and rec.get("step", math.inf) < start:
-                kept.append(line)
-    write_text(log_path, "".join(k + "\n" for k in kept))
+def _keep_log_before(log_path: Path, start: int, best: dict) -> None:
+    """Keep the log lines of steps < ``start`` (checked: :func:`furuta_jax.tuning.checkpoint.log_records`)
+    and drop the rest (they are run again); ``ValueError`` naming the file for a damaged line."""
+    kept = log_records(log_path, start, best)
+    write_text(log_path, "".join(json.dumps(r, allow_nan=False) + "\n" for r in kept))
 
 
 def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = True,
@@ -195,7 +190,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     theta = to_unconstrained(cfg.start_values(), param)
     opt_state = optimizer.init(theta)
     ckpt = _resume_state(cfg, out, int(np.size(theta)), opt_state) if resume else None
-    out.mkdir(parents=True, exist_ok=True)
+    _lock = hold(out)  # one run per folder (a second one is refused); stale temporary files removed
     write_json(cfg_path, cfg.as_dict())
     run = RunDir(out, cfg.fingerprint(), log=log)
 
@@ -207,10 +202,10 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     if ckpt is not None:
         start, theta, opt_state = ckpt.step, ckpt.theta, ckpt.opt_state
         best, accepted, trust = ckpt.best, ckpt.accepted, ckpt.trust
-        _keep_log_before(log_path, start)
+        _keep_log_before(log_path, start, best)
         log(f"resuming at step {start} of {cfg.steps}")
-    elif log_path.exists():
-        log_path.unlink()
+    elif os.path.lexists(log_path):
+        log_path.unlink()  # a link there is removed, never followed
 
     bar = Progress(cfg.steps + 1, "tune", unit="steps", enabled=progress)
     sim = cfg.sim_config()
@@ -218,7 +213,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
                    f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
                    enabled=progress)
     streak, times = 0, []
-    with open(log_path, "a", encoding="utf-8") as logf:
+    with open_append(log_path) as logf:
         for step in range(start, cfg.steps + 1):
             t0 = time.perf_counter()
             (loss, aux), grad = value_and_grad(theta, problem, param, cfg.grad_mode)

@@ -4,9 +4,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
 import warnings
 from typing import Sequence
+
+from furuta_jax._internal import interrupts
 
 from furuta_jax.cli.checks import option_names
 from furuta_jax.cli.commands import COMMANDS
@@ -17,71 +20,9 @@ from furuta_jax.cli.parsers import build_parser
 # ----------------------------------------------------------------------------- Ctrl-C
 
 
-class _Interrupts:
-    """SIGINT bookkeeping of a CLI process: remembers a Ctrl-C and, if the main thread does not
-    react within ``grace`` seconds (e.g. inside an XLA compilation), ends the process with 130."""
-
-    def __init__(self):
-        self.seen = False
-        self.command = None
-
-    def install(self, grace: float = 3.0) -> None:
-        """Install the SIGINT handler and the watchdog (main thread of a CLI process only)."""
-        import signal
-        import socket
-        import threading
-        import time
-
-        def handler(signum, frame):
-            self.seen = True
-            raise KeyboardInterrupt
-
-        previous_hook = sys.unraisablehook
-
-        def unraisable(info):
-            # A Ctrl-C that lands in a callback whose exceptions Python ignores (e.g. JAX's gc
-            # callback) would be printed as "Exception ignored" and lost: end the process instead.
-            if info.exc_type is not None and issubclass(info.exc_type, KeyboardInterrupt):
-                _hard_exit(130, _interrupted_message(self.command))
-            previous_hook(info)
-
-        try:
-            signal.signal(signal.SIGINT, handler)
-            sys.unraisablehook = unraisable
-            r, w = socket.socketpair()
-            w.setblocking(False)
-            signal.set_wakeup_fd(w.fileno(), warn_on_full_buffer=False)
-        except (ValueError, OSError):  # not the main thread, or no sockets: keep the default behaviour
-            return
-        self._sockets = (r, w)
-
-        def watch():
-            while True:
-                data = r.recv(64)
-                if not data:
-                    return
-                if signal.SIGINT in data:
-                    self.seen = True
-                    time.sleep(grace)
-                    _hard_exit(130, _interrupted_message(self.command))
-
-        threading.Thread(target=watch, name="furuta-jax-sigint", daemon=True).start()
-
-
 def _interrupted_message(command: str | None) -> str:
-    where = f"{PROG} {command}" if command else PROG
-    return f"{where}: interrupted (files already written are complete)"
-
-
-def _hard_exit(code: int, message: str | None = None) -> None:
-    """Flush, print ``message`` and end the process now (no interpreter or XLA teardown)."""
-    try:
-        if message:
-            sys.stderr.write(message + "\n")
-        sys.stdout.flush()
-        sys.stderr.flush()
-    finally:
-        os._exit(code)
+    interrupts.set_command(command)
+    return interrupts.message(signal.SIGINT)
 
 
 # ----------------------------------------------------------------------------- entry point
@@ -146,11 +87,11 @@ def _warnings_as_lines():
         yield
 
 
-def _run(argv: list[str], interrupts: _Interrupts) -> int:
+def _run(argv: list[str]) -> int:
     _enable_x64()  # before any computation: float64 is the CLI's default precision
     parser = build_parser()
     command = argv[0] if argv and argv[0] in COMMANDS else None
-    interrupts.command = command
+    interrupts.set_command(command)
     try:
         full, settings, _path = _with_config(parser, argv)
         args, extras = parser.parse_known_args(full)
@@ -168,26 +109,16 @@ def _run(argv: list[str], interrupts: _Interrupts) -> int:
         with stamped(), _warnings_as_lines():  # JSON objects carry schema_version and the package version
             COMMANDS[args.command](args)
     except ValueError as e:
-        if interrupts.seen:
-            raise KeyboardInterrupt from e
         text = " ".join(option_names(str(e), args.command).split())
         sys.stdout.flush()
         print(f"{sub.prog}: error: {text}", file=sys.stderr, flush=True)
         return 2
     except OSError as e:
-        if interrupts.seen:
-            raise KeyboardInterrupt from e
         print(f"{sub.prog}: error: {e.filename or '--out'}: {e.strerror or e}", file=sys.stderr, flush=True)
         return 1
     except RecursionError:
         print(f"{sub.prog}: error: input nested too deeply", file=sys.stderr, flush=True)
         return 2
-    except Exception as e:  # a Ctrl-C that a library turned into another exception is still an interrupt
-        if interrupts.seen:
-            raise KeyboardInterrupt from e
-        raise
-    if interrupts.seen:  # a Ctrl-C that some library swallowed (e.g. inside a gc callback) still ends with 130
-        raise KeyboardInterrupt
     return 0
 
 
@@ -195,20 +126,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``furuta-jax`` with ``argv`` (default ``sys.argv[1:]``) and return the exit status.
 
     0: success; 1: an output could not be written; 2: bad input (one line on stderr);
-    130: interrupted (Ctrl-C). Called without ``argv`` (the installed command), an interrupt
-    ends the process at once with status 130, skipping the teardown of XLA's threads.
+    130: interrupted (Ctrl-C; 143: SIGTERM). Called without ``argv`` (the installed command), a
+    signal ends the process at once (:mod:`furuta_jax._internal.interrupts`: temporary files
+    removed, no teardown of XLA's threads); called with ``argv``, a ``KeyboardInterrupt`` returns 130.
     """
     process = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
-    interrupts = _Interrupts()
     if process:
-        interrupts.install()
+        interrupts.install()  # already done by importing furuta_jax in the command; here for other launchers
         _configure_process()
     try:
-        return _run(argv, interrupts)
+        return _run(argv)
     except KeyboardInterrupt:
-        message = _interrupted_message(interrupts.command)
+        message = _interrupted_message(argv[0] if argv and argv[0] in COMMANDS else None)
         if process:
-            _hard_exit(130, message)
+            interrupts.terminate(signal.SIGINT)
         print(message, file=sys.stderr, flush=True)
         return 130

@@ -10,6 +10,8 @@ from typing import Any, Callable, Sequence, TextIO
 import jax
 import numpy as np
 
+from furuta_jax._internal.atomic import remove_stale
+from furuta_jax._internal.folders import hold, refuse_link
 from furuta_jax.output.figure import FigureOptions
 from furuta_jax.output.io import write_json
 from furuta_jax.maps.compute import MapResult, compute_map, prepare
@@ -48,7 +50,11 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
         prepare(spec, name)
     n = spec.initial_conditions().shape[0]
     ndev = len(devices)
+    _lock = hold(out) if writer else None  # one run per folder; stale temporary files of a killed run removed
     for name in spec.controller_names():
+        if writer:
+            refuse_link(out / name)  # never write or delete through a link inside DIR
+            remove_stale(out / name)
         say(f"{name}: {n} points x {spec.n_draws} plant(s), {spec.t_final:g} s horizon, {spec.solver} dt = {spec.dt:g} s, "
             f"{ndev} device(s)")
         folder = out / name

@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from furuta_jax._internal.folders import hold, refuse_link
 from furuta_jax._internal.version import package_version
 from furuta_jax.output.io import atomic_path, read_json, write_json
 
@@ -95,9 +96,10 @@ class RunDir:
 
     def clear(self, pattern: str) -> None:
         """Delete the files matching ``pattern`` in the folder (a fresh run)."""
-        if self.path.is_dir():
+        if self.path.is_dir() and not self.path.is_symlink():
             for f in self.path.glob(pattern):
-                f.unlink()
+                if f.is_file() or f.is_symlink():
+                    f.unlink()
 
     def claim(self, meta_name: str, resume: bool, info: Mapping[str, Any], *, chunks: str) -> None:
         """Take the folder for this run: record ``info`` and the fingerprint in ``meta_name``.
@@ -105,7 +107,8 @@ class RunDir:
         Without ``resume`` the old ``chunks`` files and meta file are deleted. With ``resume``
         a meta file of another fingerprint is a ``ValueError`` (the folder holds another run).
         """
-        self.path.mkdir(parents=True, exist_ok=True)
+        refuse_link(self.path, "the run folder")  # its files are deleted: never those of a linked folder
+        self._lock = hold(self.path)  # one run per folder, for the life of this object; stale temporary files removed
         meta = self.path / meta_name
         if not resume:
             self.clear(chunks)

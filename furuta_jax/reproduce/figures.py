@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal.atomic import temp_folder
 from furuta_jax.model import paper
 from furuta_jax.model.dynamics import dynamics
 from furuta_jax.controllers.observer import lumped_disturbance, observer_estimates
@@ -158,7 +158,7 @@ def budget_figures(out: Path, opts, results, rows, figure=None, suffix: str = "_
     """Figs. 3-6 of the budget runs, as ``fig3_ic1{suffix}.png`` and so on (the phase portraits from the
     budget runs' own recorded samples; the subtitles and torque limits those of the budget's rig)."""
     results = {**results, "ndo_smc": error_coordinates(results["ndo_smc"])}
-    with tempfile.TemporaryDirectory(dir=out) as tmp:
+    with temp_folder(out, "figures") as tmp:
         names = figures(Path(tmp), opts, results, rows, figure, phase=results, rig=budget_rig(opts.rig))
         moved = []
         for name in names:

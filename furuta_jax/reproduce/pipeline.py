@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from furuta_jax._internal.folders import hold
 from furuta_jax.reproduce import figures as _figs
 from furuta_jax.reproduce import report as text
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA
@@ -200,8 +201,10 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     out = Path(out_dir)
     start = time.perf_counter()
 
+    held = []  # the folder's lock, kept while this function writes into it
+
     def before_run():  # every input checked: nothing is written or logged before
-        out.mkdir(parents=True, exist_ok=True)
+        held.append(hold(out))  # creates the folder, refuses a second run into it, removes stale temporary files
         log(f"simulating Table 1, the sensitivity and budget runs ({opts.t_final:g} s horizon, "
             f"{opts.plan_text().split(';')[0]}) ...")
 
