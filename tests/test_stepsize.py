@@ -1,6 +1,7 @@
 """The map's step rule (furuta_jax.sim.stepsize): what it picks, checked against the stability
 polynomial independently, and labels at its step against a 10x smaller one."""
 
+import json
 import numpy as np
 import pytest
 
@@ -73,7 +74,7 @@ def test_limits_are_stored_beside_a_persistent_compilation_cache(varied, tmp_pat
     compilation_cache_dir(str(tmp_path))
     assert step_checks.step_limit(controller, varied, config) == fresh
     (stored,) = (tmp_path / "furuta_jax_step_limits").iterdir()
-    assert float(stored.read_text()) == fresh
+    assert json.loads(stored.read_text())["limit"] == fresh
 
     def no_jacobian(*args, **kwargs):
         raise AssertionError("the stored limit should have been read")

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import shutil
 import signal
 import sys
 import threading
@@ -107,6 +106,8 @@ def tracked() -> dict[str, bool]:
 
 
 def _remove_pending() -> None:
+    import shutil
+
     for path, folder in list(_PENDING.items()):
         try:
             if folder and not os.path.islink(path):

@@ -21,7 +21,7 @@ from furuta_jax.sim.simulation import STATUS_NAMES
 if TYPE_CHECKING:
     from furuta_jax.maps.compute import MapResult
 
-__all__ = ["CHUNK_ARRAYS", "chunk_shapes", "ChunkStore", "write_map_npz", "load_map"]
+__all__ = ["CHUNK_ARRAYS", "chunk_shapes", "chunk_problem", "ChunkStore", "write_map_npz", "load_map"]
 
 CHUNK_ARRAYS = ("status", "itse", "final_z", "t_event")
 """The per-chunk arrays, in the order the evaluator returns them."""
@@ -61,19 +61,49 @@ class ChunkStore:
         """Write chunk ``i`` (points [start, stop)) atomically."""
         self.run.save_chunk(self.name(i), **arrays, start=start, stop=stop)
 
-    def load(self, i: int, n: int) -> tuple[np.ndarray, ...] | None:
-        """Chunk ``i`` of ``n`` points as ``CHUNK_ARRAYS``, or ``None`` if it must be computed."""
-        arrays = self.run.load_chunk(self.name(i), chunk_shapes(n, self.n_draws))
+    def load(self, i: int, start: int, stop: int) -> tuple[np.ndarray, ...] | None:
+        """Chunk ``i`` of points [start, stop) as ``CHUNK_ARRAYS``, or ``None`` if it must be computed
+        (missing, another run's, or damaged: see :func:`chunk_problem`; a damaged one is logged)."""
+        shapes = {**chunk_shapes(stop - start, self.n_draws), "start": (), "stop": ()}
+        arrays = self.run.load_chunk(self.name(i), shapes, lambda a: chunk_problem(a, start, stop))
         return None if arrays is None else tuple(arrays[k] for k in CHUNK_ARRAYS)
 
     def load_all(self, bounds: Sequence[tuple[int, int]]) -> dict[int, tuple[np.ndarray, ...]]:
         """``{i: arrays}`` for the chunks (``bounds[i] = (start, stop)``) that can be reused."""
         out = {}
         for i, (a, b) in enumerate(bounds):
-            loaded = self.load(i, b - a)
+            loaded = self.load(i, a, b)
             if loaded is not None:
                 out[i] = loaded
         return out
+
+
+_EVENTS = np.array([s in ("diverged", "singular", "nonfinite") for s in STATUS_NAMES])
+"""Per status code: whether the trajectory ended at an event (its t_event is finite, otherwise NaN)."""
+
+
+def chunk_problem(arrays: Mapping[str, np.ndarray], start: int, stop: int) -> str | None:
+    """What is wrong with a chunk's arrays claimed for points [start, stop), or ``None``.
+
+    The chunk must name those points, hold integer status codes of ``STATUS_NAMES``, float arrays with
+    finite ITSE >= 0 and finite final states (except for ``nonfinite`` runs), and a t_event that is a
+    time >= 0 exactly where the status is an event (diverged, singular, nonfinite), NaN elsewhere."""
+    a, b = arrays["start"], arrays["stop"]
+    if a.dtype.kind not in "iu" or b.dtype.kind not in "iu" or (int(a), int(b)) != (start, stop):
+        return f"it holds points {a}:{b}, not {start}:{stop}"
+    status = arrays["status"]
+    if status.dtype.kind not in "iu" or status.size and not (status.min() >= 0 and status.max() < len(STATUS_NAMES)):
+        return f"status codes outside 0..{len(STATUS_NAMES) - 1}"
+    if any(arrays[k].dtype.kind != "f" for k in ("itse", "final_z", "t_event")):
+        return "a result array is not floating point"
+    good = status != STATUS_NAMES.index("nonfinite")
+    itse, final_z = arrays["itse"][good], arrays["final_z"][good]
+    if not (np.all(np.isfinite(itse)) and np.all(itse >= 0) and np.all(np.isfinite(final_z))):
+        return "non-finite or negative values where the run was finite"
+    event, t = _EVENTS[status], arrays["t_event"]
+    if np.any(np.isfinite(t) != event) or np.any(t[event] < 0):
+        return "t_event does not match the status codes"
+    return None
 
 
 def write_map_npz(result: "MapResult", path: Path) -> Path:

@@ -68,14 +68,19 @@ class RunDir:
         """Write ``name`` (``.npz``) with ``arrays`` and the fingerprint."""
         return save_npz(self.path / name, **arrays, fingerprint=np.array(self.fingerprint))
 
-    def load_chunk(self, name: str, shapes: Mapping[str, tuple[int, ...]]) -> dict[str, np.ndarray] | None:
+    def load_chunk(self, name: str, shapes: Mapping[str, tuple[int, ...]],
+                   check: Callable[[dict[str, np.ndarray]], str | None] | None = None) -> dict[str, np.ndarray] | None:
         """The arrays ``shapes`` names from chunk ``name``, or ``None`` when it must be recomputed.
 
         ``None`` without a message when the file is missing or has another fingerprint;
         ``None`` with one log line when it is damaged (unreadable, truncated, bit-flipped,
-        missing arrays, wrong shapes).
+        missing arrays, wrong shapes, or ``check(arrays)`` names a problem: values out of range,
+        another chunk's points). A symbolic link is never followed.
         """
         path = self.path / name
+        if path.is_symlink():
+            self.log(f"warning: {path} is a symbolic link; recomputing it")
+            return None
         if not path.exists():
             return None
         try:
@@ -91,6 +96,10 @@ class RunDir:
         bad = [k for k, shape in shapes.items() if arrays[k].shape != tuple(shape)]
         if bad:
             self.log(f"warning: {path} is damaged (wrong shape of {', '.join(bad)}); recomputing it")
+            return None
+        problem = check(arrays) if check is not None else None
+        if problem:
+            self.log(f"warning: {path} is damaged ({problem}); recomputing it")
             return None
         return arrays
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from furuta_jax._internal.pytree import is_concrete
 from furuta_jax.sim.closed_loop import closed_loop_jacobian
+from furuta_jax.sim.limit_store import read_limit, write_limit
 from furuta_jax.solvers import RK4
 
 if TYPE_CHECKING:
@@ -72,12 +73,13 @@ def _code_version() -> str:
     return digest.hexdigest()
 
 
-def _stored_limit_path(controller, plant, config) -> Path | None:
+def _stored_limit_path(controller, plant, config) -> tuple[Path, str] | None:
+    """Where the limit of these inputs is stored, and its key (a digest of their values and the code)."""
     folder = jax.config.jax_compilation_cache_dir
     if not folder:
         return None
-    key = repr(_fingerprint((controller, plant, config))) + _code_version()
-    return Path(folder) / "furuta_jax_step_limits" / f"{hashlib.sha256(key.encode()).hexdigest()}.txt"
+    key = hashlib.sha256((repr(_fingerprint((controller, plant, config))) + _code_version()).encode()).hexdigest()
+    return Path(folder) / "furuta_jax_step_limits" / f"{key}.json", key
 
 
 def step_limit(controller, plant, config: SimConfig) -> float:
@@ -87,22 +89,16 @@ def step_limit(controller, plant, config: SimConfig) -> float:
 
     With a persistent compilation cache on (``jax_compilation_cache_dir``, as the CLI sets it)
     the limit is stored beside the compiled programs, keyed by the inputs' values and this
-    package's code, so a later process skips tracing the Jacobian."""
-    path = _stored_limit_path(controller, plant, config) if is_concrete(controller, plant) else None
-    if path is not None and path.exists():
-        try:
-            return float(path.read_text())
-        except (OSError, ValueError):
-            pass  # unreadable: compute it again
+    package's code, so a later process skips tracing the Jacobian; a stored limit that is not intact
+    (edited, of another key, not finite and > 0) is computed again."""
+    stored = _stored_limit_path(controller, plant, config) if is_concrete(controller, plant) else None
+    if stored is not None:  # believed only when intact (furuta_jax.sim.limit_store)
+        limit = read_limit(*stored)
+        if limit is not None:
+            return limit
     limit = _step_limit(controller, plant, config)
-    if path is not None:
-        from furuta_jax._internal.atomic import atomic_path
-
-        try:
-            with atomic_path(path) as tmp:
-                tmp.write_text(repr(limit))
-        except OSError:
-            pass  # a read-only cache: nothing stored
+    if stored is not None:
+        write_limit(*stored, limit)
     return limit
 
 
