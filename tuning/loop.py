@@ -190,7 +190,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     theta = to_unconstrained(cfg.start_values(), param)
     opt_state = optimizer.init(theta)
     ckpt = _resume_state(cfg, out, int(np.size(theta)), opt_state) if resume else None
-    _lock = hold(out)  # one run per folder (a second one is refused); stale temporary files removed
+    lock = hold(out)  # one run per folder (a second one is refused); stale temporary files removed
     write_json(cfg_path, cfg.as_dict())
     run = RunDir(out, cfg.fingerprint(), log=log)
 
@@ -263,4 +263,5 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
                                  command=command, figure=figure)
+    lock.release()  # on an error, when the frame goes (or with the process)
     return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)

@@ -36,7 +36,8 @@ class FolderLock:
         self.count -= 1
         if self.count > 0:
             return
-        _HELD.pop(str(self.folder), None)
+        if _HELD.get(str(self.folder)) is self:
+            del _HELD[str(self.folder)]
         if self.fd is not None:
             os.close(self.fd)  # closing the descriptor releases the flock
             self.fd = None

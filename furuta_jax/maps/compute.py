@@ -242,6 +242,8 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
         bar.update(done, computed, final=i == len(bounds) - 1)
         if on_chunk is not None:
             on_chunk(i, len(bounds))
+    if store is not None:
+        store.run.release()
     draw_first = {k: np.ascontiguousarray(np.moveaxis(v, 1, 0)) for k, v in out.items()}
     return MapResult(controller=controller, spec=spec, ics=ics, status=draw_first["status"], itse=draw_first["itse"],
                      final_z=draw_first["final_z"], t_event=draw_first["t_event"], draw_factors=prep.factors,

@@ -50,7 +50,7 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
         prepare(spec, name)
     n = spec.initial_conditions().shape[0]
     ndev = len(devices)
-    _lock = hold(out) if writer else None  # one run per folder; stale temporary files of a killed run removed
+    lock = hold(out) if writer else None  # one run per folder; stale temporary files of a killed run removed
     for name in spec.controller_names():
         if writer:
             refuse_link(out / name)  # never write or delete through a link inside DIR
@@ -80,4 +80,6 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
     }
     if writer:
         write_json(out / "summary.json", summary)
+    if lock is not None:
+        lock.release()  # on an error, when the frame goes (or with the process)
     return {**summary, "written": writer}

@@ -134,6 +134,13 @@ class RunDir:
                                  f"or package version (fingerprint {old_fp} != {self.fingerprint}); rerun without --resume")
         write_json(meta, {"fingerprint": self.fingerprint, **info})
 
+    def release(self) -> None:
+        """Release the folder's lock taken by :meth:`claim` (if any)."""
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            self._lock = None
+            lock.release()
+
     # -- checkpoints
     def save_checkpoint(self, name: str, state: Mapping[str, Any]) -> Path:
         """Write ``name`` (JSON) with ``state``, the fingerprint and the package version."""

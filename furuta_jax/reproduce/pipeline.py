@@ -260,4 +260,6 @@ def reproduce(out_dir, opts: ReproduceOptions = ReproduceOptions(), *, log: Call
     report.append(f"Wall time {time.perf_counter() - start:.1f} s.\n")
     write_text(out / "report.md", "\n".join(report))
     log(f"wrote {out}/ (table1*, fig3-6*, report.md) in {time.perf_counter() - start:.1f} s")
+    for lock in held:
+        lock.release()
     return table
