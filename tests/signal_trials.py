@@ -1,6 +1,7 @@
 """Signal trials: start a ``furuta-jax`` command, send SIGINT or SIGTERM at a moment, judge how it ended.
 
-A moment is a delay in seconds after the start, ``"compile"`` (right after the command's
+A moment is a delay in seconds after the start, ``"startup"`` (the first instant furuta-jax's handler is
+in place, a few tens of ms after the interpreter starts), ``"compile"`` (right after the command's
 ``compiling ...`` line on stderr, so not with ``--no-progress``) or ``"writing"`` (as soon as a temporary ``.partial-`` file appears under
 the output folder). Used by ``tests/test_faults_signals.py`` and ``experiments/signal_trials.py``.
 """
@@ -58,6 +59,28 @@ def incomplete_files(folder: Path) -> list[str]:
     return bad
 
 
+def handler_installed(pid: int) -> bool | None:
+    """Whether process ``pid`` catches SIGTERM (furuta-jax's handler is in place; Python alone leaves it
+    at the default), from ``/proc``; ``None`` where that cannot be read."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("SigCgt:"):
+                    return bool(int(line.split()[1], 16) >> (signal.SIGTERM - 1) & 1)
+    except (OSError, ValueError):
+        return None
+    return None
+
+
+def _wait_for_handler(proc: subprocess.Popen, limit: float) -> bool:
+    end = time.monotonic() + limit
+    while time.monotonic() < end and proc.poll() is None:
+        if handler_installed(proc.pid):
+            return True
+        time.sleep(0.0005)
+    return False
+
+
 def _wait_for_writing(out: Path, proc: subprocess.Popen, limit: float) -> bool:
     end = time.monotonic() + limit
     while time.monotonic() < end and proc.poll() is None:
@@ -73,7 +96,8 @@ def trial(args: list[str], out: Path, moment, signum: int, *, cache=None, timeou
     Returns the return code, the stderr lines, whether it ended as it should (``ok``: the status of the
     signal, the interrupt line last, no traceback or crash, no temporary file left, every file whole),
     whether the signal landed (``hit``: False when the command had finished before it, or the moment
-    never came) and how many seconds after the start it was sent."""
+    never came), whether the handler was in place then (``handler_installed``: before it, the
+    interpreter's own start-up handles the signal) and how many seconds after the start it was sent."""
     cmd = [sys.executable, "-m", "furuta_jax.cli", *args]
     start = time.monotonic()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=command_env(cache), text=True)
@@ -93,11 +117,14 @@ def trial(args: list[str], out: Path, moment, signum: int, *, cache=None, timeou
         came = compiling.wait(timeout)
     elif moment == "writing":
         came = _wait_for_writing(out, proc, timeout)
+    elif moment == "startup":
+        came = _wait_for_handler(proc, timeout)
     else:
         time.sleep(float(moment))
         came = True
     sent_at = time.monotonic() - start
     hit = came and proc.poll() is None
+    handler = handler_installed(proc.pid) if hit else None
     if hit:
         proc.send_signal(signum)
     try:
@@ -114,6 +141,7 @@ def trial(args: list[str], out: Path, moment, signum: int, *, cache=None, timeou
     else:
         ok = proc.returncode == 0 and not left and not broken
     return {"moment": moment, "signal": signal.Signals(signum).name, "sent_at_s": round(sent_at, 3), "hit": hit,
+            "handler_installed": handler,
             "returncode": proc.returncode, "ok": ok, "last_line": lines[-1] if lines else "", "n_lines": len(lines),
             "temporary_left": left, "incomplete": broken,
             "crash_words": [w for w in BAD_WORDS if w in text]}
