@@ -66,6 +66,7 @@ nav:
       - Tutorial: tutorial.md
       - Install and reproduce the paper: guide/reproduce.md
       - Commands and rig options: guide/commands.md
+      - Interrupts, resume and run folders: guide/robustness.md
       - Model, solvers and statuses: guide/model.md
       - Interpretation choices:
           - Summary: guide/interpretation_summary.md
