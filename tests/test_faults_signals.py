@@ -96,3 +96,10 @@ def test_an_interrupted_map_resumes_to_the_whole_map(tmp_path):
     assert done.returncode == 0, done.stderr
     assert (out / "lqr" / "map.npz").is_file() and (out / "summary.json").is_file()
     assert not temporary_files(out) and not incomplete_files(out)
+
+
+def test_importing_the_package_leaves_the_signal_handlers_alone():
+    import furuta_jax  # noqa: F401 (already imported by the tests: not the command, so nothing installed)
+
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -24,7 +24,7 @@ import threading
 from typing import Iterator
 
 __all__ = ["GRACE", "EXIT_STATUS", "install", "install_for_command", "is_command", "set_command", "message",
-           "tracking", "untrack", "guarded", "tracked", "terminate"]
+           "tracking", "untrack", "guarded", "tracked", "child", "terminate"]
 
 PROG = "furuta-jax"
 GRACE = 0.25
@@ -105,6 +105,13 @@ def tracked() -> dict[str, bool]:
         return dict(_PENDING)
 
 
+def child(pid: int | None) -> None:
+    """Register a child process (e.g. ffmpeg writing a temporary file) to be killed on a signal before the
+    temporary files are removed; ``None`` clears it."""
+    with _LOCK:
+        _STATE["child"] = pid
+
+
 def _remove_pending() -> None:
     import shutil
 
@@ -126,10 +133,12 @@ def terminate(signum: int) -> None:
             return  # a second signal while this thread cleans up: the first one finishes
         _STATE["exiting"] = True
         try:
+            if _STATE.get("child"):
+                with contextlib.suppress(OSError):
+                    os.kill(_STATE["child"], signal.SIGKILL)
             _remove_pending()
-            if threading.current_thread() is threading.main_thread():
-                with contextlib.suppress(Exception):  # a reentrant write: that output is lost anyway
-                    sys.stdout.flush()
+            # stdout is not flushed: an interrupted report is incomplete anyway, and a flush into a pipe
+            # nobody reads could block the exit; stderr is written directly, past Python's buffers.
             lead = "\n" if _isatty(2) else ""  # after a progress line drawn in place (or "^C")
             os.write(2, (lead + message(signum) + "\n").encode("utf-8", "replace"))
         finally:

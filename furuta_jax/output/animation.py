@@ -245,13 +245,19 @@ def _write_mp4(frames, path: Path, fps: int, size: tuple[int, int]) -> None:
 
     from matplotlib import animation as mpl_animation
 
+    from furuta_jax._internal import interrupts
+
     command = [mpl_animation.FFMpegWriter.bin_path(), "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgba",
                "-s", f"{size[0]}x{size[1]}", "-r", str(fps), "-i", "-", "-vcodec", "h264", "-pix_fmt", "yuv420p",
                "-f", "mp4", str(path)]
     proc = subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-    for f in frames:
-        proc.stdin.write(f.tobytes())
-    _, err = proc.communicate()
+    interrupts.child(proc.pid)  # killed on Ctrl-C / SIGTERM, before its temporary file is removed
+    try:
+        for f in frames:
+            proc.stdin.write(f.tobytes())
+        _, err = proc.communicate()
+    finally:
+        interrupts.child(None)
     if proc.returncode != 0:
         raise OSError(f"ffmpeg could not write {path.name}: {err.decode(errors='replace').strip()[-300:]}")
 
