@@ -5,7 +5,8 @@ Every command takes the same simulation options where they apply (``--t-final``,
 meanings and defaults. Bad input ends with one line on stderr,
 ``furuta-jax <command>: error: <message naming the option>``, and exit status 2, before
 any simulation runs; an output that cannot be written ends with 1; Ctrl-C (also during an
-XLA compilation) ends with 130. Every JSON object written carries ``schema_version`` and
+XLA compilation) ends with 130, SIGTERM with 143, with whole files only
+(:mod:`furuta_jax._internal.interrupts`). Every JSON object written carries ``schema_version`` and
 ``furuta_jax_version`` (:func:`furuta_jax.output.io.stamped`).
 """
 
