@@ -102,19 +102,20 @@ def trial(args: list[str], out: Path, moment, signum: int, *, cache=None, timeou
     start = time.monotonic()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=command_env(cache), text=True)
     lines: list[str] = []
-    compiling = threading.Event()
+    compiling, ended = threading.Event(), threading.Event()
 
     def read():
         for line in proc.stderr:
             lines.append(line.rstrip("\n"))
             if line.startswith("compiling"):
                 compiling.set()
-        compiling.set()  # the process ended
+        ended.set()  # stderr closed: the process is ending
+        compiling.set()
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     if moment == "compile":
-        came = compiling.wait(timeout)
+        came = compiling.wait(timeout) and not ended.is_set()  # no compiling line: the moment never came
     elif moment == "writing":
         came = _wait_for_writing(out, proc, timeout)
     elif moment == "startup":

@@ -53,15 +53,17 @@ def test_resume_removes_the_temporary_files_of_a_killed_run(tmp_path):
     out = tmp_path / "m"
     assert run_cli(["map", "--out", str(out), *LQR_ARGS]) == 0
     stale = [out / ".summary.json.partial-1a2b3c4d.json", out / "lqr" / ".map.npz.partial-0badf00d.npz",
-             out / "lqr" / "chunks" / ".chunk_00001.npz.partial-deadbeef.npz"]
+             out / "lqr" / "chunks" / ".chunk_00001.npz.partial-deadbeef.npz",
+             out / "lqr" / ".map.npz.k3j2h1g0.npz"]  # an earlier release's name
     for p in stale:
         p.write_bytes(b"half a file")  # what SIGKILL during a write leaves
     folder = out / ".figures.partial-5e6f7a8b"
     folder.mkdir()
     (folder / "fig3_ic1.png").write_bytes(b"\x89PNG")
     assert run_cli(["map", "--out", str(out), *LQR_ARGS, "--resume"]) == 0
-    left = sorted(str(p) for p in out.rglob("*") if ".partial-" in str(p))
+    left = sorted(str(p) for p in out.rglob("*") if ".partial-" in str(p) or p in stale)
     assert left == [], left
+    assert (out / "lqr" / "map.npz").is_file() and (out / "summary.json").is_file()
 
 
 # ----------------------------------------------------------------------------- links, locks, modes

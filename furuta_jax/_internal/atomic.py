@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import secrets
 import shutil
 from pathlib import Path
@@ -82,9 +83,19 @@ def temp_folder(parent: str | os.PathLike, name: str = "files") -> Iterator[Path
             interrupts.untrack(tmp)
 
 
+# The temporary names of earlier releases (tempfile.mkstemp: ".map.npz.k3j2h1g0.npz").
+_LEGACY = re.compile(r"^\.(?P<name>.+)\.[a-z0-9_]{8}(?P<suffix>\.[A-Za-z0-9]+)$")
+
+
 def is_temporary(name: str) -> bool:
-    """Whether a file name is one of :func:`atomic_path`'s or :func:`temp_folder`'s temporary names."""
-    return name.startswith(".") and TEMP_MARK in name
+    """Whether a file name is one of :func:`atomic_path`'s or :func:`temp_folder`'s temporary names (or
+    one of an earlier release's: ``.<name>.<8 characters><suffix of name>``)."""
+    if not name.startswith("."):
+        return False
+    if TEMP_MARK in name:
+        return True
+    legacy = _LEGACY.match(name)
+    return bool(legacy) and legacy["name"].endswith(legacy["suffix"])
 
 
 def remove_stale(folder: str | os.PathLike) -> list[Path]:
