@@ -25,6 +25,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from furuta_jax._internal.folders import hold, refuse_link
 from furuta_jax._internal.version import package_version
 from furuta_jax.output.io import atomic_path, read_json, write_json
 
@@ -67,14 +68,19 @@ class RunDir:
         """Write ``name`` (``.npz``) with ``arrays`` and the fingerprint."""
         return save_npz(self.path / name, **arrays, fingerprint=np.array(self.fingerprint))
 
-    def load_chunk(self, name: str, shapes: Mapping[str, tuple[int, ...]]) -> dict[str, np.ndarray] | None:
+    def load_chunk(self, name: str, shapes: Mapping[str, tuple[int, ...]],
+                   check: Callable[[dict[str, np.ndarray]], str | None] | None = None) -> dict[str, np.ndarray] | None:
         """The arrays ``shapes`` names from chunk ``name``, or ``None`` when it must be recomputed.
 
         ``None`` without a message when the file is missing or has another fingerprint;
         ``None`` with one log line when it is damaged (unreadable, truncated, bit-flipped,
-        missing arrays, wrong shapes).
+        missing arrays, wrong shapes, or ``check(arrays)`` names a problem: values out of range,
+        another chunk's points). A symbolic link is never followed.
         """
         path = self.path / name
+        if path.is_symlink():
+            self.log(f"warning: {path} is a symbolic link; recomputing it")
+            return None
         if not path.exists():
             return None
         try:
@@ -91,13 +97,18 @@ class RunDir:
         if bad:
             self.log(f"warning: {path} is damaged (wrong shape of {', '.join(bad)}); recomputing it")
             return None
+        problem = check(arrays) if check is not None else None
+        if problem:
+            self.log(f"warning: {path} is damaged ({problem}); recomputing it")
+            return None
         return arrays
 
     def clear(self, pattern: str) -> None:
         """Delete the files matching ``pattern`` in the folder (a fresh run)."""
-        if self.path.is_dir():
+        if self.path.is_dir() and not self.path.is_symlink():
             for f in self.path.glob(pattern):
-                f.unlink()
+                if f.is_file() or f.is_symlink():
+                    f.unlink()
 
     def claim(self, meta_name: str, resume: bool, info: Mapping[str, Any], *, chunks: str) -> None:
         """Take the folder for this run: record ``info`` and the fingerprint in ``meta_name``.
@@ -105,7 +116,8 @@ class RunDir:
         Without ``resume`` the old ``chunks`` files and meta file are deleted. With ``resume``
         a meta file of another fingerprint is a ``ValueError`` (the folder holds another run).
         """
-        self.path.mkdir(parents=True, exist_ok=True)
+        refuse_link(self.path, "the run folder")  # its files are deleted: never those of a linked folder
+        self._lock = hold(self.path)  # one run per folder, for the life of this object; stale temporary files removed
         meta = self.path / meta_name
         if not resume:
             self.clear(chunks)
@@ -121,6 +133,13 @@ class RunDir:
                 raise ValueError(f"--resume: the chunks in {self.path} were computed with another configuration "
                                  f"or package version (fingerprint {old_fp} != {self.fingerprint}); rerun without --resume")
         write_json(meta, {"fingerprint": self.fingerprint, **info})
+
+    def release(self) -> None:
+        """Release the folder's lock taken by :meth:`claim` (if any)."""
+        lock = getattr(self, "_lock", None)
+        if lock is not None:
+            self._lock = None
+            lock.release()
 
     # -- checkpoints
     def save_checkpoint(self, name: str, state: Mapping[str, Any]) -> Path:
