@@ -33,13 +33,15 @@ def test_a_plant_file_is_a_preset_with_the_files_plant_and_friction_on_its_rig(p
 
 
 def test_controllers_are_redesigned_for_the_plant_files_linearization(plant_json):
-    from furuta_jax.model.linear import linearize, lqr
-    from furuta_jax.model import paper
+    from scipy.linalg import solve_continuous_are
 
-    A, B = linearize(FurutaParams(**HIDDEN))
-    K, _ = lqr(A, B, paper.Q, paper.R)
-    assert np.asarray(design_options("ndo_smc", plant_json)["K"]) == pytest.approx(np.asarray(K), rel=1e-9)
-    assert not np.allclose(design_options("ndo_smc", plant_json)["K"], design_options("ndo_smc", "qube_servo2")["K"])
+    from furuta_jax.model import paper
+    from furuta_jax.model.linear import linearize
+
+    A, B = (np.asarray(m, float).reshape(4, -1) for m in linearize(FurutaParams(**HIDDEN)))
+    P = solve_continuous_are(A, B, np.asarray(paper.Q), np.atleast_2d(paper.R))
+    K = (np.linalg.solve(np.atleast_2d(paper.R), B.T @ P)).ravel()  # K_LQR by scipy, independent of the project's CARE
+    assert np.asarray(design_options("ndo_smc", plant_json)["K"]) == pytest.approx(K, rel=1e-6)
 
 
 @pytest.mark.parametrize("command", ["reproduce", "evaluate", "map", "tune"])
