@@ -84,6 +84,8 @@ nav:
       - Rig presets: presets.md
       - "From the bench and back: identify a rig": guide/bench.md
       - Rig parts with state, backlash: rig.md
+      - Export a controller to a rig: guide/export.md
+      - A gymnasium environment: guide/environment.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
       - Benchmarks: guide/benchmarks.md
@@ -95,6 +97,7 @@ nav:
       - Controllers and registry: api/controllers.md
       - Disturbances: api/disturbances.md
       - "Rig: actuator, friction, sampling, presets": api/rig.md
+      - Export and environments: api/export.md
       - Simulation and results: api/simulation.md
       - Metrics and statuses: api/metrics.md
       - Pytrees: api/pytrees.md

@@ -54,10 +54,10 @@ def test_every_command_simulates_the_plant_files_friction_and_rig(command, plant
 
 @pytest.mark.parametrize("content, words", [
     ("{", "not valid JSON"),
-    (json.dumps({"friction": FRICTION}), '"params"'),
-    (json.dumps({"params": {**HIDDEN, "m2": -1}}), "params.m2 must be a finite number > 0"),
-    (json.dumps({"params": {k: v for k, v in HIDDEN.items() if k != "J2"}}), "missing ['J2']"),
-    (json.dumps({"params": HIDDEN, "friction": {"b1": -1}}), "friction.b1 must be a finite number >= 0"),
+    (json.dumps({"friction": FRICTION}), "missing plant field(s)"),
+    (json.dumps({"params": {**HIDDEN, "m2": -1}}), "m2 must be finite and > 0"),
+    (json.dumps({"params": {k: v for k, v in HIDDEN.items() if k != "J2"}}), "missing plant field(s) ['J2']"),
+    (json.dumps({"params": HIDDEN, "friction": {"b1": -1}}), "b1 must be finite and >= 0"),
     (json.dumps({"params": HIDDEN, "friction": {"eps": 0.2}}), "friction.eps"),
     (json.dumps({"params": HIDDEN, "preset": "nope"}), "--preset must be one of"),
 ])

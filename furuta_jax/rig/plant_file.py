@@ -1,42 +1,92 @@
-"""Plant files (``--plant FILE.json``): a plant and its joint friction, e.g. identified from a rig's data.
+"""A plant file (``--plant FILE.json``): the plant's parameters and, optionally, its joint friction and rig.
 
-A plant file is a JSON object; ``furuta-jax identify`` writes one (``DIR/plant.json``) and every
-command reads it with ``--plant FILE``. Only two keys are needed::
+JSON object with the :class:`~furuta_jax.model.params.FurutaParams` fields m2 (kg), l1 (m),
+l2 (m), J1 (kg m^2), J2 (kg m^2) and optionally g (m/s^2), at the top level or under
+``"params"``; friction optionally under ``"friction"`` as {"b1" (N m s/rad), "tau_c1" (N m),
+"b2", "tau_c2"} (missing coefficients: 0; the Coulomb smoothing ``eps``, if given, must be the
+simulator's :data:`~furuta_jax.rig.friction.COULOMB_EPS` where a command simulates the file);
+optionally ``"preset"``: the rig the plant belongs to, whose motor, encoder and sample period are
+used (as with ``--preset``; the plant and friction are the file's). Other keys (standard errors,
+a fit's report) are ignored, so a fitted plant's file (``furuta-jax identify`` writes
+``DIR/plant.json``) can be passed as it is::
 
     {"params": {"m2": 0.024, "l1": 0.085, "l2": 0.0645, "J1": 2.29e-4, "J2": 3.33e-5, "g": 9.81},
      "friction": {"b1": 1e-3, "tau_c1": 0.0, "b2": 5e-5, "tau_c2": 0.0},
      "preset": "qube_servo2"}
 
-- ``params`` (required): the fields of :class:`~furuta_jax.model.params.FurutaParams` in SI
-  units (kg, m, m, kg m^2, kg m^2, m/s^2; ``g`` optional, default 9.81).
-- ``friction`` (optional, default none): viscous ``b1``, ``b2`` (N m s/rad) and Coulomb
-  ``tau_c1``, ``tau_c2`` (N m) of :class:`~furuta_jax.rig.friction.Friction`, each >= 0 (missing
-  keys: 0); the Coulomb smoothing ``eps`` (rad/s), if given, must be the simulator's
-  :data:`~furuta_jax.rig.friction.COULOMB_EPS`.
-- ``preset`` (optional): the rig the plant belongs to; its motor, encoder and sample period are
-  used (as with ``--preset``), the plant and friction are the file's.
-
-Other keys (standard errors, the fit's report) are kept for people and ignored here. A plant
-file acts like a preset whose plant and friction are the file's: the controllers are
-redesigned for it (:func:`~furuta_jax.rig.presets.design_options`).
+In the simulating commands a plant file acts like a preset whose plant and friction are the
+file's: the controllers are redesigned for it (:func:`~furuta_jax.rig.presets.design_options`).
 """
 
 from __future__ import annotations
 
-import json
-import math
-import os
 from typing import Any, Mapping
 
-from furuta_jax.rig.friction import COULOMB_EPS
+import numpy as np
 
-__all__ = ["PLANT_KIND", "FRICTION_KEYS", "read_plant_file", "plant_file_object", "is_plant_file"]
+from furuta_jax.model.params import FurutaParams
+from furuta_jax.rig.friction import COULOMB_EPS, Friction
 
+__all__ = ["plant_from_mapping", "read_plant", "read_plant_file", "plant_file_object", "is_plant_file", "PLANT_KIND",
+           "FRICTION_KEYS"]
+
+_FIELDS = ("m2", "l1", "l2", "J1", "J2")
+_FRICTION = ("b1", "tau_c1", "b2", "tau_c2")
 PLANT_KIND = "furuta-jax plant"
 """The ``kind`` written into plant files (not required when reading)."""
-FRICTION_KEYS = ("b1", "tau_c1", "b2", "tau_c2")
+FRICTION_KEYS = _FRICTION
 """The friction coefficients of a plant file, in the order of ``--friction B1,TC1,B2,TC2``."""
-_PARAM_KEYS = ("m2", "l1", "l2", "J1", "J2", "g")
+
+
+def _value(where: str, key: str, v: Any) -> float:
+    if isinstance(v, Mapping) and "value" in v:  # {"value": x, "std_error": s}
+        v = v["value"]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+        raise ValueError(f"{where}: {key} must be a finite number; got {v!r}")
+    return float(v)
+
+
+def plant_from_mapping(data: Any, where: str = "--plant") -> tuple[FurutaParams, Friction | None]:
+    """(plant, friction or ``None``) of a plant file's contents; ``ValueError`` names ``where`` and the key."""
+    if not isinstance(data, Mapping):
+        raise ValueError(f"{where}: must hold a JSON object with {list(_FIELDS)}")
+    params = data.get("params", data)
+    if not isinstance(params, Mapping):
+        raise ValueError(f"{where}: params must be an object with {list(_FIELDS)}")
+    missing = [k for k in _FIELDS if k not in params]
+    if missing:
+        raise ValueError(f"{where}: missing plant field(s) {missing}; a plant file holds {list(_FIELDS)} (SI units)")
+    values = {k: _value(where, k, params[k]) for k in _FIELDS + ("g",) if k in params}
+    try:
+        plant = FurutaParams(**values)
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    friction = data.get("friction")
+    if friction is None:
+        return plant, None
+    if not isinstance(friction, Mapping):
+        raise ValueError(f"{where}: friction must be an object with {list(_FRICTION)}")
+    unknown = sorted(set(friction) - set(_FRICTION) - {"eps"})
+    if unknown:
+        raise ValueError(f"{where}: unknown friction key(s) {unknown}; allowed: {list(_FRICTION)}")
+    try:
+        return plant, Friction(**{k: _value(where, k, friction[k]) for k in friction})
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def read_plant(path, where: str = "--plant") -> tuple[FurutaParams, Friction | None]:
+    """:func:`plant_from_mapping` of the JSON file ``path``."""
+    import json
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = json.load(f)
+    except OSError as e:
+        raise ValueError(f"{where}: {path}: {e.strerror or e}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"{where}: {path}: not valid JSON ({e})") from None
+    return plant_from_mapping(data, f"{where} {path}")
 
 
 def is_plant_file(name: str) -> bool:
@@ -44,57 +94,33 @@ def is_plant_file(name: str) -> bool:
     return isinstance(name, str) and name.lower().endswith(".json")
 
 
-def _number(where: str, key: str, value: Any, *, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or (value <= 0 if positive else value < 0):
-        raise ValueError(f"{where}: {key} must be a finite number {'> 0' if positive else '>= 0'}; got {value!r}")
-    return float(value)
-
-
 def read_plant_file(path: str) -> dict[str, Any]:
-    """The checked contents of a plant file: ``{"params": {m2, l1, l2, J1, J2, g}, "friction": (b1, tau_c1, b2,
-    tau_c2), "preset": name or None}``. ``ValueError`` starting with ``--plant: PATH:`` names the problem."""
-    where = f"--plant: {path}"
+    """A plant file as a simulating command uses it: ``{"params": {m2, l1, l2, J1, J2, g}, "friction": (b1, tau_c1,
+    b2, tau_c2), "preset": name or None}`` (:func:`read_plant`'s rules, and the simulator's Coulomb smoothing);
+    ``ValueError`` starting with ``--plant PATH:`` names the problem."""
+    import json
+
+    where = f"--plant {path}"
     try:
         with open(path, encoding="utf-8") as f:
-            data = json.load(f, parse_constant=lambda token: _refuse(where, token))
-    except FileNotFoundError:
-        raise ValueError(f"{where}: no such file") from None
+            data = json.load(f)
     except IsADirectoryError:
         raise ValueError(f"{where}: is a folder; expected a plant file such as DIR/plant.json") from None
+    except OSError as e:
+        raise ValueError(f"{where}: {e.strerror or e}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as e:
         raise ValueError(f"{where}: not valid JSON ({' '.join(str(e).split())})") from None
     except RecursionError:
         raise ValueError(f"{where}: nested too deeply") from None
-    except OSError as e:
-        raise ValueError(f"{where}: cannot be read ({e.strerror or e})") from None
-    if not isinstance(data, Mapping) or not isinstance(data.get("params"), Mapping):
-        raise ValueError(f'{where}: must be an object with "params": {{"m2", "l1", "l2", "J1", "J2"}} (SI units)')
-    params = data["params"]
-    unknown = sorted(set(params) - set(_PARAM_KEYS))
-    missing = [k for k in _PARAM_KEYS[:5] if k not in params]
-    if unknown or missing:
-        raise ValueError(f"{where}: params needs the keys {list(_PARAM_KEYS[:5])} (and optionally g); "
-                         f"{'missing ' + str(missing) if missing else 'unknown ' + str(unknown)}")
-    out_params = {k: _number(where, f"params.{k}", params.get(k, 9.81), positive=True) for k in _PARAM_KEYS}
-    friction = data.get("friction") or {}
-    if not isinstance(friction, Mapping):
-        raise ValueError(f'{where}: friction must be an object with the keys {list(FRICTION_KEYS)} (and optionally eps)')
-    unknown = sorted(set(friction) - set(FRICTION_KEYS) - {"eps"})
-    if unknown:
-        raise ValueError(f"{where}: friction has unknown key(s) {unknown}; allowed: {list(FRICTION_KEYS)}, eps")
-    if "eps" in friction and not (isinstance(friction["eps"], (int, float)) and math.isclose(friction["eps"], COULOMB_EPS)):
+    plant, friction = plant_from_mapping(data, where)
+    friction = Friction() if friction is None else friction
+    if not np.isclose(float(friction.eps), COULOMB_EPS):
         raise ValueError(f"{where}: friction.eps must be the simulator's Coulomb smoothing {COULOMB_EPS} rad/s; "
-                         f"got {friction['eps']!r}")
-    coefficients = tuple(_number(where, f"friction.{k}", friction.get(k, 0.0), positive=False) for k in FRICTION_KEYS)
+                         f"got {friction.eps!r}")
     base = data.get("preset")
     if base is not None and (not isinstance(base, str) or is_plant_file(base)):
-        raise ValueError(f'{where}: preset must be the name of a rig preset or null; got {base!r}')
-    return {"params": out_params, "friction": coefficients, "preset": base}
-
-
-def _refuse(where: str, token: str):
-    raise ValueError(f"{where}: {token} is not a number JSON allows")
+        raise ValueError(f"{where}: preset must be the name of a rig preset or null; got {base!r}")
+    return {"params": plant.as_dict(), "friction": tuple(float(getattr(friction, k)) for k in _FRICTION), "preset": base}
 
 
 def plant_file_object(params: Mapping[str, float], friction: Mapping[str, float], *, preset: str | None = None,
@@ -102,12 +128,14 @@ def plant_file_object(params: Mapping[str, float], friction: Mapping[str, float]
     """The JSON object of a plant file (``params``: FurutaParams fields, ``friction``: the four
     coefficients; ``extra``: further keys for people, e.g. standard errors)."""
     return {"kind": PLANT_KIND, "preset": preset,
-            "params": {k: float(params[k]) for k in _PARAM_KEYS if k in params},
-            "friction": {**{k: float(friction.get(k, 0.0)) for k in FRICTION_KEYS}, "eps": COULOMB_EPS}, **extra}
+            "params": {k: float(params[k]) for k in _FIELDS + ("g",) if k in params},
+            "friction": {**{k: float(friction.get(k, 0.0)) for k in _FRICTION}, "eps": COULOMB_EPS}, **extra}
 
 
 def file_stamp(path: str) -> tuple:
     """(real path, modification time, size) of a file, so caches see a rewritten plant file."""
+    import os
+
     try:
         st = os.stat(path)
         return os.path.realpath(path), st.st_mtime_ns, st.st_size
