@@ -64,10 +64,10 @@ class Preset:
         encoder_counts: counts per revolution of both encoders.
         ts: sample period of the control loop (s).
         source: where the numbers come from (text).
-        published_J1: J1 (kg m^2) of the ``"published"`` arm-inertia reading (None: the preset has one reading).
         base: for a plant file (:mod:`furuta_jax.rig.plant_file`), the preset whose motor, encoder
             and sample period it uses (``None``: a preset itself, or a plant file on no preset's rig,
             whose ``motor``, ``encoder_counts`` and ``ts`` are then ``None``).
+        published_J1: J1 (kg m^2) of the ``"published"`` arm-inertia reading (None: the preset has one reading).
     """
 
     name: str
@@ -77,8 +77,8 @@ class Preset:
     encoder_counts: int | None
     ts: float | None
     source: str
-    published_J1: float | None = None
     base: str | None = None
+    published_J1: float | None = None
 
     @property
     def tau_max(self) -> float:
@@ -107,7 +107,7 @@ PRESETS: dict[str, Preset] = {"qube_servo2": _qube_servo2()}
 
 def preset(name: str) -> Preset:
     """The preset ``name``, or the plant file at the path ``name`` (``*.json``, :mod:`furuta_jax.rig.plant_file`)
-    on its rig; ``ValueError`` naming ``--preset`` and the known names, or ``--plant`` and the file's problem.
+    on its rig; ``ValueError`` naming ``--preset`` and the known names (or ``--plant`` and the file's problem).
     ``"NAME/READING"`` is preset NAME with the arm-inertia reading READING (:func:`preset_plant`; how
     :class:`~furuta_jax.rig.RigSettings` names a preset with ``arm_inertia="published"``)."""
     from furuta_jax.rig.plant_file import file_stamp, is_plant_file
@@ -130,10 +130,8 @@ def preset_plant(name: str, arm_inertia: str | None = None) -> FurutaParams:
     rig = preset(name)
     if arm_inertia in (None, ARM_INERTIA[0]):
         return rig.params
-    from furuta_jax.rig.plant_file import is_plant_file
-
-    if is_plant_file(name):
-        raise ValueError(f"--arm-inertia: the plant file {name} has its own arm inertia; leave --arm-inertia out")
+    if _is_file(name):
+        raise ValueError("--arm-inertia: a plant file (--plant) holds its own arm inertia J1; drop --arm-inertia")
     rig = preset(name.partition("/")[0])
     if arm_inertia not in ARM_INERTIA:
         raise ValueError(f"--arm-inertia must be one of {list(ARM_INERTIA)}; got {arm_inertia!r}")
@@ -161,7 +159,7 @@ def _plant_preset(path: str, stamp: tuple) -> Preset:
 _HAND_SET = {"qube_servo2": {"swing_up": {"k_energy": 20.0, "a_max": 60.0}}}
 """Options per preset and controller set by hand (:attr:`~furuta_jax.controllers.registry.RigDesign.options`):
 the swing-up gains (experiments/swing_up.py --qube): on the QUBE the
-former default pump (k_E = 5, a_max = 20 rad/s^2) stalled at E = -0.15 m2 g l2 against the pendulum's
+default pump (k_E = 5, a_max = 20 rad/s^2) stalls at E = -0.15 m2 g l2 against the pendulum's
 viscous friction."""
 
 
@@ -177,6 +175,12 @@ def _linear_design(values: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         A, B = linearize(FurutaParams(**dict(zip(FIELDS, values))))
         K, _ = lqr(A, B, jnp.asarray(paper.Q), paper.R)
     return np.asarray(A, float), np.asarray(B, float), np.asarray(K, float)
+
+
+def _is_file(name) -> bool:
+    from furuta_jax.rig.plant_file import is_plant_file
+
+    return is_plant_file(name)
 
 
 def _values(params: FurutaParams) -> tuple:
@@ -198,8 +202,8 @@ def design_options(controller: str, name: str | None, assignment: str = "as_prin
     rig = preset(name)
     plant = rig.params if plant is None else plant
     A, B, K = _linear_design(_values(plant))
-    hand_set = _HAND_SET.get(rig.base or name.partition("/")[0], {})
-    design = RigDesign(A=A, B=B, K=K, params=plant, options=hand_set.get(controller, {}))
+    hand = rig.base if rig.name == name and _is_file(name) else name.partition("/")[0]  # a plant file: its rig's
+    design = RigDesign(A=A, B=B, K=K, params=plant, options=_HAND_SET.get(hand, {}).get(controller, {}))
     return entry.redesign(design, assignment)
 
 
