@@ -94,3 +94,15 @@ def test_bad_options_name_the_option():
         make_params(input="volts")
     with pytest.raises(ValueError, match="task"):
         make_params(task="juggle")
+
+
+def test_a_plant_file_sets_the_plant_and_its_friction(tmp_path):
+    path = tmp_path / "plant.json"
+    path.write_text('{"params": {"m2": 0.03, "l1": 0.1, "l2": {"value": 0.07, "std_error": 1e-3}, "J1": 3e-4, '
+                    '"J2": 4e-5}, "friction": {"b1": 2e-3, "tau_c2": 1e-4}}')
+    params = make_params(plant=str(path))
+    assert float(params.plant.l2) == 0.07 and float(params.plant.g) == 9.81
+    assert (params.friction.b1, params.friction.tau_c2, params.friction.b2) == (2e-3, 1e-4, 0.0)
+    path.write_text('{"m2": 0.03}')
+    with pytest.raises(ValueError, match="missing plant field"):
+        make_params(plant=str(path))
