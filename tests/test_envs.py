@@ -16,6 +16,8 @@ gymnasium = pytest.importorskip("gymnasium")
 from furuta_jax.envs.furuta import FurutaPendulumEnv, make_params  # noqa: E402
 
 
+# the checker advises a [-1, 1] action space and finite observation bounds; the units are physical on purpose
+@pytest.mark.filterwarnings("ignore:.*WARN.*:UserWarning")
 @pytest.mark.parametrize("options", [{}, {"preset": "qube_servo2", "input": "volts", "noise_std": 1e-3,
                                           "task": "swing_up"}], ids=["torque", "qube-volts"])
 def test_the_environment_passes_gymnasiums_checker(options):
