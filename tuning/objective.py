@@ -40,7 +40,7 @@ from furuta_jax.tuning.reductions import reduce_losses
 from furuta_jax.tuning.rig_draws import RigDraws, apply_draw, delayed_config
 
 __all__ = ["Weights", "Cases", "Problem", "Aux", "GRAD_MODES", "TRACES", "make_problem", "case_losses", "objective",
-           "objective_value", "value_and_grad", "memory_estimate"]
+           "objective_value", "value_and_grad", "memory_estimate", "shard_cases"]
 
 GRAD_MODES = ("reverse", "forward")
 """Gradient modes of :func:`value_and_grad`: reverse (back-propagation) or forward (one tangent per gain)."""
@@ -285,3 +285,34 @@ def memory_estimate(theta, problem: Problem, param: Parametrization, mode: str =
     out = {"temp": int(m.temp_size_in_bytes), "argument": int(m.argument_size_in_bytes), "output": int(m.output_size_in_bytes)}
     out["total"] = sum(out.values())
     return out
+
+
+def shard_cases(problem: Problem, devices=None) -> Problem:
+    """``problem`` with its cases split over ``devices`` (default ``jax.devices()``: every process's).
+
+    The case arrays become global arrays sharded along their first axis over a one-axis mesh
+    (``"cases"``), everything else is replicated, so :func:`value_and_grad` runs each device's
+    share of the cases and reduces over all of them: the same loss and gradient (to rounding)
+    as one process. Under ``jax.distributed`` every process calls it with the same problem.
+    The number of cases (each group's, with delayed rig draws) must be a multiple of the device count.
+    """
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+
+    devices = list(jax.devices() if devices is None else devices)
+    mesh = Mesh(np.array(devices), ("cases",))
+    groups = [g for g in (problem.cases, problem.delayed) if g is not None]
+    for g in groups:
+        n = np.shape(g.z0)[0]
+        if n % len(devices):
+            raise ValueError(f"the number of cases ({n}) must be a multiple of the number of devices ({len(devices)})")
+
+    def put(spec):
+        def one(leaf):
+            a = np.asarray(leaf)
+            return jax.make_array_from_callback(a.shape, NamedSharding(mesh, spec), lambda idx: a[idx])
+        return one
+
+    split = {name: jax.tree_util.tree_map(put(P("cases")), getattr(problem, name))
+             for name in ("cases", "delayed") if getattr(problem, name) is not None}
+    rest = jax.tree_util.tree_map(put(P()), problem._replace(cases=None, delayed=None))
+    return rest._replace(**split)

@@ -18,6 +18,9 @@ __all__ = ["SimConfig", "MAX_STEPS"]
 
 MAX_STEPS = 2**31 - 1
 """Most steps one run may take (the loop counter is a 32-bit integer)."""
+BLOCK_FACTOR = 1.0
+"""Chunk of the default schedule in units of sqrt(n_steps) (see :meth:`SimConfig.block_steps`)."""
+BLOCK_MIN = 16
 
 
 
@@ -30,9 +33,12 @@ class SimConfig:
         solver: the integrator with its step (:class:`~furuta_jax.solvers.RK4` by default,
             dt = 5e-5 s). ``SimConfig(solver="lawson_rk4", dt=1e-3)`` names one instead.
         save_every: record the trajectory every this many steps (``None``: no trajectory).
-        chunk: steps per inner loop when no trajectory is recorded (unit of checkpointing).
-        checkpoint: rematerialise each chunk, and within it each step, in reverse mode (memory for
-            gradients bounded by the number of chunks; the values are the same).
+        chunk: steps per inner loop when no trajectory is recorded, the unit of reverse mode's
+            checkpoints (``None``, the default: :meth:`block_steps` picks it from the number of steps).
+            A gradient keeps one carry per chunk and one chunk's intermediates at a time.
+        checkpoint: also rematerialise each step within a chunk in reverse mode (least memory: one
+            carry per step of a chunk, not its intermediates; about 1.5x the time of the default
+            schedule; the values are the same).
         early_exit: stop at the end of a chunk once the trajectory (under ``vmap``: every
             trajectory of the batch) has had its event; results are the same. Forward only
             (a ``while_loop``; ignored with ``save_every``).
@@ -50,7 +56,7 @@ class SimConfig:
     t_final: float = static_field(default=20.0)
     solver: Solver = RK4()
     save_every: int | None = static_field(default=None)
-    chunk: int = static_field(default=2000)
+    chunk: int | None = static_field(default=None)
     checkpoint: bool = static_field(default=False)
     early_exit: bool = static_field(default=False)
     disturbance: Disturbance = Sinusoids()
@@ -61,7 +67,7 @@ class SimConfig:
     backlash: Backlash | None = None
 
     def __init__(self, t_final: float = 20.0, solver: Solver | str | None = None, *, dt: float | None = None,
-                 save_every: int | None = None, chunk: int = 2000, checkpoint: bool = False, early_exit: bool = False,
+                 save_every: int | None = None, chunk: int | None = None, checkpoint: bool = False, early_exit: bool = False,
                  disturbance: Disturbance | None = None, criteria: StatusCriteria | None = None,
                  actuator: Actuator | None = None, friction: Friction | None = None, sampling: Sampling | None = None,
                  backlash: Backlash | None = None):
@@ -115,7 +121,8 @@ class SimConfig:
         check("dt", self.dt, abs(n - round(n)) < 1e-6 * max(n, 1.0), f"a divisor of t_final = {self.t_final:g} s")
         if self.save_every is not None:
             check("save_every", self.save_every, isinstance(self.save_every, int) and self.save_every >= 1, "an integer >= 1 (steps)")
-        check("chunk", self.chunk, isinstance(self.chunk, int) and self.chunk >= 1, "an integer >= 1 (steps)")
+        if self.chunk is not None:
+            check("chunk", self.chunk, isinstance(self.chunk, int) and self.chunk >= 1, "an integer >= 1 (steps) or None")
         self.disturbance.validate()
         self.actuator.validate()
         self.friction.validate()
@@ -124,6 +131,14 @@ class SimConfig:
         if self.backlash is not None:
             self.backlash.validate()
         return self
+
+    def block_steps(self) -> int:
+        """Steps per chunk: ``chunk`` if given, else BLOCK_FACTOR * sqrt(n_steps) (at least
+        BLOCK_MIN), the sqrt(T) schedule of reverse mode (memory ~ n_steps / B carries + B steps'
+        intermediates) with the factor chosen by measurement (BENCHMARKS.md)."""
+        if self.chunk is not None:
+            return self.chunk
+        return max(BLOCK_MIN, int(round(BLOCK_FACTOR * np.sqrt(self.n_steps))))
 
     @property
     def rig_size(self) -> int:

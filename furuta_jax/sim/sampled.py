@@ -131,15 +131,14 @@ def run_sampled(controller, params, z0, config, scale):
                        jnp.stack(start.loop.x[4 : 4 + m]) if m else None)
     every = max(1, (config.save_every or 0) // n_sub) if config.save_every else None
     # Without recording the chunk only sets the checkpoint granularity: a divisor of the samples leaves no remainder loop.
-    per_chunk = every or _largest_divisor(n_samples, max(1, min(config.chunk // n_sub, n_samples)))
+    per_chunk = every or _largest_divisor(n_samples, max(1, min(config.block_steps() // n_sub, n_samples)))
     n_chunks, remainder = divmod(n_samples, per_chunk)
 
     def body(state, k0):
         state = chunk(state, k0, per_chunk)
         return state, (state[1] if every else None)
 
-    if config.checkpoint:
-        body = jax.checkpoint(body)
+    body = jax.checkpoint(body)  # reverse mode keeps a carry per chunk (forward: no change)
     state, records = jax.lax.scan(body, (start, first), jnp.arange(n_chunks) * per_chunk)
     if remainder:
         state = chunk(state, n_chunks * per_chunk, remainder)

@@ -86,7 +86,7 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
     n, m = controller.state_size, config.rig_size
     carry = per(lambda c, z: _start(initial_state(c, z, config.actuator, config.backlash)), c_axes, 0)(controller, z0)
     x0 = carry.x
-    chunk = config.save_every or min(config.chunk, n_steps)
+    chunk = config.save_every or min(config.block_steps(), n_steps)
     n_chunks, remainder = divmod(n_steps, chunk)
     aux = per(config.solver.prepare, c_axes)(controller) if c_axes is not None else config.solver.prepare(controller)
     step = per(_step, c_axes, 0, None, None if c_axes is None else 0, 0, 0, None, None)
@@ -114,8 +114,10 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
         carry = steps(carry, k0, chunk)
         return carry, (sample(controller, params, carry, k0 + chunk) if config.save_every else None)
 
-    if config.checkpoint:
-        chunk_body = jax.checkpoint(chunk_body)
+    # Reverse mode: the scan over chunks keeps only each chunk's carry; a chunk is re-run
+    # (storing its steps' intermediates) when its backward pass comes. The forward pass is
+    # unchanged (a checkpoint only matters under differentiation).
+    chunk_body = jax.checkpoint(chunk_body)
     if config.early_exit and not config.save_every:
         # Lanes: the loop runs while any lane is alive; a finished lane's state is frozen by _advance.
         def more(state):
