@@ -85,6 +85,7 @@ nav:
       - Rig parts with state, backlash: rig.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
+      - Several processes and GPUs: guide/cluster.md
       - Benchmarks: guide/benchmarks.md
       - Package layout: guide/layout.md
   - API reference:

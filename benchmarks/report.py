@@ -4,8 +4,9 @@
     python -m benchmarks.report --check   # exit 1 if BENCHMARKS.md is not what the stored results give
 
 The page is rendered from ``benchmarks/results_latency.json`` (``python -m benchmarks.latency``),
-``benchmarks/results.json`` (``python -m benchmarks.run``) and the prose of ``benchmarks/notes.py``,
-in that order, then the history section; nothing in BENCHMARKS.md is edited by hand. Both suites
+``benchmarks/results.json`` (``python -m benchmarks.run``), ``benchmarks/results_scale.json``
+(``python -m benchmarks.scale``, ``benchmarks.grad_schedule``) with ``benchmarks/results_device_*.json``
+(``python -m benchmarks.gpu``) and the prose of ``benchmarks/notes.py``, in that order, then the history section; nothing in BENCHMARKS.md is edited by hand. Both suites
 call :func:`write` when they finish, so a new run of either rewrites the whole page.
 """
 
@@ -16,37 +17,52 @@ import json
 import sys
 from pathlib import Path
 
-from benchmarks import notes, report_latency, report_suite
+from benchmarks import notes, report_latency, report_scale, report_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 REPORT = ROOT / "BENCHMARKS.md"
 SUITE_RESULTS = ROOT / "benchmarks" / "results.json"
 LATENCY_RESULTS = ROOT / "benchmarks" / "results_latency.json"
+SCALE_RESULTS = ROOT / "benchmarks" / "results_scale.json"
+DEVICE_RESULTS = "results_device_*.json"
+"""``python -m benchmarks.gpu``'s files in benchmarks/, one per platform it ran on."""
 
 
 def _load(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def render(suite: dict | None, latency: dict | None) -> str:
-    """The text of BENCHMARKS.md from the two suites' results (either may be missing)."""
+def render(suite: dict | None, latency: dict | None, scale: dict | None = None, devices: dict | None = None) -> str:
+    """The text of BENCHMARKS.md from the suites' results (any may be missing; ``devices``: the
+    device script's results by platform)."""
     parts = ["# Benchmarks", notes.OVERVIEW]
     if latency is not None:
         parts.append(report_latency.render(latency))
     if suite is not None:
         parts.append(report_suite.render(suite))
+    if scale is not None or devices:
+        parts.append(report_scale.render(scale, devices or {}))
     parts.append(notes.HISTORY)
     return "\n\n".join(p.strip("\n") for p in parts) + "\n"
 
 
-def render_stored(suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS) -> str:
-    """:func:`render` of the results stored in the given files."""
-    return render(_load(suite), _load(latency))
+def _devices(folder: Path) -> dict:
+    out = {}
+    for path in sorted(folder.glob(DEVICE_RESULTS)):
+        data = _load(path)
+        out[data["meta"]["platform"]] = data
+    return out
 
 
-def write(report: Path = REPORT, suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS) -> str:
+def render_stored(suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS, scale: Path = SCALE_RESULTS) -> str:
+    """:func:`render` of the results stored in the given files (the device files beside ``scale``)."""
+    return render(_load(suite), _load(latency), _load(scale), _devices(scale.parent))
+
+
+def write(report: Path = REPORT, suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS,
+          scale: Path = SCALE_RESULTS) -> str:
     """Render the stored results into ``report`` and return the text."""
-    text = render_stored(suite, latency)
+    text = render_stored(suite, latency, scale)
     report.write_text(text, encoding="utf-8")
     return text
 

@@ -51,9 +51,10 @@ def test_two_process_map_equals_one_process(tmp_path):
     assert run_cli([*MAP_ARGS, "--out", str(tmp_path / "single")]) == 0
     multi, single = (np.load(tmp_path / name / "lqr" / "map.npz") for name in ("multi0", "single"))
     assert set(multi.files) == set(single.files)
+    multi, single = ({k: m[k] for k in m.files if k != "config"} for m in (multi, single))  # config: the devices
     assert np.array_equal(multi["status"], single["status"])
     assert len(np.unique(single["status"])) > 1  # the grid crosses the region's edge: the labels can differ
-    for key in single.files:
+    for key in single:
         if np.issubdtype(single[key].dtype, np.floating):
             # lane by lane the same arithmetic: equal to rounding (the devices' vector widths may differ)
             np.testing.assert_allclose(multi[key], single[key], rtol=1e-12, atol=1e-300, err_msg=key)

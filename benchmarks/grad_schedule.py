@@ -1,0 +1,128 @@
+"""The gradient's checkpoint schedule, measured: ``jax.value_and_grad`` of the summed ITSE through
+``rollout_batch`` as a user calls it, against the forward pass, for several chunk sizes.
+
+    python -m benchmarks.grad_schedule                       # 64 x 20 s; rows into benchmarks/results_scale.json
+    python -m benchmarks.grad_schedule --rollouts 8 --t-final 1 --no-write
+
+*before*: the code of ``BEFORE_COMMIT`` (exported with ``git archive``: every step's intermediates
+stored by default); *after*: this checkout, its default schedule (``SimConfig(chunk=None)``) and
+other chunk sizes, and ``checkpoint=True`` (each step re-run as well). Each code runs in its own
+process on one core (``taskset -c 0`` where there is one), the variants one after the other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+BEFORE_COMMIT = "f16414f"
+"""main before the built-in schedule (reverse mode stored every step's intermediates by default)."""
+AFTER = [[False, None], [False, 150], [True, 100]]
+"""(checkpoint, chunk) variants of this checkout (chunk None: the default schedule)."""
+
+
+def _times(fn, reps: int) -> tuple[float, float]:
+    """(least wall seconds, least CPU seconds of the process) of ``reps`` calls of fn: on a shared
+    machine the CPU time is the figure that the other jobs inflate least."""
+    import time
+
+    walls, cpus = [], []
+    for _ in range(reps):
+        w, c = time.perf_counter(), time.process_time()
+        fn()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+    return min(walls), min(cpus)
+
+
+def measure(n: int, t_final: float, variants, reps: int) -> list[dict]:
+    """One row per (checkpoint, chunk) variant, in this process."""
+    import jax
+    import numpy as np
+
+    jax.config.update("jax_enable_x64", True)
+    from benchmarks import workload as W
+    from benchmarks.tasks_cost import _objective_factory
+
+    ctrl, plant = W.paper_setup()
+    z0 = W.tuning_ics(n)
+    rows = []
+    for ck, chunk in variants:
+        cfg = W.config(t_final, checkpoint=ck, chunk=chunk)
+        obj, theta = _objective_factory(ctrl, plant, z0, cfg)
+        fwd, vg = jax.jit(obj), jax.jit(jax.value_and_grad(obj))
+        W.block(fwd(theta))
+        value, grad = W.block(vg(theta))
+        temp = vg.lower(theta).compile().memory_analysis().temp_size_in_bytes
+        tf, cf = _times(lambda: W.block(fwd(theta)), reps)
+        tg, cg = _times(lambda: W.block(vg(theta)), reps)
+        block = cfg.block_steps() if hasattr(cfg, "block_steps") else cfg.chunk
+        rows.append({"checkpoint": ck, "chunk": chunk, "block": block, "fwd": tf, "vg": tg, "ratio": tg / tf,
+                     "fwd_cpu": cf, "vg_cpu": cg, "cpu_ratio": cg / cf,
+                     "temp_mb": temp / 1e6, "rss_mb": W.peak_rss_mb(), "value": float(value),
+                     "grad": {k: np.asarray(v).tolist() for k, v in grad.items()}, "load": os.getloadavg()[0]})
+        print("ROW " + json.dumps(rows[-1]), flush=True)
+    return rows
+
+
+def _schedule(code: str, ck: bool, chunk) -> str:
+    if code == "before":
+        return "every step stored (the default then)" if not ck else "chunks re-run, each step re-run"
+    if ck:
+        return "chunks re-run, each step re-run (checkpoint=True)"
+    return "the default: chunks of ~sqrt(steps) re-run" if chunk is None else "chunks re-run"
+
+
+def _run(code_dir: str | None, args) -> list[dict]:
+    prefix = ["taskset", "-c", "0"] if shutil.which("taskset") else []
+    env = dict(os.environ)
+    env.pop("XLA_FLAGS", None)  # as a Python user runs it: no furuta-jax process settings
+    env["PYTHONPATH"] = os.pathsep.join([*([code_dir] if code_dir else []), str(ROOT)])
+    variants = [[False, 2000]] if code_dir else AFTER
+    cmd = [*prefix, sys.executable, "-c", "import sys, json; from benchmarks.grad_schedule import measure; "
+           f"measure({args.rollouts}, {args.t_final}, json.loads(sys.argv[1]), {args.reps})", json.dumps(variants)]
+    proc = subprocess.run(cmd, env=env, cwd=code_dir or ROOT, capture_output=True, text=True)
+    rows = [json.loads(line[4:]) for line in proc.stdout.splitlines() if line.startswith("ROW ")]
+    if proc.returncode != 0:
+        print(proc.stderr[-3000:], file=sys.stderr)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--rollouts", type=int, default=64)
+    ap.add_argument("--t-final", type=float, default=20.0)
+    ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--no-write", action="store_true", help="print the rows instead of storing them")
+    args = ap.parse_args(argv)
+    out = []
+    with tempfile.TemporaryDirectory() as old:
+        archive = subprocess.run(["git", "archive", BEFORE_COMMIT, "furuta_jax"], cwd=ROOT, capture_output=True,
+                                 check=True).stdout
+        subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
+        for code, folder in (("before", old), ("after", None)):
+            for row in _run(folder, args):
+                out.append({"code": code, "schedule": _schedule(code, row["checkpoint"], row["chunk"]), **row})
+    result = {"rollouts": args.rollouts, "t_final": args.t_final, "before_commit": BEFORE_COMMIT,
+              "flags": "no XLA flags (as from Python)", "rows": out}
+    if args.no_write:
+        print(json.dumps(result, indent=1))
+        return 0
+    from benchmarks.report import SCALE_RESULTS, write
+
+    data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
+    data["gradients"] = result
+    SCALE_RESULTS.write_text(json.dumps(data, indent=1) + "\n")
+    write()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,94 @@
+"""The scale section of BENCHMARKS.md: the gradient's checkpoint schedule, the step, a million initial
+states (``benchmarks/results_scale.json``) and the device script's rows (``benchmarks/results_device_*.json``,
+``python -m benchmarks.gpu``), CPU and accelerator side by side."""
+
+from __future__ import annotations
+
+from furuta_jax.output.markdown import table
+
+from benchmarks import notes_scale
+from benchmarks.fmt import num as _f
+
+HEADING = "## Scale: the gradient's schedule, the step, a million initial states, devices"
+
+
+def _load(load) -> str:
+    return ", ".join(f"{v:.1f}" for v in load) if load else "-"
+
+
+def _gradients(g) -> list[str]:
+    if not g:
+        return []
+    rows = [[r["code"], r["schedule"], _f(r.get("block")), _f(r["fwd"]), _f(r["vg"]), _f(r["ratio"]),
+             _f(r.get("temp_mb")), _f(r.get("rss_mb")), _load([r["load"]] if "load" in r else None)] for r in g["rows"]]
+    return [f"Gradient of the summed ITSE through `rollout_batch` as a user calls it (`jax.value_and_grad`, "
+            f"{g['rollouts']} rollouts x {_f(g['t_final'])} s, Lawson RK4 at dt = 1e-3 s, one core (`taskset -c 0`), "
+            f"{g['flags']}; `benchmarks/grad_schedule.py`, the variants one after the other in one process per code, "
+            "minimum of the repetitions; *XLA temp*: the compiled gradient's temporary buffers):",
+            table(["code", "schedule", "chunk (steps)", "forward (s)", "value_and_grad (s)", "ratio", "XLA temp (MB)",
+                   "peak RSS (MB)", "load (1 min)"], rows)]
+
+
+def _maps(s) -> list[str]:
+    maps = s.get("maps", {})
+    if not maps:
+        return []
+    rows = []
+    for key in sorted(maps, key=int):
+        r = maps[key]
+        wall = r.get("wall_s")
+        note = ""
+        if "first" in r:
+            f = r["first"]
+            note = (f"stopped (SIGINT) at {f.get('chunks_saved')} of {f.get('chunks_total')} batches after {_f(f['wall_s'])} s, "
+                    f"then `--resume` {_f(r['resume']['wall_s'])} s")
+        rows.append([f"{key} x {key}", f"{r['points']:,}", _f(wall), _f(r.get("us_per_point")), _f(r.get("peak_rss_mb")),
+                     _f(r.get("stabilized_fraction") and 100 * r["stabilized_fraction"], 4), note,
+                     _load(r.get("load_start") or r.get("first", {}).get("load_start"))])
+    out = ["`furuta-jax map --grid N --controller ndo_smc` (10 s, the step-size rule's dt, both cores as devices) in a "
+           "fresh process under `/usr/bin/time -v`, compilation included (`benchmarks/scale.py`, one after the other):",
+           table(["grid", "points", "wall (s)", "us per point", "peak RSS (MB)", "stabilized (%)", "interrupt and resume",
+                  "load at start (1, 5, 15 min)"], rows)]
+    c = s.get("c_agreement")
+    if c:
+        out.append(f"Labels of the 1024 x 1024 map on its 1/64 sub-grid (every {c['stride']}th point of each axis, "
+                   f"{c['points']:,} points) against the C brute force ({c['c_solver']}, dt = {c['c_dt']:g} s, SIMD lanes, "
+                   f"{c['c_threads']} threads, {_f(c['c_process_s'])} s): **{100 * c['equal_fraction']:.2f} %** equal "
+                   f"({c['differ']} differ).")
+    return out
+
+
+def _devices(devices: dict) -> list[str]:
+    if not devices:
+        return []
+    names = sorted(devices, key=lambda k: (k != "cpu", k))
+    sizes = sorted({r["n"] for d in devices.values() for r in d.get("per_step", []) if isinstance(r, dict) and "n" in r})
+    rows = []
+    for name in names:
+        d = devices[name]
+        m = d["meta"]
+        steps = {r["n"]: r for r in d.get("per_step", []) if isinstance(r, dict) and "n" in r}
+        mp, tu = d.get("map", {}), d.get("tuning_step", {})
+        rows.append([f"{m['platform']} ({m['device_kind']}, {m['device_count']})",
+                     *[_f(steps[n]["ns_per_traj_step"]) if n in steps else "-" for n in sizes],
+                     f"{_f(mp.get('wall_s'))} s ({mp.get('grid', '-')}^2)" if "wall_s" in mp else mp.get("skipped", mp.get("error", "-"))[:60],
+                     f"{_f(tu['value_and_grad_s']['min'])} s, {_f(tu['ratio'])}x forward" if "ratio" in tu else
+                     tu.get("skipped", tu.get("error", "-"))[:60],
+                     _f(m.get("wall_s")), _load(m.get("load_average_start"))])
+    return ["`python -m benchmarks.gpu` on each platform it has run on (ns per trajectory-step of the jitted "
+            "`rollout_batch`, Lawson RK4 at dt = 1e-3 s; the 1024 x 1024 map through `maps.compute_map`, compilation "
+            "included; one tuning step, 64 cases x 20 s, warm):",
+            table(["platform", *[f"N = {n:,}" for n in sizes], "map", "tuning step", "script (s)", "load at start"], rows)]
+
+
+def render(scale: dict | None, devices: dict) -> str:
+    """The section from the scale results (may be None) and the device files by platform."""
+    parts = [HEADING, notes_scale.SCALE]
+    if scale:
+        m = scale.get("meta", {})
+        parts.append(f"Measured on {m.get('cpu', 'this machine')}, {m.get('cpu_count', '-')} cores, shared with other jobs "
+                     "(the load averages are next to the figures): every time is an upper bound.")
+        parts += _gradients(scale.get("gradients"))
+        parts += _maps(scale)
+    parts += _devices(devices)
+    return "\n\n".join(p.strip("\n") for p in parts)
