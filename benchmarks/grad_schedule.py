@@ -84,8 +84,12 @@ def _run(code_dir: str | None, args) -> list[dict]:
     prefix = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)  # as a Python user runs it: no furuta-jax process settings
+    if args.fast_loops:  # as the furuta-jax command (and so tune) runs it
+        from furuta_jax.cli.xla_setup import _with_option
+
+        env["XLA_FLAGS"] = _with_option("")
     env["PYTHONPATH"] = os.pathsep.join([*([code_dir] if code_dir else []), str(ROOT)])
-    variants = [[False, 2000]] if code_dir else AFTER
+    variants = [[False, 2000]] if code_dir else (json.loads(args.variants) if args.variants else AFTER)
     cmd = [*prefix, sys.executable, "-c", "import sys, json; from benchmarks.grad_schedule import measure; "
            f"measure({args.rollouts}, {args.t_final}, json.loads(sys.argv[1]), {args.reps})", json.dumps(variants)]
     proc = subprocess.run(cmd, env=env, cwd=code_dir or ROOT, capture_output=True, text=True)
@@ -101,24 +105,28 @@ def main(argv=None) -> int:
     ap.add_argument("--t-final", type=float, default=20.0)
     ap.add_argument("--reps", type=int, default=2)
     ap.add_argument("--no-write", action="store_true", help="print the rows instead of storing them")
+    ap.add_argument("--fast-loops", action="store_true", help="with the furuta-jax command's XLA:CPU loop option (as tune runs)")
+    ap.add_argument("--variants", help="JSON list of [checkpoint, chunk] for this checkout (default: AFTER)")
+    ap.add_argument("--after-only", action="store_true", help="skip the code before")
     args = ap.parse_args(argv)
     out = []
     with tempfile.TemporaryDirectory() as old:
         archive = subprocess.run(["git", "archive", BEFORE_COMMIT, "furuta_jax"], cwd=ROOT, capture_output=True,
                                  check=True).stdout
         subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
-        for code, folder in (("before", old), ("after", None)):
+        for code, folder in (("before", old), ("after", None))[1 if args.after_only else 0:]:
             for row in _run(folder, args):
                 out.append({"code": code, "schedule": _schedule(code, row["checkpoint"], row["chunk"]), **row})
     result = {"rollouts": args.rollouts, "t_final": args.t_final, "before_commit": BEFORE_COMMIT,
-              "flags": "no XLA flags (as from Python)", "rows": out}
+              "flags": "the furuta-jax command's XLA:CPU loop option" if args.fast_loops else "no XLA flags (as from Python)",
+              "rows": out}
     if args.no_write:
         print(json.dumps(result, indent=1))
         return 0
     from benchmarks.report import SCALE_RESULTS, write
 
     data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
-    data["gradients"] = result
+    data["gradients_fast_loops" if args.fast_loops else "gradients"] = result
     SCALE_RESULTS.write_text(json.dumps(data, indent=1) + "\n")
     write()
     return 0

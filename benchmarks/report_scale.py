@@ -29,6 +29,20 @@ def _gradients(g) -> list[str]:
                    "peak RSS (MB)", "load (1 min)"], rows)]
 
 
+def _steps(step: dict) -> list[str]:
+    if not step:
+        return []
+    rows = []
+    for n, r in sorted(step.items(), key=lambda kv: int(kv[0])):
+        for name, v in r["variants"].items():
+            rows.append([n, name, _f(v["cpu_ns"]), _f(v["wall_ns"]), f"{r['max_rel_diff_metrics']:.1e}",
+                         "yes" if r["status_equal"] else "no", _load(r["load"])])
+    return ["Variants of the batched step (`benchmarks/step_variants.py`: compiled side by side in one process, "
+            "called in turns, least of the repetitions; one core, the `furuta-jax` command's XLA:CPU loop option):",
+            table(["N", "variant", "CPU ns per traj-step", "wall ns per traj-step", "metrics vs loop (rel.)",
+                   "labels equal", "load"], rows)]
+
+
 def _maps(s) -> list[str]:
     maps = s.get("maps", {})
     if not maps:
@@ -41,13 +55,16 @@ def _maps(s) -> list[str]:
         if "first" in r:
             f = r["first"]
             note = (f"stopped (SIGINT) at {f.get('chunks_saved')} of {f.get('chunks_total')} batches after {_f(f['wall_s'])} s, "
-                    f"then `--resume` {_f(r['resume']['wall_s'])} s")
-        rows.append([f"{key} x {key}", f"{r['points']:,}", _f(wall), _f(r.get("us_per_point")), _f(r.get("peak_rss_mb")),
+                    + (f"then `--resume` {_f(r['resume']['wall_s'])} s" if "resume" in r else "resume not finished"))
+        rows.append([f"{key} x {key}", f"{r['points']:,}", _f(wall), _f(r.get("us_per_point")), _f(r.get("cpu_s")),
+                     _f(r.get("cpu_us_per_point")), _f(r.get("peak_rss_mb")),
                      _f(r.get("stabilized_fraction") and 100 * r["stabilized_fraction"], 4), note,
                      _load(r.get("load_start") or r.get("first", {}).get("load_start"))])
     out = ["`furuta-jax map --grid N --controller ndo_smc` (10 s, the step-size rule's dt, both cores as devices) in a "
-           "fresh process under `/usr/bin/time -v`, compilation included (`benchmarks/scale.py`, one after the other):",
-           table(["grid", "points", "wall (s)", "us per point", "peak RSS (MB)", "stabilized (%)", "interrupt and resume",
+           "fresh process under `/usr/bin/time -v`, compilation included (`benchmarks/scale.py`, one after the other; "
+           "*CPU*: user + system seconds of the process, the figure the other jobs on the machine inflate least):",
+           table(["grid", "points", "wall (s)", "wall us per point", "CPU (s)", "CPU us per point", "peak RSS (MB)",
+                  "stabilized (%)", "interrupt and resume",
                   "load at start (1, 5, 15 min)"], rows)]
     c = s.get("c_agreement")
     if c:
@@ -81,6 +98,44 @@ def _devices(devices: dict) -> list[str]:
             table(["platform", *[f"N = {n:,}" for n in sizes], "map", "tuning step", "script (s)", "load at start"], rows)]
 
 
+def _row(g, code, pred):
+    for r in (g or {}).get("rows", []):
+        if r["code"] == code and pred(r):
+            return r
+    return None
+
+
+def _targets(s: dict, devices: dict) -> list[str]:
+    g = s.get("gradients")
+    before = _row(g, "before", lambda r: True)
+    after = _row(g, "after", lambda r: r["chunk"] is None and not r["checkpoint"])
+    ratio = lambda r: r and f"{_f(r['ratio'])}x wall, {_f(r.get('cpu_ratio'))}x CPU"  # noqa: E731
+    mem = lambda r: r and f"XLA temp {_f(r.get('temp_mb'))} MB, peak RSS {_f(r.get('rss_mb'))} MB"  # noqa: E731
+    met_g = after and max(after["ratio"], after.get("cpu_ratio") or 0) <= 4 and (after.get("rss_mb") or 0) <= 1024
+    step = s.get("step", {}).get("1024")
+    loop = step and step["variants"]["loop"]
+    m = s.get("maps", {}).get("1024")
+    c = s.get("c_agreement")
+    rows = [["value_and_grad <= 4x the forward pass, 64 x 20 s through `rollout_batch` as called by default, "
+             "peak memory <= 1 GB", f"{ratio(before) or '-'}; {mem(before) or '-'}", f"{ratio(after) or '-'}; {mem(after) or '-'}",
+             "yes" if met_g else "**no**"],
+            ["per trajectory-step at N = 1024, one core, <= 85 ns (2x the C SIMD program's Lawson step, 42.1 ns)",
+             "227 ns (wall, idle machine, earlier run)",
+             f"{_f(loop and loop['cpu_ns'])} ns CPU, {_f(loop and loop['wall_ns'])} ns wall (load {_load(step and step['load'][:1])})",
+             "yes" if loop and loop["cpu_ns"] <= 85 else "**no**"],
+            ["`furuta-jax map --grid 1024` (1,048,576 points, 10 s) on this 2-core machine, memory bounded by the batch, "
+             "`--resume` after an interrupt at 50 %", "-",
+             f"{_f(m and m.get('wall_s'))} s wall, {_f(m and m.get('cpu_s'))} s CPU, peak RSS {_f(m and m.get('peak_rss_mb'))} MB"
+             if m else "-", "yes" if m and m.get("stabilized_fraction") is not None else "**no**"],
+            ["labels of that map against the C brute force on a 1/64 sub-grid >= 99.5 %", "-",
+             f"{100 * c['equal_fraction']:.2f} % of {c['points']:,}" if c else "-",
+             "yes" if c and c["equal_fraction"] >= 0.995 else "**no**"],
+            ["`benchmarks/gpu.py` on an accelerator, under 8 minutes", "-",
+             ", ".join(f"{k}: {_f(v['meta'].get('wall_s'))} s" for k, v in devices.items()) or "not run (no accelerator lent)",
+             "yes" if any(k != "cpu" and v["meta"].get("wall_s", 1e9) < 480 for k, v in devices.items()) else "**no** (not run)"]]
+    return [table(["target", "before", "after", "met"], rows)]
+
+
 def render(scale: dict | None, devices: dict) -> str:
     """The section from the scale results (may be None) and the device files by platform."""
     parts = [HEADING, notes_scale.SCALE]
@@ -88,7 +143,9 @@ def render(scale: dict | None, devices: dict) -> str:
         m = scale.get("meta", {})
         parts.append(f"Measured on {m.get('cpu', 'this machine')}, {m.get('cpu_count', '-')} cores, shared with other jobs "
                      "(the load averages are next to the figures): every time is an upper bound.")
+        parts += _targets(scale, devices)
         parts += _gradients(scale.get("gradients"))
+        parts += _steps(scale.get("step", {}))
         parts += _maps(scale)
     parts += _devices(devices)
     return "\n\n".join(p.strip("\n") for p in parts)

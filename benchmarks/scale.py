@@ -42,11 +42,16 @@ def _timed_command(args, log_path: Path, stop=None) -> dict:
                     os.kill(child, signal.SIGINT)
                 interrupted = True
     wall = time.perf_counter() - t0
+    return {"args": args, "returncode": proc.returncode, "wall_s": wall, "interrupted": interrupted,
+            **_usage(log_path), "load_start": load0, "load_end": list(os.getloadavg())}
+
+
+def _usage(log_path: Path) -> dict:
+    """Peak resident memory (MB) and CPU seconds (user + system) from /usr/bin/time -v's report."""
     text = log_path.read_text()
     rss = re.search(r"Maximum resident set size \(kbytes\): (\d+)", text)
-    return {"args": args, "returncode": proc.returncode, "wall_s": wall, "interrupted": interrupted,
-            "peak_rss_mb": int(rss.group(1)) / 1024 if rss else None, "load_start": load0,
-            "load_end": list(os.getloadavg())}
+    cpu = [float(v) for v in re.findall(r"(?:User|System) time \(seconds\): ([0-9.]+)", text)]
+    return {"peak_rss_mb": int(rss.group(1)) / 1024 if rss else None, "cpu_s": sum(cpu) if cpu else None}
 
 
 def _children(pid: int) -> list[int]:
@@ -87,13 +92,38 @@ def c_agreement(folder: Path, stride: int = 8) -> dict:
             "c_loop_s": res.compute_s, "c_threads": res.threads, "load_start": load0, "load_end": list(os.getloadavg())}
 
 
+def _per_point(row: dict) -> None:
+    row["us_per_point"] = row["wall_s"] / row["points"] * 1e6
+    if row.get("cpu_s"):
+        row["cpu_us_per_point"] = row["cpu_s"] / row["points"] * 1e6
+
+
+def reparse(results: dict, work: Path) -> None:
+    """Fill the CPU seconds of stored rows from the /usr/bin/time reports kept in ``work``."""
+    for key, row in results.get("maps", {}).items():
+        if "first" in row:
+            for part, name in (("first", "grid1024_first.log"), ("resume", "grid1024_resume.log")):
+                if (work / name).exists() and part in row:
+                    row[part].update(_usage(work / name))
+            row["cpu_s"] = sum(row[p].get("cpu_s") or 0 for p in ("first", "resume") if p in row)
+        elif (work / f"grid{key}.log").exists():
+            row.update(_usage(work / f"grid{key}.log"))
+        _per_point(row)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("work", type=Path, help="folder for the maps (large: ~100 MB for 1024 x 1024)")
     ap.add_argument("--grids", default="1024,32,128,512", help="grid sizes, in the order run (default: 1024,32,128,512)")
     ap.add_argument("--out", type=Path, default=RESULTS, help="results JSON (default: benchmarks/results_scale.json)")
+    ap.add_argument("--reparse", action="store_true", help="only fill the CPU seconds of stored rows from the logs in WORK_DIR")
     opts = ap.parse_args(argv)
     opts.work.mkdir(parents=True, exist_ok=True)
+    if opts.reparse:
+        results = json.loads(opts.out.read_text())
+        reparse(results, opts.work)
+        opts.out.write_text(json.dumps(results, indent=1) + "\n")
+        return 0
     results = json.loads(opts.out.read_text()) if opts.out.exists() else {}
     results.setdefault("meta", {})["cpu_count"] = os.cpu_count()
     results.setdefault("maps", {})
@@ -132,12 +162,13 @@ def main(argv=None) -> int:
             row["resume"] = _timed_command([*_map_args(grid, folder), "--resume"], opts.work / "grid1024_resume.log")
             row["wall_s"] = first["wall_s"] + row["resume"]["wall_s"]
             row["peak_rss_mb"] = max(first["peak_rss_mb"] or 0, row["resume"]["peak_rss_mb"] or 0)
+            row["cpu_s"] = (first["cpu_s"] or 0) + (row["resume"]["cpu_s"] or 0)
         else:
             run = _timed_command(_map_args(grid, folder), opts.work / f"grid{grid}.log")
             row.update(run)
         if (folder / "summary.json").exists():
             row.update(_summary(folder))
-        row["us_per_point"] = row["wall_s"] / row["points"] * 1e6
+        _per_point(row)
         results["maps"][str(grid)] = row
         save()
         if grid == 1024 and (folder / "ndo_smc" / "map.npz").exists():

@@ -14,7 +14,7 @@ from furuta_jax.sim.config import BLOCK_FACTOR, BLOCK_MIN
 
 LOOSE = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)
 Z0 = np.array([[0.1, 0.0, 0.2, 0.0], [-0.4, 0.3, 0.1, -0.2], [0.8, 0.0, -0.3, 0.5]])
-CONFIG = fj.SimConfig.fast(t_final=0.3, criteria=LOOSE)  # 300 steps: chunks of 17 and a remainder of 11
+CONFIG = fj.SimConfig.fast(t_final=0.3, criteria=LOOSE)  # 300 steps: chunks of 15 (chunk=7 below: a remainder)
 
 
 def _loss_of(config):
@@ -35,10 +35,14 @@ def default_gradient():
     return loss, theta, float(value), np.asarray(grad)
 
 
-def test_default_schedule_has_chunks_and_a_remainder():
+def test_default_chunk_is_a_divisor_near_the_sqrt_rule():
     assert CONFIG.chunk is None
-    block = CONFIG.block_steps()
-    assert block == max(BLOCK_MIN, round(BLOCK_FACTOR * np.sqrt(300))) and 300 % block
+    for config in (CONFIG, fj.SimConfig.fast(t_final=20.0), fj.SimConfig(t_final=20.0)):
+        n, block = config.n_steps, config.block_steps()
+        target = max(BLOCK_MIN, BLOCK_FACTOR * np.sqrt(n))
+        assert n % block == 0 and target / 2 <= block <= 2 * target, (n, block)
+    prime = fj.SimConfig.fast(t_final=1.009)  # 1009 steps: no divisor near the rule, a remainder instead
+    assert prime.block_steps() == max(BLOCK_MIN, round(BLOCK_FACTOR * np.sqrt(1009)))
     assert fj.SimConfig.fast(t_final=0.3, chunk=50).block_steps() == 50
 
 

@@ -133,12 +133,19 @@ class SimConfig:
         return self
 
     def block_steps(self) -> int:
-        """Steps per chunk: ``chunk`` if given, else BLOCK_FACTOR * sqrt(n_steps) (at least
-        BLOCK_MIN), the sqrt(T) schedule of reverse mode (memory ~ n_steps / B carries + B steps'
-        intermediates) with the factor chosen by measurement (BENCHMARKS.md)."""
+        """Steps per chunk: ``chunk`` if given, else about BLOCK_FACTOR * sqrt(n_steps) (at least
+        BLOCK_MIN): reverse mode's sqrt schedule (memory ~ n_steps / B carries + B steps'
+        intermediates), the factor chosen by measurement (BENCHMARKS.md). A divisor of n_steps
+        within a factor 2 of that is taken where there is one: no remainder loop, so the step is
+        compiled once."""
         if self.chunk is not None:
             return self.chunk
-        return max(BLOCK_MIN, int(round(BLOCK_FACTOR * np.sqrt(self.n_steps))))
+        n = self.n_steps
+        target = max(BLOCK_MIN, BLOCK_FACTOR * np.sqrt(n))
+        if target >= n:
+            return n
+        divisors = [d for d in range(max(1, int(target / 2)), int(2 * target) + 1) if n % d == 0]
+        return min(divisors, key=lambda d: abs(np.log(d / target))) if divisors else int(round(target))
 
     @property
     def rig_size(self) -> int:
