@@ -295,8 +295,13 @@ machine, so that the figures of one run can be compared as ratios:
   `benchmarks/results.json`, numba from the `bench` extra): forward throughput against NumPy and
   numba references of the same equations, scipy `solve_ivp`, gradient cost and memory, compile
   time and retracing, and the accuracy of every fast setting against RK4 at dt = 1e-5 s.
+- [Scale](#scale-the-gradients-schedule-the-step-a-million-initial-states-devices)
+  (`benchmarks/grad_schedule.py`, `benchmarks/step_variants.py`, `benchmarks/scale.py`, results in
+  `benchmarks/results_scale.json`; `python -m benchmarks.gpu` on an accelerator, results in
+  `benchmarks/results_device_<platform>.json`): the gradient's checkpoint schedule, variants of the
+  step, a million initial states, and the device script's rows next to the CPU's.
 
-This page is written by `python -m benchmarks.report` from those two files and the notes in
+This page is written by `python -m benchmarks.report` from those files and the notes in
 `benchmarks/notes.py` (each suite calls it when it finishes); a test checks that the stored results
 give this page exactly. `benchmarks/c_ref/furuta_ref.c` is the C reference: the same closed loop
 (RK4 or Lawson RK4, one trajectory per OpenMP iteration or 8 per SIMD vector), which

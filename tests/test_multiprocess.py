@@ -81,3 +81,22 @@ def test_two_process_tuning_step_equals_one_process(tmp_path):
     scale = np.max(np.abs(np.asarray(grad)))
     np.testing.assert_allclose(multi["grad"], np.asarray(grad), rtol=1e-10, atol=1e-12 * scale)
     assert scale > 0 and jax.process_count() == 1
+
+
+@pytest.mark.parametrize("env, named", [
+    ({"FURUTA_JAX_COORDINATOR": "localhost:1"}, "FURUTA_JAX_NUM_PROCESSES, FURUTA_JAX_PROCESS_ID"),
+    ({"FURUTA_JAX_COORDINATOR": "localhost:1", "FURUTA_JAX_NUM_PROCESSES": "2", "FURUTA_JAX_PROCESS_ID": "2"}, "0 .. "),
+    ({"FURUTA_JAX_COORDINATOR": "localhost:1", "FURUTA_JAX_NUM_PROCESSES": "two", "FURUTA_JAX_PROCESS_ID": "0"}, "integers"),
+])
+def test_launcher_names_a_bad_or_missing_variable(env, named, monkeypatch, capsys):
+    from furuta_jax.cli import distributed
+
+    with pytest.raises(ValueError, match=named):
+        distributed.initialize(env)
+    for name in distributed.ENV:
+        monkeypatch.delenv(name, raising=False)
+    for name, value in env.items():
+        monkeypatch.setenv(name, value)
+    assert distributed.main(["map", "--grid", "2"]) == 2  # before JAX starts: one line, no traceback
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("furuta-jax: ")
