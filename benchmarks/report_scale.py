@@ -20,12 +20,14 @@ def _gradients(g) -> list[str]:
     if not g:
         return []
     rows = [[r["code"], r["schedule"], _f(r.get("block")), _f(r["fwd"]), _f(r["vg"]), _f(r["ratio"]),
+             _f(r.get("fwd_cpu")), _f(r.get("vg_cpu")), _f(r.get("cpu_ratio")),
              _f(r.get("temp_mb")), _f(r.get("rss_mb")), _load([r["load"]] if "load" in r else None)] for r in g["rows"]]
     return [f"Gradient of the summed ITSE through `rollout_batch` as a user calls it (`jax.value_and_grad`, "
             f"{g['rollouts']} rollouts x {_f(g['t_final'])} s, Lawson RK4 at dt = 1e-3 s, one core (`taskset -c 0`), "
             f"{g['flags']}; `benchmarks/grad_schedule.py`, the variants one after the other in one process per code, "
             "minimum of the repetitions; *XLA temp*: the compiled gradient's temporary buffers):",
-            table(["code", "schedule", "chunk (steps)", "forward (s)", "value_and_grad (s)", "ratio", "XLA temp (MB)",
+            table(["code", "schedule", "chunk (steps)", "forward (s)", "value_and_grad (s)", "ratio", "forward CPU (s)",
+                   "value_and_grad CPU (s)", "CPU ratio", "XLA temp (MB)",
                    "peak RSS (MB)", "load (1 min)"], rows)]
 
 
@@ -37,6 +39,10 @@ def _steps(step: dict) -> list[str]:
         for name, v in r["variants"].items():
             rows.append([n, name, _f(v["cpu_ns"]), _f(v["wall_ns"]), f"{r['max_rel_diff_metrics']:.1e}",
                          "yes" if r["status_equal"] else "no", _load(r["load"])])
+        c = r.get("c_ns")
+        if c:
+            rows.append([n, "C program, scalar / SIMD lanes (wall of its loop, 1 thread)", "-",
+                         f"{_f(c['scalar'])} / {_f(c['simd'])}", "-", "-", _load(r["load"])])
     return ["Variants of the batched step (`benchmarks/step_variants.py`: compiled side by side in one process, "
             "called in turns, least of the repetitions; one core, the `furuta-jax` command's XLA:CPU loop option):",
             table(["N", "variant", "CPU ns per traj-step", "wall ns per traj-step", "metrics vs loop (rel.)",
@@ -112,6 +118,7 @@ def _targets(s: dict, devices: dict) -> list[str]:
     ratio = lambda r: r and f"{_f(r['ratio'])}x wall, {_f(r.get('cpu_ratio'))}x CPU"  # noqa: E731
     mem = lambda r: r and f"XLA temp {_f(r.get('temp_mb'))} MB, peak RSS {_f(r.get('rss_mb'))} MB"  # noqa: E731
     met_g = after and max(after["ratio"], after.get("cpu_ratio") or 0) <= 4 and (after.get("rss_mb") or 0) <= 1024
+    fast = _row(s.get("gradients_fast_loops"), "after", lambda r: r["chunk"] is None and not r["checkpoint"])
     step = s.get("step", {}).get("1024")
     loop = step and step["variants"]["loop"]
     m = s.get("maps", {}).get("1024")
@@ -119,6 +126,11 @@ def _targets(s: dict, devices: dict) -> list[str]:
     rows = [["value_and_grad <= 4x the forward pass, 64 x 20 s through `rollout_batch` as called by default, "
              "peak memory <= 1 GB", f"{ratio(before) or '-'}; {mem(before) or '-'}", f"{ratio(after) or '-'}; {mem(after) or '-'}",
              "yes" if met_g else "**no**"],
+            ["the same with the `furuta-jax` command's XLA:CPU loop option, as `tune` runs it (*before*: the "
+             "tuner's `checkpoint=True` with chunks of 100 steps, this code; *after*: the default schedule)",
+             ratio(_row(s.get("gradients_fast_loops"), "after", lambda r: r["checkpoint"])) or "-",
+             f"{ratio(fast) or '-'}; {mem(fast) or '-'}",
+             "yes" if fast and max(fast["ratio"], fast.get("cpu_ratio") or 0) <= 4 else "**no**"],
             ["per trajectory-step at N = 1024, one core, <= 85 ns (2x the C SIMD program's Lawson step, 42.1 ns)",
              "227 ns (wall, idle machine, earlier run)",
              f"{_f(loop and loop['cpu_ns'])} ns CPU, {_f(loop and loop['wall_ns'])} ns wall (load {_load(step and step['load'][:1])})",
@@ -145,6 +157,7 @@ def render(scale: dict | None, devices: dict) -> str:
                      "(the load averages are next to the figures): every time is an upper bound.")
         parts += _targets(scale, devices)
         parts += _gradients(scale.get("gradients"))
+        parts += _gradients(scale.get("gradients_fast_loops"))
         parts += _steps(scale.get("step", {}))
         parts += _maps(scale)
     parts += _devices(devices)

@@ -125,7 +125,9 @@ def main(argv=None) -> int:
         opts.out.write_text(json.dumps(results, indent=1) + "\n")
         return 0
     results = json.loads(opts.out.read_text()) if opts.out.exists() else {}
-    results.setdefault("meta", {})["cpu_count"] = os.cpu_count()
+    from benchmarks.runner import cpu_name
+
+    results.setdefault("meta", {}).update(cpu_count=os.cpu_count(), cpu=cpu_name())
     results.setdefault("maps", {})
 
     def save():  # this run's keys only: another benchmark may store its own in the same file meanwhile

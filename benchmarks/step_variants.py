@@ -71,6 +71,22 @@ def measure(n: int, steps: int, reps: int) -> dict:
                          for k, v in times.items()}}
 
 
+def c_step(n: int, steps: int, reps: int) -> dict:
+    """ns per trajectory-step of the C program's Lawson RK4 loop (no early stop), one thread, scalar and SIMD."""
+    from benchmarks import c_ref, numpy_ref
+    from benchmarks import workload as W
+
+    ctrl, plant = W.paper_setup()
+    c = numpy_ref.constants(ctrl, plant, W.config(steps * W.FAST_DT))
+    z0 = W.throughput_ics(n)
+    out = {}
+    for simd in (False, True):
+        runs = [c_ref.run(c, z0, 1.0, W.FAST_DT, steps, early_exit=False, solver="lawson_rk4", threads=1, simd=simd)
+                for _ in range(reps)]
+        out["simd" if simd else "scalar"] = min(r.compute_s for r in runs) / (n * steps) * 1e9
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=1024)
@@ -79,6 +95,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-write", action="store_true")
     opts = ap.parse_args(argv)
     out = measure(opts.n, opts.steps, opts.reps)
+    out["c_ns"] = c_step(opts.n, 10 * opts.steps, opts.reps)  # the same step in C, right after
     print(json.dumps(out, indent=1))
     if not opts.no_write:
         from benchmarks.report import SCALE_RESULTS, write

@@ -127,7 +127,8 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
     Args:
         base: controller (validated). params: plant parameters, fields scalars or (N,).
         z0: initial states (N, 4) (rad, rad/s). disturbance: (N,) 0/1 switches or a scalar.
-        config: simulation settings (``SimConfig.fast(t_final=20.0, checkpoint=True)`` for tuning).
+        config: simulation settings (``SimConfig.fast(t_final=20.0)`` for tuning: reverse mode re-runs each
+            chunk of the time loop, ``checkpoint=True`` each step as well, for the least memory).
         weights: :class:`Weights`. Q, R: starting LQR weights (default: the paper's).
         rig: per-case friction (N, 4), noise seeds (N,) and/or delay switches (N,) booleans
             (:class:`tuning.rig_draws.RigDraws`; default: none); delayed rows go to ``Problem.delayed``.
