@@ -19,7 +19,9 @@ distorts the wall time most):
   6.6x with the command's loop option, with peak memory under 1 GB: **the 4x target is not met**,
   the memory target is. The re-run chunk costs one forward pass; the rest is the backward pass of
   the step itself, about 6x the step (many small element-wise adjoint kernels), which a schedule
-  cannot shorten (a hand-written adjoint of the step would be the next thing to try). Chunks of
+  cannot shorten (a hand-written adjoint of the step would be the next thing to try; the four
+  stages written out instead of a loop made the gradient slower, 6.8x against 5.8x the forward pass
+  in CPU time at 64 x 2 s, ad-hoc). Chunks of
   25 / 50 / 100 / 150 steps were tried (ad-hoc wall times at load ~20: 5.3x / 4.0x / 9.2x at
   20 s; CPU times in the table): the intermediates of a chunk (64 lanes x ~2.7 kB per step) should
   stay in the cache, so the factor is a little under the memory-optimal 0.37. `checkpoint=True`
