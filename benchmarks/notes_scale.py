@@ -32,7 +32,10 @@ distorts the wall time most):
   The step already uses vectorisable sin/cos and exp/log for the power rate
   (`furuta_jax._internal.linalg.sincos`, `controllers.base.safe_power`). Tried: the four stages
   written out instead of a four-iteration loop (`benchmarks/step_variants.py`, side by side in one
-  process): 1.2x slower (table below), as found earlier for single trajectories. The C program's
+  process): 1.2x slower (table below), as found earlier for single trajectories; accumulating the
+  stages without the first stage's select (bitwise the same results): no gain (267 against 239 CPU
+  ns in one ad-hoc run, at a lower load than the table's; CPU times on this machine vary by 1.5x
+  between runs). The C program's
   Lawson step ran right after on this machine (AMD EPYC, not the Xeon of the latency section, whose
   AVX-512 lanes gave 42.1 ns). Not tried for lack of time on the shared machine: the state as one
   (N, 12) array, the observer's 2 x 2 propagators as plain arithmetic in one fused kernel, a Pallas
