@@ -90,6 +90,7 @@ nav:
       - A gymnasium environment: guide/environment.md
       - python-control and CSV: guide/interop.md
       - Speed: guide/speed.md
+      - Several processes and GPUs: guide/cluster.md
       - Benchmarks: guide/benchmarks.md
       - Package layout: guide/layout.md
       - Input checks: guide/input-checks.md
