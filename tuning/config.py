@@ -30,6 +30,7 @@ from furuta_jax.tuning.objective import GRAD_MODES
 from furuta_jax.tuning.parametrization import Parametrization, expand_names, gains_of
 from furuta_jax.tuning.reductions import check_reduction
 from furuta_jax.tuning.rig_draws import RigDrawSpec
+from furuta_jax.tuning.search_config import SEARCH_DEFAULTS, check_search
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights"]
 
@@ -39,7 +40,7 @@ SCHEDULES = ("constant", "cosine", "exponential", "warmup_cosine")
 """Learning-rate schedules of ``TuneConfig.schedule``."""
 WEIGHT_NAMES = ("phi1", "phi2", "effort", "chattering")
 _DRAW_KEYS = ("rig_draws", "friction_spread", "noise_seeds", "delay_fraction")
-RESUME_MUTABLE = ("steps", "checkpoint_every")
+RESUME_MUTABLE = ("steps", "checkpoint_every", "max_rollouts", "max_seconds")
 """Settings that may change when a run is resumed."""
 _FINGERPRINT_CHUNK = 1000
 
@@ -93,6 +94,8 @@ class TuneConfig:
             >= 0; 0: off), relative friction spread in [0, 1], per-draw sensor-noise seeds and the
             probability in [0, 1] that a draw has the one-sample delay (``tuning.rig_draws``); in
             config.json and the fingerprint only when ``rig_draws >= 1``.
+        space, search, starts, sigma, tol, window, patience, max_rollouts, max_seconds, classify:
+            the coordinates, the search strategy and its stopping rule (:mod:`tuning.search_config`).
     """
 
     tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -137,6 +140,16 @@ class TuneConfig:
     friction_spread: float = 0.0
     noise_seeds: bool = False
     delay_fraction: float = 0.0
+    space: str = "gains"
+    search: str = "adam"
+    starts: int = 8
+    sigma: float = 0.5
+    tol: float = 0.0
+    window: int = 20
+    patience: int = 0
+    max_rollouts: int = 0
+    max_seconds: float = 0.0
+    classify: bool = False
 
     # -- construction
     @classmethod
@@ -230,6 +243,7 @@ class TuneConfig:
         for key in ("include_paper_cases", "guard", "reference_check"):
             if not isinstance(getattr(self, key), bool):
                 raise ValueError(f"{key} must be true or false; got {getattr(self, key)!r}")
+        check_search(self)
         self.case_sets()
         self.sim_config()
         self.rig_draw_spec().validate(self.rig)
@@ -312,7 +326,9 @@ class TuneConfig:
 
     def parametrization(self) -> Parametrization:
         """The unconstrained coordinates of the tuned gains (theta has one entry per name)."""
-        return Parametrization.create(self.tune, K_start=self.start_controller().K)
+        start = self.start_controller()
+        return Parametrization.create(self.tune, K_start=start.K, space=self.space, assignment=self.assignment,
+                                      A=start.A, B=start.B)
 
     def start_values(self) -> dict[str, float]:
         """Starting values of every gain name (the tuned ones are read from it)."""
@@ -323,7 +339,7 @@ class TuneConfig:
         """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
         # Rig settings that are off are not in as_dict: runs made before them keep their fingerprints.
         # Likewise the reduction settings at their defaults (runs made before them keep their fingerprints).
-        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0}
+        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0, **SEARCH_DEFAULTS}
         # chunk only sets how the gradient is checkpointed (the losses are the same): every run
         # is fingerprinted with the 1000 that was the default before it moved to 100.
         return run_fingerprint({k: (_FINGERPRINT_CHUNK if k == "chunk" else v) for k, v in self.as_dict().items()

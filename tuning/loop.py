@@ -15,7 +15,9 @@ The tuned gains are the best iterate (lowest training loss) over the run, not th
 With ``guard`` (default) a step that makes a training case fail that the last accepted
 point stabilizes is taken back and retried with half the step: the loss has a cliff where
 a case stops being stabilized, and the gradient of the stabilized cases often points
-over it (faster convergence of the arm until the pendulum falls).
+over it (faster convergence of the arm until the pendulum falls). The trust region and the
+stopping rule are those of :mod:`tuning.stopping` (``stopped``: converged, stalled or
+budget, in tuned.json's history). ``search`` other than ``"adam"`` runs :mod:`tuning.search`.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from furuta_jax.tuning.objective import Weights, make_problem, value_and_grad
 from furuta_jax.tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
 from furuta_jax.tuning.reductions import REDUCTIONS
 from furuta_jax.tuning.rig_draws import draw_rig, expand_cases
+from furuta_jax.tuning.stopping import stop_reason, trust_update
 
 __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tuned_controller", "tune", "TuneResult", "ALL_FAIL_WARNING",
            "PENALTY_STEPS", "penalty_warning", "steady_rate", "COMPILE_SECONDS"]
@@ -187,9 +190,15 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     from furuta_jax.tuning import report
 
     log = log or (lambda m: None)
+    cfg = cfg.validate()
+    if cfg.search != "adam":
+        from furuta_jax.tuning.search import tune_search
+
+        if resume:
+            raise ValueError(f"--resume is for search 'adam'; a {cfg.search!r} run starts again (it is short)")
+        return tune_search(cfg, out_dir, progress=progress, log=log, command=command, figure=figure)
     out = Path(out_dir)
     log_path, cfg_path = out / "log.jsonl", out / "config.json"
-    cfg = cfg.validate()
     param = cfg.parametrization()
     optimizer = make_optimizer(cfg)
     theta = to_unconstrained(cfg.start_values(), param)
@@ -217,7 +226,8 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     compile_notice(("tune", cfg.grad_mode, param, len(train) * max(1, cfg.rig_draws), sim.n_steps, sim.chunk, cfg.solver),
                    f"the tuning objective and its {cfg.grad_mode}-mode gradient", COMPILE_SECONDS[cfg.grad_mode],
                    enabled=progress)
-    streak, times = 0, []
+    streak, times, bests, stopped, restarts = 0, [], [], None, 0
+    train_rows = len(train) * max(1, cfg.rig_draws)
     with open(log_path, "a", encoding="utf-8") as logf:
         for step in range(start, cfg.steps + 1):
             t0 = time.perf_counter()
@@ -239,25 +249,34 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
                       "gains": _gain_record(theta, param), "seconds": round(time.perf_counter() - t0, 3)}
             if loss is not None and (best["loss"] is None or loss < best["loss"]):
                 best = {"step": step, "loss": loss, "theta": np.asarray(theta).tolist()}
+            bests.append(best["loss"])
+            stopped = stop_reason(bests, steps_done=step, max_steps=cfg.steps, rollouts=(step + 1) * train_rows,
+                                  seconds=sum(times) + time.perf_counter() - t0, tol=cfg.tol, window=cfg.window,
+                                  patience=cfg.patience, max_rollouts=cfg.max_rollouts, max_seconds=cfg.max_seconds)
+            record["stopped"] = stopped
             logf.write(json.dumps(record, allow_nan=False) + "\n")
             logf.flush()
             times.append(time.perf_counter() - t0)
             bar.update(step + 1, step + 1 - start, final=step == cfg.steps, rate=steady_rate(times) or math.nan,
                        tail=f"loss {math.nan if loss is None else loss:.6g} failed {failed}/{len(failed_cases)}")
-            if step == cfg.steps:
+            if stopped is not None:
                 break  # the final gains are evaluated, not updated
             if rejected:
-                trust *= 0.5
-                theta = jnp.asarray(accepted["theta"]) + trust * jnp.asarray(accepted["updates"])
+                trust, restart = trust_update(trust, True)
+                if restart:  # rejected at the floor: back to the best point, fresh optimiser state
+                    restarts += 1
+                    theta, opt_state, accepted = jnp.asarray(np.array(best["theta"])), optimizer.init(theta), None
+                else:
+                    theta = jnp.asarray(accepted["theta"]) + trust * jnp.asarray(accepted["updates"])
             else:
                 g = jnp.asarray(grad if finite else np.zeros_like(grad))
                 updates, opt_state = optimizer.update(g, opt_state, theta)
                 if accepted is not None:
-                    trust = min(1.0, 1.5 * trust)
+                    trust, _ = trust_update(trust, False)
                 accepted = {"theta": np.asarray(theta).tolist(), "failed_cases": failed_cases,
                             "updates": np.asarray(updates).tolist()}
                 theta = theta + trust * updates
-            if (step + 1) % cfg.checkpoint_every == 0 or step + 1 == cfg.steps:
+            if (step + 1) % cfg.checkpoint_every == 0 or step + 1 >= cfg.steps:
                 save_checkpoint(run, step + 1, theta, opt_state, best, accepted, trust)
     history = [json.loads(line) for line in log_path.read_text(encoding="utf-8").splitlines() if line.strip()]
     elapsed = float(sum(h["seconds"] for h in history))  # optimiser time over all sessions of the run
@@ -266,6 +285,9 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
         raise ValueError(f"no step gave a finite loss (see {log_path}); try other starting gains or a smaller learning rate")
     tuned_ctrl = tuned_controller(cfg, param, problem.base, jnp.asarray(np.array(best["theta"], dtype=float)))
     log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
+    stopped = history[-1].get("stopped") or "budget"
+    log(f"stopped: {stopped} after {history[-1]['step']} steps ({restarts} restarts from the best point this session)")
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
-                                 command=command, figure=figure)
+                                 command=command, figure=figure, search={"search": "adam", "stopped": stopped,
+                                                                         "rollouts": len(history) * train_rows})
     return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)

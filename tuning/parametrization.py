@@ -16,6 +16,10 @@ Gains that are not tuned are taken from a base :class:`~furuta_jax.NdoSmc`. Tuni
 the LQR weights (``q1..q4``, ``r``: Q = diag(q), R = r) replaces K by the gain of the
 differentiable :func:`furuta_jax.lqr` on the controller's nominal (A, B); only the ratios
 Q / R matter (K(aQ, aR) = K(Q, R)), so one direction of (q, r) is flat.
+
+With ``space="design"`` (:mod:`tuning.design`) the four entries of p1..p4 are the observer's
+(log omega_n, log zeta) per channel and those of K1..K4 the sliding motion's poles and
+log |K B|: every theta is a stable observer and a stable sliding surface.
 """
 
 from __future__ import annotations
@@ -29,9 +33,10 @@ import numpy as np
 
 from furuta_jax.controllers import NdoSmc
 from furuta_jax.model.linear import lqr
+from furuta_jax.tuning.design import observer_design, observer_from_design, surface_design, surface_from_design
 
 __all__ = [
-    "GAINS", "GROUPS", "K_NAMES", "LQR_NAMES", "Parametrization", "expand_names", "gains_of", "to_unconstrained",
+    "SPACES", "GAINS", "GROUPS", "K_NAMES", "LQR_NAMES", "Parametrization", "expand_names", "gains_of", "to_unconstrained",
     "from_unconstrained", "build_controller",
 ]
 
@@ -47,6 +52,8 @@ GROUPS = {
     "lqr": LQR_NAMES,
 }
 """Shorthands accepted wherever a list of gain names is."""
+SPACES = ("gains", "design")
+"""Coordinate systems of theta: the gains themselves (log, log-odds, signed log) or the design coordinates."""
 _POSITIVE = frozenset(("p1", "p2", "p3", "p4", "c1", "c2", "Omega") + LQR_NAMES)
 
 
@@ -76,26 +83,48 @@ def expand_names(names: Iterable[str]) -> tuple[str, ...]:
 
 @dataclasses.dataclass(frozen=True)
 class Parametrization:
-    """Which gains theta holds (static, hashable: a jit static argument).
+    """Which gains theta holds and in which coordinates (static, hashable: a jit static argument).
 
     Attributes:
         names: tuned gain names in canonical order (see :data:`GAINS`).
-        K_signs: sign of each K entry (+1 or -1), used when K1..K4 are tuned.
+        K_signs: sign of each K entry (+1 or -1), used when K1..K4 are tuned in the gains' coordinates.
+        space: ``"gains"`` or ``"design"`` (:mod:`tuning.design`: observer and sliding poles).
+        assignment: the observer's channel assignment (design coordinates of p).
+        A, B: the nominal model as nested tuples (design coordinates of K). KB_sign: sign of K B.
     """
 
     names: tuple[str, ...]
     K_signs: tuple[float, float, float, float] = (-1.0, -1.0, -1.0, -1.0)
+    space: str = "gains"
+    assignment: str = "as_printed"
+    A: tuple | None = None
+    B: tuple | None = None
+    KB_sign: float = 1.0
 
     @classmethod
-    def create(cls, names: Iterable[str], K_start=None) -> "Parametrization":
+    def create(cls, names: Iterable[str], K_start=None, *, space: str = "gains", assignment: str = "as_printed",
+               A=None, B=None) -> "Parametrization":
         names = expand_names(names)
+        if space not in SPACES:
+            raise ValueError(f"space must be one of {list(SPACES)}; got {space!r}")
         signs = (-1.0,) * 4
         if K_start is not None:
             K_start = np.asarray(K_start, dtype=float)
-            if any(n in names for n in K_NAMES) and np.any(K_start == 0):
+            if space == "gains" and any(n in names for n in K_NAMES) and np.any(K_start == 0):
                 raise ValueError(f"K must have no zero entry to tune it in log-magnitude; got {K_start.tolist()}")
             signs = tuple(float(s) for s in np.where(K_start < 0, -1.0, 1.0))
-        return cls(names=names, K_signs=signs)
+        extra = {}
+        if space == "design":
+            for group in (GROUPS["p"], K_NAMES):
+                if any(n in names for n in group) and not all(n in names for n in group):
+                    raise ValueError(f"space 'design' tunes {', '.join(group)} together (their poles); "
+                                     f"got {[n for n in names if n in group]}")
+            if all(n in names for n in K_NAMES):
+                if A is None or B is None or K_start is None:
+                    raise ValueError("space 'design' with K needs the nominal A, B and the starting K")
+                A, B = np.asarray(A, float), np.asarray(B, float)
+                extra = dict(A=tuple(map(tuple, A.tolist())), B=tuple(B.tolist()), KB_sign=float(np.sign(K_start @ B)))
+        return cls(names=names, K_signs=signs, space=space, assignment=assignment, **extra)
 
     @property
     def size(self) -> int:
@@ -104,6 +133,12 @@ class Parametrization:
     @property
     def lqr(self) -> bool:
         return any(n in LQR_NAMES for n in self.names)
+
+    def block(self, group: tuple[str, ...]) -> int | None:
+        """Index in theta of the first of ``group`` when the design coordinates hold the group, else ``None``."""
+        if self.space != "design" or not all(n in self.names for n in group):
+            return None
+        return self.names.index(group[0])
 
 
 def gains_of(controller: NdoSmc, Q=None, R=None) -> dict[str, float]:
@@ -120,10 +155,23 @@ def gains_of(controller: NdoSmc, Q=None, R=None) -> dict[str, float]:
 
 def to_unconstrained(values: Mapping[str, float], param: Parametrization) -> jnp.ndarray:
     """theta (n,) from gain values; raises ``ValueError`` for a value outside its range."""
+    missing = [n for n in param.names if n not in values]
+    if missing:
+        raise ValueError(f"no starting value for gain {missing[0]!r}")
+    blocks = {}
+    i_p, i_K = param.block(GROUPS["p"]), param.block(K_NAMES)
+    if i_p is not None:
+        blocks.update(zip(GROUPS["p"], observer_design([values[n] for n in GROUPS["p"]], param.assignment)))
+    if i_K is not None:
+        t, sign = surface_design([values[n] for n in K_NAMES], param.A, param.B)
+        if sign != param.KB_sign:
+            raise ValueError(f"K B must keep the sign of the starting K ({param.KB_sign:+g})")
+        blocks.update(zip(K_NAMES, t))
     theta = []
     for name in param.names:
-        if name not in values:
-            raise ValueError(f"no starting value for gain {name!r}")
+        if name in blocks:
+            theta.append(float(blocks[name]))
+            continue
         v = float(values[name])
         if not np.isfinite(v):
             raise ValueError(f"{name} must be finite; got {v}")
@@ -146,8 +194,15 @@ def to_unconstrained(values: Mapping[str, float], param: Parametrization) -> jnp
 def from_unconstrained(theta: jnp.ndarray, param: Parametrization) -> dict[str, jnp.ndarray]:
     """Gain values (traceable) from theta; the inverse of :func:`to_unconstrained`."""
     out = {}
+    i_p, i_K = param.block(GROUPS["p"]), param.block(K_NAMES)
+    if i_p is not None:
+        out.update(zip(GROUPS["p"], observer_from_design(theta[i_p:i_p + 4], param.assignment)))
+    if i_K is not None:
+        out.update(zip(K_NAMES, surface_from_design(theta[i_K:i_K + 4], np.array(param.A), np.array(param.B), param.KB_sign)))
     for i, name in enumerate(param.names):
         t = theta[i]
+        if name in out:
+            continue
         if name in _POSITIVE:
             out[name] = jnp.exp(t)
         elif name == "gamma":

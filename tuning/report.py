@@ -252,9 +252,13 @@ def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, 
 
 def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: list, tuned_ctrl: NdoSmc,
                   history: list, best: dict, elapsed: float, *, log: Callable[[str], None] = lambda m: None,
-                  command: str | None = None, figure: FigureOptions | None = None) -> dict[str, Any]:
+                  command: str | None = None, figure: FigureOptions | None = None,
+                  search: dict[str, Any] | None = None) -> dict[str, Any]:
     """Evaluate, then write ``tuned.json``, ``comparison.md`` and ``loss.png`` (``figure``: its format
-    and dpi, :class:`furuta_jax.output.figure.FigureOptions`); return the tuned.json mapping."""
+    and dpi, :class:`furuta_jax.output.figure.FigureOptions`); return the tuned.json mapping.
+
+    ``search``: what the search did (strategy, ``stopped``: converged / stalled / budget, rollouts,
+    the budget classification of the cases, ...), kept in tuned.json's ``history.search``."""
     config = cfg.sim_config()
     controllers = baseline_controllers(cfg, cfg.start_controller())
     controllers["tuned"] = tuned_ctrl
@@ -284,6 +288,8 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
     }
     if lqr_weights:
         hist["lqr_weights"] = lqr_weights
+    if search:
+        hist["search"] = search
     sets = {}
     for k, cases in (("train", train), ("heldout", heldout)):
         sets[k] = {"cases": cases, "summary": summaries[k], "per_case": records[k]}
