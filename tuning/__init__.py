@@ -8,6 +8,10 @@
 - :mod:`furuta_jax.tuning.config`: :class:`TuneConfig`, settings files and flags;
 - :mod:`furuta_jax.tuning.loop` and :mod:`furuta_jax.tuning.checkpoint`: the optax loop (JSON-lines log,
   checkpoints, resume);
+- :mod:`furuta_jax.tuning.design`: design coordinates (observer poles, sliding-motion poles) where every point is valid;
+- :mod:`furuta_jax.tuning.search` (:mod:`~furuta_jax.tuning.search_config`, :mod:`~furuta_jax.tuning.stopping`):
+  multi-start and CMA-ES searches on a batched objective, the trust region and the stopping rule;
+- :mod:`furuta_jax.tuning.budget`: which training cases some candidate recovers at the torque limit;
 - :mod:`furuta_jax.tuning.reductions`: mean, CVaR and smooth-max reductions of the per-case losses;
 - :mod:`furuta_jax.tuning.rig_draws`: seeded rig draws per training case (friction spread, sensor-noise seeds);
 - :mod:`furuta_jax.tuning.region`: a differentiable surrogate of the stabilized region (band around a map edge);

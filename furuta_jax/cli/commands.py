@@ -9,6 +9,7 @@ from typing import Any
 from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_RIG_DRAWS, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
+from furuta_jax.cli.search_options import SEARCH_FLAGS
 
 def _registered_names(names) -> tuple[str, ...]:
     from furuta_jax.controllers.registry import controller_names
@@ -198,7 +199,7 @@ _TUNE_FLAGS = {"tune": "tune", "K": "K", "steps": "steps", "learning_rate": "lea
                "objective": "objective", "alpha": "alpha", "temperature": "temperature",
                "rig_draws": "rig_draws", "friction_spread": "friction_spread", "noise_seeds": "noise_seeds",
                "delay_fraction": "delay_fraction",
-               **{key: key for key in RIG_KEYS if key != "motor"}}
+               **{key: key for key in RIG_KEYS if key != "motor"}, **SEARCH_FLAGS}
 """tune option dests -> ``tuning.TuneConfig`` fields."""
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from furuta_jax.cli.search_options import add_search_options
 from furuta_jax.cli.options import (MAX_GRID, MAX_PARAM_SAMPLES, MAX_RIG_DRAWS, MAX_TUNE_CASES, MAX_TUNE_STEPS, PROG, _MAP_T_FINAL, _Parser,
                                     _T_FINAL, _add_common, _add_figure_options, _choice, _integer, _number, _text)
 
@@ -131,6 +132,7 @@ def _add_tune_parser(sub) -> None:
     _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
     _add_figure_options(tp)
     tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json; only --steps and --checkpoint-every may change (default: start afresh)")
+    add_search_options(tp)
     tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
                                                     "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")
     tp.add_argument("--K", choices=("printed", "lqr"), help="starting sliding surface (default: printed)")

@@ -1,0 +1,27 @@
+"""Experiment: global search in the design coordinates, 11 gains (p1..p4, c1, c2, gamma, K), to its stopping rule.
+
+    .venv/bin/python -m experiments.tune_global              # unlimited torque
+    .venv/bin/python -m experiments.tune_global --u-max 2    # at a 2 N m budget: effort weight, budget classification
+
+The search (``SEARCH``, the winner of ``experiments/search_compare.py``) starts from the
+paper's gains (printed K) in the design coordinates (observer poles, sliding-motion poles,
+log c1, c2, logit gamma) and stops when the best loss has improved by less than 0.1 % over
+10 steps, after 10 steps without a new best, or at the rollout budget. With ``--u-max`` the
+training cases are classified first (``classify``): those no candidate recovers at the limit
+are reported with the torque they need and left out of the loss. Writes
+experiments/results/tune_global[_umax2]_{tuned.json,comparison.md,loss.png}.
+"""
+
+import sys
+
+from furuta_jax.tuning.experiment import experiment_settings, run_experiment
+
+SEARCH = "cmaes+adam"
+"""The default search (experiments/search_compare.py)."""
+SETTINGS = experiment_settings(
+    tune=["ndo_smc", "K"], K="printed", space="design", search=SEARCH, starts=12, sigma=1.0, learning_rate=0.1,
+    steps=60, tol=1e-3, window=10, patience=10, max_rollouts=4000, train_cases=10, heldout_cases=16,
+    hard_train_cases=2, hard_heldout_cases=4, t_final=10.0, map_grid=0, reference_check=False, classify=True)
+
+if __name__ == "__main__":
+    sys.exit(run_experiment("tune_global", SETTINGS, sys.argv[1:]))
