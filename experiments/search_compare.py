@@ -1,14 +1,15 @@
 """Experiment: the search strategies on the same budget, 7 gains and 11 gains.
 
-    .venv/bin/python -m experiments.search_compare [--max-seconds 150] [--only 7]
+    .venv/bin/python -m experiments.search_compare [--max-rollouts 480] [--only 7]
 
 For each gain set (7: p1..p4, c1, c2, gamma; 11: those and K, all in the design
 coordinates ``space="design"``) and each search (``adam``: one guarded Adam run, the
 batched code with one start; ``multistart``; ``cmaes``; ``cmaes+adam``), runs the search on
-the training cases of :data:`SETTINGS` from the paper's gains until the budget of wall
-seconds (compile included, ``--max-seconds``; or of rollouts, ``--max-rollouts``) is spent,
-then evaluates the best gains on the held-out cases. A gradient rollout costs several value
-rollouts, so the same wall time buys CMA-ES more rollouts: the figure shows both axes. Writes experiments/results/search_compare.json (curves of the best
+the training cases of :data:`SETTINGS` (6 cases, 5 s) from the paper's gains until the
+budget of rollouts (simulated trajectories, ``--max-rollouts``; or of wall seconds,
+``--max-seconds``) is spent, then evaluates the best gains on the held-out cases. A gradient
+rollout costs several value rollouts and its program compiles longer: the figure shows the
+loss against both, wall time with compilation included. Writes experiments/results/search_compare.json (curves of the best
 training loss against wall seconds and rollouts, held-out mean ITSE(phi1) + ITSE(phi2)
 relative to the paper's gains, the load average) and docs/img/search_compare.png.
 """
@@ -41,7 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SEARCHES = ("adam", "multistart", "cmaes", "cmaes+adam")
 GAIN_SETS = {"7": ["ndo_smc"], "11": ["ndo_smc", "K"]}
 SETTINGS = {"space": "design", "K": "printed", "train_cases": 6, "heldout_cases": 16, "train_seed": 0, "heldout_seed": 1,
-            "include_paper_cases": True, "t_final": 10.0, "dt": 1e-3, "solver": "lawson_rk4", "learning_rate": 0.1,
+            "include_paper_cases": True, "t_final": 5.0, "dt": 1e-3, "solver": "lawson_rk4", "learning_rate": 0.1,
             "starts": 8, "sigma": 1.0, "steps": 10000}
 """Shared settings (``tuning.TuneConfig`` keys); the budget stops every run."""
 
@@ -110,8 +111,8 @@ def plot(runs: list[dict], path: Path) -> None:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--max-rollouts", type=int, default=0, help="rollout budget per run (0: none)")
-    p.add_argument("--max-seconds", type=float, default=150.0, help="wall-second budget per run, compile included")
+    p.add_argument("--max-rollouts", type=int, default=480, help="rollout budget per run (0: none)")
+    p.add_argument("--max-seconds", type=float, default=0.0, help="wall-second budget per run, compile included (0: none)")
     p.add_argument("--only", choices=tuple(GAIN_SETS), help="one gain set (results/search_compare_<set>.json)")
     p.add_argument("--searches", default=",".join(SEARCHES))
     p.add_argument("--plot-only", action="store_true", help="only draw the figure from the results files")

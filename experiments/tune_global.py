@@ -6,7 +6,8 @@
 The search (``SEARCH``, the winner of ``experiments/search_compare.py``) starts from the
 paper's gains (printed K) in the design coordinates (observer poles, sliding-motion poles,
 log c1, c2, logit gamma) and stops when the best loss has improved by less than 0.1 % over
-10 steps, after 10 steps without a new best, or at the rollout budget. With ``--u-max`` the
+8 steps, after 8 steps without a new best, or at the budget of 3600 rollouts (80 % of it
+to CMA-ES, 30 generations of 12 x 10 cases). With ``--u-max`` the
 training cases are classified first (``classify``): those no candidate recovers at the limit
 are reported with the torque they need and left out of the loss. Writes
 experiments/results/tune_global[_umax2]_{tuned.json,comparison.md,loss.png}.
@@ -20,7 +21,7 @@ SEARCH = "cmaes+adam"
 """The default search (experiments/search_compare.py)."""
 SETTINGS = experiment_settings(
     tune=["ndo_smc", "K"], K="printed", space="design", search=SEARCH, starts=12, sigma=1.0, learning_rate=0.1,
-    steps=60, tol=1e-3, window=10, patience=10, max_rollouts=4000, train_cases=10, heldout_cases=16,
+    steps=60, tol=1e-3, window=8, patience=8, max_rollouts=3600, train_cases=8, heldout_cases=16,
     hard_train_cases=2, hard_heldout_cases=4, t_final=10.0, map_grid=0, reference_check=False, classify=True)
 
 if __name__ == "__main__":

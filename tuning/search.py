@@ -8,8 +8,8 @@ batch at a time (one compiled program: the batch is a ``vmap`` axis, not a Pytho
   grad (S, n))``;
 - :func:`cmaes`: CMA-ES (evosax, the optional extra ``search``) with a population of S, one batch
   per generation; needs ``value(thetas (S, n)) -> loss (S,)``;
-- ``cmaes+adam``: CMA-ES finds the basin, then :func:`multistart` polishes its best point and
-  its last mean.
+- ``cmaes+adam``: CMA-ES finds the basin, then one guarded Adam run (:func:`multistart` with one
+  start: the same compiled program as ``adam``'s) polishes its best point.
 
 :func:`batched` builds both callables for the tuning objective (:mod:`tuning.objective`);
 another objective (the region surrogate, ...) passes its own. :func:`tune_search` is
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any, Callable
@@ -32,7 +33,11 @@ from furuta_jax.sim.simulation import STABILIZED
 from furuta_jax.tuning import objective as obj
 from furuta_jax.tuning.stopping import stop_reason, trust_update
 
-__all__ = ["batched", "multistart", "cmaes", "spread_starts", "tune_search", "SearchResult"]
+__all__ = ["batched", "multistart", "cmaes", "spread_starts", "run_search", "tune_search", "SearchResult", "CMA_SHARE"]
+
+CMA_SHARE = 0.8
+"""Share of the rollout and seconds budgets that ``cmaes+adam`` gives CMA-ES (a value rollout costs several
+times less than a gradient rollout, and its program compiles faster)."""
 
 
 def _batch_value(thetas, problem, param):
@@ -219,8 +224,8 @@ def run_search(cfg, value, value_and_grad, theta0, rows: int, on_step=None) -> S
         return multistart(value_and_grad, starts, make_optimizer(cfg), steps=cfg.steps, guard=cfg.guard, stop=stop,
                           rollouts_per_eval=rows, on_step=on_step, t_start=t0)
     if cfg.search in ("cmaes", "cmaes+adam"):
-        if cfg.search == "cmaes+adam":  # half of each budget to the global phase
-            stop = {**stop, "max_rollouts": cfg.max_rollouts // 2, "max_seconds": cfg.max_seconds / 2}
+        if cfg.search == "cmaes+adam":  # CMA_SHARE of each budget to the global phase (its rollouts are the cheap ones)
+            stop = {**stop, "max_rollouts": int(CMA_SHARE * cfg.max_rollouts), "max_seconds": CMA_SHARE * cfg.max_seconds}
         found = cmaes(value, theta0, sigma=cfg.sigma, population=cfg.starts, generations=cfg.steps, seed=cfg.train_seed,
                       stop=stop, rollouts_per_eval=rows, on_step=on_step, t_start=t0)
         if cfg.search == "cmaes":
@@ -228,7 +233,7 @@ def run_search(cfg, value, value_and_grad, theta0, rows: int, on_step=None) -> S
         spent = found["history"][-1]["rollouts"]
         polish_stop = {**_stop_settings(cfg), "max_rollouts": max(0, cfg.max_rollouts - spent) if cfg.max_rollouts else 0}
         offset = len(found["history"])
-        polished = multistart(value_and_grad, np.stack([found["theta"], found["mean"]]), make_optimizer(cfg),
+        polished = multistart(value_and_grad, np.asarray(found["theta"])[None], make_optimizer(cfg),
                               steps=max(1, cfg.steps - offset), guard=cfg.guard, stop=polish_stop,
                               rollouts_per_eval=rows, t_start=t0, rollouts0=spent,
                               on_step=(lambda r: on_step({**r, "step": r["step"] + offset})) if on_step else None)
@@ -253,6 +258,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "config.json", cfg.as_dict())
+    load = [round(x, 2) for x in os.getloadavg()]  # the machine's load beside the timings (a shared CPU)
     param = cfg.parametrization()
     train, heldout = cfg.case_sets()
     theta0 = np.asarray(to_unconstrained(cfg.start_values(), param))
@@ -280,7 +286,9 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     log(f"{cfg.search}: best training loss {found['loss']:.6g}, stopped: {found['stopped']} after "
         f"{history[-1]['rollouts']} rollouts ({elapsed:.0f} s)")
     search = {"search": cfg.search, "stopped": found["stopped"], "rollouts": history[-1]["rollouts"],
-              "starts": cfg.starts, "sigma": cfg.sigma, "space": cfg.space, **({"budget": budget} if budget else {})}
+              "starts": cfg.starts, "sigma": cfg.sigma, "space": cfg.space, "seconds": round(elapsed, 1),
+              "first_step_seconds": history[0]["seconds"], "load_average_start": load,
+              "load_average_end": [round(x, 2) for x in os.getloadavg()], **({"budget": budget} if budget else {})}
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
                                  command=command, figure=figure, search=search)
     return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)
