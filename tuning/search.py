@@ -231,7 +231,7 @@ def run_search(cfg, value, value_and_grad, theta0, rows: int, on_step=None) -> S
         if cfg.search == "cmaes":
             return found
         spent = found["history"][-1]["rollouts"]
-        polish_stop = {**_stop_settings(cfg), "max_rollouts": max(0, cfg.max_rollouts - spent) if cfg.max_rollouts else 0}
+        polish_stop = _stop_settings(cfg)  # the whole budget: the polishing's rollouts count on from ``spent``
         offset = len(found["history"])
         polished = multistart(value_and_grad, np.asarray(found["theta"])[None], make_optimizer(cfg),
                               steps=max(1, cfg.steps - offset), guard=cfg.guard, stop=polish_stop,

@@ -1,0 +1,67 @@
+"""Benchmark record: wall time of each global-tuning experiment and of its steps, beside the load average.
+
+    .venv/bin/python -m experiments.tune_timing
+
+Reads the run folders of ``experiments/tune_global.py`` (unlimited, ``--u-max 2``) and
+``experiments/tune_global_qube.py`` (``out/tune/<variant>/log.jsonl`` and ``tuned.json``) and the
+search comparison (``experiments/results/search_compare_<7|11>.json``) and writes
+experiments/results/tune_timing.json: per experiment the search wall time (compile included),
+the first step (compile + one evaluation), the median of the other steps, the steps, the rollouts,
+why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
+bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "experiments" / "results"
+GOAL_S = 180.0
+VARIANTS = ("tune_global", "tune_global_umax2", "tune_global_qube")
+
+
+def _steps(seconds):
+    s = np.asarray(seconds, dtype=float)
+    return float(np.median(np.diff(s))) if s.size > 1 else None
+
+
+def main(argv=None) -> int:
+    from furuta_jax.output.io import write_json
+
+    out = {"goal_s": GOAL_S, "experiments": {}, "search_compare": []}
+    for name in VARIANTS:
+        log = ROOT / "out" / "tune" / name / "log.jsonl"
+        tuned = RESULTS / f"{name}_tuned.json"
+        if not log.exists() or not tuned.exists():
+            continue
+        recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        search = json.loads(tuned.read_text())["history"].get("search", {})
+        wall = recs[-1]["seconds"]
+        out["experiments"][name] = {
+            "search": search.get("search"), "stopped": search.get("stopped"), "steps": len(recs),
+            "rollouts": recs[-1].get("rollouts"), "search_wall_s": wall, "first_step_s": recs[0]["seconds"],
+            "median_step_s": _steps([r["seconds"] for r in recs]), "load_average_start": search.get("load_average_start"),
+            "load_average_end": search.get("load_average_end"), "met_goal": bool(wall <= GOAL_S)}
+    for g in ("7", "11"):
+        path = RESULTS / f"search_compare_{g}.json"
+        if path.exists():
+            for r in json.loads(path.read_text())["runs"]:
+                out["search_compare"].append({
+                    "gains": r["gains"], "search": r["search"], "wall_s": r["wall_s"], "first_step_s": r["first_step_s"],
+                    "median_step_s": _steps(r["curve"]["seconds"]), "steps": r["steps"], "rollouts": r["rollouts"],
+                    "load_before": r["load_before"], "load_after": r["load_after"], "met_goal": bool(r["wall_s"] <= GOAL_S)})
+    out["command"] = "python -m experiments.tune_timing"
+    write_json(RESULTS / "tune_timing.json", out)
+    for name, e in out["experiments"].items():
+        print(f"{name}: {e['search_wall_s']:.0f} s ({e['stopped']}), first step {e['first_step_s']:.0f} s, "
+              f"load {e['load_average_start']}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
