@@ -211,7 +211,7 @@ def test_multistart_on_the_objective_is_one_compiled_program(tiny_problem):
 def test_least_torque_matches_a_direct_bisection():
     """The batched bisection's limit brackets the one found case by case with a plain bisection on simulate."""
     plant = fj.FurutaParams.paper()
-    config = fj.SimConfig.fast(t_final=2.0)
+    config = fj.SimConfig.fast(t_final=10.0)  # the paper's slow arm settles within ~8 s
     z0 = np.array([[0.0, 0.0, 0.35, 0.0], [0.0, 0.0, 0.2, 0.5]])
     params = fj.FurutaParams(**{f: np.full(2, getattr(plant, f)) for f in ("m2", "l1", "l2", "J1", "J2", "g")})
     ctrl = fj.NdoSmc.paper()

@@ -189,8 +189,8 @@ class TuneConfig:
             if f.name == "rig":
                 out.update(v.to_json())  # only the settings that are on
                 continue
-            if f.name in _DRAW_KEYS:
-                continue  # only when on, below
+            if f.name in _DRAW_KEYS or (f.name in SEARCH_DEFAULTS and v == SEARCH_DEFAULTS[f.name]):
+                continue  # draws: only when on, below; search settings: only when not at their defaults
 
             out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
         out.update(self.rig_draw_spec().to_json())  # {} when off: runs without draws keep their fingerprints
