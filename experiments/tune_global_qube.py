@@ -8,8 +8,9 @@ with its 10 V limit, friction, Ts = 1 ms with the one-sample delay, 2048-count e
 angle noise), each training case on 2 rig draws (friction spread 20 %, a sensor-noise seed per
 draw). Then measures the objective's own noise: the training loss of the starting and of the
 tuned gains under ``REPEATS`` other rig draws (friction and noise seeds), and the held-out mean J under ``REPEATS`` noise
-seeds never used in training (paired by seed). Tuning beats noise when the mean paired
-improvement exceeds twice its standard error. Writes experiments/results/tune_global_qube_*
+seeds never used in training (paired by seed; means over the cases each stabilizes). Tuning
+beats noise when the mean paired improvement exceeds twice its standard error and the tuned
+gains lose no held-out case on any seed. Writes experiments/results/tune_global_qube_*
 and experiments/results/tune_global_qube_noise.json.
 """
 
@@ -71,10 +72,20 @@ def measure_noise(settings) -> dict:
             ok = [x["J"] for x in recs if x["status"] == "stabilized"]
             out["heldout_mean_J"][k].append(float(np.mean(ok)) if ok else None)
             out["heldout_stabilized"][k].append(len(ok))
+    return verdict(out)
+
+
+def verdict(out: dict) -> dict:
+    """The noise summary of the repeat evaluations in ``out``: the spread of each loss over the seeds, the
+    paired improvements, and ``tuning_beats_noise``: the held-out improvement exceeds twice its standard
+    error and the tuned gains lose no held-out case on any seed the starting gains stabilize."""
     out["train_noise_std"] = {k: float(np.std(v, ddof=1)) for k, v in out["train_loss"].items()}
     out["train"] = _paired(out["train_loss"]["start"], out["train_loss"]["tuned"])
     if all(v is not None for v in out["heldout_mean_J"]["start"] + out["heldout_mean_J"]["tuned"]):
         out["heldout"] = _paired(out["heldout_mean_J"]["start"], out["heldout_mean_J"]["tuned"])
+    lost = [a - b for a, b in zip(out["heldout_stabilized"]["start"], out["heldout_stabilized"]["tuned"])]
+    out["heldout_lost_per_seed"] = lost
+    out["tuning_beats_noise"] = bool(out.get("heldout", {}).get("beats_noise") and max(lost) <= 0)
     return out
 
 
