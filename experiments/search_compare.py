@@ -98,13 +98,14 @@ def plot(runs: list[dict], path: Path) -> None:
         for r in (r for r in runs if r["gains"] == g):
             for col, key in enumerate(("seconds", "rollouts")):
                 axes[row, col].semilogy(r["curve"][key], r["curve"]["best_loss"], label=r["search"])
-        axes[row, 0].set_xlabel("wall time (s, compile included)")
+        axes[row, 0].set_xlabel("wall time (s; compile included, a later run reuses earlier runs' programs)")
         axes[row, 1].set_xlabel("rollouts (simulated trajectories)")
         for ax in axes[row]:
             ax.set_ylabel(f"best training loss, {g} gains")
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
-    fig.suptitle("Search strategies on the same rollout budget (design coordinates, from the paper's gains)", fontsize=9)
+    fig.suptitle("Search strategies on the same rollout budget (design coordinates, from the paper's gains; "
+                 "6 training cases, 5 s; shared 2-core CPU, load about 20)", fontsize=9)
     fig.tight_layout()
     save_figure(fig, path)
 
