@@ -226,3 +226,15 @@ def test_least_torque_matches_a_direct_bisection():
             lo, hi = (lo, mid) if int(run(mid, z0[i])) == fj.status.STABILIZED else (mid, hi)
         width = (20.0 / 0.05) ** (1 / 7 ** 3)  # the batched bracket after 3 rounds of 8 limits
         assert hi / width ** 1.01 <= got[i] <= hi * width ** 1.01
+
+
+def test_report_names_the_cases_no_candidate_recovers():
+    from furuta_jax.tuning.report import search_markdown
+
+    record = {"search": "multistart", "stopped": "stalled", "rollouts": 96,
+              "budget": {"u_max": 2.0, "candidates": 9, "recoverable": [0, 2],
+                         "not_recoverable": [{"case": 1, "needs_u_max": 3.25, "swing_up_recovers": True},
+                                             {"case": 3, "needs_u_max": None, "swing_up_recovers": None}]}}
+    text = search_markdown(record)
+    assert "stopped: stalled" in text and "| 1 | 3.25 | yes |" in text and "| 3 | > 50 | not run |" in text
+    assert search_markdown(None) == ""

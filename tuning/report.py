@@ -250,6 +250,27 @@ def plot_history(history: Sequence[dict[str, Any]], names: Sequence[str], path, 
 # ----------------------------------------------------------------------------- all outputs
 
 
+def search_markdown(search: dict[str, Any] | None) -> str:
+    """The comparison.md section of the search: strategy, why it stopped, and the training cases no
+    candidate recovers at the torque limit with the torque they need ('' without a search record)."""
+    if not search:
+        return ""
+    lines = ["", "## Search", "",
+             f"Search {search['search']}, stopped: {search['stopped']} after {search.get('rollouts', '?')} rollouts."]
+    budget = search.get("budget")
+    if budget:
+        lost = budget["not_recoverable"]
+        lines += ["", f"At u_max = {budget['u_max']:g} N m, {len(budget['recoverable'])} training case(s) are recoverable by "
+                      f"one of {budget['candidates']} candidates and tuned on; {len(lost)} are not (reported, not optimised):", ""]
+        if lost:
+            lines += ["| training case | least u_max of the starting gains (N m) | swing-up hand-over recovers it |", "|---|---|---|"]
+            for item in lost:
+                need = "> 50" if item["needs_u_max"] is None else f"{item['needs_u_max']:.3g}"
+                swing = {True: "yes", False: "no", None: "not run"}[item["swing_up_recovers"]]
+                lines.append(f"| {item['case']} | {need} | {swing} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: list, tuned_ctrl: NdoSmc,
                   history: list, best: dict, elapsed: float, *, log: Callable[[str], None] = lambda m: None,
                   command: str | None = None, figure: FigureOptions | None = None,
@@ -302,7 +323,8 @@ def write_results(out: Path, cfg, param: Parametrization, train: list, heldout: 
     write_json(out / "tuned.json", tuned)
     write_text(out / "comparison.md", comparison_markdown(cfg, param, controllers, records, summaries,
                                                           {"train": train, "heldout": heldout}, best, elapsed,
-                                                          map_result, lqr_weights, command, ref_check))
+                                                          map_result, lqr_weights, command, ref_check)
+               + search_markdown(search))
     figure = figure or FigureOptions()
     plot_history(history, param.names, figure.path(out, "loss"), dpi=figure.dpi,
                  subtitle=tuning_subtitle(cfg))
