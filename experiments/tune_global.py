@@ -21,8 +21,8 @@ SEARCH = "cmaes+adam"
 """The default search (experiments/search_compare.py)."""
 SETTINGS = experiment_settings(
     tune=["ndo_smc", "K"], K="printed", space="design", search=SEARCH, starts=12, sigma=1.0, learning_rate=0.1,
-    steps=60, tol=1e-3, window=8, patience=8, max_rollouts=3600, train_cases=8, heldout_cases=16,
-    hard_train_cases=2, hard_heldout_cases=4, t_final=10.0, map_grid=0, reference_check=False, classify=True)
+    steps=60, tol=1e-3, window=8, patience=8, max_rollouts=3600, train_cases=10, heldout_cases=16,
+    hard_train_cases=4, hard_heldout_cases=4, t_final=10.0, map_grid=0, reference_check=False, classify=True)
 
 if __name__ == "__main__":
     sys.exit(run_experiment("tune_global", SETTINGS, sys.argv[1:]))
