@@ -6,7 +6,8 @@ Reads the run folders of ``experiments/tune_global.py`` (unlimited, ``--u-max 2`
 ``experiments/tune_global_qube.py`` (``out/tune/<variant>/log.jsonl`` and ``tuned.json``) and the
 search comparison (``experiments/results/search_compare_<7|11>.json``) and writes
 experiments/results/tune_timing.json: per experiment the search wall time (compile included),
-the first step (compile + one evaluation), the median of the other steps, the steps, the rollouts,
+the first step (compile + one evaluation), the median of the other steps, the whole run (config.json
+to tuned.json: classification, search and the report's evaluations), the steps, the rollouts,
 why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
 bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores.
 """
@@ -23,6 +24,9 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
 GOAL_S = 180.0
 VARIANTS = ("tune_global", "tune_global_umax2", "tune_global_qube")
+REPEATS = {"tune_global (repeat, cold compile, lighter load)": ("timing_unlimited", ROOT / "out" / "results_timing" / "tune_global_tuned.json"),
+           "tune_global_umax2 (repeat, cold compile, lighter load)": ("timing_umax2", ROOT / "out" / "results_timing" / "tune_global_umax2_tuned.json")}
+"""Timing repeats: ``python -m experiments.tune_global [--u-max 2] --out out/tune/timing_<unlimited|umax2> --results out/results_timing``."""
 
 
 def _steps(seconds):
@@ -30,13 +34,20 @@ def _steps(seconds):
     return float(np.median(np.diff(s))) if s.size > 1 else None
 
 
+def _run_wall(folder: Path) -> float | None:
+    """Seconds from config.json to tuned.json of a run folder (``None`` when a copy has reset the times)."""
+    t = (folder / "tuned.json").stat().st_mtime - (folder / "config.json").stat().st_mtime
+    return round(t, 1) if t > 0 else None
+
+
 def main(argv=None) -> int:
     from furuta_jax.output.io import write_json
 
     out = {"goal_s": GOAL_S, "experiments": {}, "search_compare": []}
-    for name in VARIANTS:
-        log = ROOT / "out" / "tune" / name / "log.jsonl"
-        tuned = RESULTS / f"{name}_tuned.json"
+    runs = [(name, name, RESULTS / f"{name}_tuned.json") for name in VARIANTS]
+    runs += [(label, folder, tuned) for label, (folder, tuned) in REPEATS.items()]
+    for name, folder, tuned in runs:
+        log = ROOT / "out" / "tune" / folder / "log.jsonl"
         if not log.exists() or not tuned.exists():
             continue
         recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
@@ -45,7 +56,10 @@ def main(argv=None) -> int:
         out["experiments"][name] = {
             "search": search.get("search"), "stopped": search.get("stopped"), "steps": len(recs),
             "rollouts": recs[-1].get("rollouts"), "search_wall_s": wall, "first_step_s": recs[0]["seconds"],
-            "median_step_s": _steps([r["seconds"] for r in recs]), "load_average_start": search.get("load_average_start"),
+            "median_step_s": _steps([r["seconds"] for r in recs]),
+            # config.json is written first, tuned.json last: classification, search and the report's evaluations
+            "run_wall_s": _run_wall(log.parent),
+            "load_average_start": search.get("load_average_start"),
             "load_average_end": search.get("load_average_end"), "met_goal": bool(wall <= GOAL_S)}
     for g in ("7", "11"):
         path = RESULTS / f"search_compare_{g}.json"
