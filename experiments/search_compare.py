@@ -105,7 +105,7 @@ def plot(runs: list[dict], path: Path) -> None:
             ax.grid(True, which="both", alpha=0.3)
             ax.legend(fontsize=8)
     fig.suptitle("Search strategies on the same rollout budget (design coordinates, from the paper's gains; "
-                 "6 training cases, 5 s; shared 2-core CPU, load about 20)", fontsize=9)
+                 "6 training cases, 5 s; shared 2-core CPU, load 4-7)", fontsize=9)
     fig.tight_layout()
     save_figure(fig, path)
 
