@@ -199,8 +199,9 @@ def _members(tree, axes) -> list:
 
     if axes is None or not _is_batched(axes) or not is_concrete(tree):
         return [(_member(tree, axes), None)]
-    sizes = [np.shape(leaf)[ax] for ax, leaf in zip(jax.tree_util.tree_leaves(axes), jax.tree_util.tree_leaves(
-        jax.tree_util.tree_map(lambda ax, leaf: leaf, axes, tree, is_leaf=lambda a: a is None)))]
+    pairs: list = []  # (axis, leaf) of every batched leaf: tree_leaves(axes) drops the None axes, so zip would misalign
+    jax.tree_util.tree_map(lambda ax, leaf: pairs.append((ax, leaf)), axes, tree, is_leaf=lambda a: a is None)
+    sizes = [np.shape(leaf)[ax] for ax, leaf in pairs if ax is not None]
     groups: dict = {}
     for i in range(max(sizes, default=1)):
         member = _member(tree, axes, i)
