@@ -18,7 +18,6 @@ import numpy as np
 
 from furuta_jax.model import paper
 from furuta_jax.controllers import COMPENSATIONS, DEFAULT_OMEGA, NdoSmc
-from furuta_jax.output.io import read_json
 from furuta_jax.model.linear import paper_lqr_gain
 from furuta_jax.rig.presets import design_options, make_controller
 from furuta_jax.rig import RIG_KEYS, RigSettings
@@ -26,6 +25,7 @@ from furuta_jax.controllers.observer import ASSIGNMENTS
 from furuta_jax.output.rundir import fingerprint as run_fingerprint
 from furuta_jax.sim.simulation import FAST_DT, SOLVERS, SimConfig
 from furuta_jax.tuning.cases import HARD, CaseSpec, training_and_heldout
+from furuta_jax.tuning.config_file import load_config  # noqa: F401 (re-exported: tuning.config.load_config)
 from furuta_jax.tuning.objective import GRAD_MODES
 from furuta_jax.tuning.parametrization import Parametrization, expand_names, gains_of
 from furuta_jax.tuning.reductions import check_reduction
@@ -367,29 +367,6 @@ class TuneConfig:
 def _lqr_gain(Q_diag: tuple, R: float) -> tuple:
     """K_LQR of the paper's (A, B) for diagonal Q (cached: validation asks for it often)."""
     return tuple(float(k) for k in paper_lqr_gain(Q=np.diag(Q_diag), R=R))
-
-
-def _load_toml(path):
-    import tomllib
-
-    try:
-        with open(path, "rb") as f:
-            return tomllib.load(f)
-    except FileNotFoundError:
-        raise ValueError(f"--config: file not found: {path}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"--config: not valid TOML ({path}: {e})") from None
-    except OSError as e:
-        raise ValueError(f"--config: cannot read {path}: {e.strerror}") from None
-
-
-def load_config(path) -> dict[str, Any]:
-    """Settings from a JSON (``.json``) or TOML (``.toml``, anything else tried as JSON) file."""
-    text_path = str(path)
-    data = _load_toml(path) if text_path.endswith(".toml") else read_json(path, "--config")
-    if not isinstance(data, Mapping):
-        raise ValueError(f"--config: {path} must hold an object/table of settings")
-    return dict(data)
 
 
 def parse_weights(items) -> dict[str, float]:
