@@ -157,9 +157,9 @@ def test_status_criteria_are_the_swing_ups_for_a_swing_up_and_the_base_otherwise
     from furuta_jax.controllers.swing_up import status_criteria, swing_up_criteria
 
     base = fj.StatusCriteria(rate_max=150.0)
-    swing = fj.registry.make_controller("swing_up")
+    swing = fj.controllers.registry.make_controller("swing_up")
     assert status_criteria(swing, base) == swing_up_criteria(base)
-    assert status_criteria(fj.registry.make_controller("lqr"), base) is base
+    assert status_criteria(fj.controllers.registry.make_controller("lqr"), base) is base
     assert status_criteria(swing) == swing_up_criteria()
 
 
@@ -189,7 +189,7 @@ def test_cli_animate_labels_a_swing_up_run_as_evaluate_does(tmp_path, monkeypatc
     assert record["status"] != "diverged"
     at = "" if record["t_event"] is None else f" at t = {record['t_event']:.3g} s"
     fig = scenes[0].fig
-    assert fig.axes[0].get_title() == f"{fj.registry.controller_label('swing_up')}: {record['status']}{at}"
+    assert fig.axes[0].get_title() == f"{fj.controllers.registry.controller_label('swing_up')}: {record['status']}{at}"
     texts = [t.get_text() for t in fig.texts]
     assert any("paper plant (varied), disturbances on, u_max 0.5 N m" in t for t in texts), texts
     u_ax = scenes[0].u_ax

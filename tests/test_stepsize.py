@@ -128,7 +128,7 @@ def test_rule_on_the_closed_loop_is_unmoved_by_rounding(nominal, compensation):
     """The real closed loops, with each entry of the Jacobian moved by rounding-level noise
     (as another BLAS or compiler would): the limits move by no more than 1e-9 relative. The
     printed compensation's limits equal the consistent one's (same sampled rates)."""
-    from furuta_jax.simulation import closed_loop_jacobian
+    from furuta_jax.sim.closed_loop import closed_loop_jacobian
 
     rng = np.random.default_rng(7)
     controller = fj.NdoSmc.paper(compensation=compensation)
