@@ -142,3 +142,34 @@ def test_map_takes_the_swing_up_with_its_status_rules(tmp_path):
     assert counts["diverged"] == 0 and counts["unsettled"] == 1
     criteria = json.loads((out / "summary.json").read_text())["config"]["status_criteria"]
     assert criteria["wrap_phi2"] == 1.0
+
+
+STIFF = ROOT / "experiments" / "results" / "tune_global_tuned.json"  # a tuned observer too stiff for dt = 1e-3 s
+
+
+def test_without_dt_a_stiff_gains_file_gets_the_rules_shorter_step_and_other_files_keep_the_default():
+    from furuta_jax.cli.checks import rule_step, sim_config
+    from furuta_jax.model.params import PAPER_VARIATION, FurutaParams
+    from furuta_jax.sim.step_checks import check_step
+
+    plant = FurutaParams.paper().scaled(PAPER_VARIATION)  # the plant of evaluate --ic
+    config = sim_config(t_final=1.0, dt=1e-3, solver="lawson_rk4")
+    stiff = controller_from_gains(gains_from_file(json.loads(STIFF.read_text())), plant)
+    with pytest.raises(ValueError, match="step-size rule"):
+        check_step(stiff, plant, config)
+    dt = rule_step([stiff], config, plant)
+    assert dt is not None and dt < 1e-3
+    check_step(stiff, plant, sim_config(t_final=1.0, dt=dt, solver="lawson_rk4"))  # the step it picks passes
+    assert rule_step([NdoSmc.paper()], config, plant) is None
+
+
+@pytest.mark.slow  # a CLI run: compiles a simulation
+def test_evaluate_runs_a_stiff_gains_file_as_is_at_the_step_it_records(tmp_path):
+    auto, given = tmp_path / "auto.json", tmp_path / "given.json"
+    assert run_cli(["evaluate", "--gains", str(STIFF), "--ic", "IC1", "--t-final", "0.2", "--out", str(auto),
+                    "--no-progress"]) == 0
+    dt = json.loads(auto.read_text())["config"]["dt"]
+    assert dt < 1e-3
+    assert run_cli(["evaluate", "--gains", str(STIFF), "--ic", "IC1", "--t-final", "0.2", "--dt", repr(dt),
+                    "--out", str(given), "--no-progress"]) == 0
+    assert json.loads(auto.read_text())["results"] == json.loads(given.read_text())["results"]

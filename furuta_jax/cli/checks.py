@@ -96,6 +96,31 @@ def _precheck(controllers, config, plant) -> None:
         validate_inputs(controller, plant, np.zeros(4), config)
 
 
+def rule_step(controllers, config, plant) -> float | None:
+    """The step-size rule's step (s) when ``config``'s step is the solver's default and longer than the
+    rule allows for these controllers on ``plant`` (a stiff tuned observer, a light plant); else None.
+
+    Used where ``--dt`` was left out, so a gains file the default step cannot integrate runs at a step
+    that can (never a longer one) instead of being refused."""
+    from furuta_jax.sim.step_checks import check_step
+    from furuta_jax.sim.stepsize import auto_dt
+
+    if not type(config.solver).sized_by_rule:
+        return None
+    try:
+        for controller in controllers:
+            check_step(controller, plant, config)
+        return None
+    except ValueError:
+        pass
+    try:
+        dt = auto_dt(controllers, plant, config.solver.name, config.t_final, actuator=config.actuator,
+                     friction=config.friction, sampling=config.sampling, backlash=config.backlash)
+    except ValueError:
+        return None  # no step fits: the run's own check names the problem
+    return dt if dt < config.dt else None
+
+
 def warn_accuracy(controllers, config) -> None:
     """Warn (one ``warning:`` line in the CLI) for each controller the solver is known to
     integrate inaccurately (:func:`furuta_jax.sim.simulation.accuracy_warning`)."""

@@ -6,7 +6,8 @@ import math
 from pathlib import Path
 from typing import Any
 
-from furuta_jax.cli.checks import _default_dt, _log, _precheck, check_horizon, check_out, sim_config, warn_accuracy
+from furuta_jax.cli.checks import (_default_dt, _log, _precheck, check_horizon, check_out, rule_step, sim_config,
+                                   warn_accuracy)
 from furuta_jax.cli.input_checks import check_out_apart
 from furuta_jax.rig import RIG_KEYS, rig_from_args
 from furuta_jax.cli.options import CliError, MAX_GRID, MAX_RIG_DRAWS, MAX_SIMULATIONS, MAX_TUNE_CASES, MAX_TUNE_STEPS, _figure_options
@@ -111,6 +112,11 @@ def _evaluate(args) -> None:
         plants, _, _ = parse_cases(cases, nominal)
     except ValueError as e:
         raise CliError(f"--cases: {e}") from None
+    shorter = None if args.dt is not None else rule_step([controller], config, plants)
+    if shorter is not None:
+        _log(args)(f"--dt {shorter:g} s: the step-size rule's step for these gains and cases (the default "
+                   f"{dt:g} s is too long for them; give --dt to choose)")
+        dt, config = shorter, sim_config(t_final=args.t_final, dt=shorter, solver=args.solver, rig=rig)
     _precheck([controller], config, plants)
     check_out(args.out, kind="file")
     from furuta_jax.output.progress import compile_notice

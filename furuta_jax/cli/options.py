@@ -132,8 +132,9 @@ def _dt_help(solver_default: str | None) -> str:
 
     if solver_default is None:  # reproduce: the RK4 reference only
         return f"time step in seconds (default: {DEFAULT_DT:g}; RK4 must stay stable at the observer's stiffest pole)"
-    return (f"time step in seconds (default: {FAST_DT:g} with lawson_rk4, for map the step-size rule's step, at most "
-            f"1e-2; {DEFAULT_DT:g} with rk4; t_final / dt at most {MAX_STEPS} steps)")
+    return (f"time step in seconds (default: {FAST_DT:g} with lawson_rk4, or for evaluate the step-size rule's "
+            f"shorter step where gains need it; for map the rule's step, at most 1e-2; {DEFAULT_DT:g} with rk4; "
+            f"t_final / dt at most {MAX_STEPS} steps)")
 
 
 def _add_common(p: argparse.ArgumentParser, *, out: str, t_final: float, solver: bool = True, dtype: bool = False,
