@@ -303,10 +303,13 @@ def _animate(args) -> None:
     z0 = np.asarray(parse_ic(args.ic, "--ic"), dtype=float)
     dt = args.dt if args.dt is not None else _default_dt(args.solver)
     check_horizon(args.t_final, dt)
-    # Record often enough for every frame and for smooth u and sigma curves (at most every 0.01 s).
-    save_every = max(1, int(round(min(0.01, args.speed / args.fps) / dt)))
     rig = rig_from_args(args)
-    config = sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig, save_every=save_every)
+
+    def configured(dt):  # record often enough for every frame and for smooth u and sigma curves (at most every 0.01 s)
+        return sim_config(t_final=args.t_final, dt=dt, solver=args.solver, rig=rig,
+                          save_every=max(1, int(round(min(0.01, args.speed / args.fps) / dt))))
+
+    config = configured(dt)
     nominal = rig.plant(FurutaParams.paper())
     plant = nominal if args.nominal else nominal.scaled(PAPER_VARIATION)
     controllers = {controller_label(name): make_controller(name, rig.preset) for name in names}
@@ -318,6 +321,9 @@ def _animate(args) -> None:
             controllers[label] = controller_from_gains(_read_gains(path), nominal, preset=rig.preset)
         except ValueError as e:
             raise CliError(f"--gains {path}: {e}") from None
+    shorter = None if args.dt is not None else rule_step(list(controllers.values()), config, plant)
+    if shorter is not None:  # a stiff gains file: the rule's shorter step, as evaluate takes
+        dt, config = shorter, configured(shorter)
     try:
         animation.check_output(args.out, what="--out")
     except ValueError as e:
