@@ -30,7 +30,7 @@ from furuta_jax.tuning.objective import GRAD_MODES
 from furuta_jax.tuning.parametrization import Parametrization, expand_names, gains_of
 from furuta_jax.tuning.reductions import check_reduction
 from furuta_jax.tuning.rig_draws import RigDrawSpec
-from furuta_jax.tuning.search_config import SEARCH_DEFAULTS, check_search
+from furuta_jax.tuning.search_config import SEARCH_DEFAULTS, STORED_SEARCH, check_search
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights"]
 
@@ -150,7 +150,7 @@ class TuneConfig:
     noise_seeds: bool = False
     delay_fraction: float = 0.0
     space: str = "gains"
-    search: str = "adam"
+    search: str = SEARCH_DEFAULTS["search"]
     starts: int = 8
     sigma: float = 0.5
     tol: float = 0.0
@@ -186,6 +186,14 @@ class TuneConfig:
             data["K"] = list(data["K"])
         return cls(**data).validate()
 
+    @classmethod
+    def from_stored(cls, data: Mapping[str, Any], where: str = "config") -> "TuneConfig":
+        """``from_dict`` of a stored configuration (a run folder's config.json, an experiment's settings):
+        without a ``search`` key it was run with :data:`~furuta_jax.tuning.search_config.STORED_SEARCH`."""
+        if not isinstance(data, Mapping):
+            return cls.from_dict(data, where)
+        return cls.from_dict({"search": STORED_SEARCH, **data}, where)
+
     def replace(self, **changes) -> "TuneConfig":
         """A validated copy with ``changes`` (``None`` values are ignored)."""
         return TuneConfig.from_dict({**self.as_dict(), **{k: v for k, v in changes.items() if v is not None}})
@@ -198,7 +206,7 @@ class TuneConfig:
             if f.name == "rig":
                 out.update(v.to_json())  # only the settings that are on
                 continue
-            if f.name in _DRAW_KEYS or (f.name in SEARCH_DEFAULTS and v == SEARCH_DEFAULTS[f.name]):
+            if f.name in _DRAW_KEYS or (f.name in SEARCH_DEFAULTS and f.name != "search" and v == SEARCH_DEFAULTS[f.name]):
                 continue  # draws: only when on, below; search settings: only when not at their defaults
 
             out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
@@ -356,7 +364,8 @@ class TuneConfig:
         """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
         # Rig settings that are off are not in as_dict: runs made before them keep their fingerprints.
         # Likewise the reduction settings at their defaults (runs made before them keep their fingerprints).
-        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0, **SEARCH_DEFAULTS}
+        # The search is left out when it is the one of runs made before the setting (not the default).
+        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0, **SEARCH_DEFAULTS, "search": STORED_SEARCH}
         # chunk only sets how the gradient is checkpointed (the losses are the same): every run
         # is fingerprinted with the 1000 that was the default before it moved to 100.
         return run_fingerprint({k: (_FINGERPRINT_CHUNK if k == "chunk" else v) for k, v in self.as_dict().items()

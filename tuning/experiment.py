@@ -107,7 +107,7 @@ def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] |
         for key in ("steps", "map_grid"):
             if getattr(args, key) is not None:
                 data[key] = getattr(args, key)
-        cfg = TuneConfig.from_dict(data, where=name)
+        cfg = TuneConfig.from_stored(data, where=name)  # committed settings without "search" were run with adam
         flags = [f"--{k.replace('_', '-')} {getattr(args, k):g}" for k in ("steps", "u_max", "effort", "map_grid")
                  if getattr(args, k) is not None]
         command = " ".join([f"python experiments/{name}.py", *flags])

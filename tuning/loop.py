@@ -47,6 +47,7 @@ from furuta_jax.tuning.objective import Weights, make_problem, value_and_grad
 from furuta_jax.tuning.parametrization import Parametrization, build_controller, from_unconstrained, to_unconstrained
 from furuta_jax.tuning.reductions import REDUCTIONS
 from furuta_jax.tuning.rig_draws import draw_rig, expand_cases
+from furuta_jax.tuning.search_config import RESUMABLE_SEARCHES
 from furuta_jax.tuning.stopping import stop_reason, trust_update
 
 __all__ = ["make_optimizer", "guard_rejects", "build_problem", "tuned_controller", "tune", "TuneResult", "ALL_FAIL_WARNING",
@@ -157,7 +158,7 @@ def _resume_state(cfg: TuneConfig, out: Path, n_theta: int, opt_template) -> Che
     ckpt_path, cfg_path = out / CHECKPOINT, out / "config.json"
     if not ckpt_path.exists() or not cfg_path.exists():
         raise ValueError(f"--resume: no checkpoint in {out} (expected {ckpt_path.name} and {cfg_path.name})")
-    saved = TuneConfig.from_dict(read_json(cfg_path, "--resume config"), where=str(cfg_path))
+    saved = TuneConfig.from_stored(read_json(cfg_path, "--resume config"), where=str(cfg_path))
     if cfg.fingerprint() != saved.fingerprint():
         raise ValueError(f"--resume: the configuration differs from the one in {cfg_path} (only {list(RESUME_MUTABLE)} may change)")
     return load_checkpoint(RunDir(out, saved.fingerprint()), n_theta, opt_template, owner=str(cfg_path), steps=cfg.steps)
@@ -186,11 +187,12 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
 
     log = log or (lambda m: None)
     cfg = cfg.validate()
+    if resume and cfg.search not in RESUMABLE_SEARCHES:
+        raise ValueError(f"--resume works only with --search {' or '.join(RESUMABLE_SEARCHES)} (this run's search is "
+                         f"{cfg.search}, which writes no checkpoint: run it again without --resume)")
     if cfg.search != "adam":
         from furuta_jax.tuning.search import tune_search
 
-        if resume:
-            raise ValueError(f"--resume is for search 'adam'; a {cfg.search!r} run starts again (it is short)")
         return tune_search(cfg, out_dir, progress=progress, log=log, command=command, figure=figure)
     out = Path(out_dir)
     log_path, cfg_path = out / "log.jsonl", out / "config.json"

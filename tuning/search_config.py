@@ -16,13 +16,19 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["SEARCHES", "SEARCH_DEFAULTS", "check_search"]
+__all__ = ["SEARCHES", "SEARCH_DEFAULTS", "STORED_SEARCH", "RESUMABLE_SEARCHES", "check_search"]
 
 SEARCHES = ("adam", "multistart", "cmaes", "cmaes+adam")
 """Search strategies: one Adam run, a batch of Adam runs from spread starts, CMA-ES, CMA-ES then Adam."""
-SEARCH_DEFAULTS = {"space": "gains", "search": "adam", "starts": 8, "sigma": 0.5, "tol": 0.0, "window": 20,
+SEARCH_DEFAULTS = {"space": "gains", "search": "multistart", "starts": 8, "sigma": 0.5, "tol": 0.0, "window": 20,
                    "patience": 0, "max_rollouts": 0, "max_seconds": 0.0, "classify": False}
-"""Defaults of the search settings; a setting at its default stays out of the run's fingerprint."""
+"""Defaults of the search settings; a setting at its default stays out of config.json and the run's
+fingerprint, except ``search``: config.json always names it, and the fingerprint leaves out
+:data:`STORED_SEARCH` instead (runs made before the setting keep their fingerprints)."""
+STORED_SEARCH = "adam"
+"""The search of a stored configuration without a ``search`` key (the one search there was before it)."""
+RESUMABLE_SEARCHES = ("adam",)
+"""Searches that write checkpoints and can be resumed (the batched ones are short and start again)."""
 
 
 def _number(v) -> bool:

@@ -224,7 +224,8 @@ def _tune_config(args):
     from furuta_jax.tuning import TuneConfig
 
     data: dict[str, Any] = dict(args.settings)
-    if args.config is None and args.resume and (Path(args.out) / "config.json").is_file():
+    stored = args.config is None and args.resume and (Path(args.out) / "config.json").is_file()
+    if stored:
         data = read_json(Path(args.out) / "config.json", "--resume config")
     if "dt" not in data and args.dt is None and "solver" in data:
         data["dt"] = _default_dt(data["solver"])
@@ -234,7 +235,8 @@ def _tune_config(args):
     merged = {"t_final": TuneConfig.t_final, "dt": TuneConfig.dt, **data, **flags}
     if all(isinstance(merged[k], (int, float)) and not isinstance(merged[k], bool) and merged[k] > 0 for k in ("t_final", "dt")):
         check_horizon(float(merged["t_final"]), float(merged["dt"]))  # before TuneConfig counts the steps
-    base = TuneConfig.from_dict(data, where=args.config or "config")
+    # A run folder's config.json without "search" was run with the search of that time (adam).
+    base = (TuneConfig.from_stored if stored else TuneConfig.from_dict)(data, where=args.config or "config")
     weights = _weights(args.weight)
     if weights:
         flags["weights"] = {**base.weights, **weights}

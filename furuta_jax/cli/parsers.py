@@ -131,13 +131,13 @@ def _add_tune_parser(sub) -> None:
                                     "ITSE(phi2) [rad^2 s^2] + w_effort int u^2 dt [N^2 m^2 s] + w_chattering TV(u)/T [N m/s] "
                                     "(--weight) when the case is stabilized, penalty (1 + log(1 + |z_end / z_settle|^2)) when "
                                     "not (--penalty; z_end: the state where it stopped, z_settle: the settle box), "
-                                    "with optax, then compare paper vs tuned gains on training and held-out cases. Writes "
+                                    "with optax from a batch of spread starts (--search), then compare paper vs tuned gains on training and held-out cases. Writes "
                                     "config.json, log.jsonl, checkpoint.json, tuned.json (an evaluate --gains file), "
                                     "comparison.md and loss.png (or .svg/.pdf with --format) into DIR. Settings: --config (TOML or JSON; option names "
                                     "or tuning.TuneConfig keys), then flags.")
     _add_common(tp, out="DIR", t_final=_T_FINAL, seed="seed of the training cases", tune=True)
     _add_figure_options(tp)
-    tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json; only --steps and --checkpoint-every may change (default: start afresh)")
+    tp.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.json of a --search adam run; only --steps and --checkpoint-every may change (default: start afresh)")
     add_search_options(tp)
     tp.add_argument("--tune", metavar="NAMES", help="comma-separated gains or groups: p1..p4,c1,c2,gamma,K1..K4,Omega,q1..q4,r; "
                                                     "groups p, switching, ndo_smc, K, lqr (default: ndo_smc)")

@@ -19,9 +19,10 @@ def add_search_options(tp) -> None:
 
     g = tp.add_argument_group("search")
     g.add_argument("--search", type=_choice("--search", SEARCHES), metavar="NAME",
-                   help="adam (one gradient run), multistart (--starts gradient runs from spread starts, one batch), "
-                        "cmaes (CMA-ES, a population of --starts a batch; needs evosax) or cmaes+adam (CMA-ES, then "
-                        "gradient polishing) (default: adam)")
+                   help="multistart (--starts gradient runs from spread starts, one batch), adam (one gradient run; "
+                        "the only one --resume continues), cmaes (CMA-ES, a population of --starts a batch; needs "
+                        "evosax) or cmaes+adam (CMA-ES, then gradient polishing) (default: multistart; --resume: "
+                        "the run's own)")
     g.add_argument("--space", type=_choice("--space", SPACES), metavar="NAME",
                    help="coordinates: gains (log gains) or design (observer poles and sliding-motion poles: every "
                         "point a stable design; tunes p1..p4 together and K1..K4 together) (default: gains)")
