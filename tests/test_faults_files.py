@@ -16,7 +16,7 @@ from map_cases import LQR, LQR_ARGS, lqr_map  # noqa: F401 (lqr_map: a fixture)
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {"t_final": 1.0, "dt": 1e-3, "chunk": 500, "train_cases": 1, "heldout_cases": 1, "checkpoint_every": 1,
-        "steps": 4}
+        "steps": 4, "search": "adam"}
 
 
 # ----------------------------------------------------------------------------- map chunks

@@ -11,7 +11,8 @@ from cli_helpers import run_cli
 from furuta_jax.tuning.config import TuneConfig
 
 
-TINY_SETTINGS = {"t_final": 1.0, "dt": 1e-3, "chunk": 500, "train_cases": 1, "heldout_cases": 1, "checkpoint_every": 1}
+TINY_SETTINGS = {"t_final": 1.0, "dt": 1e-3, "chunk": 500, "train_cases": 1, "heldout_cases": 1, "checkpoint_every": 1,
+                 "search": "adam"}
 
 
 def _good_checkpoint(cfg):
@@ -77,3 +78,59 @@ def test_warning_when_every_training_case_fails_at_the_start(tmp_path, monkeypat
     loop.tune(TuneConfig.from_dict({**TINY_SETTINGS, "steps": 2}), tmp_path / "run", progress=False, log=lines.append)
     assert lines.count(loop.ALL_FAIL_WARNING) == (1 if warned else 0), lines  # once, at the first step only
     assert "lengthen --t-final" in loop.ALL_FAIL_WARNING
+
+
+# ----------------------------------------------------------------------------- the default search and stored configs
+
+
+def _recorded_tune(monkeypatch):
+    from furuta_jax import tuning
+
+    seen = {}
+    monkeypatch.setattr(tuning, "tune", lambda cfg, out, **kw: seen.update(cfg=cfg, resume=kw.get("resume")))
+    return seen
+
+
+def test_the_default_search_is_multistart_and_config_json_names_it(tmp_path, monkeypatch):
+    seen = _recorded_tune(monkeypatch)
+    assert run_cli(["tune", "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    assert seen["cfg"].search == "multistart" and not seen["resume"]
+    assert TuneConfig().search == "multistart" and TuneConfig().as_dict()["search"] == "multistart"
+    # A settings file without "search" gets the default; a stored config.json without it was an adam run.
+    adam = TuneConfig.from_dict(TINY_SETTINGS)
+    old = {k: v for k, v in adam.as_dict().items() if k != "search"}
+    assert TuneConfig.from_dict(old).search == "multistart"
+    assert TuneConfig.from_stored(old) == adam and TuneConfig.from_stored(old).fingerprint() == adam.fingerprint()
+
+
+def test_fingerprints_of_adam_runs_leave_the_search_out(monkeypatch):
+    from furuta_jax.tuning import config
+
+    hashed = []
+    monkeypatch.setattr(config, "run_fingerprint", lambda d: hashed.append(d) or str(len(hashed)))
+    adam = TuneConfig.from_dict(TINY_SETTINGS)
+    adam.fingerprint(), adam.replace(search="multistart").fingerprint()
+    assert "search" not in hashed[0]  # as before the setting existed: old adam folders still resume
+    assert hashed[1] == {**hashed[0], "search": "multistart"}
+
+
+def test_resume_of_a_folder_without_search_is_an_adam_run(tmp_path, monkeypatch):
+    seen = _recorded_tune(monkeypatch)
+    out = tmp_path / "run"
+    out.mkdir()
+    old = {k: v for k, v in TuneConfig.from_dict(TINY_SETTINGS).as_dict().items() if k != "search"}
+    (out / "config.json").write_text(json.dumps(old))
+    assert run_cli(["tune", "--out", str(out), "--resume", "--no-progress"]) == 0
+    assert seen["cfg"].search == "adam" and seen["resume"]
+
+
+@pytest.mark.parametrize("search", ["multistart", "cmaes+adam"])
+def test_resume_of_a_batched_search_is_refused_naming_search(tmp_path, capsys, search):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(TuneConfig.from_dict({**TINY_SETTINGS, "search": search}).as_dict()))
+    code, err = run_cli(["tune", "--out", str(out), "--resume", "--no-progress"]), capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("furuta-jax tune: error: --resume"), err
+    assert "--search adam" in lines[0] and f"search is {search}" in lines[0], err
+    assert [p.name for p in out.iterdir()] == ["config.json"]  # nothing written

@@ -247,6 +247,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
                 command: str | None = None, figure=None):
     """``tune()`` for ``cfg.search`` in multistart, cmaes, cmaes+adam: the same outputs (config.json,
     log.jsonl with one record per step or generation, tuned.json, comparison.md, loss figure), no resume."""
+    from furuta_jax._internal.folders import hold, open_append
     from furuta_jax.output.io import write_json
     from furuta_jax.output.progress import Progress
     from furuta_jax.tuning import report
@@ -256,7 +257,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
 
     log = log or (lambda m: None)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    lock = hold(out)  # as tune(): one run per folder, stale temporary files removed
     write_json(out / "config.json", cfg.as_dict())
     load = [round(x, 2) for x in os.getloadavg()]  # the machine's load beside the timings (a shared CPU)
     param = cfg.parametrization()
@@ -268,7 +269,9 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     value, value_and_grad = batched(problem, param, cfg.grad_mode)
     bar = Progress(cfg.steps + 1, f"tune ({cfg.search})", unit="steps", enabled=progress)
     log_path = out / "log.jsonl"
-    with open(log_path, "w", encoding="utf-8") as logf:
+    if os.path.lexists(log_path):
+        log_path.unlink()  # a link there is removed, never followed
+    with open_append(log_path) as logf:
         def on_step(rec):
             gains = {k: float(v) for k, v in from_unconstrained(jnp.asarray(rec["theta"]), param).items()}
             line = {**{k: v for k, v in rec.items() if k != "theta"}, "gains": gains, "failed": rec.get("failed", 0)}
@@ -291,6 +294,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
               "load_average_end": [round(x, 2) for x in os.getloadavg()], **({"budget": budget} if budget else {})}
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
                                  command=command, figure=figure, search=search)
+    lock.release()
     return TuneResult(tuned=tuned, controller=tuned_ctrl, out_dir=out)
 
 
