@@ -43,7 +43,7 @@ def test_unlimited_experiments_keep_their_committed_configs(name):
     """Factoring the settings into tuning.experiment changed no setting of the committed runs."""
     committed = json.loads((RESULTS / f"{name}_tuned.json").read_text())["config"]
     committed.pop("command", None)
-    cfg, then = TuneConfig.from_dict(_settings(name)), TuneConfig.from_dict(committed)
+    cfg, then = TuneConfig.from_stored(_settings(name)), TuneConfig.from_stored(committed)  # adam runs
     # The checkpoint chunk only sets how the gradient is computed (default 1000 then, 100 now).
     assert {**cfg.as_dict(), "chunk": None} == {**then.as_dict(), "chunk": None}
     assert cfg.fingerprint() == then.fingerprint()
@@ -54,10 +54,10 @@ def test_budgeted_results_are_committed_with_their_budget_in_the_config():
         tuned = json.loads(path.read_text())
         config = dict(tuned["config"])
         assert config.pop("command").endswith("--u-max 2")
-        cfg = TuneConfig.from_dict(config)  # round trip: config.json / tuned.json -> the same run
-        assert cfg.as_dict() == config
+        cfg = TuneConfig.from_stored(config)  # round trip: config.json / tuned.json -> the same run
+        assert cfg.search == "adam" and cfg.as_dict() == {**config, "search": "adam"}  # made before the setting
         name = path.name[: -len("_umax2_tuned.json")]
-        assert cfg.fingerprint() == TuneConfig.from_dict(budget_overrides(_settings(name), 2.0, None)).fingerprint()
+        assert cfg.fingerprint() == TuneConfig.from_stored(budget_overrides(_settings(name), 2.0, None)).fingerprint()
         assert cfg.rig.u_max == 2.0 and cfg.weights["effort"] > 0
         for who, rec in tuned["heldout"]["per_case"].items():  # the budget held in the evaluation too
             assert max(r["max_abs_u"] for r in rec) <= 2.0 + 1e-9, who
