@@ -134,3 +134,9 @@ def test_resume_of_a_batched_search_is_refused_naming_search(tmp_path, capsys, s
     assert code == 2 and len(lines) == 1 and lines[0].startswith("furuta-jax tune: error: --resume"), err
     assert "--search adam" in lines[0] and f"search is {search}" in lines[0], err
     assert [p.name for p in out.iterdir()] == ["config.json"]  # nothing written
+
+
+def test_resume_into_a_folder_without_a_run_says_so(tmp_path, capsys):
+    code, err = run_cli(["tune", "--out", str(tmp_path / "none"), "--resume", "--no-progress"]), capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and "--resume: no checkpoint in" in lines[0], err

@@ -188,6 +188,8 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     log = log or (lambda m: None)
     cfg = cfg.validate()
     if resume and cfg.search not in RESUMABLE_SEARCHES:
+        if not (Path(out_dir) / "config.json").exists():  # no run there at all: say that first
+            raise ValueError(f"--resume: no checkpoint in {out_dir} (expected {CHECKPOINT} and config.json)")
         raise ValueError(f"--resume works only with --search {' or '.join(RESUMABLE_SEARCHES)} (this run's search is "
                          f"{cfg.search}, which writes no checkpoint: run it again without --resume)")
     if cfg.search != "adam":
