@@ -49,8 +49,15 @@ def stop_reason(best: Sequence[float], *, steps_done: int, max_steps: int, rollo
 
     Args:
         best: the best loss so far after each step (non-increasing; ``None``/inf before a finite one).
-        steps_done, max_steps: steps taken and allowed. rollouts, seconds: spent so far.
-        tol, window, patience, max_rollouts, max_seconds: the rule (see the module; 0 turns a test off).
+        steps_done: steps taken.
+        max_steps: steps allowed.
+        rollouts: rollouts spent so far.
+        seconds: wall seconds spent so far.
+        tol: relative improvement over ``window`` steps below which the search has converged (0: off).
+        window: steps over which ``tol`` is measured.
+        patience: steps without a new best after which the search has stalled (0: off).
+        max_rollouts: rollout budget (0: none).
+        max_seconds: wall-time budget in seconds (0: none).
     """
     b = np.array([np.inf if v is None else v for v in best], dtype=float)
     if patience and len(b) > patience and np.isfinite(b[-1]) and not b[-1] < b[-1 - patience]:
