@@ -83,8 +83,15 @@ def spread_starts(theta0, sigma: float, n: int, seed: int = 0) -> np.ndarray:
     return np.concatenate([theta0[None], theta0 + sigma * noise])
 
 
-def _stop(cfg_stop, bests, step, rollouts, seconds, max_steps):
-    return stop_reason(bests, steps_done=step, max_steps=max_steps, rollouts=rollouts, seconds=seconds, **cfg_stop)
+def _record(rec: dict, history: list, on_step, cfg_stop, bests, max_steps, seconds: float) -> str | None:
+    """Append a step's record (with its stopping reason) to ``history``, report it; the reason or ``None``.
+    ``seconds``: the unrounded wall time (the record holds it rounded)."""
+    rec["stopped"] = stop_reason(bests, steps_done=rec["step"], max_steps=max_steps, rollouts=rec["rollouts"],
+                                 seconds=seconds, **cfg_stop)
+    history.append(rec)
+    if on_step:
+        on_step(rec)
+    return rec["stopped"]
 
 
 def multistart(value_and_grad: Callable, starts, optimizer, *, steps: int, guard: bool = True,
@@ -130,11 +137,7 @@ def multistart(value_and_grad: Callable, starts, optimizer, *, steps: int, guard
         rec = {"step": step, "loss": float(loss[i]) if np.isfinite(loss[i]) else None, "best_loss": bests[-1],
                "failed": int(failed[i].sum()), "rejected": int(rejected.sum()), "trust": float(trust.min()),
                "theta": th[i].tolist(), "rollouts": rollouts, "seconds": round(seconds, 3)}
-        reason = _stop(stop, bests, step, rollouts, seconds, steps)
-        rec["stopped"] = reason
-        history.append(rec)
-        if on_step:
-            on_step(rec)
+        reason = _record(rec, history, on_step, stop, bests, steps, seconds)
         if reason is not None:
             stopped = reason
             break
@@ -196,11 +199,7 @@ def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: 
         seconds = time.perf_counter() - t0
         rec = {"step": gen, "loss": float(loss[i]), "best_loss": best_loss, "theta": np.asarray(x[i]).tolist(),
                "rollouts": rollouts, "seconds": round(seconds, 3), "sigma": float(np.mean(np.asarray(state.std)))}
-        reason = _stop(stop, bests, gen, rollouts, seconds, generations)
-        rec["stopped"] = reason
-        history.append(rec)
-        if on_step:
-            on_step(rec)
+        reason = _record(rec, history, on_step, stop, bests, generations, seconds)
         if reason is not None:
             stopped = reason
             break
