@@ -11,8 +11,6 @@ Run: ``PYTHONPATH=. python experiments/export_agreement.py`` (needs a C compiler
 
 import importlib.util
 import math
-import shutil
-import subprocess
 import tempfile
 from pathlib import Path
 
@@ -24,6 +22,7 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from furuta_jax.export import SampledController, write_controller  # noqa: E402
+from furuta_jax.export.replay import find_compiler, replay_c  # noqa: E402
 from furuta_jax.model.params import FurutaParams  # noqa: E402
 from furuta_jax.rig.actuator import Actuator  # noqa: E402
 from furuta_jax.rig.friction import Friction  # noqa: E402
@@ -41,11 +40,10 @@ CASES = {
     "coupled_smc": (make_controller("coupled_smc"), FurutaParams.paper(), 2.0, [0.2, 0.0, 0.1, 0.0]),
     "swing_up": (make_controller("swing_up", "qube_servo2", u_limit=0.05), QUBE.params, 0.05, [0.0, 0.0, math.pi, 0.0]),
 }
-MAIN = Path(__file__).with_name("export_agreement_main.c")
 
 
 def main() -> None:
-    cc = shutil.which("cc") or shutil.which("gcc")
+    cc = find_compiler()
     print("| controller | status | max abs u (N m) | JAX step - sim | Python - sim | C - sim | C - Python |")
     print("|---|---|---|---|---|---|---|")
     for name, (controller, plant, u_max, z0) in CASES.items():
@@ -68,11 +66,7 @@ def main() -> None:
         ctrl = module.Controller(*readings[0])
         u_py = np.array([ctrl.step(a, b) for a, b in readings])
         write_controller(sampled, "c", out)
-        subprocess.run([cc, "-std=c99", "-O2", "-ffp-contract=off", "-o", str(out / "run"), str(MAIN),
-                        str(out / "furuta_controller.c"), f"-I{out}", "-lm"], check=True)
-        text = f"{n}\n" + "\n".join(f"{float(a)!r} {float(b)!r}" for a, b in readings) + "\n"
-        u_c = np.array([float(v) for v in subprocess.run([str(out / "run")], input=text, capture_output=True,
-                                                          text=True, check=True).stdout.split()])
+        u_c, _ = replay_c(out, readings, cc)
         d = lambda x, y: f"{np.max(np.abs(np.asarray(x) - y)):.2g}"  # noqa: E731
         print(f"| {name} | {result.status_names()} | {np.max(np.abs(applied)):.4g} | {d(u_jax, applied)} | "
               f"{d(u_py, applied)} | {d(u_c, applied)} | {d(u_c, u_py)} |")

@@ -9,8 +9,6 @@ libm's sin/exp/log in place of XLA's, which agree to an ulp or two).
 
 import importlib.util
 import math
-import shutil
-import subprocess
 
 import jax
 import jax.numpy as jnp
@@ -18,6 +16,7 @@ import numpy as np
 import pytest
 
 from furuta_jax.export import SampledController, build_program, write_controller
+from furuta_jax.export.replay import find_compiler, replay_c
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.friction import Friction
@@ -42,10 +41,6 @@ CASES = {
     "swing_up": (lambda: make_controller("swing_up", "qube_servo2", u_limit=0.05), QUBE.params, 0.05,
                  [0.0, 0.0, math.pi, 0.0]),
 }
-
-
-def _compiler():
-    return shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
 
 
 @pytest.fixture(scope="module", params=["lqr", "ndo_smc", pytest.param("coupled_smc", marks=pytest.mark.slow),
@@ -98,42 +93,14 @@ def test_the_python_export_gives_the_simulated_torques(loop, tmp_path):
     assert np.max(np.abs(u - applied)) <= TOL
 
 
-C_MAIN = r"""
-#include <stdio.h>
-#include "furuta_controller.h"
-int main(void)
-{
-    int n, k;
-    double p1, p2;
-    furuta_controller c;
-    if (scanf("%d", &n) != 1) return 1;
-    for (k = 0; k < n; ++k) {
-        if (scanf("%lf %lf", &p1, &p2) != 2) return 1;
-        if (k == 0) furuta_controller_init(&c, p1, p2);
-        printf("%.17g\n", furuta_controller_step(&c, p1, p2));
-    }
-    printf("%.17g\n", FURUTA_CONTROLLER_TS);
-    return 0;
-}
-"""
-
-
 def test_the_c_export_compiles_as_c99_and_gives_the_simulated_torques(loop, tmp_path):
-    compiler = _compiler()
+    compiler = find_compiler()
     if compiler is None:
         pytest.skip("no C compiler (cc, gcc or clang) on this machine")
     _, sampled, readings, applied, _ = loop
     write_controller(sampled, "c", tmp_path)
-    (tmp_path / "main.c").write_text(C_MAIN)
-    exe = tmp_path / "run"
-    # -ffp-contract=off: no fused multiply-adds, so every product and sum rounds as written
-    subprocess.run([compiler, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-ffp-contract=off",
-                    "-o", str(exe), str(tmp_path / "main.c"), str(tmp_path / "furuta_controller.c"), "-lm"],
-                   check=True, capture_output=True, text=True)
-    text = f"{len(readings)}\n" + "\n".join(f"{float(p1)!r} {float(p2)!r}" for p1, p2 in readings) + "\n"
-    out = subprocess.run([str(exe)], input=text, check=True, capture_output=True, text=True).stdout.split()
-    u = np.array([float(v) for v in out[:-1]])
-    assert float(out[-1]) == TS
+    u, ts = replay_c(tmp_path, np.asarray(readings), compiler)
+    assert ts == TS
     assert u.shape == applied.shape
     assert np.max(np.abs(u - applied)) <= TOL
 
