@@ -74,3 +74,20 @@ def test_plant_and_preset_together_are_refused(plant_json, tmp_path, capsys):
     code = run_cli(["evaluate", "--plant", plant_json, "--preset", "qube_servo2", "--ic", "IC1",
                     "--out", str(tmp_path / "e.json")])
     assert code == 2 and "--plant and --preset" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["evaluate", "map", "tune", "identify"])
+def test_a_relative_plant_path_is_recorded_absolute_so_runs_resume_from_any_folder(command, plant_json, monkeypatch,
+                                                                                 tmp_path):
+    import os
+
+    from furuta_jax.cli.parsers import build_parser
+    from furuta_jax.rig import rig_from_args
+
+    monkeypatch.chdir(tmp_path)
+    extra = {"evaluate": ["--ic", "IC1"], "identify": ["run.csv"]}.get(command, [])
+    args = build_parser().parse_args([command, "--plant", os.path.basename(plant_json), *extra])
+    assert args.plant_file == plant_json  # tmp_path/plant.json, absolute
+    if command != "identify":
+        monkeypatch.chdir(tmp_path.parent)  # the run record reads back from another working folder
+        assert RigSettings.from_mapping(rig_from_args(args).to_json()).plant(None).as_dict() == pytest.approx(HIDDEN)

@@ -242,7 +242,10 @@ def _plant_path(text: str) -> str:
 
     if not is_plant_file(text):
         raise argparse.ArgumentTypeError(f"--plant must be a plant file ending in .json; got {text!r}")
-    return text
+    import os
+
+    # recorded absolute, so a run folder resumes (and a gains file evaluates) from any working folder
+    return os.path.abspath(text)
 
 
 _plant_path.__name__ = "plant file"
