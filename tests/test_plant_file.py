@@ -85,7 +85,7 @@ def test_a_relative_plant_path_is_recorded_absolute_so_runs_resume_from_any_fold
     from furuta_jax.rig import rig_from_args
 
     monkeypatch.chdir(tmp_path)
-    extra = {"evaluate": ["--ic", "IC1"], "identify": ["run.csv"]}.get(command, [])
+    extra = {"evaluate": ["--ic", "IC1"], "identify": ["--data", "run.csv"]}.get(command, []) + ["--out", "out"]
     args = build_parser().parse_args([command, "--plant", os.path.basename(plant_json), *extra])
     assert args.plant_file == plant_json  # tmp_path/plant.json, absolute
     if command != "identify":
