@@ -60,11 +60,14 @@ def variant_name(name: str, u_max: float | None) -> str:
     return name if u_max is None else f"{name}_umax{u_max:g}".replace(".", "p")
 
 
-def budget_overrides(settings: Mapping[str, Any], u_max: float | None, effort: float | None) -> dict[str, Any]:
+def budget_overrides(settings: Mapping[str, Any], u_max: float | None, effort: float | None,
+                     budget: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Settings with the torque budget ``u_max`` (N m), the effort weight (``BUDGET_EFFORT`` when a budget
-    is set and ``effort`` is None) and, with a budget, the penalty :data:`BUDGET_PENALTY` unless set."""
+    is set and ``effort`` is None) and, with a budget, the penalty :data:`BUDGET_PENALTY` unless set and
+    the experiment's own ``budget`` settings on top (its cases at the limit, ...; ignored without one)."""
     out = dict(settings)
     if u_max is not None:
+        out.update(budget or {})
         out["u_max"] = float(u_max)
         out.setdefault("penalty", BUDGET_PENALTY)
     if effort is None and u_max is not None:
@@ -89,8 +92,10 @@ def _parser(name: str) -> argparse.ArgumentParser:
     return p
 
 
-def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] | None = None) -> int:
-    """Run one experiment; ``argv`` may override ``--steps``, ``--out`` and add ``--resume``/``--no-progress``.
+def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] | None = None,
+                   budget: Mapping[str, Any] | None = None) -> int:
+    """Run one experiment; ``argv`` may override ``--steps``, ``--out`` and add ``--resume``/``--no-progress``;
+    ``budget``: settings that replace those of ``settings`` in a run with ``--u-max`` (:func:`budget_overrides`).
 
     Turns on float64 (``jax_enable_x64``) as the CLI does: without it the run would be float32."""
     import jax
@@ -103,7 +108,7 @@ def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] |
     variant = variant_name(name, args.u_max)
     out = args.out or f"out/tune/{variant}"
     try:
-        data = budget_overrides(settings, args.u_max, args.effort)
+        data = budget_overrides(settings, args.u_max, args.effort, budget)
         for key in ("steps", "map_grid"):
             if getattr(args, key) is not None:
                 data[key] = getattr(args, key)
