@@ -23,11 +23,12 @@ SETTINGS = experiment_settings(
     tune=["ndo_smc", "K"], K="printed", space="design", search=SEARCH, starts=12, sigma=1.0, learning_rate=0.1,
     steps=60, tol=1e-3, window=8, patience=8, max_rollouts=3600, train_cases=10, heldout_cases=16,
     hard_train_cases=4, hard_heldout_cases=4, t_final=10.0, map_grid=0, reference_check=False, classify=True)
-EDGE = {"phi1_min": 0.0, "phi1_max": 3.141592653589793, "phi2_min": 0.7, "phi2_max": 0.95, "rate_max": 0.5}
+EDGE = {"phi1_min": 0.0, "phi1_max": 3.141592653589793, "phi2_min": 0.7, "phi2_max": 0.95, "rate_max": 0.5,
+        "stratified": True}
 """The hard group at a torque budget: the edge of what 2 N m holds (the paper's gains stabilize |phi2(0)|
 up to about 0.92 rad there, most of this band), not the corner around IC-(2) that no gains recover at 2 N m."""
-BUDGET = {"hard_cases": EDGE, "hard_train_cases": 8, "heldout_cases": 48, "hard_heldout_cases": 16, "search": "cmaes",
-          "max_rollouts": 7200}
+BUDGET = {"hard_cases": EDGE, "hard_train_cases": 16, "heldout_cases": 48, "hard_heldout_cases": 16, "search": "cmaes",
+          "max_rollouts": 18000, "patience": 16, "window": 16}
 """Settings of a run with ``--u-max``: edge cases in training (those a candidate recovers stay in the
 loss, so losing one costs its failure penalty) and a larger held-out set (64 cases) to count the lost ones."""
 

@@ -17,13 +17,16 @@ EXPERIMENTS = ("tune_fixed_K", "tune_joint_K", "tune_lqr_weights")
 BUDGETED = [RESULTS / f"{name}_umax2_tuned.json" for name in EXPERIMENTS]
 
 
-def _settings(name):
+def _module(name):
     sys.path.insert(0, str(ROOT / "experiments"))
     try:
-        module = __import__(name)
+        return __import__(name)
     finally:
         sys.path.pop(0)
-    return module.SETTINGS
+
+
+def _settings(name):
+    return _module(name).SETTINGS
 
 
 def test_variant_names_and_budget_overrides():
@@ -36,6 +39,26 @@ def test_variant_names_and_budget_overrides():
     assert budget_overrides(COMMON, 2.0, 0.0)["weights"]["effort"] == 0.0
     cfg = TuneConfig.from_dict(s)
     assert cfg.rig.u_max == 2.0 and cfg.sim_config().actuator.u_max == 2.0 and cfg.weights["effort"] == BUDGET_EFFORT
+
+
+def test_budget_settings_apply_only_with_a_torque_limit():
+    """An experiment's own settings at the limit (its cases, search) replace the common ones with --u-max only."""
+    own = {"hard_train_cases": 3, "search": "cmaes", "u_max": 9.0}
+    assert budget_overrides(COMMON, None, None, own) == COMMON
+    s = budget_overrides(COMMON, 2.0, None, own)
+    assert s["hard_train_cases"] == 3 and s["search"] == "cmaes" and s["u_max"] == 2.0  # the flag's limit wins
+    assert COMMON["hard_train_cases"] != 3 and "search" not in COMMON
+
+
+def test_global_experiment_trains_on_cases_the_paper_gains_hold_at_two_newton_metres():
+    """The budgeted global run's hard group is the edge of what 2 N m holds, not the corner no gains recover."""
+    settings = budget_overrides(_settings("tune_global"), 2.0, None, _module("tune_global").BUDGET)
+    cfg = TuneConfig.from_stored(settings)
+    hard = cfg.case_spec("hard_cases")
+    assert hard.phi2_max < 1.0 and hard.phi1_min == 0.0 and cfg.hard_train_cases >= 8
+    assert cfg.heldout_cases + cfg.hard_heldout_cases >= 40
+    unlimited = TuneConfig.from_stored(_settings("tune_global")).case_spec("hard_cases")
+    assert unlimited.phi2_min >= 0.95  # the run without a limit keeps its cases around IC-(2)
 
 
 @pytest.mark.parametrize("name", EXPERIMENTS)

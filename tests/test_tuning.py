@@ -20,7 +20,8 @@ from furuta_jax.model import paper
 from furuta_jax.controllers import safe_power
 from furuta_jax.sim.evaluate import controller_from_gains
 from furuta_jax.tuning import objective as obj
-from furuta_jax.tuning.cases import training_and_heldout
+from furuta_jax.model.params import PAPER_VARIATION
+from furuta_jax.tuning.cases import CaseSpec, random_cases, training_and_heldout
 from furuta_jax.tuning.config import TuneConfig
 from furuta_jax.tuning.loop import guard_rejects
 from furuta_jax.tuning.parametrization import GAINS, K_NAMES, Parametrization, build_controller, expand_names, from_unconstrained, \
@@ -241,6 +242,23 @@ def test_cases_seeded_and_disjoint():
     for case in train[4:] + held[3:]:  # the hard group lies around IC-(2)
         assert 2.5 <= abs(case["ic"][0]) <= np.pi and 0.95 <= abs(case["ic"][2]) <= 1.12
     assert not {json.dumps(c) for c in train} & {json.dumps(c) for c in held}
+
+
+def test_stratified_cases_reach_every_slice_of_each_range():
+    spec = CaseSpec(phi2_min=0.7, phi2_max=0.95, stratified=True)
+    n = 12
+    cases = random_cases(n, 5, spec)
+    assert cases == random_cases(n, 5, spec) and cases != random_cases(n, 6, spec)
+    m2 = np.array([c["scale"]["m2"] for c in cases])
+    v = PAPER_VARIATION["m2"] - 1.0  # factors in [1 - v, 1 + v], one in each of n slices
+    slot = np.floor((m2 - (1.0 - v)) / (2.0 * v) * n).astype(int)
+    assert sorted(slot.tolist()) == list(range(n))
+    rate = np.array([c["ic"][1] for c in cases]) / spec.rate_max  # in [-1, 1], one in each slice
+    assert sorted(np.floor((rate + 1.0) / 2.0 * n).astype(int).tolist()) == list(range(n))
+    phi2 = np.abs([c["ic"][2] for c in cases])
+    assert np.all((phi2 >= 0.7) & (phi2 <= 0.95)) and phi2.max() > 0.95 - 0.25 * 2 / n
+    with pytest.raises(ValueError, match="stratified must be true or false"):
+        CaseSpec(stratified=1).validate()
 
 
 def test_guard_rejects_only_new_failures():

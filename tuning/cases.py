@@ -9,8 +9,11 @@ Random cases (seeded, ``numpy.random.default_rng``): |phi1(0)| uniform in
 sign, both rates uniform in [-rate_max, rate_max]; each physical field f in
 ``PAPER_VARIATION`` scaled by a factor uniform in [1 - spread v_f, 1 + spread v_f], v_f the
 paper's variation of f (0.5 for m2, 0.1 for l1 and l2, 0.05 for J1 and J2), so
-``spread = 1`` covers the paper's variations in both directions. The paper's cases are
-IC-(1) and IC-(2) on the paper's varied plant.
+``spread = 1`` covers the paper's variations in both directions. With ``stratified`` the n
+cases are a Latin hypercube of the same ranges: each of those uniform numbers falls into
+every one of n equal slices of its range exactly once, so a small set reaches the ends of
+every range (the lightest pendulum, the largest angle) instead of leaving them to chance.
+The paper's cases are IC-(1) and IC-(2) on the paper's varied plant.
 
 Two groups: the ``cases`` distribution (default: |phi1| <= pi, |phi2| <= 1) and a
 ``hard`` one around IC-(2) (default: |phi1| in [2.5, pi], |phi2| in [0.95, 1.12],
@@ -44,6 +47,7 @@ class CaseSpec:
     disturbance: bool = True
     phi1_min: float = 0.0
     phi2_min: float = 0.0
+    stratified: bool = False
 
     def validate(self, where: str = "cases") -> "CaseSpec":
         for name in ("phi1_min", "phi1_max", "phi2_min", "phi2_max", "rate_max", "spread"):
@@ -57,8 +61,9 @@ class CaseSpec:
             raise ValueError(f"{where}.phi2_max must be below pi/2 (the pendulum's divergence bound); got {self.phi2_max:g}")
         if self.spread >= 1.0 / max(v - 1.0 for v in PAPER_VARIATION.values()):
             raise ValueError(f"{where}.spread must keep every scale factor > 0 (below 2); got {self.spread:g}")
-        if not isinstance(self.disturbance, bool):
-            raise ValueError(f"{where}.disturbance must be true or false; got {self.disturbance!r}")
+        for name in ("disturbance", "stratified"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{where}.{name} must be true or false; got {getattr(self, name)!r}")
         return self
 
 
@@ -69,11 +74,15 @@ def paper_cases(disturbance: bool = True) -> list[dict[str, Any]]:
 
 
 def random_cases(n: int, seed: int, spec: CaseSpec = CaseSpec()) -> list[dict[str, Any]]:
-    """n seeded random cases drawn from ``spec``."""
+    """n seeded random cases drawn from ``spec`` (a Latin hypercube with ``spec.stratified``)."""
     rng = np.random.default_rng(seed)
+    width = 4 + len(PAPER_VARIATION)
+    if spec.stratified:  # column j: one uniform point in each of n slices of [-1, 1], in random order
+        slices = np.stack([rng.permutation(n) for _ in range(width)], axis=1)
+        table = -1.0 + 2.0 * (slices + rng.uniform(size=(n, width))) / n
     out = []
-    for _ in range(n):
-        u = rng.uniform(-1.0, 1.0, size=4 + len(PAPER_VARIATION))
+    for row in range(n):
+        u = table[row] if spec.stratified else rng.uniform(-1.0, 1.0, size=width)
 
         def angle(x, lo, hi):  # |angle| uniform in [lo, hi], sign of x
             return float(np.sign(x) * (lo + (hi - lo) * abs(x))) if lo > 0 else hi * x
