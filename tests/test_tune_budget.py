@@ -48,6 +48,10 @@ def test_budget_settings_apply_only_with_a_torque_limit():
     s = budget_overrides(COMMON, 2.0, None, own)
     assert s["hard_train_cases"] == 3 and s["search"] == "cmaes" and s["u_max"] == 2.0  # the flag's limit wins
     assert COMMON["hard_train_cases"] != 3 and "search" not in COMMON
+    assert s["weights"]["effort"] == BUDGET_EFFORT
+    own = {**own, "weights": {"effort": 0.1}}  # an experiment's own effort weight at the limit, unless --effort
+    assert budget_overrides(COMMON, 2.0, None, own)["weights"]["effort"] == 0.1
+    assert budget_overrides(COMMON, 2.0, 0.5, own)["weights"]["effort"] == 0.5
 
 
 def test_global_experiment_trains_on_cases_the_paper_gains_hold_at_two_newton_metres():

@@ -62,16 +62,16 @@ def variant_name(name: str, u_max: float | None) -> str:
 
 def budget_overrides(settings: Mapping[str, Any], u_max: float | None, effort: float | None,
                      budget: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """Settings with the torque budget ``u_max`` (N m), the effort weight (``BUDGET_EFFORT`` when a budget
-    is set and ``effort`` is None) and, with a budget, the penalty :data:`BUDGET_PENALTY` unless set and
+    """Settings with the torque budget ``u_max`` (N m), the effort weight (when a budget is set and
+    ``effort`` is None: the ``budget`` settings' own, else ``BUDGET_EFFORT``) and, with a budget, the penalty :data:`BUDGET_PENALTY` unless set and
     the experiment's own ``budget`` settings on top (its cases at the limit, ...; ignored without one)."""
     out = dict(settings)
     if u_max is not None:
         out.update(budget or {})
         out["u_max"] = float(u_max)
         out.setdefault("penalty", BUDGET_PENALTY)
-    if effort is None and u_max is not None:
-        effort = BUDGET_EFFORT
+    if effort is None and u_max is not None:  # the experiment's own budget weight, else the common one
+        effort = dict(out.get("weights", {})).get("effort", BUDGET_EFFORT)
     if effort is not None:
         out["weights"] = {**dict(out.get("weights", {})), "effort": float(effort)}
     return out
