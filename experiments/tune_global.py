@@ -9,7 +9,9 @@ log c1, c2, logit gamma) and stops when the best loss has improved by less than 
 8 steps, after 8 steps without a new best, or at the budget of 3600 rollouts (80 % of it
 to CMA-ES, 30 generations of 12 x 10 cases). With ``--u-max`` the
 training cases are classified first (``classify``): those no candidate recovers at the limit
-are reported with the torque they need and left out of the loss. Writes
+are reported with the torque they need and left out of the loss, and the settings of ``BUDGET``
+replace these: an edge group the limit can still hold instead of the cases around IC-(2), 64
+held-out cases, CMA-ES alone for 100 generations (docs/tuning.md). Writes
 experiments/results/tune_global[_umax2]_{tuned.json,comparison.md,loss.png}.
 """
 
