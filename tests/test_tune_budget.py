@@ -110,3 +110,19 @@ def test_evaluate_with_u_max_reproduces_a_budgeted_result(tmp_path, capsys):
         assert r["status"] == want["status"]
         assert r["phi1"]["ITSE"] == pytest.approx(want["itse_phi1"], rel=1e-9)
         assert r["max_abs_u"] == pytest.approx(want["max_abs_u"], rel=1e-9) and r["max_abs_u"] <= 2.0 + 1e-12
+
+
+def test_committed_global_budget_result_keeps_every_case_the_paper_gains_hold():
+    """The committed 2 N m global result is the run of the experiment's settings and keeps its claim:
+    no held-out case lost that the paper's gains stabilize there, the torque within 2 N m."""
+    tuned = json.loads((RESULTS / "tune_global_umax2_tuned.json").read_text())
+    config = dict(tuned["config"])
+    assert config.pop("command") == "python experiments/tune_global.py --u-max 2"
+    want = budget_overrides(_settings("tune_global"), 2.0, None, _module("tune_global").BUDGET)
+    assert TuneConfig.from_stored(config).fingerprint() == TuneConfig.from_stored(want).fingerprint()
+    per_case = tuned["heldout"]["per_case"]
+    assert len(per_case["tuned"]) >= 40
+    lost = [i for i, (p, t) in enumerate(zip(per_case["paper"], per_case["tuned"]))
+            if p["status"] == "stabilized" and t["status"] != "stabilized"]
+    assert lost == [] and tuned["heldout"]["summary"]["tuned"]["lost_vs_paper"] == []
+    assert max(r["max_abs_u"] for r in per_case["tuned"]) <= 2.0 + 1e-9
