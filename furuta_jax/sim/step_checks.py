@@ -9,6 +9,7 @@ concrete input.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 from pathlib import Path
@@ -62,8 +63,10 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
     if key is not None and key in _STEP_CHECKED:
         return
     # Concrete inputs inside someone's jax.jit (simulate traced with the controller and plant closed
-    # over): the Jacobian and the observer matrix are evaluated now, not traced.
-    with jax.ensure_compile_time_eval():
+    # over): the Jacobian and the observer matrix are evaluated now, not traced. Outside a trace the
+    # context is left off: under it every constant operation of the Jacobian's trace would run op by
+    # op, each a small compiled program (a second of a fresh process's start-up).
+    with _eager_under_trace():
         if distinct_plants(params)[0].shape[0] == 1:  # one plant: its limit may be stored
             _check_step(controller, jax.tree_util.tree_map(lambda a: np.asarray(a).reshape(-1)[0], params), config)
         else:
@@ -72,6 +75,15 @@ def check_step(controller, params: FurutaParams, config: SimConfig) -> None:
         if len(_STEP_CHECKED) >= _STEP_CHECKED_MAX:
             _STEP_CHECKED.pop(next(iter(_STEP_CHECKED)))
         _STEP_CHECKED[key] = True
+
+
+def _eager_under_trace():
+    """``jax.ensure_compile_time_eval()`` while a trace is active, else no context at all."""
+    try:
+        from jax._src.core import trace_state_clean
+    except ImportError:  # a JAX without it: always evaluate eagerly (slower, same values)
+        return jax.ensure_compile_time_eval()
+    return contextlib.nullcontext() if trace_state_clean() else jax.ensure_compile_time_eval()
 
 
 @functools.lru_cache(maxsize=1)
