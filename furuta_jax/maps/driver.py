@@ -14,6 +14,7 @@ from furuta_jax._internal.atomic import remove_stale
 from furuta_jax._internal.folders import hold, refuse_link
 from furuta_jax.output.figure import FigureOptions
 from furuta_jax.output.io import write_json
+from furuta_jax.output.warmup import start_figure_warmup
 from furuta_jax.maps.compute import MapResult, compute_map, prepare
 from furuta_jax.maps.plots import plot_map, plot_maps
 from furuta_jax.maps.spec import MapSpec
@@ -51,26 +52,34 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
     n = spec.initial_conditions().shape[0]
     ndev = len(devices)
     lock = hold(out) if writer else None  # one run per folder; stale temporary files of a killed run removed
-    for name in spec.controller_names():
-        if writer:
-            refuse_link(out / name)  # never write or delete through a link inside DIR
-            remove_stale(out / name)
-        say(f"{name}: {n} points x {spec.n_draws} plant(s), {spec.t_final:g} s horizon, {spec.solver} dt = {spec.dt:g} s, "
-            f"{ndev} device(s)")
-        folder = out / name
-        r = compute_map(spec, name, chunk_dir=folder / "chunks", resume=resume, devices=devices, progress=progress,
-                        on_chunk=on_chunk, log=log)
-        results.append(r)
-        if writer:
-            if spec.ics is None:
-                write_map_npz(r, folder / "map.npz")
-                if figures:
-                    plot_map(r, figure.path(folder, "map"), dpi=figure.dpi)
-            else:
-                write_json(folder / "points.json", points_records(r))
-        say(f"{name}: {100.0 * float(np.mean(r.status == STABILIZED)):.1f} % stabilized in {r.wall_s:.1f} s")
-    if writer and figures and spec.ics is None and len(results) > 1:
-        plot_maps(results, figure.path(out, "map_all"), dpi=figure.dpi)
+    # matplotlib's first-figure cost, paid while XLA compiles and runs (Python's lock is released then)
+    warmup = start_figure_warmup(figure.format) if writer and figures and spec.ics is None else None
+    try:
+        for name in spec.controller_names():
+            if writer:
+                refuse_link(out / name)  # never write or delete through a link inside DIR
+                remove_stale(out / name)
+            say(f"{name}: {n} points x {spec.n_draws} plant(s), {spec.t_final:g} s horizon, {spec.solver} dt = {spec.dt:g} s, "
+                f"{ndev} device(s)")
+            folder = out / name
+            r = compute_map(spec, name, chunk_dir=folder / "chunks", resume=resume, devices=devices, progress=progress,
+                            on_chunk=on_chunk, log=log)
+            results.append(r)
+            if writer:
+                if spec.ics is None:
+                    write_map_npz(r, folder / "map.npz")
+                    if figures:
+                        warmup.wait()
+                        plot_map(r, figure.path(folder, "map"), dpi=figure.dpi)
+                else:
+                    write_json(folder / "points.json", points_records(r))
+            say(f"{name}: {100.0 * float(np.mean(r.status == STABILIZED)):.1f} % stabilized in {r.wall_s:.1f} s")
+        if writer and figures and spec.ics is None and len(results) > 1:
+            warmup.wait()
+            plot_maps(results, figure.path(out, "map_all"), dpi=figure.dpi)
+    finally:
+        if warmup is not None:
+            warmup.wait()  # never leave the thread inside matplotlib at exit
     per = {r.controller: map_summary(r) for r in results}
     summary = {
         "stabilized_fraction": {k: v["stabilized_fraction"] for k, v in per.items()},
