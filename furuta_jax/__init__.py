@@ -11,6 +11,9 @@ dtype of the initial state; for float64 (recommended: the observer's stiff pole 
 from furuta_jax._internal import interrupts as _interrupts
 
 _interrupts.install_for_command()
+from furuta_jax._internal import startup as _startup
+
+_startup.pause_gc_for_command()  # the command turns it on again after its imports (furuta_jax.cli.main)
 
 from furuta_jax._internal import checkout as _checkout
 from furuta_jax._internal import moved as _moved

@@ -9,7 +9,7 @@ import sys
 import warnings
 from typing import Sequence
 
-from furuta_jax._internal import interrupts
+from furuta_jax._internal import interrupts, startup
 
 from furuta_jax.cli.checks import option_names
 from furuta_jax.cli.commands import COMMANDS
@@ -134,6 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if process:
         interrupts.install()  # already done by importing furuta_jax in the command; here for other launchers
+        startup.settle_gc()  # the imports are done (furuta_jax._internal.startup)
         _configure_process()
     try:
         return _run(argv)
