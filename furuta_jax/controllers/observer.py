@@ -58,22 +58,31 @@ def observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jn
     """The observer's linear self-coupling L (..., 4, 4): xhat' = L xhat + (terms in z, u, z').
 
     Block diagonal, [[-k_z, -1], [k_d, 0]] per channel; its eigenvalues are the observer
-    error poles, and it is the stiff part of the closed loop. ``p``: (..., 4) gains.
+    error poles, and it is the stiff part of the closed loop. ``p``: (..., 4) gains; a NumPy
+    ``p`` gives a NumPy L (the step-size rules on the host: no compiled program), else a JAX array.
     """
     real_array("p", p, last=(4,), finite=False)
     if assignment not in ASSIGNMENTS:
         raise ValueError(f"assignment must be one of {ASSIGNMENTS}; got {assignment!r}")
+    if isinstance(p, np.ndarray):
+        return _blocks(*channel_gains(p, assignment), np)
     return _observer_matrix(p, assignment)
 
 
-@functools.partial(jax.jit, static_argnames="assignment")  # called on the host by the step-size rules
-def _observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
-    kd, kz = channel_gains(p, assignment)
-    L = jnp.zeros(kd.shape[:-1] + (4, 4), dtype=kd.dtype)
+def _blocks(kd, kz, xp):
+    """L of :func:`observer_matrix` from the channel gains (..., 2), in the array module ``xp``."""
+    zero = xp.zeros_like(kd[..., 0])
+    rows = []
     for j in range(2):
-        i = 2 * j
-        L = L.at[..., i, i].set(-kz[..., j]).at[..., i, i + 1].set(-1.0).at[..., i + 1, i].set(kd[..., j])
-    return L
+        top, low = [zero] * 4, [zero] * 4
+        top[2 * j], top[2 * j + 1], low[2 * j] = -kz[..., j], zero - 1.0, kd[..., j]
+        rows += [xp.stack(top, -1), xp.stack(low, -1)]
+    return xp.stack(rows, -2)
+
+
+@functools.partial(jax.jit, static_argnames="assignment")
+def _observer_matrix(p: jnp.ndarray, assignment: Assignment = "as_printed") -> jnp.ndarray:
+    return _blocks(*channel_gains(p, assignment), jnp)
 
 
 def observer_poles(p, assignment: Assignment = "as_printed") -> np.ndarray:
