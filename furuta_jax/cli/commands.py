@@ -166,7 +166,10 @@ def _map(args) -> None:
         solver=args.solver, Omega=args.omega, assignment=args.assignment, compensation=args.compensation, K=args.K,
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
-    ).validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.sim.stepsize) or 5e-5 (rk4)
+    )
+    if not args.resume:  # the map's program compiles in the background while the rule and the checks run
+        maps.speculate.compile_ahead(spec)
+    spec = spec.validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.sim.stepsize) or 5e-5 (rk4)
     config = sim_config(t_final=args.t_final, dt=spec.dt, solver=args.solver, rig=rig)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:

@@ -36,7 +36,8 @@ draws); ``draw_factors`` (M, 5) for the fields ``DRAW_FIELDS``; ``config`` (a JS
 Modules: :mod:`~furuta_jax.maps.spec` (``MapSpec``, option parsing),
 :mod:`~furuta_jax.maps.compute` (sharded evaluation), :mod:`~furuta_jax.maps.store`
 (chunks, ``map.npz``), :mod:`~furuta_jax.maps.stats` (``map_summary``, ``edge_profile``),
-:mod:`~furuta_jax.maps.plots` (figures), :mod:`~furuta_jax.maps.driver` (``run_map``).
+:mod:`~furuta_jax.maps.plots` (figures), :mod:`~furuta_jax.maps.driver` (``run_map``),
+:mod:`~furuta_jax.maps.speculate` (the program compiled ahead of the step-size rule).
 """
 
 from furuta_jax.maps.spec import (AXIS_LABELS, AXIS_NAMES, AXIS_UNITS, CONTROLLER_CHOICES, DEFAULT_CHUNK,
@@ -47,6 +48,7 @@ from furuta_jax.maps.compute import MapResult, _evaluator, _replicate, compute_m
 from furuta_jax.maps.stats import edge_profile, map_summary
 from furuta_jax.maps.plots import STATUS_COLORS, plot_map, plot_maps
 from furuta_jax.maps.driver import run_map
+from furuta_jax.maps import speculate
 from furuta_jax.output.progress import Progress
 
 __all__ = [

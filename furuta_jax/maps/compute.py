@@ -21,6 +21,7 @@ import numpy as np
 
 from furuta_jax.disturbances import Disturbance
 from furuta_jax.output.rundir import fingerprint
+from furuta_jax.maps import speculate
 from furuta_jax.maps.spec import MapSpec
 from furuta_jax.maps.store import CHUNK_ARRAYS, ChunkStore, chunk_shapes
 from furuta_jax.output.progress import Progress, compile_notice
@@ -78,6 +79,24 @@ def _evaluate_chunk(fn, mesh, controller, params, config, z0: np.ndarray, padded
     zpad = np.concatenate([z0, np.repeat(z0[:1], padded - n, axis=0)]) if padded > n else z0
     zarr = jax.make_array_from_callback(zpad.shape, NamedSharding(mesh, P("points")), lambda idx: zpad[idx])
     return tuple(_gather(a)[:n] for a in fn(controller, params, zarr, config))
+
+
+def padded_points(spec: MapSpec, n: int, n_dev: int) -> int:
+    """Points of every chunk's evaluation: a chunk (or all ``n`` points if fewer) rounded up to the devices."""
+    per_chunk = spec.chunk_points()
+    return -(-per_chunk // n_dev) * n_dev if n >= per_chunk else -(-n // n_dev) * n_dev
+
+
+def lower_args(prep: Prepared, spec: MapSpec, devices: tuple):
+    """(the compiled map step, its arguments): the replicated (controller, plant batch, settings) and
+    the sharded shape of a chunk of initial states (for ``fn.lower``)."""
+    from jax.sharding import NamedSharding, PartitionSpec as P
+
+    mesh, fn = _evaluator(devices)
+    controller, params, config = _replicate((prep.controller, prep.params, prep.config), mesh)
+    padded = padded_points(spec, prep.ics.shape[0], len(devices))
+    z0 = jax.ShapeDtypeStruct((padded, 4), prep.ics.dtype, sharding=NamedSharding(mesh, P("points")))
+    return fn, (controller, params, z0, config)
 
 
 @dataclasses.dataclass
@@ -149,11 +168,12 @@ class Prepared:
     ics: np.ndarray
 
 
-def prepare(spec: MapSpec, controller: str, disturbance: Disturbance | None = None) -> Prepared:
+def prepare(spec: MapSpec, controller: str, disturbance: Disturbance | None = None, *, check: bool = True) -> Prepared:
     """Build and check everything ``controller``'s map needs (``ValueError`` on bad input, before any output).
 
     ``disturbance`` replaces the spec's (the paper's sinusoids or none) with any
-    :class:`~furuta_jax.disturbances.Disturbance`.
+    :class:`~furuta_jax.disturbances.Disturbance`; ``check=False`` skips the simulator's input
+    checks (the step-size rule among them: :mod:`furuta_jax.maps.speculate` compiles ahead of it).
     """
     ctrl = spec.build_controller(controller)
     factors, params = spec.draws()
@@ -164,7 +184,8 @@ def prepare(spec: MapSpec, controller: str, disturbance: Disturbance | None = No
     if disturbance is not None:
         config = dataclasses.replace(config, disturbance=disturbance)
     ics = spec.initial_conditions()
-    validate_inputs(ctrl, params, ics[0], config)
+    if check:
+        validate_inputs(ctrl, params, ics[0], config)
     return Prepared(controller, ctrl, factors, params, config, ics)
 
 
@@ -200,7 +221,7 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     ics = prep.ics
     n, m = ics.shape[0], prep.factors.shape[0]
     per_chunk = spec.chunk_points()
-    padded = -(-per_chunk // n_dev) * n_dev if n >= per_chunk else -(-n // n_dev) * n_dev
+    padded = padded_points(spec, n, n_dev)
     bounds = [(i, min(i + per_chunk, n)) for i in range(0, n, per_chunk)]
 
     writer = jax.process_index() == 0
@@ -226,6 +247,8 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     for i, (a, b) in enumerate(bounds):
         if i not in skip:
             if replicated is None:
+                if disturbance is None:  # a compilation started ahead for this map: wait for it, not compile twice
+                    speculate.wait(devices, controller, spec)
                 replicated = _replicate((prep.controller, prep.params, prep.config), mesh)
                 compile_notice(("map", controller, devices, padded, m, prep.config.n_steps, spec.solver),
                                f"the {controller} map step", COMPILE_SECONDS.get(controller, 5.0), file=stream,

@@ -15,6 +15,7 @@ from furuta_jax._internal.folders import hold, refuse_link
 from furuta_jax.output.figure import FigureOptions
 from furuta_jax.output.io import write_json
 from furuta_jax.output.warmup import start_figure_warmup
+from furuta_jax.maps import speculate
 from furuta_jax.maps.compute import MapResult, compute_map, prepare
 from furuta_jax.maps.plots import plot_map, plot_maps
 from furuta_jax.maps.spec import MapSpec
@@ -53,7 +54,8 @@ def run_map(out_dir: str | os.PathLike, spec: MapSpec, *, resume: bool = False, 
     ndev = len(devices)
     lock = hold(out) if writer else None  # one run per folder; stale temporary files of a killed run removed
     # matplotlib's first-figure cost, paid while XLA compiles and runs (Python's lock is released then)
-    warmup = start_figure_warmup(figure.format) if writer and figures and spec.ics is None else None
+    warmup = (start_figure_warmup(figure.format, at_next_compile=not speculate.in_flight())
+              if writer and figures and spec.ics is None else None)
     try:
         for name in spec.controller_names():
             if writer:

@@ -25,7 +25,7 @@ from typing import Iterable
 from furuta_jax.sim.member_steps import rule_limit
 from furuta_jax.sim.simulation import SimConfig
 
-__all__ = ["LADDER", "MAX_AUTO_DT", "AUTO_MARGIN", "auto_dt"]
+__all__ = ["LADDER", "MAX_AUTO_DT", "AUTO_MARGIN", "auto_dt", "likely_dt"]
 
 MAX_AUTO_DT = 1e-2
 """Largest step (s) the rule picks: 100 samples per second of the disturbance and of t_event."""
@@ -62,6 +62,33 @@ def auto_dt(controllers: Iterable, params, solver: str = "lawson_rk4", t_final: 
         raise ValueError(f"margin must be finite and >= 1; got {margin!r}")
     controllers = list(controllers)
     limit, checked = None, None
+    for dt, config in _candidates(t_final, solver, config_kwargs):
+        if limit is None:  # the rule's limit does not depend on dt
+            limit = min(rule_limit(c, params, config) for c in controllers)
+            checked = min(limit / margin, _cap(controllers))
+        if dt <= checked * (1 + 1e-12):
+            return dt
+    raise ValueError(f"dt: no step of {LADDER[-1]:g} s or more fits the step-size rule and divides t_final = {t_final:g} s")
+
+
+def likely_dt(controllers: Iterable, solver: str = "lawson_rk4", t_final: float = 10.0, **config_kwargs) -> float | None:
+    """:func:`auto_dt`'s step when the stability limit does not bind (limit / margin at or above the
+    cap, as with the paper's plant and gains), found without the closed-loop Jacobian: the largest
+    step of ``LADDER`` at most the cap that divides the horizon; ``None`` if none does. A guess
+    (maps compile their program for it while the rule runs), never a replacement for the rule."""
+    cap = _cap(list(controllers))
+    for dt, _config in _candidates(t_final, solver, config_kwargs):
+        if dt <= cap * (1 + 1e-12):
+            return dt
+    return None
+
+
+def _cap(controllers: list) -> float:
+    return min([MAX_AUTO_DT] + [getattr(c, "auto_dt_cap", MAX_AUTO_DT) for c in controllers])
+
+
+def _candidates(t_final: float, solver: str, config_kwargs: dict):
+    """(dt, its validated SimConfig) for each step of ``LADDER`` that divides the horizon, largest first."""
     for dt in LADDER:
         if not _divides(dt, t_final):
             continue
@@ -69,10 +96,4 @@ def auto_dt(controllers: Iterable, params, solver: str = "lawson_rk4", t_final: 
             config = SimConfig(t_final=float(t_final), dt=dt, solver=solver, **config_kwargs).validate()
         except ValueError:  # e.g. a sample period that is not a multiple of dt
             continue
-        if limit is None:  # the rule's limit does not depend on dt
-            limit = min(rule_limit(c, params, config) for c in controllers)
-            cap = min([MAX_AUTO_DT] + [getattr(c, "auto_dt_cap", MAX_AUTO_DT) for c in controllers])
-            checked = min(limit / margin, cap)
-        if dt <= checked * (1 + 1e-12):
-            return dt
-    raise ValueError(f"dt: no step of {LADDER[-1]:g} s or more fits the step-size rule and divides t_final = {t_final:g} s")
+        yield dt, config
