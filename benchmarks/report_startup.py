@@ -34,8 +34,10 @@ def target_row(s) -> list[str]:
     scalar, simd = (_c_map(s, "rk4", lay) for lay in ("scalar", "simd"))
     c = min(r["process_s"]["min"] for r in (scalar, simd) if r)
     met = lambda t: "yes" if t <= c else f"**no** ({t / c:.2f}x)"  # noqa: E731
+    b = s["cli_s"].get("before_cold")
     return [f"{s['grid']} x {s['grid']} map end to end (fresh process) no slower than the C brute force "
-            f"(RK4, dt 5e-5 s, {s['threads']} threads)", "-",
+            f"(RK4, dt 5e-5 s, {s['threads']} threads)",
+            f"{_f(b['min'])} s empty cache ({b['min'] / c:.2f}x), same run" if b and c else "-",
             f"{_f(cold)} s empty cache, {_f(warm)} s warm cache; C {_f(scalar and scalar['process_s']['min'])} s scalar, "
             f"{_f(simd and simd['process_s']['min'])} s SIMD", f"empty cache {met(cold)}, warm {met(warm)}"]
 
@@ -58,6 +60,12 @@ def render(s, numba) -> list[str]:
         ["the same, warm cache (second run)", _f(cli["cli_warm"]["min"]), _mmm(cli["cli_warm"]), "-",
          f"{100 * warm_vs_cold['equal_fraction']:.2f} % of {warm_vs_cold['points']}" if warm_vs_cold else "-"],
     ]
+    commit = (s.get("before_commit") or "")[:7]
+    for key, text in (("before_cold", "empty compilation cache"), ("before_warm", "warm cache")):
+        if key in cli:
+            lab = s["labels"].get(f"{key}_vs_furuta_jax_map")
+            rows.append([f"before (`{commit}`), {text}", _f(cli[key]["min"]), _mmm(cli[key]), "-",
+                         f"{100 * lab['equal_fraction']:.2f} % of {lab['points']}" if lab else "-"])
     for solver, name in (("rk4", "RK4"), ("lawson_rk4", "Lawson RK4")):
         for layout in ("scalar", "simd"):
             r = _c_map(s, solver, layout)
@@ -82,6 +90,13 @@ def render(s, numba) -> list[str]:
            f"From these minima: compilation and cache writing cost the first run {_f(cold - warm)} s (cold less warm); the "
            f"warm run spends {_f(warm - fj if fj is not None else None)} s after what `import furuta_jax` alone takes. "
            f"The cache held {cache.get('files', '-')} file(s) ({_f(cache.get('bytes', 0) / 1e6)} MB) after the first run."]
+    if "before_map_identical" in s:
+        out[-1] += (f" The before and after maps are {'identical' if s['before_map_identical'] else '**not** identical'} "
+                    f"(every array of `map.npz`, bit for bit).")
+    load = s.get("load_1min")
+    if load:
+        out[-1] += (f" Load average (1 min) at the start of each round: "
+                    f"{', '.join(_f(x) for x in load['rounds'])}; at the end {_f(load['end'])}.")
     ph = s.get("warm_phases", {})
     if "run_map" in ph:
         v, r = ph["validate"], ph["run_map"]

@@ -27,12 +27,13 @@ C_RUNS = (("rk4", "reference"), ("lawson_rk4", "map"))
 """The C runs on the map's points: RK4 at the reference step, Lawson RK4 at the step the map used."""
 
 
-def _env(**extra) -> dict:
-    """This process's environment for a fresh ``python``: the checkout first on PYTHONPATH, and no
+def _env(code: str | None = None, **extra) -> dict:
+    """This process's environment for a fresh ``python``: the checkout (or ``code``, a folder
+    holding an earlier commit's ``furuta_jax`` and ``tuning``) first on PYTHONPATH, and no
     XLA_FLAGS (the benchmark runner adds its own; the furuta-jax command sets its options itself,
     as it does for a user)."""
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), *([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])])
+    env["PYTHONPATH"] = os.pathsep.join([code or str(ROOT), *([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])])
     env.update(extra)
     return env
 
@@ -55,6 +56,14 @@ def _folder_size(path: Path) -> dict:
 def _agree(a, b) -> dict:
     a, b = np.asarray(a).ravel(), np.asarray(b).ravel()
     return {"points": int(a.size), "equal_fraction": float(np.mean(a == b)), "differ": int(np.sum(a != b))}
+
+
+def _same_npz(a: Path, b: Path) -> bool:
+    """Whether two ``map.npz`` files hold the same arrays, bit for bit (NaN equal to NaN)."""
+    with np.load(a) as x, np.load(b) as y:
+        if sorted(x.files) != sorted(y.files):
+            return False
+        return all(np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f") for k in x.files)
 
 
 def _step_costs(c_ref, c, a) -> list[dict]:
@@ -131,14 +140,18 @@ def task_startup(a):
     spec = MapSpec(grid=a["grid"]).validate()
     c = numpy_ref.constants(spec.build_controller("ndo_smc"), spec.plant(), spec.sim_config())
     cli = [py, "-m", "furuta_jax.cli", "map", "--grid", str(a["grid"]), "--no-progress"]
-    times = {"cli_cold": [], "cli_warm": []}
+    before = a.get("before_code")  # the command of an earlier commit, run in the same rounds
+    runs = [("cli_cold", None), ("cli_warm", None)] + ([("before_cold", before), ("before_warm", before)] if before else [])
+    times = {name: [] for name, _ in runs}
+    loads = []
     c_times: dict[str, dict[str, list]] = {}
     labels, work = {}, Path(a["work"]) / "startup"
     for r in range(a["reps"]):
-        cache = work / f"cache_{r}"  # empty: a fresh folder every round
-        for name in ("cli_cold", "cli_warm"):
+        loads.append(os.getloadavg()[0])
+        for name, code in runs:
+            cache = work / f"cache_{name.split('_')[0]}_{r}"  # empty: a fresh folder every round and code
             folder = work / f"{name}_{r}"
-            times[name].append(_process_s([*cli, "--out", str(folder)], _env(FURUTA_JAX_CACHE_DIR=str(cache))))
+            times[name].append(_process_s([*cli, "--out", str(folder)], _env(code, FURUTA_JAX_CACHE_DIR=str(cache))))
             m = load_map(folder / "ndo_smc" / "map.npz")
             labels.setdefault(name, m["status"])
             if r == 0 and name == "cli_cold":
@@ -162,9 +175,15 @@ def task_startup(a):
                 rec["wrapper_s"].append(wrapped)
                 labels.setdefault(key, res.status.reshape(labels["cli_cold"].shape))
     out["cli_s"] = {k: W.stats(v) for k, v in times.items()}
+    out["load_1min"] = {"rounds": loads, "end": os.getloadavg()[0]}
+    if before:
+        out["before_commit"] = a.get("before_commit")
+        out["before_map_identical"] = _same_npz(work / "cli_cold_0" / "ndo_smc" / "map.npz",
+                                                work / "before_cold_0" / "ndo_smc" / "map.npz")
     # The phases of a warm run (the last round's cache), in a fresh process.
-    proc = subprocess.run([py, "-m", "benchmarks.tasks_startup", str(work / "phases"), str(a["grid"])], env=_env(FURUTA_JAX_CACHE_DIR=str(cache)),
-                          cwd=tempfile.gettempdir(), capture_output=True, text=True)
+    last = work / f"cache_cli_{a['reps'] - 1}"
+    proc = subprocess.run([py, "-m", "benchmarks.tasks_startup", str(work / "phases"), str(a["grid"])],
+                          env=_env(FURUTA_JAX_CACHE_DIR=str(last)), cwd=tempfile.gettempdir(), capture_output=True, text=True)
     lines = [l for l in proc.stdout.splitlines() if l.startswith("PHASES ")]
     out["warm_phases"] = json.loads(lines[-1][len("PHASES "):]) if lines else {"error": proc.stderr[-2000:]}
     out["c_map"] = {k: {**{f: v[f] for f in ("solver", "dt", "steps", "layout", "threads")},
