@@ -167,8 +167,7 @@ def _map(args) -> None:
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
     )
-    if not args.resume:  # the map's program compiles in the background while the rule and the checks run
-        maps.speculate.compile_ahead(spec)
+    _compile_ahead(args, spec)  # the map's program compiles in the background while the rule and the checks run
     spec = spec.validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.sim.stepsize) or 5e-5 (rk4)
     config = sim_config(t_final=args.t_final, dt=spec.dt, solver=args.solver, rig=rig)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
@@ -186,6 +185,23 @@ def _map(args) -> None:
     fractions = ", ".join(f"{k} {100 * v:.1f} %" for k, v in summary["stabilized_fraction"].items())
     if summary["written"]:  # several hosts: process 0 writes
         log(f"wrote {args.out}/ in {summary['wall_s']:.1f} s; stabilized: {fractions}")
+
+
+def _compile_ahead(args, spec) -> None:
+    """Start compiling the map's program in the background (:mod:`furuta_jax.maps.speculate`), unless
+    the run resumes or a later check fails anyway (an error message does not wait for a compilation)."""
+    from furuta_jax.maps import speculate
+
+    if args.resume:
+        return
+    n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
+    if n_points * spec.n_draws > MAX_SIMULATIONS:
+        return
+    try:
+        check_out(args.out, kind="dir")
+    except CliError:
+        return
+    speculate.compile_ahead(spec)
 
 
 def _check_map_resume(spec, out: Path) -> None:
