@@ -2,13 +2,12 @@
 
 A fresh ``furuta-jax map`` spends most of its time compiling two XLA programs one after the
 other: the closed-loop Jacobian of the step-size rule (which picks ``dt``) and then the map's
-step for that ``dt``. The step's program is the larger; its shape depends on ``dt`` only
-through the number of steps. :func:`compile_ahead` guesses ``dt`` without the Jacobian
+step for that ``dt``; the step's program is the larger one. :func:`compile_ahead` guesses ``dt`` without the Jacobian
 (:func:`furuta_jax.sim.stepsize.likely_dt`: the rule's step whenever the stability limit does not
 bind, as with the paper's plant and gains; ``--dt`` when given) and compiles the map's
 program for it in a background thread. XLA compiles with Python's lock released, so on a
 machine with a free core the two compilations overlap. :func:`furuta_jax.maps.compute.compute_map`
-then :func:`wait`\\ s for a compilation of the same map instead of starting its own, and JAX
+then waits (:func:`wait`) for a compilation of the same map instead of starting its own, and JAX
 reuses it (same program, same arguments: nothing about the results changes). A wrong guess
 costs one unused compilation in the background, never a wrong map: the guessed map is only
 ever used when its fingerprint (``dt`` included) equals the real one's.
