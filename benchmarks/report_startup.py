@@ -9,6 +9,59 @@ from benchmarks.fmt import mmm as _mmm
 from benchmarks.fmt import num as _f
 
 
+TRIED = """\
+What a fresh map does to start, what was tried, what each gave. Each change was measured as a fresh
+`furuta-jax map --grid 32` with an empty cache, every commit of the series in the same rounds
+(2 rounds, minimum; load average 10-11 on the 2 cores, so the wall times are upper bounds and the
+CPU seconds, user + system of the process, are the steadier figure):
+
+| change | XLA programs compiled | CPU (s) | wall (s) |
+|---|---|---|---|
+| before | 69 | 8.79 | 26.2 |
+| the step checks evaluate eagerly only under a trace | 3 | 6.04 | 17.9 |
+| matplotlib's first figure paid in a thread while XLA compiles | 3 | 6.30 | 17.0 |
+| the garbage collector off during the imports, then frozen | 3 | 6.17 | 16.3 |
+| the observer matrix of host gains in NumPy | 2 | 5.95 | 14.7 |
+| the map's step compiled ahead of the step-size rule | 2 | 5.74 | 14.8 |
+| all of them (this code) | 2 | 5.45 | 14.0 |
+
+- **Eager only under a trace.** The step checks wrapped the step-size rule in
+  `jax.ensure_compile_time_eval()` for the case of concrete inputs inside a user's `jit`; outside a
+  trace it made every constant operation of the Jacobian's trace run op by op, each a small compiled
+  program (64 of them), and the Jacobian compiled twice (the rule's call and the check's call sat in
+  different evaluation contexts). The context is now entered only while a trace is active.
+- **Figure warm-up** (`furuta_jax.output.warmup`). The first figure of a process cost 0.95 s of CPU,
+  a second one 0.28 s (imports, font list, fonts, mathtext parser). A thread draws a stand-in figure
+  once XLA starts compiling (Python's lock is released then); the real figure waits for it and is byte
+  for byte the same. The map's `plot_map` went from 0.56 to 0.20 s of CPU on the main thread; the
+  process's CPU total does not drop, its critical path does.
+- **Garbage collector** (`furuta_jax._internal.startup`). Full collections walked the objects of the
+  imports again and again: 1.1-1.3 s of collector time in a cold map (load 7), 0.3 s with the collector
+  off during the imports and `gc.freeze()` after them, with a first generation of 10,000.
+- **Observer matrix in NumPy** for NumPy gains (the step-size rule on the host): one compiled program
+  fewer; the same numbers (its entries are the gains, -1 and 0).
+- **Compiled ahead** (`furuta_jax.maps.speculate`). The rule gives 1e-2 s whenever its stability
+  limit does not bind (the paper's plant and gains), so the map's step compiles for that step in a
+  background thread while the Jacobian compiles and the inputs are checked; the run reuses the
+  program only for the same map (fingerprint, `dt` included), a wrong guess compiles again. Not
+  started when `--out` or the simulation count will be refused, so an error line does not wait.
+- **Tried and dropped.** XLA:CPU at `xla_backend_optimization_level=0` changes the map's results
+  (another hash of labels and metrics) and did not shorten the step's compilation; for the Jacobian
+  alone it is bit-identical but saves 0.08 s of 0.33 s. `xla_llvm_disable_expensive_passes`,
+  `xla_cpu_parallel_codegen_split_count` 1 or 2, `xla_cpu_use_fusion_emitters=false`,
+  `xla_cpu_enable_fast_min_max=false`, `xla_cpu_copy_insertion_use_region_analysis=false`: same
+  results, the step's compilation 1.5-2.1 s of CPU against 1.7 s (noise on the loaded machine).
+  Without the small-loop option the compilation is no shorter (2.0 s) and the metrics differ in the
+  last bits. Ahead-of-time export would save only the step's tracing and lowering (about 0.35 s of
+  CPU); XLA still compiles it in a fresh process, so it was not done.
+- **Left.** Importing JAX costs about 1 s of CPU, 0.4-0.5 s of it in `ml_dtypes`' extension module
+  (NumPy's ufunc-loop registration, `PyUFunc_AddLoop`, quadratic in the loops registered); the map
+  step's XLA compilation, 1.5-1.8 s of CPU on one thread, is the program of the step itself; the tune
+  command's option choices import the tuning package (about 0.05 s) when any command builds its parser.
+"""
+"""Prose of the start-up section: the changes measured one by one (numbers from ad-hoc same-round runs)."""
+
+
 def _c_map(s, solver, layout):
     for r in s["c_map"].values():
         if r["solver"] == solver and r["layout"] == layout:
@@ -106,6 +159,7 @@ def render(s, numba) -> list[str]:
                 f"lowering {_f(v['trace_s'] + v['lower_s'])} s; `run_map` {_f(r['wall_s'])} s: tracing {_f(r['trace_s'])} s, "
                 f"lowering {_f(r['lower_s'])} s, XLA compilation {_f(r['xla_compile_s'])} s, cache reads {_f(r['cache_read_s'])} s, "
                 f"the rest (simulation, files, figure) {_f(r['rest_s'])} s."]
+    out += ["", TRIED]
     srows = []
     for r in s["step_costs"]:
         nb = numba(r["solver"], r["n"], r["threads"]) if r["layout"] == "scalar" else None
