@@ -98,6 +98,8 @@ def _compile(spec, devices: tuple, keys: list[tuple]) -> None:
 def wait(devices: tuple, controller: str, spec) -> bool:
     """Block until a compilation started by :func:`compile_ahead` for this map (same devices,
     controller and fingerprint) has finished; ``False`` at once if there is none."""
+    if not _PENDING:  # nothing was compiled ahead in this process (the fingerprint is not free)
+        return False
     with _LOCK:
         done = _PENDING.get(_key(tuple(devices), controller, spec))
     if done is None:
