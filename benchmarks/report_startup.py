@@ -150,6 +150,11 @@ def render(s, numba) -> list[str]:
     if load:
         out[-1] += (f" Load average (1 min) at the start of each round: "
                     f"{', '.join(_f(x) for x in load['rounds'])}; at the end {_f(load['end'])}.")
+    run = s.get("run")
+    if run:
+        out[-1] += (f" This table was measured by `python -m benchmarks.startup` ({run['cpu']}, {run['cpu_count']} cores, "
+                    f"load average {', '.join(_f(x) for x in run['started_load_average'])} at its start), apart from the "
+                    f"rest of this section" + (f"; the C per-step table below is from {s['step_costs_from']}" if s.get("step_costs_from") else "") + ".")
     ph = s.get("warm_phases", {})
     if "run_map" in ph:
         v, r = ph["validate"], ph["run_map"]

@@ -49,12 +49,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as work, tempfile.TemporaryDirectory() as old:
         args = {"grid": 32, "reps": opts.reps, "threads": n_cores, "sizes": [1, 1024], "steps_n1": 100_000,
                 "steps_batch": 2000, "work": work, "before_code": export(BEFORE_COMMIT, Path(old)),
-                "before_commit": BEFORE_COMMIT}
+                "before_commit": BEFORE_COMMIT, "step_costs": False}
         load_start = list(os.getloadavg())
         out = run_task("startup", 1, args, log)
     entry = {"task": "startup", "variant": "after", "devices": 1,
              "args": {k: v for k, v in args.items() if k not in ("work", "before_code")}, "result": out}
     entry["result"]["run"] = {"started_load_average": load_start, "cpu": cpu_name(), "cpu_count": n_cores}
+    previous = next((t["result"] for t in stored["tasks"] if t["task"] == "startup"), {})
+    if "step_costs" in previous:  # the C step's own costs are not part of start-up: kept from their run
+        out["step_costs"] = previous["step_costs"]
+        out["step_costs_from"] = previous.get("step_costs_from", f"the latency run of {stored['meta'].get('started')}")
     stored["tasks"] = [t for t in stored["tasks"] if t["task"] != "startup"] + [entry]
     if opts.no_write:
         from benchmarks import report_startup

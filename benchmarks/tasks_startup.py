@@ -190,7 +190,7 @@ def task_startup(a):
                         **{f: W.stats(v[f]) for f in ("process_s", "loop_s", "wrapper_s")}} for k, v in c_times.items()}
     ref = labels["cli_cold"]
     out["labels"] = {f"{k}_vs_furuta_jax_map": _agree(v, ref) for k, v in labels.items() if k != "cli_cold"}
-    out["step_costs"] = _step_costs(c_ref, c, a)
+    out["step_costs"] = _step_costs(c_ref, c, a) if a.get("step_costs", True) else []
     return out
 
 
