@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+import threading
 import time
 from functools import lru_cache
 from typing import Any, Callable, Sequence, TextIO
@@ -47,8 +48,18 @@ def _block(controller, params, z0, config):
             per_point(r.t_event))
 
 
-@lru_cache(maxsize=8)
+_EVALUATOR_LOCK = threading.Lock()
+
+
 def _evaluator(devices: tuple):
+    """(mesh, the jitted sharded map step) of ``devices``: one per device tuple, also when the
+    background compilation (:mod:`furuta_jax.maps.speculate`) asks at the same time as the run."""
+    with _EVALUATOR_LOCK:
+        return _new_evaluator(devices)
+
+
+@lru_cache(maxsize=8)
+def _new_evaluator(devices: tuple):
     from jax.sharding import Mesh, PartitionSpec as P
 
     mesh = Mesh(np.array(devices), ("points",))
