@@ -81,7 +81,7 @@ def _eager_under_trace():
     """``jax.ensure_compile_time_eval()`` while a trace is active, else no context at all."""
     try:
         from jax._src.core import trace_state_clean
-    except ImportError:  # a JAX without it: always evaluate eagerly (slower, same values)
+    except ImportError:  # a JAX without it: always evaluate eagerly (as before; slower)
         return jax.ensure_compile_time_eval()
     return contextlib.nullcontext() if trace_state_clean() else jax.ensure_compile_time_eval()
 
