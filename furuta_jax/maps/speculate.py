@@ -51,7 +51,7 @@ def guess(spec) -> Any | None:
         dt = likely_dt([probe.build_controller(n) for n in probe.controller_names()], probe.solver,
                        float(probe.t_final), **probe.rig.sim_kwargs())
         return None if dt is None else dataclasses.replace(probe, dt=dt).validate()
-    except ValueError:
+    except Exception:  # noqa: BLE001 (any input the spec's own validation rejects: no guess, the run reports it)
         return None
 
 
