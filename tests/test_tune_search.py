@@ -178,6 +178,26 @@ def test_cmaes_improves_rosenbrock():
     assert res["history"][-1]["stopped"] == "budget"
 
 
+def test_cmaes_then_adam_spends_the_whole_rollout_budget():
+    """cmaes+adam: CMA-ES stops at its share of the rollout budget, the polishing counts on from there
+    to the whole budget (not to the remainder counted twice), one start's rows a step."""
+    pytest.importorskip("evosax")
+    from furuta_jax.tuning.search import CMA_SHARE, run_search
+
+    rows, population, budget = 3, 4, 600
+    vg = _quadratic([1.0, -2.0])
+    cfg = TuneConfig.from_dict({"search": "cmaes+adam", "starts": population, "sigma": 0.3, "steps": 500,
+                                "max_rollouts": budget})
+    res = run_search(cfg, lambda t: vg(t)[0], vg, np.zeros(2), rows)
+    cma = [h for h in res["history"] if h.get("phase") != "adam"]
+    polish = [h for h in res["history"] if h.get("phase") == "adam"]
+    per_gen = population * rows
+    assert cma[-1]["rollouts"] == -(-int(CMA_SHARE * budget) // per_gen) * per_gen  # first generation at the share
+    assert [b["rollouts"] - a["rollouts"] for a, b in zip(polish, polish[1:])] == [rows] * (len(polish) - 1)
+    assert polish[-1]["rollouts"] == budget and res["stopped"] == "budget"
+    assert len(polish) == (budget - cma[-1]["rollouts"]) // rows
+
+
 # ----------------------------------------------------------------------------- the real objective
 
 
