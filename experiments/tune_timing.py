@@ -9,7 +9,8 @@ experiments/results/tune_timing.json: per experiment the search wall time (compi
 the first step (compile + one evaluation), the median of the other steps, the whole run (config.json
 to tuned.json: classification, search and the report's evaluations), the steps, the rollouts,
 why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
-bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores.
+bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores. An experiment
+whose run folder is not in this checkout keeps the entry recorded before.
 """
 
 from __future__ import annotations
@@ -44,11 +45,15 @@ def main(argv=None) -> int:
     from furuta_jax.output.io import write_json
 
     out = {"goal_s": GOAL_S, "experiments": {}, "search_compare": []}
+    path = RESULTS / "tune_timing.json"
+    recorded = json.loads(path.read_text())["experiments"] if path.exists() else {}
     runs = [(name, name, RESULTS / f"{name}_tuned.json") for name in VARIANTS]
     runs += [(label, folder, tuned) for label, (folder, tuned) in REPEATS.items()]
     for name, folder, tuned in runs:
         log = ROOT / "out" / "tune" / folder / "log.jsonl"
         if not log.exists() or not tuned.exists():
+            if name in recorded:  # run elsewhere (another checkout): its recorded timing stays
+                out["experiments"][name] = recorded[name]
             continue
         recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
         search = json.loads(tuned.read_text())["history"].get("search", {})

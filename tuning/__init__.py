@@ -14,6 +14,7 @@
 - :mod:`furuta_jax.tuning.budget`: which training cases some candidate recovers at the torque limit;
 - :mod:`furuta_jax.tuning.reductions`: mean, CVaR and smooth-max reductions of the per-case losses;
 - :mod:`furuta_jax.tuning.rig_draws`: seeded rig draws per training case (friction spread, sensor-noise seeds);
+- :mod:`furuta_jax.tuning.noise`: whether a tuned result beats the objective's noise (paired repeat evaluations);
 - :mod:`furuta_jax.tuning.region`: a differentiable surrogate of the stabilized region (band around a map edge);
 - :mod:`furuta_jax.tuning.report` and :mod:`furuta_jax.tuning.comparison`: ``tuned.json``, ``comparison.md`` and ``loss.png``;
 - :mod:`furuta_jax.tuning.experiment`: the shared driver of ``experiments/tune_*.py`` (settings, ``--u-max`` variants).
