@@ -1,6 +1,7 @@
 """Experiment: the QUBE-Servo 2 preset with every rig part on, tuned under rig draws, held out on other noise seeds.
 
     .venv/bin/python -m experiments.tune_global_qube
+    .venv/bin/python -m experiments.tune_global_qube --chattering 2e-4 --out out/tune/qube_2e-4 --results out/qube_2e-4
 
 Tunes the redesigned NDO-SMC's observer and switching gains (p1..p4, c1, c2, gamma; K stays the
 preset's K_LQR) in the design coordinates with CMA-ES then Adam, every rig part on (DC motor
@@ -12,7 +13,8 @@ noise (``furuta_jax.tuning.noise``): the training loss of the starting and of th
 sensor-noise seeds never used in training, paired by seed (per-seed means over the cases both
 gain sets stabilize). Tuning beats the noise when the mean paired improvement of the held-out J
 exceeds twice its standard error and the tuned gains lose no held-out case on any seed. Writes
-experiments/results/tune_global_qube_{tuned.json,comparison.md,loss.png,noise.json}.
+experiments/results/tune_global_qube_{tuned.json,comparison.md,loss.png,noise.json} (``--results``: elsewhere;
+``--chattering W``: another weight of TV(u)/T, as in the table of docs/tuning.md).
 """
 
 from __future__ import annotations
@@ -96,6 +98,11 @@ def main(argv, settings=SETTINGS) -> int:
 
     from furuta_jax.output.io import write_json
 
+    argv, command = list(argv), " ".join(["python -m experiments.tune_global_qube", *argv])
+    if "--chattering" in argv[:-1]:  # another weight of TV(u)/T in J (the trade-off in docs/tuning.md)
+        i = argv.index("--chattering")
+        settings = {**settings, "weights": {**settings["weights"], "chattering": float(argv[i + 1])}}
+        del argv[i:i + 2]
     results = Path(argv[argv.index("--results") + 1]) if "--results" in argv[:-1] else RESULTS
     load_start, t0 = [round(x, 2) for x in os.getloadavg()], time.perf_counter()
     rc = run_experiment("tune_global_qube", settings, argv)
@@ -105,7 +112,7 @@ def main(argv, settings=SETTINGS) -> int:
     noise = measure_noise(settings, results=results)
     noise.update(tune_wall_s=round(tuned_s, 1), noise_wall_s=round(time.perf_counter() - t0 - tuned_s, 1),
                  load_average_start=load_start, load_average_end=[round(x, 2) for x in os.getloadavg()],
-                 command="python -m experiments.tune_global_qube")
+                 command=command)
     write_json(results / "tune_global_qube_noise.json", noise)
     print(f"train loss noise (std over {REPEATS} seeds): {noise['train_noise_std']}; paired improvement {noise['train']}; "
           f"held-out J {noise['heldout_J']}, ITSE {noise['heldout_itse']}; lost per seed {noise['heldout_lost_per_seed']}; "

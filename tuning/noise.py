@@ -48,8 +48,9 @@ def heldout_verdict(start: Sequence[Sequence[Mapping]], tuned: Sequence[Sequence
     """The held-out verdict from per-seed, per-case records of the starting and the tuned gains.
 
     Args:
-        start, tuned: R lists (one per seed) of N records each (one per held-out case, the same cases
-            in the same order), each with ``"status"`` and the keys in ``keys``.
+        start: R lists (one per seed) of N records each (one per held-out case), each with ``"status"``
+            and the keys in ``keys``: the starting gains.
+        tuned: the same for the tuned gains (the same seeds and cases in the same order).
         keys: the per-case values to compare (lower is better); the first decides the verdict.
 
     Returns ``{"means": {key: {"start": [R], "tuned": [R]}}, "improvement": {key: paired_improvement},
