@@ -33,9 +33,9 @@ from furuta_jax.tuning.noise import heldout_verdict, paired_improvement
 REPEATS = 12
 """Noise seeds (and rig draws) of each repeat evaluation."""
 CHATTERING = 1e-3
-"""Weight of the chattering TV(u)/T (N m/s) in J: with ITSE alone the search raised the switching gain
-c1 (15 -> 64) and TV(u)/T (21 -> 34 N m/s) until the velocity ripple left the settle box (0.5 rad/s) at the
-end of some runs on unseen noise seeds (3 of 12 held-out cases lost on one of 6 seeds); at this weight 13 N m/s
+"""Weight of the chattering TV(u)/T (N m/s) in J: with ITSE alone (``--chattering 0``) the search raised the
+switching gain c1 (15 -> 43) and TV(u)/T (21 -> 37 N m/s) until the velocity ripple left the settle box (0.5 rad/s)
+at the end of some runs on unseen noise seeds (held-out cases lost on 4 of 12 seeds); at this weight 13 N m/s
 more ripple costs about 12 % of J."""
 SETTINGS = {**QUBE, **ALL_PARTS, "tune": ["ndo_smc"], "space": "design", "search": SEARCH, "starts": 12, "sigma": 0.5,
             "steps": 40, "tol": 1e-3, "window": 8, "patience": 8, "max_rollouts": 3000, "train_cases": 6,
