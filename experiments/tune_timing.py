@@ -9,7 +9,8 @@ experiments/results/tune_timing.json: per experiment the search wall time (compi
 the first step (compile + one evaluation), the median of the other steps, the whole run (config.json
 to tuned.json: classification, search and the report's evaluations), the steps, the rollouts,
 why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
-bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores.
+bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores. An
+experiment whose run folder is not on this machine keeps the record it has in the file.
 """
 
 from __future__ import annotations
@@ -43,12 +44,16 @@ def _run_wall(folder: Path) -> float | None:
 def main(argv=None) -> int:
     from furuta_jax.output.io import write_json
 
+    path = RESULTS / "tune_timing.json"
+    kept = json.loads(path.read_text())["experiments"] if path.exists() else {}
     out = {"goal_s": GOAL_S, "experiments": {}, "search_compare": []}
     runs = [(name, name, RESULTS / f"{name}_tuned.json") for name in VARIANTS]
     runs += [(label, folder, tuned) for label, (folder, tuned) in REPEATS.items()]
     for name, folder, tuned in runs:
         log = ROOT / "out" / "tune" / folder / "log.jsonl"
         if not log.exists() or not tuned.exists():
+            if name in kept:  # measured where its run folder is: the record stays
+                out["experiments"][name] = kept[name]
             continue
         recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
         search = json.loads(tuned.read_text())["history"].get("search", {})
@@ -66,11 +71,11 @@ def main(argv=None) -> int:
         if path.exists():
             for r in json.loads(path.read_text())["runs"]:
                 out["search_compare"].append({
-                    "gains": r["gains"], "search": r["search"], "wall_s": r["wall_s"], "first_step_s": r["first_step_s"],
+                    "gains": r["gains"], "space": r.get("space", "design"), "search": r["search"], "wall_s": r["wall_s"], "first_step_s": r["first_step_s"],
                     "median_step_s": _steps(r["curve"]["seconds"]), "steps": r["steps"], "rollouts": r["rollouts"],
                     "load_before": r["load_before"], "load_after": r["load_after"], "met_goal": bool(r["wall_s"] <= GOAL_S)})
     out["command"] = "python -m experiments.tune_timing"
-    write_json(RESULTS / "tune_timing.json", out)
+    write_json(path, out)
     for name, e in out["experiments"].items():
         print(f"{name}: {e['search_wall_s']:.0f} s ({e['stopped']}), first step {e['first_step_s']:.0f} s, "
               f"load {e['load_average_start']}", file=sys.stderr)
