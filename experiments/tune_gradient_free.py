@@ -101,7 +101,7 @@ def main(argv=None) -> int:
     from furuta_jax.tuning.objective import objective_value, value_and_grad
 
     common = {"train_cases": args.train_cases, "heldout_cases": 1, "t_final": args.t_final, "dt": 1e-3,
-              "solver": "lawson_rk4", "learning_rate": 0.05, "steps": 10**4}
+              "solver": "lawson_rk4", "learning_rate": 0.05, "steps": 10**4, "space": "gains"}
     results = {"config": {**common, "budget_s": args.budget, "steps": None,
                           "note": "best training loss so far; compilation excluded; rollouts = simulated cases"},
                "runs": {}}

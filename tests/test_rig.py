@@ -241,11 +241,12 @@ def test_fingerprints_without_rig_flags_are_those_before_rig_settings(monkeypatc
     # dt = 1e-3 s was MapSpec's default then (now the step-size rule's step when dt is None)
     spec = MapSpec(grid=8, chunk_size=64, dt=1e-3).resolved()
     assert spec.fingerprint("ndo_smc") == "dc4b7f6349b3f7ce" and spec.fingerprint("lqr") == "34b6643266da9977"
-    assert TuneConfig(search="adam").fingerprint() == "0e3e692df2619172"  # the search those runs had
+    assert TuneConfig(search="adam", space="gains").fingerprint() == "0e3e692df2619172"  # the search and space those runs had
     # and the settings that existed before keep theirs
     assert MapSpec(grid=8, chunk_size=64, dt=1e-3, rig=RigSettings(u_max=0.5, friction=(0.01, 0, 0, 0))).resolved().fingerprint("ndo_smc") == "262b2a47ed788be8"
-    assert TuneConfig(search="adam", rig=RigSettings(u_max=0.5, slew_rate=10.0)).fingerprint() == "8d8c85658cd70940"
+    assert TuneConfig(search="adam", space="gains", rig=RigSettings(u_max=0.5, slew_rate=10.0)).fingerprint() == "8d8c85658cd70940"
     assert TuneConfig().fingerprint() != TuneConfig(search="adam").fingerprint()  # the default search is another run
+    assert TuneConfig(search="adam").fingerprint() != TuneConfig(search="adam", space="gains").fingerprint()  # and space
     assert MapSpec(grid=8, chunk_size=64, rig=RigSettings(ts=1e-3)).resolved().fingerprint("lqr") != "34b6643266da9977"
 
 

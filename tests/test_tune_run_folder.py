@@ -124,6 +124,29 @@ def test_resume_of_a_folder_without_search_is_an_adam_run(tmp_path, monkeypatch)
     assert seen["cfg"].search == "adam" and seen["resume"]
 
 
+def test_the_default_space_is_design_and_a_stored_config_without_it_is_a_gains_run(tmp_path, monkeypatch):
+    from furuta_jax.tuning import config
+
+    seen = _recorded_tune(monkeypatch)
+    assert run_cli(["tune", "--out", str(tmp_path / "o"), "--no-progress"]) == 0
+    assert seen["cfg"].space == "design" and TuneConfig().as_dict()["space"] == "design"
+    gains = TuneConfig.from_dict({**TINY_SETTINGS, "space": "gains"})
+    assert gains.as_dict()["space"] == "gains"  # config.json always names it
+    old = {k: v for k, v in gains.as_dict().items() if k != "space"}  # config.json of a run made before the setting
+    assert TuneConfig.from_dict(old).space == "design"  # a settings file without it gets the default
+    assert TuneConfig.from_stored(old) == gains and TuneConfig.from_stored(old).fingerprint() == gains.fingerprint()
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps(old))
+    assert run_cli(["tune", "--out", str(out), "--resume", "--no-progress"]) == 0
+    assert seen["cfg"].space == "gains" and seen["resume"]
+    hashed = []
+    monkeypatch.setattr(config, "run_fingerprint", lambda d: hashed.append(d) or str(len(hashed)))
+    gains.fingerprint(), gains.replace(space="design").fingerprint()
+    assert "space" not in hashed[0]  # as before the setting existed: old folders keep their fingerprints
+    assert hashed[1] == {**hashed[0], "space": "design"}
+
+
 @pytest.mark.parametrize("search", ["multistart", "cmaes+adam"])
 def test_resume_of_a_batched_search_is_refused_naming_search(tmp_path, capsys, search):
     out = tmp_path / "run"

@@ -81,11 +81,16 @@ def test_design_space_round_trip_holds_the_qube_gains():
             assert float(v) == pytest.approx(values[k], rel=1e-9)
 
 
-def test_design_space_refuses_an_unstable_surface_and_partial_blocks():
+def test_design_space_refuses_an_unstable_surface_and_keeps_partial_blocks_in_gain_coordinates():
     with pytest.raises(ValueError, match="unstable sliding motion"):
         surface_design([1.0, 0.1, 0.1, 0.1], A, B)
-    with pytest.raises(ValueError, match="together"):
-        Parametrization.create(["p1", "p2", "c1"], space="design")
+    values = TuneConfig().start_values()
+    for names in (["p1", "p2", "c1"], ["K1", "K3", "gamma"]):  # no poles of their own: the gains' coordinates
+        design = Parametrization.create(names, K_start=paper.K, space="design", A=A, B=B)
+        gains = Parametrization.create(names, K_start=paper.K, space="gains")
+        np.testing.assert_array_equal(to_unconstrained(values, design), to_unconstrained(values, gains))
+    full = Parametrization.create(["p", "c1"], K_start=paper.K, space="design", A=A, B=B)
+    assert not np.allclose(to_unconstrained(values, full), to_unconstrained(values, Parametrization.create(["p", "c1"])))
 
 
 # ----------------------------------------------------------------------------- trust region and stopping rule

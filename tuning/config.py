@@ -30,7 +30,7 @@ from furuta_jax.tuning.objective import GRAD_MODES
 from furuta_jax.tuning.parametrization import Parametrization, expand_names, gains_of
 from furuta_jax.tuning.reductions import check_reduction
 from furuta_jax.tuning.rig_draws import RigDrawSpec
-from furuta_jax.tuning.search_config import SEARCH_DEFAULTS, STORED_SEARCH, check_search
+from furuta_jax.tuning.search_config import ALWAYS_STORED, SEARCH_DEFAULTS, check_search
 
 __all__ = ["TuneConfig", "OPTIMIZERS", "SCHEDULES", "WEIGHT_NAMES", "RESUME_MUTABLE", "load_config", "parse_weights"]
 
@@ -104,7 +104,8 @@ class TuneConfig:
             probability in [0, 1] that a draw has the one-sample delay (``tuning.rig_draws``); in
             config.json and the fingerprint only when ``rig_draws >= 1``.
         space, search, starts, sigma, tol, window, patience, max_rollouts, max_seconds, classify:
-            the coordinates, the search strategy and its stopping rule (:mod:`tuning.search_config`).
+            the coordinates (default ``"design"``), the search strategy (default ``"multistart"``) and its
+            stopping rule (:mod:`tuning.search_config`).
     """
 
     tune: tuple[str, ...] = ("p1", "p2", "p3", "p4", "c1", "c2", "gamma")
@@ -149,7 +150,7 @@ class TuneConfig:
     friction_spread: float = 0.0
     noise_seeds: bool = False
     delay_fraction: float = 0.0
-    space: str = "gains"
+    space: str = SEARCH_DEFAULTS["space"]
     search: str = SEARCH_DEFAULTS["search"]
     starts: int = 8
     sigma: float = 0.5
@@ -189,10 +190,11 @@ class TuneConfig:
     @classmethod
     def from_stored(cls, data: Mapping[str, Any], where: str = "config") -> "TuneConfig":
         """``from_dict`` of a stored configuration (a run folder's config.json, an experiment's settings):
-        without a ``search`` key it was run with :data:`~furuta_jax.tuning.search_config.STORED_SEARCH`."""
+        without a ``search`` key it was run with :data:`~furuta_jax.tuning.search_config.STORED_SEARCH`, without
+        a ``space`` key in :data:`~furuta_jax.tuning.search_config.STORED_SPACE` (``ALWAYS_STORED``)."""
         if not isinstance(data, Mapping):
             return cls.from_dict(data, where)
-        return cls.from_dict({"search": STORED_SEARCH, **data}, where)
+        return cls.from_dict({**ALWAYS_STORED, **data}, where)
 
     def replace(self, **changes) -> "TuneConfig":
         """A validated copy with ``changes`` (``None`` values are ignored)."""
@@ -206,7 +208,7 @@ class TuneConfig:
             if f.name == "rig":
                 out.update(v.to_json())  # only the settings that are on
                 continue
-            if f.name in _DRAW_KEYS or (f.name in SEARCH_DEFAULTS and f.name != "search" and v == SEARCH_DEFAULTS[f.name]):
+            if f.name in _DRAW_KEYS or (f.name in SEARCH_DEFAULTS and f.name not in ALWAYS_STORED and v == SEARCH_DEFAULTS[f.name]):
                 continue  # draws: only when on, below; search settings: only when not at their defaults
 
             out[f.name] = list(v) if isinstance(v, tuple) else (dict(v) if isinstance(v, Mapping) else v)
@@ -364,8 +366,8 @@ class TuneConfig:
         """16 hex digits identifying the run (all settings but ``RESUME_MUTABLE``, and the package version)."""
         # Rig settings that are off are not in as_dict: runs made before them keep their fingerprints.
         # Likewise the reduction settings at their defaults (runs made before them keep their fingerprints).
-        # The search is left out when it is the one of runs made before the setting (not the default).
-        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0, **SEARCH_DEFAULTS, "search": STORED_SEARCH}
+        # The search and the space are left out when they are those of runs made before them (not the defaults).
+        defaults = {"objective": "mean", "alpha": 0.25, "temperature": 100.0, **SEARCH_DEFAULTS, **ALWAYS_STORED}
         # chunk only sets how the gradient is checkpointed (the losses are the same): every run
         # is fingerprinted with the 1000 that was the default before it moved to 100.
         return run_fingerprint({k: (_FINGERPRINT_CHUNK if k == "chunk" else v) for k, v in self.as_dict().items()

@@ -39,6 +39,7 @@ COMMON: dict[str, Any] = {
     "solver": "lawson_rk4",
     "map_grid": 16,
     "reference_check": True,
+    "space": "gains",  # the coordinates the committed results were tuned in
 }
 """Settings shared by the tuning experiments (``tuning.TuneConfig`` keys)."""
 BUDGET_EFFORT = 1.0

@@ -19,7 +19,8 @@ Q / R matter (K(aQ, aR) = K(Q, R)), so one direction of (q, r) is flat.
 
 With ``space="design"`` (:mod:`tuning.design`) the four entries of p1..p4 are the observer's
 (log omega_n, log zeta) per channel and those of K1..K4 the sliding motion's poles and
-log |K B|: every theta is a stable observer and a stable sliding surface.
+log |K B|: every theta is a stable observer and a stable sliding surface. A block tuned in part
+(``p1, p2`` without ``p3, p4``) has no poles of its own: its entries stay in the gains' coordinates.
 """
 
 from __future__ import annotations
@@ -114,11 +115,7 @@ class Parametrization:
                 raise ValueError(f"K must have no zero entry to tune it in log-magnitude; got {K_start.tolist()}")
             signs = tuple(float(s) for s in np.where(K_start < 0, -1.0, 1.0))
         extra = {}
-        if space == "design":
-            for group in (GROUPS["p"], K_NAMES):
-                if any(n in names for n in group) and not all(n in names for n in group):
-                    raise ValueError(f"space 'design' tunes {', '.join(group)} together (their poles); "
-                                     f"got {[n for n in names if n in group]}")
+        if space == "design":  # a block tuned in part keeps the gains' coordinates (:meth:`block`)
             if all(n in names for n in K_NAMES):
                 if A is None or B is None or K_start is None:
                     raise ValueError("space 'design' with K needs the nominal A, B and the starting K")

@@ -1,6 +1,7 @@
 """Settings of the search strategy and its stopping rule (fields of :class:`tuning.config.TuneConfig`).
 
-- ``space``: ``"gains"`` or ``"design"`` (:mod:`tuning.design`: observer and sliding poles);
+- ``space``: ``"design"`` (:mod:`tuning.design`: observer and sliding poles; the default) or
+  ``"gains"`` (the gains themselves: log, log-odds, signed log);
 - ``search``: one of :data:`SEARCHES` (:mod:`tuning.search`); ``starts``: the batch of one
   compiled program (the multi-start's starts, CMA-ES's population; >= 2 for those);
   ``sigma``: the spread of the starts / CMA-ES's initial step (> 0, theta units: log gains);
@@ -16,17 +17,24 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["SEARCHES", "SEARCH_DEFAULTS", "STORED_SEARCH", "RESUMABLE_SEARCHES", "check_search"]
+__all__ = ["SEARCHES", "SEARCH_DEFAULTS", "STORED_SEARCH", "STORED_SPACE", "ALWAYS_STORED", "RESUMABLE_SEARCHES",
+           "check_search"]
 
 SEARCHES = ("adam", "multistart", "cmaes", "cmaes+adam")
 """Search strategies: one Adam run, a batch of Adam runs from spread starts, CMA-ES, CMA-ES then Adam."""
-SEARCH_DEFAULTS = {"space": "gains", "search": "multistart", "starts": 8, "sigma": 0.5, "tol": 0.0, "window": 20,
+SEARCH_DEFAULTS = {"space": "design", "search": "multistart", "starts": 8, "sigma": 0.5, "tol": 0.0, "window": 20,
                    "patience": 0, "max_rollouts": 0, "max_seconds": 0.0, "classify": False}
 """Defaults of the search settings; a setting at its default stays out of config.json and the run's
-fingerprint, except ``search``: config.json always names it, and the fingerprint leaves out
-:data:`STORED_SEARCH` instead (runs made before the setting keep their fingerprints)."""
+fingerprint, except those of :data:`ALWAYS_STORED`: config.json always names them, and the fingerprint
+leaves out :data:`STORED_SEARCH` and :data:`STORED_SPACE` instead (runs made before these defaults keep
+their fingerprints)."""
 STORED_SEARCH = "adam"
 """The search of a stored configuration without a ``search`` key (the one search there was before it)."""
+STORED_SPACE = "gains"
+"""The space of a stored configuration without a ``space`` key (the default before ``design`` won the
+search comparison, ``experiments/search_compare.py``)."""
+ALWAYS_STORED = {"search": STORED_SEARCH, "space": STORED_SPACE}
+"""Settings config.json always names, with the value a stored configuration without the key was run with."""
 RESUMABLE_SEARCHES = ("adam",)
 """Searches that write checkpoints and can be resumed (the batched ones are short and start again)."""
 

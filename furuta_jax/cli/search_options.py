@@ -24,8 +24,9 @@ def add_search_options(tp) -> None:
                         "evosax) or cmaes+adam (CMA-ES, then gradient polishing) (default: multistart; --resume: "
                         "the run's own)")
     g.add_argument("--space", type=_choice("--space", SPACES), metavar="NAME",
-                   help="coordinates: gains (log gains) or design (observer poles and sliding-motion poles: every "
-                        "point a stable design; tunes p1..p4 together and K1..K4 together) (default: gains)")
+                   help="coordinates: design (observer poles and sliding-motion poles: every point a stable design, "
+                        "where all of p1..p4, all of K1..K4 are tuned; other gains as in gains) or gains (log gains) "
+                        "(default: design; --resume: the run's own)")
     g.add_argument("--starts", type=_integer("--starts", 1, 256), metavar="S",
                    help="starts of multistart, population of cmaes (default: 8)")
     g.add_argument("--sigma", type=_number("--sigma"), metavar="X",
