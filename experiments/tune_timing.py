@@ -44,8 +44,8 @@ def _run_wall(folder: Path) -> float | None:
 def main(argv=None) -> int:
     from furuta_jax.output.io import write_json
 
-    path = RESULTS / "tune_timing.json"
-    kept = json.loads(path.read_text())["experiments"] if path.exists() else {}
+    timing = RESULTS / "tune_timing.json"
+    kept = json.loads(timing.read_text())["experiments"] if timing.exists() else {}
     out = {"goal_s": GOAL_S, "experiments": {}, "search_compare": []}
     runs = [(name, name, RESULTS / f"{name}_tuned.json") for name in VARIANTS]
     runs += [(label, folder, tuned) for label, (folder, tuned) in REPEATS.items()]
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
                     "median_step_s": _steps(r["curve"]["seconds"]), "steps": r["steps"], "rollouts": r["rollouts"],
                     "load_before": r["load_before"], "load_after": r["load_after"], "met_goal": bool(r["wall_s"] <= GOAL_S)})
     out["command"] = "python -m experiments.tune_timing"
-    write_json(path, out)
+    write_json(timing, out)
     for name, e in out["experiments"].items():
         print(f"{name}: {e['search_wall_s']:.0f} s ({e['stopped']}), first step {e['first_step_s']:.0f} s, "
               f"load {e['load_average_start']}", file=sys.stderr)
