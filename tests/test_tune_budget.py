@@ -55,7 +55,8 @@ def test_budgeted_results_are_committed_with_their_budget_in_the_config():
         config = dict(tuned["config"])
         assert config.pop("command").endswith("--u-max 2")
         cfg = TuneConfig.from_stored(config)  # round trip: config.json / tuned.json -> the same run
-        assert cfg.search == "adam" and cfg.as_dict() == {**config, "search": "adam"}  # made before the setting
+        assert cfg.search == "adam" and cfg.space == "gains"  # made before the settings
+        assert cfg.as_dict() == {**config, "search": "adam", "space": "gains"}
         name = path.name[: -len("_umax2_tuned.json")]
         assert cfg.fingerprint() == TuneConfig.from_stored(budget_overrides(_settings(name), 2.0, None)).fingerprint()
         assert cfg.rig.u_max == 2.0 and cfg.weights["effort"] > 0
