@@ -30,7 +30,7 @@ LOOSE = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)
 """Settle box wide enough that a 1 s run counts as stabilized (the objective is then the smooth ITSE)."""
 LAWSON_1S = fj.SimConfig.fast(t_final=1.0, checkpoint=True, chunk=500, criteria=LOOSE)
 TINY_FLAGS = ["--t-final", "1", "--dt", "1e-3", "--chunk", "500", "--train-cases", "1", "--heldout-cases", "1",
-              "--checkpoint-every", "1", "--no-progress", "--search", "adam"]
+              "--checkpoint-every", "1", "--no-progress", "--search", "adam", "--space", "gains"]
 """A tune run with the static settings and shapes of LAWSON_1S (it reuses that compilation)."""
 PARAM = Parametrization.create("ndo_smc", K_start=paper.K)
 
@@ -331,9 +331,10 @@ def test_tiny_tune_run_writes_loadable_gains_and_resumes(tmp_path, capsys, grad0
     assert "paper" in (out / "comparison.md").read_text()
 
     # --resume continues to step 3 and matches an uninterrupted 3-step run (configured by a TOML file),
-    # from a config.json without "search" as folders made before the setting have (an adam run).
+    # from a config.json without "search" and "space" as folders made before the settings have (an adam run
+    # in the gains' coordinates: the checkpoint's fingerprint matches).
     stored = json.loads((out / "config.json").read_text())
-    assert stored.pop("search") == "adam"
+    assert stored.pop("search") == "adam" and stored.pop("space") == "gains"
     (out / "config.json").write_text(json.dumps(stored))
     code, err = _run(["tune", "--out", str(out), "--resume", "--steps", "3", "--no-progress"], capsys)
     assert code == 0, err
