@@ -115,10 +115,10 @@ def test_tuned_controller_keeps_the_preset_model():
     from furuta_jax.tuning.loop import tuned_controller
     from furuta_jax.tuning.parametrization import to_unconstrained
 
-    cfg = TuneConfig.from_dict({"preset": "qube_servo2"}, where="test")
+    cfg = TuneConfig.from_dict({"preset": "qube_servo2", "space": "gains"}, where="test")
     param = cfg.parametrization()
     base = cfg.start_controller()
-    theta = jnp.asarray(to_unconstrained(cfg.start_values(), param)) + 0.1  # every tuned gain x e^0.1
+    theta = jnp.asarray(to_unconstrained(cfg.start_values(), param)) + 0.1  # every tuned gain x e^0.1 (log gains)
     ctrl = tuned_controller(cfg, param, base, theta)
     design = design_options("ndo_smc", "qube_servo2")
     np.testing.assert_allclose(ctrl.A, design["A"])
