@@ -44,14 +44,19 @@ def _cache_dir() -> str | None:
     return os.path.join(base, "furuta-jax", "xla")
 
 
-def _configure_process() -> None:
+_GRADIENT_COMMANDS = ("tune", "identify")
+"""Subcommands that differentiate through simulations: no multi-output fusion (it slows gradients)."""
+
+
+def _configure_process(command: str | None = None) -> None:
     """Settings of a ``furuta-jax`` process, made before JAX starts its backend: every CPU core as
     a JAX device (maps shard over them; ``JAX_NUM_CPU_DEVICES`` overrides) and a persistent
     compilation cache, so a second run of the same command skips XLA compilation; simulation
-    loops compiled as one function each (:mod:`furuta_jax.cli.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``: off)."""
+    loops compiled as one function each, with multi-output fusion unless ``command`` takes
+    gradients (:mod:`furuta_jax.cli.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``: off)."""
     from furuta_jax.cli.xla_setup import enable_fast_loops
 
-    enable_fast_loops()
+    enable_fast_loops(fusion=command not in _GRADIENT_COMMANDS)
     import jax
 
     if "JAX_NUM_CPU_DEVICES" not in os.environ and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
@@ -134,7 +139,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if process:
         interrupts.install()  # already done by importing furuta_jax in the command; here for other launchers
-        _configure_process()
+        _configure_process(argv[0] if argv else None)
     try:
         return _run(argv)
     except KeyboardInterrupt:

@@ -16,13 +16,26 @@ any JAX computation), or set the flag yourself::
 
 ``FURUTA_JAX_FAST_LOOPS=0`` turns it off for the command and the benchmarks. GPUs ignore the
 option (it is an XLA:CPU one).
+
+``enable_fast_loops(fusion=True)`` (the command's forward-only subcommands: map, evaluate,
+reproduce, animate) also turns on XLA:CPU's multi-output fusion: a value used by several
+kernels is computed once, in a kernel with several outputs, instead of in each of them, and
+the solvers then trace the four Runge-Kutta stages as straight-line code
+(:func:`furuta_jax._internal.xla_options.multi_output_fusion`): 1.9x fewer CPU seconds per
+trajectory-step at N = 1024, the same results to rounding. Gradients through that program run
+about 4x slower, so ``tune`` and ``identify`` leave it off. From Python, for simulations
+without gradients::
+
+    XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000,xla_cpu_use_multi_output_fusion=true
 """
 
 from __future__ import annotations
 
 import os
 
-__all__ = ["SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "enable_fast_loops", "fast_loops_enabled"]
+from furuta_jax._internal.xla_options import MULTI_OUTPUT_OPTION
+
+__all__ = ["SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "MULTI_OUTPUT_OPTION", "enable_fast_loops", "fast_loops_enabled"]
 
 SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that this module sets."""
@@ -35,9 +48,13 @@ def fast_loops_enabled(flags: str | None = None) -> bool:
     return SMALL_LOOP_OPTION in (os.environ.get("XLA_FLAGS", "") if flags is None else flags)
 
 
-def _with_option(flags: str) -> str:
-    """``flags`` with the small-loop option added (to an existing --xla_backend_extra_options if any)."""
-    option = f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}"
+def _with_option(flags: str, fusion: bool = False) -> str:
+    """``flags`` with the small-loop option (and with ``fusion`` the multi-output fusion option)
+    added where missing, to an existing --xla_backend_extra_options if any."""
+    wanted = [f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}"] + ([f"{MULTI_OUTPUT_OPTION}=true"] if fusion else [])
+    option = ",".join(o for o in wanted if o.split("=")[0] not in flags)
+    if not option:
+        return flags
     parts = flags.split()
     for i, part in enumerate(parts):
         if part.startswith("--xla_backend_extra_options="):
@@ -46,8 +63,9 @@ def _with_option(flags: str) -> str:
     return " ".join(parts + [f"--xla_backend_extra_options={option}"])
 
 
-def enable_fast_loops() -> bool:
-    """Add the small-loop option to ``$XLA_FLAGS`` unless JAX's backend already started.
+def enable_fast_loops(fusion: bool = False) -> bool:
+    """Add the small-loop option to ``$XLA_FLAGS`` unless JAX's backend already started; with
+    ``fusion``, multi-output fusion too (for forward-only work: it slows gradients down).
 
     Returns True if the option is in effect for the backends JAX starts from now on (or it
     was already set), False if it is switched off by ``FURUTA_JAX_FAST_LOOPS=0`` or came too
@@ -55,14 +73,15 @@ def enable_fast_loops() -> bool:
     """
     if os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") == "0":
         return False
-    if fast_loops_enabled():
+    flags = os.environ.get("XLA_FLAGS", "")
+    if _with_option(flags, fusion) == flags:
         return True
     try:
         from jax._src import xla_bridge
 
         if xla_bridge.backends_are_initialized():
-            return False
+            return fast_loops_enabled(flags)
     except (ImportError, AttributeError):  # a JAX without the check: set it anyway
         pass
-    os.environ["XLA_FLAGS"] = _with_option(os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = _with_option(flags, fusion)
     return True

@@ -26,6 +26,7 @@ import numpy as np
 from furuta_jax._internal.batching import filled_like
 from furuta_jax._internal.linalg import expm_blocks
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
+from furuta_jax._internal.xla_options import multi_output_fusion
 
 __all__ = ["Solver", "rk4_stable", "DEFAULT_DT", "FAST_DT"]
 
@@ -89,16 +90,21 @@ def _stage_inputs(t, dt, d):
     return ts, ds
 
 
-# Both integrators run their four stages as the iterations of a small loop whose body
-# evaluates the right-hand side once. XLA on CPU has no multi-output fusion: in a
-# straight-line step every stage value feeding several state components is recomputed
-# inside each component's kernel, and four inlined right-hand sides take several times
-# longer to compile; a loop iteration materialises each stage derivative once.
-# The running integrals (the components past n_dynamic) are quadratures: the
-# right-hand side does not read them, so they are accumulated but left out of the
-# stage inputs.
+# Both integrators evaluate the right-hand side once per stage, in one of two forms traced
+# from the same code (results equal to rounding, tests/test_stage_forms.py):
+# - straight-line code, where XLA computes a value used by several kernels once
+#   (multi-output fusion: every backend but CPU, and XLA:CPU with the option the furuta-jax
+#   command sets for its forward-only commands): the whole step fuses into some 100 kernels
+#   with no redundant arithmetic (1.9x faster per trajectory-step at N = 1024, BENCHMARKS.md);
+# - else the iterations of a small loop: XLA:CPU without that option recomputes every stage
+#   value inside each state component's kernel in straight-line code (about 3x the
+#   arithmetic, and four inlined right-hand sides compile several times slower), while a loop
+#   iteration materialises each stage derivative once.
+# The running integrals (the components past n_dynamic) are quadratures: the right-hand side
+# does not read them, so they are accumulated but left out of the stage inputs.
 def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
-    """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)``."""
+    """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)`` (``s``: a Python int in
+    the straight-line form, a traced one in the loop)."""
     zero = filled_like(x[0], 0.0, x[0].dtype)
     init = (x[:n_dynamic], tuple(zero for _ in x), zero, filled_like(x[0], jnp.inf, x[0].dtype))
 
@@ -108,7 +114,13 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
         acc, y = update(s, k, acc)
         return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
 
-    _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
+    if multi_output_fusion():
+        carry = init
+        for s in range(4):
+            carry = body(s, carry)
+        _, acc, u, margin = carry
+    else:
+        _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
     return acc, u, margin
 
 

@@ -1,0 +1,69 @@
+"""The solvers' two forms of the four Runge-Kutta stages (a 4-trip loop, or straight-line code where
+XLA fuses with several outputs) give the same trajectories: statuses equal, metrics and final states
+to 1e-12 relative, for both solvers, a controller with and without a state, and a rig part's slot."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import furuta_jax as fj
+from furuta_jax._internal import xla_options
+from furuta_jax.solvers import base
+from furuta_jax.status import DIVERGED
+
+ICS = np.array([fj.paper.IC1, fj.paper.IC2, [0.2, -0.1, 1.4, 0.5], [0.0, 0.0, 1.3, -3.0]])
+"""Stabilizing and diverging lanes (checked below), so an event's step is compared too."""
+
+
+def _run(controller, plant, config, straight: bool, monkeypatch):
+    monkeypatch.setattr(base, "multi_output_fusion", lambda: straight)
+    # A new function object: traced now, in the form chosen now (no cached program of the other form).
+    return jax.jit(lambda z: fj.rollout_batch(controller, plant, z, config))(jnp.asarray(ICS))
+
+
+def _compare(controller, plant, config, monkeypatch):
+    loop = _run(controller, plant, config, False, monkeypatch)
+    straight = _run(controller, plant, config, True, monkeypatch)
+    np.testing.assert_array_equal(np.asarray(straight.status), np.asarray(loop.status))
+    for field in ("metrics", "effort", "max_abs_u", "chattering", "final_z", "t_event"):
+        a, b = np.asarray(getattr(straight, field)), np.asarray(getattr(loop, field))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-300, err_msg=field)
+    return loop
+
+
+def test_forms_are_traced_as_chosen(monkeypatch):
+    # The straight-line form has no loop over the stages: one loop less in the program.
+    controller, config = fj.NdoSmc.paper(), fj.SimConfig.fast(t_final=0.01)
+    plant = fj.FurutaParams.paper()
+
+    def loops(straight):
+        monkeypatch.setattr(base, "multi_output_fusion", lambda: straight)
+        text = str(jax.make_jaxpr(lambda z: fj.rollout(controller, plant, z, config))(jnp.asarray(ICS[0])))
+        return text.count("while[") + text.count("scan[")
+
+    assert loops(False) == loops(True) + 1
+
+
+def test_multi_output_fusion_is_read_from_the_flags():
+    on = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1,xla_cpu_use_multi_output_fusion=true"
+    assert xla_options.multi_output_fusion(on)
+    assert xla_options.multi_output_fusion("") is (jax.default_backend() != "cpu")
+
+
+@pytest.mark.parametrize("solver", ["lawson_rk4", "rk4"])
+def test_ndo_smc_forms_agree(varied, solver, monkeypatch):
+    config = fj.SimConfig(t_final=0.4, solver=solver, dt=1e-3 if solver == "lawson_rk4" else 5e-5)
+    r = _compare(fj.NdoSmc.paper(), varied, config, monkeypatch)
+    status = np.asarray(r.status)
+    assert (status == DIVERGED).any() and (status != DIVERGED).any()
+
+
+@pytest.mark.parametrize("law", ["ndo_smc", "lqr"])
+def test_drive_slot_forms_agree(varied, law, monkeypatch):
+    # The slew-limited drive's state after the controller's (Lawson leaves it to the stages); the
+    # LQR has no state, so Lawson RK4 runs as classic RK4.
+    controller = fj.NdoSmc.paper() if law == "ndo_smc" else fj.StateFeedback.lqr()
+    rig = fj.RigSettings(u_max=2.0, slew_rate=200.0)
+    config = fj.SimConfig(t_final=0.4, solver="lawson_rk4", dt=1e-3, **rig.sim_kwargs())
+    _compare(controller, varied, config, monkeypatch)
