@@ -1,12 +1,24 @@
-"""Variants of the batched step, side by side in one process: ns per trajectory-step (wall and CPU).
+"""The closed-loop step before and after, side by side: ns per trajectory-step (wall and CPU) at N = 1, 8
+and 1024, the batch-of-8 ratio, and the C program's Lawson step in the same run.
 
-    python -m benchmarks.step_variants            # N = 1024, 200 steps; prints JSON, stores it in results_scale.json
-    python -m benchmarks.step_variants --n 8 --steps 100 --no-write
+    python -m benchmarks.step_variants            # stores the rows in results_scale.json, renders BENCHMARKS.md
+    python -m benchmarks.step_variants --steps 50 --reps 2 --no-write
 
-*loop*: the solvers' four stages as the iterations of a small loop (the code as it is); *unrolled*:
-the same stages written out (straight-line code). Both compiled first, then called in turns
-(interleaved repetitions, the least time of each kept), with the XLA:CPU small-loop option of
-the ``furuta-jax`` command. The metrics of both are compared (equal to rounding).
+XLA reads its options once per process, so each setting runs in its own process, one after the
+other, pinned to one core (``taskset -c 0`` where there is one):
+
+- *before*: the ``furuta-jax`` command's options before this change (the small-loop option only),
+  the stages as a 4-trip loop (the code as it was);
+- *after*: the options of the command's forward-only subcommands (``enable_fast_loops(fusion=True)``:
+  multi-output fusion too), the stages in the form the solvers then trace (straight-line code), and
+  the loop form under the same options, compiled side by side and called in turns;
+- *after, gradient commands*: the options ``tune`` and ``identify`` run with (no multi-output
+  fusion: the loop form).
+
+In each process: one trajectory (``rollout``, the single-trajectory program), batches of 8 and 1024
+(``rollout_batch``), least time of the repetitions; the batch-of-8 target's harness (``simulate()``
+of one 20 s trajectory against ``simulate_batch`` of 8); the compile time of the N = 1024 program;
+the metrics of the N = 1024 batch, compared across every form and setting (relative difference).
 """
 
 from __future__ import annotations
@@ -14,61 +26,104 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
+import subprocess
 import sys
 import time
+from pathlib import Path
 
-from furuta_jax.cli.xla_setup import enable_fast_loops
-
-enable_fast_loops()  # before JAX starts: the loops compiled as the furuta-jax command compiles them
-
-
-def _unrolled(rhs, x, n_dynamic, update):
-    import jax.numpy as jnp
-
-    from furuta_jax._internal.batching import filled_like
-
-    zero = filled_like(x[0], 0.0, x[0].dtype)
-    y, acc, u0, m = x[:n_dynamic], tuple(zero for _ in x), zero, filled_like(x[0], jnp.inf, x[0].dtype)
-    for s in range(4):
-        k, u, ms = rhs(s, y)
-        acc, y = update(s, k, acc)
-        u0 = u if s == 0 else u0
-        m = jnp.minimum(m, ms)
-    return acc, u0, m
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = {
+    "before": {"fusion": False, "forms": ["loop"]},
+    "after": {"fusion": True, "forms": ["straight", "loop"]},
+    "after, gradient commands": {"fusion": False, "forms": ["loop"]},
+}
+BEFORE_FLAGS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
+"""The options the furuta-jax command set before this change (what ``before`` runs with)."""
 
 
-def measure(n: int, steps: int, reps: int) -> dict:
+def _flags(setting: str) -> str:
+    from furuta_jax.cli.xla_setup import _with_option
+
+    base = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_cpu" not in f)
+    if setting == "before":
+        return f"{base} {BEFORE_FLAGS}".strip()
+    return _with_option(base, SETTINGS[setting]["fusion"])
+
+
+def _least(fns: dict, reps: int) -> dict:
+    """{name: (least wall s, least CPU s)} of the calls, in turns."""
+    times = {k: [] for k in fns}
+    for _ in range(reps):
+        for k, fn in fns.items():
+            w, p = time.perf_counter(), time.process_time()
+            fn()
+            times[k].append((time.perf_counter() - w, time.process_time() - p))
+    return {k: (min(t for t, _ in v), min(c for _, c in v)) for k, v in times.items()}
+
+
+def child(setting: str, steps: int, reps: int) -> dict:
+    """The measurements of one setting, in this process (started with its XLA options)."""
     import jax
     import jax.numpy as jnp
+    import numpy as np
 
     jax.config.update("jax_enable_x64", True)
     import furuta_jax as fj
     from benchmarks import workload as W
-    from furuta_jax.solvers import lawson
+    from furuta_jax.solvers import base
 
     ctrl, plant = W.paper_setup()
-    cfg = W.config(steps * W.FAST_DT)
-    z = jnp.asarray(W.throughput_ics(n))
-    compiled, original = {}, lawson._stage_loop
-    try:
-        for name, loop in (("loop", original), ("unrolled", _unrolled)):
-            lawson._stage_loop = loop
-            compiled[name] = jax.jit(lambda zz: fj.rollout_batch(ctrl, plant, zz, cfg)).lower(z).compile()
-    finally:
-        lawson._stage_loop = original
-    a, b = compiled["loop"](z), compiled["unrolled"](z)
-    diff = float(jnp.max(jnp.abs(a.metrics - b.metrics) / jnp.maximum(jnp.abs(a.metrics), 1e-300)))
-    times = {k: [] for k in compiled}
-    for _ in range(reps):
-        for k, c in compiled.items():
-            w, p = time.perf_counter(), time.process_time()
-            jax.block_until_ready(c(z))
-            times[k].append((time.perf_counter() - w, time.process_time() - p))
-    per = lambda s: s / (n * steps) * 1e9  # noqa: E731
-    return {"n": n, "steps": steps, "reps": reps, "max_rel_diff_metrics": diff,
-            "status_equal": bool(jnp.all(a.status == b.status)), "load": list(os.getloadavg()),
-            "variants": {k: {"wall_ns": per(min(t for t, _ in v)), "cpu_ns": per(min(c for _, c in v))}
-                         for k, v in times.items()}}
+    out = {"setting": setting, "xla_flags": os.environ.get("XLA_FLAGS", ""), "load": list(os.getloadavg()), "sizes": {}}
+    forms = SETTINGS[setting]["forms"]
+    chosen = base.multi_output_fusion
+    for n, n_steps in ((1, 10 * steps), (8, 10 * steps), (1024, steps)):
+        cfg = W.config(n_steps * W.FAST_DT)
+        z = jnp.asarray(W.throughput_ics(n)[0] if n == 1 else W.throughput_ics(n))
+        compiled, compile_s = {}, {}
+        for form in forms:
+            base.multi_output_fusion = lambda form=form: form == "straight"  # noqa: E731
+            try:
+                run = (lambda zz: fj.rollout(ctrl, plant, zz, cfg)) if n == 1 else (lambda zz: fj.rollout_batch(ctrl, plant, zz, cfg))
+                t0 = time.perf_counter()
+                compiled[form] = jax.jit(run).lower(z).compile()
+                compile_s[form] = time.perf_counter() - t0
+            finally:
+                base.multi_output_fusion = chosen
+        results = {k: c(z) for k, c in compiled.items()}
+        best = _least({k: (lambda c=c: jax.block_until_ready(c(z))) for k, c in compiled.items()}, reps)
+        per = lambda s: s / (n * n_steps) * 1e9  # noqa: E731
+        row = {"steps": n_steps, "forms": {k: {"wall_ns": per(w), "cpu_ns": per(p), "compile_s": compile_s[k]}
+                                           for k, (w, p) in best.items()}}
+        if n == 1024:
+            row["status"] = {k: np.asarray(r.status).tolist() for k, r in results.items()}
+            row["metrics"] = {k: np.asarray(r.metrics).ravel().tolist() for k, r in results.items()}
+        out["sizes"][str(n)] = row
+    # The batch-of-8 target's harness: simulate() of one 20 s trajectory against simulate_batch of 8
+    # (in the form the setting's solvers choose).
+    cfg20 = W.config(W.TABLE_T)
+    z1, z8 = jnp.asarray(fj.paper.IC1), jnp.asarray(W.tuning_ics(8))
+    one = lambda: fj.simulate(ctrl, plant, z1, cfg20).status.block_until_ready()  # noqa: E731
+    eight = lambda: fj.simulate_batch(ctrl, plant, z8, cfg20).status.block_until_ready()  # noqa: E731
+    one(), eight()
+    best = _least({"simulate": one, "simulate_batch_8": eight}, reps)
+    out["batch8"] = {k: {"wall_s": w, "cpu_s": p} for k, (w, p) in best.items()}
+    out["batch8"]["ratio_wall"] = best["simulate_batch_8"][0] / best["simulate"][0]
+    out["batch8"]["ratio_cpu"] = best["simulate_batch_8"][1] / best["simulate"][1]
+    out["load_end"] = list(os.getloadavg())
+    return out
+
+
+def _run_child(setting: str, steps: int, reps: int) -> dict:
+    env = dict(os.environ, XLA_FLAGS=_flags(setting), PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+               FURUTA_JAX_FAST_LOOPS="0")  # the flags are set here, not by the package
+    pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
+    cmd = [*pin, sys.executable, "-m", "benchmarks.step_variants", "--child", setting, "--steps", str(steps), "--reps", str(reps)]
+    proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")]
+    if proc.returncode != 0 or not lines:
+        raise RuntimeError(f"{setting}: exit {proc.returncode}\n{proc.stderr[-3000:]}")
+    return json.loads(lines[-1][len("RESULT "):])
 
 
 def c_step(n: int, steps: int, reps: int) -> dict:
@@ -84,25 +139,65 @@ def c_step(n: int, steps: int, reps: int) -> dict:
         runs = [c_ref.run(c, z0, 1.0, W.FAST_DT, steps, early_exit=False, solver="lawson_rk4", threads=1, simd=simd)
                 for _ in range(reps)]
         out["simd" if simd else "scalar"] = min(r.compute_s for r in runs) / (n * steps) * 1e9
+    out["note"] = f"C loop wall time (its own clock), 1 thread, N = {n}, {steps} steps, pinned like the JAX runs"
+    return out
+
+
+def _differences(runs: dict) -> dict:
+    """Largest relative difference of the N = 1024 metrics of every form and setting from *before*'s loop,
+    and whether every status is equal."""
+    import numpy as np
+
+    ref = runs["before"]["sizes"]["1024"]
+    m0, s0 = np.asarray(ref["metrics"]["loop"]), ref["status"]["loop"]
+    out = {}
+    for setting, r in runs.items():
+        row = r["sizes"]["1024"]
+        for form, m in row["metrics"].items():
+            m = np.asarray(m)
+            rel = float(np.max(np.abs(m - m0) / np.maximum(np.abs(m0), 1e-300)))
+            out[f"{setting} / {form}"] = {"max_rel_diff_metrics": rel, "status_equal": row["status"][form] == s0}
+    return out
+
+
+def measure(steps: int, reps: int) -> dict:
+    runs = {s: _run_child(s, steps, reps) for s in SETTINGS}
+    out = {"steps": steps, "reps": reps, "runs": runs, "vs_before": _differences(runs)}
+    for r in runs.values():  # the metrics were only for the comparison
+        for key in ("metrics", "status"):
+            r["sizes"]["1024"].pop(key, None)
+    pin = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if pin is not None and shutil.which("taskset"):
+        os.sched_setaffinity(0, {0})  # the C program on the same core as the JAX runs
+    try:
+        out["c_ns"] = c_step(1024, 10 * steps, reps)
+    finally:
+        if pin is not None:
+            os.sched_setaffinity(0, pin)
+    out["load"] = list(os.getloadavg())
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, default=1024)
-    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--steps", type=int, default=200, help="steps of the N = 1024 runs (N = 1 and 8: 10x)")
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--child", choices=list(SETTINGS), help=argparse.SUPPRESS)
     opts = ap.parse_args(argv)
-    out = measure(opts.n, opts.steps, opts.reps)
-    out["c_ns"] = c_step(opts.n, 10 * opts.steps, opts.reps)  # the same step in C, right after
+    if opts.child:
+        print("RESULT " + json.dumps(child(opts.child, opts.steps, opts.reps)))
+        return 0
+    out = measure(opts.steps, opts.reps)
     print(json.dumps(out, indent=1))
     if not opts.no_write:
         from benchmarks.report import SCALE_RESULTS, write
 
         data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
-        data.setdefault("step", {})[str(opts.n)] = out
-        SCALE_RESULTS.write_text(json.dumps(data, indent=1) + "\n")
+        data["step"] = out
+        tmp = SCALE_RESULTS.with_suffix(".tmp")
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        tmp.replace(SCALE_RESULTS)
         write()
     return 0
 

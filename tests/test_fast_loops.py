@@ -27,7 +27,7 @@ import json, sys
 import jax, numpy as np
 jax.config.update("jax_enable_x64", True)
 from furuta_jax.cli import xla_setup
-applied = xla_setup.enable_fast_loops()
+applied = xla_setup.enable_fast_loops(fusion=sys.argv[2] == "fusion")
 import furuta_jax as fj
 ctrl, plant = fj.NdoSmc.paper(), fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)
 cfg = fj.SimConfig.fast(t_final=0.5)
@@ -38,29 +38,35 @@ f = jax.jit(lambda z0: fj.rollout(ctrl, plant, z0, cfg).metrics)
 text = f.lower(jax.numpy.asarray(z[0])).compile().as_text()
 print("RESULT " + json.dumps({"applied": applied, "status": np.asarray(r.status).tolist(),
       "metrics": np.asarray(r.metrics).tolist(), "one": np.asarray(one.metrics).tolist(),
-      "hoisted": "xla_cpu_small_call" in text}))
+      "hoisted": "xla_cpu_small_call" in text, "several_outputs": " fusion(" in text and ") fusion(" in text}))
 """
 
 
 def test_option_is_added_to_existing_flags():
-    opt = f"{xla_setup.SMALL_LOOP_OPTION}={xla_setup.SMALL_LOOP_BYTES}"
-    assert xla_setup._with_option("") == f"--xla_backend_extra_options={opt}"
+    opt = ",".join([f"{xla_setup.SMALL_LOOP_OPTION}={xla_setup.SMALL_LOOP_BYTES}", *xla_setup.LOOP_OPTIONS])
+    flags = " ".join(xla_setup.FLAGS)
+    assert xla_setup._with_option("") == f"{flags} --xla_backend_extra_options={opt}"
     merged = xla_setup._with_option("--xla_force_host_platform_device_count=2 --xla_backend_extra_options=a=1")
-    assert merged == f"--xla_force_host_platform_device_count=2 --xla_backend_extra_options=a=1,{opt}"
+    assert merged == f"--xla_force_host_platform_device_count=2 --xla_backend_extra_options=a=1,{opt} {flags}"
     assert xla_setup.fast_loops_enabled(merged) and not xla_setup.fast_loops_enabled("--xla_cpu_enable_fast_math=false")
+    fused = xla_setup._with_option(merged, fusion=True)  # only what is missing is added
+    assert fused == merged.replace(opt, f"{opt},{xla_setup.MULTI_OUTPUT_OPTION}=true")
+    assert xla_setup._with_option(fused, fusion=True) == fused and xla_setup._with_option(fused) == fused
 
 
 @pytest.mark.slow
-def test_fast_loops_give_the_same_results(varied):
-    # A fresh process with the option (this one started without it): same statuses, metrics
-    # to rounding, the simulation loop compiled as one XLA "small call".
+@pytest.mark.parametrize("fusion", ["", "fusion"])
+def test_fast_loops_give_the_same_results(varied, fusion):
+    # A fresh process with the options (this one started without them): same statuses, metrics
+    # to rounding, the simulation loop compiled as one XLA "small call"; with multi-output
+    # fusion, the stages as straight-line code against this process's loop of stages.
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS")}
     env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(ICS.tolist())], env=env, capture_output=True,
+    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(ICS.tolist()), fusion], env=env, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads([line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:])
-    assert out["applied"] and out["hoisted"]
+    assert out["applied"] and out["hoisted"] and out["several_outputs"] == bool(fusion)
     ref = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, CFG)
     np.testing.assert_array_equal(out["status"], np.asarray(ref.status))
     np.testing.assert_allclose(out["metrics"], np.asarray(ref.metrics), rtol=1e-12, atol=1e-300)

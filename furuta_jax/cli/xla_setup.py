@@ -10,9 +10,9 @@ dt = 1e-3) took 20 ms instead of 0.32 s in BENCHMARKS.md, with the same results 
 
 Importing :mod:`furuta_jax` changes nothing; the ``furuta-jax`` command and the benchmarks
 call :func:`enable_fast_loops` before JAX starts. From Python, call it first thing (before
-any JAX computation), or set the flag yourself::
+any JAX computation), or set the flags yourself (with them, :data:`LOOP_OPTIONS` and :data:`FLAGS`)::
 
-    XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000
+    XLA_FLAGS="--xla_cpu_prefer_vector_width=512 --xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000,xla_cpu_disable_loop_unrolling=true"
 
 ``FURUTA_JAX_FAST_LOOPS=0`` turns it off for the command and the benchmarks. GPUs ignore the
 option (it is an XLA:CPU one).
@@ -24,9 +24,7 @@ the solvers then trace the four Runge-Kutta stages as straight-line code
 (:func:`furuta_jax._internal.xla_options.multi_output_fusion`): 1.9x fewer CPU seconds per
 trajectory-step at N = 1024, the same results to rounding. Gradients through that program run
 about 4x slower, so ``tune`` and ``identify`` leave it off. From Python, for simulations
-without gradients::
-
-    XLA_FLAGS=--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000,xla_cpu_use_multi_output_fusion=true
+without gradients, add ``xla_cpu_use_multi_output_fusion=true`` to the backend options above.
 """
 
 from __future__ import annotations
@@ -35,12 +33,18 @@ import os
 
 from furuta_jax._internal.xla_options import MULTI_OUTPUT_OPTION
 
-__all__ = ["SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "MULTI_OUTPUT_OPTION", "enable_fast_loops", "fast_loops_enabled"]
+__all__ = ["SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "MULTI_OUTPUT_OPTION", "enable_fast_loops", "fast_loops_enabled"]
 
 SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that this module sets."""
 SMALL_LOOP_BYTES = 1_000_000_000
 """Threshold (bytes per iteration) below which XLA:CPU compiles a loop as one function."""
+LOOP_OPTIONS = ("xla_cpu_disable_loop_unrolling=true",)
+"""Backend options set with the small-loop one: LLVM does not unroll the fused kernels' loops over the
+lanes (smaller code: the step 1.2-1.4x faster at N = 8, the gradient's program compiled in half the time)."""
+FLAGS = ("--xla_cpu_prefer_vector_width=512",)
+"""XLA flags set with the small-loop option: 8 float64 lanes per instruction where the CPU has AVX-512
+(about 10 % faster per step and per gradient; CPUs without it keep their widest vectors)."""
 
 
 def fast_loops_enabled(flags: str | None = None) -> bool:
@@ -49,13 +53,13 @@ def fast_loops_enabled(flags: str | None = None) -> bool:
 
 
 def _with_option(flags: str, fusion: bool = False) -> str:
-    """``flags`` with the small-loop option (and with ``fusion`` the multi-output fusion option)
-    added where missing, to an existing --xla_backend_extra_options if any."""
-    wanted = [f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}"] + ([f"{MULTI_OUTPUT_OPTION}=true"] if fusion else [])
+    """``flags`` with the small-loop option, :data:`LOOP_OPTIONS` (and with ``fusion`` the multi-output
+    fusion option) added where missing, to an existing --xla_backend_extra_options if any."""
+    wanted = [f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}", *LOOP_OPTIONS] + ([f"{MULTI_OUTPUT_OPTION}=true"] if fusion else [])
     option = ",".join(o for o in wanted if o.split("=")[0] not in flags)
+    parts = flags.split() + [f for f in FLAGS if f.split("=")[0] not in flags]
     if not option:
-        return flags
-    parts = flags.split()
+        return " ".join(parts)
     for i, part in enumerate(parts):
         if part.startswith("--xla_backend_extra_options="):
             parts[i] = f"{part},{option}" if part.split("=", 1)[1] else f"{part}{option}"
