@@ -9,11 +9,11 @@ other, pinned to one core (``taskset -c 0`` where there is one):
 
 - *before*: the ``furuta-jax`` command's options before this change (the small-loop option only),
   the stages as a 4-trip loop (the code as it was);
-- *after*: the options of the command's forward-only subcommands (``enable_fast_loops(fusion=True)``:
-  multi-output fusion too), the stages in the form the solvers then trace (straight-line code), and
-  the loop form under the same options, compiled side by side and called in turns;
-- *after, gradient commands*: the options ``tune`` and ``identify`` run with (no multi-output
-  fusion: the loop form).
+- *after*: the command's options now (``enable_fast_loops()``: kernels' lane loops not unrolled,
+  512-bit vectors where the CPU has them), the stages as the loop;
+- *after, fusion*: with ``FURUTA_JAX_FUSION=1`` (``enable_fast_loops(fusion=True)``: multi-output
+  fusion too), the stages in the form the solvers then trace (straight-line code) and the loop form
+  under the same options, compiled side by side and called in turns.
 
 In each process: one trajectory (``rollout``, the single-trajectory program), batches of 8 and 1024
 (``rollout_batch``), least time of the repetitions; the batch-of-8 target's harness (``simulate()``
@@ -35,8 +35,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = {
     "before": {"fusion": False, "forms": ["loop"]},
-    "after": {"fusion": True, "forms": ["straight", "loop"]},
-    "after, gradient commands": {"fusion": False, "forms": ["loop"]},
+    "after": {"fusion": False, "forms": ["loop"]},
+    "after, fusion": {"fusion": True, "forms": ["straight", "loop"]},
 }
 BEFORE_FLAGS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
 """The options the furuta-jax command set before this change (what ``before`` runs with)."""

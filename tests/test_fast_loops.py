@@ -27,7 +27,7 @@ import json, sys
 import jax, numpy as np
 jax.config.update("jax_enable_x64", True)
 from furuta_jax.cli import xla_setup
-applied = xla_setup.enable_fast_loops(fusion=sys.argv[2] == "fusion")
+applied = xla_setup.enable_fast_loops(fusion=None)  # FURUTA_JAX_FUSION decides
 import furuta_jax as fj
 ctrl, plant = fj.NdoSmc.paper(), fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)
 cfg = fj.SimConfig.fast(t_final=0.5)
@@ -60,9 +60,9 @@ def test_fast_loops_give_the_same_results(varied, fusion):
     # A fresh process with the options (this one started without them): same statuses, metrics
     # to rounding, the simulation loop compiled as one XLA "small call"; with multi-output
     # fusion, the stages as straight-line code against this process's loop of stages.
-    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS")}
-    env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu")
-    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(ICS.tolist()), fusion], env=env, capture_output=True,
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS", "FURUTA_JAX_FUSION")}
+    env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", FURUTA_JAX_FUSION="1" if fusion else "0")
+    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(ICS.tolist())], env=env, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
     out = json.loads([line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:])

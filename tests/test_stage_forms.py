@@ -48,7 +48,7 @@ def test_forms_are_traced_as_chosen(monkeypatch):
 def test_multi_output_fusion_is_read_from_the_flags():
     on = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1,xla_cpu_use_multi_output_fusion=true"
     assert xla_options.multi_output_fusion(on)
-    assert xla_options.multi_output_fusion("") is (jax.default_backend() != "cpu")
+    assert not xla_options.multi_output_fusion("") and not xla_options.multi_output_fusion(on.replace("true", "false"))
 
 
 @pytest.mark.parametrize("solver", ["lawson_rk4", "rk4"])

@@ -17,12 +17,8 @@ with all of its users into one kernel with several outputs, instead of recomputi
 
 
 def multi_output_fusion(flags: str | None = None) -> bool:
-    """True if values used by several kernels are computed once: on every backend but CPU
-    (XLA:GPU always fuses with several outputs), on CPU where ``flags`` (default ``$XLA_FLAGS``)
-    turn on :data:`MULTI_OUTPUT_OPTION`."""
+    """True if ``flags`` (default ``$XLA_FLAGS``) turn on :data:`MULTI_OUTPUT_OPTION`: XLA:CPU then
+    computes a value used by several kernels once. (XLA:GPU always fuses with several outputs; the
+    solvers keep their loop of stages there, the form measured so far.)"""
     flags = os.environ.get("XLA_FLAGS", "") if flags is None else flags
-    if f"{MULTI_OUTPUT_OPTION}=true" in flags:
-        return True
-    import jax
-
-    return jax.default_backend() != "cpu"
+    return f"{MULTI_OUTPUT_OPTION}=true" in flags

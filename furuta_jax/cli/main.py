@@ -45,18 +45,18 @@ def _cache_dir() -> str | None:
 
 
 _GRADIENT_COMMANDS = ("tune", "identify")
-"""Subcommands that differentiate through simulations: no multi-output fusion (it slows gradients)."""
+"""Subcommands that differentiate through simulations: never with multi-output fusion (it slows gradients)."""
 
 
 def _configure_process(command: str | None = None) -> None:
     """Settings of a ``furuta-jax`` process, made before JAX starts its backend: every CPU core as
     a JAX device (maps shard over them; ``JAX_NUM_CPU_DEVICES`` overrides) and a persistent
     compilation cache, so a second run of the same command skips XLA compilation; simulation
-    loops compiled as one function each, with multi-output fusion unless ``command`` takes
-    gradients (:mod:`furuta_jax.cli.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``: off)."""
+    loops compiled as one function each (:mod:`furuta_jax.cli.xla_setup`, ``FURUTA_JAX_FAST_LOOPS=0``:
+    off), with multi-output fusion where ``FURUTA_JAX_FUSION=1`` and ``command`` takes no gradients."""
     from furuta_jax.cli.xla_setup import enable_fast_loops
 
-    enable_fast_loops(fusion=command not in _GRADIENT_COMMANDS)
+    enable_fast_loops(fusion=False if command in _GRADIENT_COMMANDS else None)
     import jax
 
     if "JAX_NUM_CPU_DEVICES" not in os.environ and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):

@@ -17,14 +17,16 @@ any JAX computation), or set the flags yourself (with them, :data:`LOOP_OPTIONS`
 ``FURUTA_JAX_FAST_LOOPS=0`` turns it off for the command and the benchmarks. GPUs ignore the
 option (it is an XLA:CPU one).
 
-``enable_fast_loops(fusion=True)`` (the command's forward-only subcommands: map, evaluate,
-reproduce, animate) also turns on XLA:CPU's multi-output fusion: a value used by several
-kernels is computed once, in a kernel with several outputs, instead of in each of them, and
-the solvers then trace the four Runge-Kutta stages as straight-line code
-(:func:`furuta_jax._internal.xla_options.multi_output_fusion`): 1.9x fewer CPU seconds per
-trajectory-step at N = 1024, the same results to rounding. Gradients through that program run
-about 4x slower, so ``tune`` and ``identify`` leave it off. From Python, for simulations
-without gradients, add ``xla_cpu_use_multi_output_fusion=true`` to the backend options above.
+``FURUTA_JAX_FUSION=1`` (for the command's subcommands without gradients; from Python
+``enable_fast_loops(fusion=True)``) also turns on XLA:CPU's multi-output fusion: a value used
+by several kernels is computed once, in a kernel with several outputs, instead of in each of
+them, and the solvers then trace the four Runge-Kutta stages as straight-line code
+(:func:`furuta_jax._internal.xla_options.multi_output_fusion`): a large batch's step takes
+about 0.6x the CPU time, with the same results to rounding, but each program compiles longer
+and small batches run slower, so it pays for large maps and long batches only (BENCHMARKS.md,
+scale section). Gradients through such a program run about 4x slower: ``tune`` and
+``identify`` never turn it on. From Python, add ``xla_cpu_use_multi_output_fusion=true`` to
+the backend options above, in a process that does not differentiate.
 """
 
 from __future__ import annotations
@@ -67,9 +69,10 @@ def _with_option(flags: str, fusion: bool = False) -> str:
     return " ".join(parts + [f"--xla_backend_extra_options={option}"])
 
 
-def enable_fast_loops(fusion: bool = False) -> bool:
+def enable_fast_loops(fusion: bool | None = False) -> bool:
     """Add the small-loop option to ``$XLA_FLAGS`` unless JAX's backend already started; with
-    ``fusion``, multi-output fusion too (for forward-only work: it slows gradients down).
+    ``fusion``, multi-output fusion too (for large forward-only work: it slows gradients down and
+    compiles longer); ``fusion=None``: as ``FURUTA_JAX_FUSION`` says (``1``: on; default off).
 
     Returns True if the option is in effect for the backends JAX starts from now on (or it
     was already set), False if it is switched off by ``FURUTA_JAX_FAST_LOOPS=0`` or came too
@@ -77,6 +80,8 @@ def enable_fast_loops(fusion: bool = False) -> bool:
     """
     if os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") == "0":
         return False
+    if fusion is None:
+        fusion = os.environ.get("FURUTA_JAX_FUSION", "0") == "1"
     flags = os.environ.get("XLA_FLAGS", "")
     if _with_option(flags, fusion) == flags:
         return True

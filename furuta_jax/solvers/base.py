@@ -92,11 +92,11 @@ def _stage_inputs(t, dt, d):
 
 # Both integrators evaluate the right-hand side once per stage, in one of two forms traced
 # from the same code (results equal to rounding, tests/test_stage_forms.py):
-# - straight-line code, where XLA computes a value used by several kernels once
-#   (multi-output fusion: every backend but CPU, and XLA:CPU with the option the furuta-jax
-#   command sets for its forward-only commands): the whole step fuses into some 100 kernels
-#   with no redundant arithmetic (1.9x faster per trajectory-step at N = 1024, BENCHMARKS.md);
-# - else the iterations of a small loop: XLA:CPU without that option recomputes every stage
+# - straight-line code where XLA:CPU runs with multi-output fusion (a value used by several
+#   kernels computed once, in a kernel with several outputs; ``FURUTA_JAX_FUSION=1`` for the
+#   furuta-jax command): the step of a large batch takes about 0.6x the CPU time of the loop,
+#   with longer compilation (BENCHMARKS.md, scale section);
+# - else the iterations of a small loop: without that option XLA:CPU recomputes every stage
 #   value inside each state component's kernel in straight-line code (about 3x the
 #   arithmetic, and four inlined right-hand sides compile several times slower), while a loop
 #   iteration materialises each stage derivative once.
