@@ -28,19 +28,43 @@ distorts the wall time most):
   (each step re-run too, the tuner's setting) costs the same CPU time with the command's loop
   option (6.6x), more without it (9.2x), and the least memory; the tuner keeps it. The gradients
   equal forward mode's and the other schedules' to rounding (`tests/test_gradient_schedule.py`).
-- **The step (not improved in this round): 143 ns of CPU per trajectory-step at N = 1024, target 85.**
-  The step already uses vectorisable sin/cos and exp/log for the power rate
-  (`furuta_jax._internal.linalg.sincos`, `controllers.base.safe_power`). Tried: the four stages
-  written out instead of a four-iteration loop (`benchmarks/step_variants.py`, side by side in one
-  process): 1.2x slower (table below), as found earlier for single trajectories; accumulating the
-  stages without the first stage's select (bitwise the same results): no gain (267 against 239 CPU
-  ns in one ad-hoc run, at a lower load than the table's; CPU times on this machine vary by 1.5x
-  between runs). The C program's
-  Lawson step ran right after on this machine (AMD EPYC, not the Xeon of the latency section, whose
-  AVX-512 lanes gave 42.1 ns). Not tried for lack of time on the shared machine: the state as one
-  (N, 12) array, the observer's 2 x 2 propagators as plain arithmetic in one fused kernel, a Pallas
-  kernel, float32 storage. The small-batch fixed cost (a batch of 8 at 3.2x one trajectory) was not
-  worked on.
+- **The step: 144 -> 115 ns of CPU per trajectory-step at N = 1024 by default, 71 ns with
+  `FURUTA_JAX_FUSION=1` (target 85 ns, 2x C: met with it); a batch of 8 at 1.9x one trajectory's
+  CPU time (was 3.9x; target 2x: met in CPU time, 2.3x in wall time at a load of 15).** The
+  optimized HLO of the step (`jax.jit(...).lower(...).compile().as_text()`) showed why the step
+  cost 4-5x the C program's: XLA:CPU fuses a value's producers into every kernel that reads it, so
+  each of the ~30 kernels of a stage recomputed the shared parts (sin/cos twice per stage, the
+  dynamics once per state component): about 9,100 element operations per trajectory-step, where
+  the arithmetic needs about 2,300. What changed, all in `furuta_jax.cli.xla_setup` (the XLA
+  options the `furuta-jax` command sets before JAX starts) and the solvers' stage loop:
+  - *Kernels' lane loops not unrolled* (`xla_cpu_disable_loop_unrolling`) and *512-bit vectors*
+    (`--xla_cpu_prefer_vector_width=512`, AVX-512 CPUs; ignored elsewhere), for every command: 1.25x
+    at N = 1024, 2.3x at N = 8 (LLVM's unrolled loops over 8 lanes were mostly remainder code),
+    bit-identical metrics in this run, and the gradient program compiles in about half the time and
+    runs 1.5x faster (64 x 2 s, ad-hoc, CPU time 0.110 s -> 0.072 s at a load of 8-11).
+  - *Multi-output fusion* (`xla_cpu_use_multi_output_fusion`, an XLA:CPU option that only
+    `$XLA_FLAGS` can set, once per process) computes a shared value once, in a kernel with several
+    outputs; with it the solvers write the four stages out as straight-line code
+    (`furuta_jax._internal.xla_options.multi_output_fusion`), so the whole step fuses into about 100
+    kernels and 2,300 operations: 71 ns. Both forms come from the same code and agree to 1e-12
+    (`tests/test_stage_forms.py`; 2.9e-15 here). It is not the default: each program compiles
+    longer (the default 128 x 128 map and the 32 x 32 map took 0.5-2.5 s more CPU from a cold cache,
+    ad-hoc), small batches run slower (150 against 100 ns at N = 8), and gradients through such a
+    program ran about 4x slower (the forward pass stores its residuals through unfused in-place
+    updates; not looked into further), so `tune` and `identify` never turn it on. It pays for large
+    maps and long batches (`FURUTA_JAX_FUSION=1 furuta-jax map --grid 1024 ...`).
+  - Tried and dropped: the stage loop under multi-output fusion (128 ns: the loop's carries and
+    dynamic indexing cost what the fusion saves); straight-line stages without it (163-180 ns: the
+    recomputation); materialising shared values by dividing them by a run-time 1.0 so that XLA
+    will not duplicate them (131 ns: not enough of them); `xla_cpu_flatten_after_fusion`,
+    `xla_cpu_disable_tiled_emitter`, the old fusion emitters (no gain or slower); the time loop
+    unrolled by 2 (`fori_loop(unroll=2)`: 124 against 104 ns at N = 8, compiles 1.5x longer). Not
+    tried: the state as one (N, 12) array, a Pallas kernel (CPU Pallas runs interpreted), float32
+    storage.
+  The C program's Lawson step ran in the same run, pinned to the same core; its wall time (89 ns at
+  this load, 29 ns on this machine at a load of 1.2 earlier that day, 42.1 ns on the Xeon of the
+  latency section) is inflated by the load as the JAX wall times are, so the wall-to-wall ratio is
+  the figure to compare; CPU time is the figure the load inflates least.
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
   batches were reused, not recomputed): 21 min of wall time at a load of 20-26 on 2 cores, 158 s

@@ -31,22 +31,39 @@ def _gradients(g) -> list[str]:
                    "peak RSS (MB)", "load (1 min)"], rows)]
 
 
+def _step_cell(step: dict, setting: str, form: str, n: str = "1024", key: str = "cpu_ns"):
+    try:
+        return step["runs"][setting]["sizes"][n]["forms"][form][key]
+    except (KeyError, TypeError):
+        return None
+
+
 def _steps(step: dict) -> list[str]:
-    if not step:
+    if not step or "runs" not in step:
         return []
     rows = []
-    for n, r in sorted(step.items(), key=lambda kv: int(kv[0])):
-        for name, v in r["variants"].items():
-            rows.append([n, name, _f(v["cpu_ns"]), _f(v["wall_ns"]), f"{r['max_rel_diff_metrics']:.1e}",
-                         "yes" if r["status_equal"] else "no", _load(r["load"])])
-        c = r.get("c_ns")
-        if c:
-            rows.append([n, "C program, scalar / SIMD lanes (wall of its loop, 1 thread)", "-",
-                         f"{_f(c['scalar'])} / {_f(c['simd'])}", "-", "-", _load(r["load"])])
-    return ["Variants of the batched step (`benchmarks/step_variants.py`: compiled side by side in one process, "
-            "called in turns, least of the repetitions; one core, the `furuta-jax` command's XLA:CPU loop option):",
-            table(["N", "variant", "CPU ns per traj-step", "wall ns per traj-step", "metrics vs loop (rel.)",
-                   "labels equal", "load"], rows)]
+    for setting, r in step["runs"].items():
+        b8 = r.get("batch8", {})
+        for i, form in enumerate(r["sizes"]["1024"]["forms"]):
+            diff = step.get("vs_before", {}).get(f"{setting} / {form}", {})
+            rows.append([setting, form, *[_f(_step_cell(step, setting, form, n)) for n in ("1", "8", "1024")],
+                         _f(_step_cell(step, setting, form, key="wall_ns")), _f(_step_cell(step, setting, form, key="compile_s")),
+                         f"{_f(b8.get('ratio_cpu'))} / {_f(b8.get('ratio_wall'))}" if i == 0 else "",  # the form the setting runs
+                         f"{diff['max_rel_diff_metrics']:.1e}" if diff else "-", "yes" if diff.get("status_equal") else "no",
+                         _load(r.get("load"))])
+    c = step.get("c_ns")
+    if c:
+        rows.append(["C program, scalar / SIMD lanes (wall of its loop, 1 thread)", "-", "-", "-", "-",
+                     f"{_f(c['scalar'])} / {_f(c['simd'])}", "-", "-", "-", "-", _load(step.get("load"))])
+    return ["The closed-loop step before and after (`benchmarks/step_variants.py`: each XLA setting in its own "
+            "process, one after the other, pinned to one core; forms of one setting compiled side by side and called "
+            f"in turns, least of {step.get('reps', '-')} repetitions; NDO-SMC, the paper's varied plant, disturbances, "
+            f"Lawson RK4 at 1e-3 s; N = 1024 over {step.get('steps', '-')} steps, N = 1 and 8 over 10x as many; "
+            "*batch of 8 / one*: `simulate_batch` of 8 against `simulate()` of one 20 s trajectory, CPU / wall; "
+            "*metrics vs before*: the N = 1024 metrics against *before*'s):",
+            table(["setting", "stages", "CPU ns per traj-step, N = 1", "N = 8", "N = 1024", "wall ns, N = 1024",
+                   "compile N = 1024 (s)", "batch of 8 / one", "metrics vs before (rel.)", "statuses equal",
+                   "load"], rows)]
 
 
 def _maps(s) -> list[str]:
@@ -119,8 +136,12 @@ def _targets(s: dict, devices: dict) -> list[str]:
     mem = lambda r: r and f"XLA temp {_f(r.get('temp_mb'))} MB, peak RSS {_f(r.get('rss_mb'))} MB"  # noqa: E731
     met_g = after and max(after["ratio"], after.get("cpu_ratio") or 0) <= 4 and (after.get("rss_mb") or 0) <= 1024
     fast = _row(s.get("gradients_fast_loops"), "after", lambda r: r["chunk"] is None and not r["checkpoint"])
-    step = s.get("step", {}).get("1024")
-    loop = step and step["variants"]["loop"]
+    step = s.get("step", {})
+    cell = lambda setting, form, key="cpu_ns": _step_cell(step, setting, form, key=key)  # noqa: E731
+    c_simd = (step.get("c_ns") or {}).get("simd")
+    vs_c = lambda v: f" ({_f(v / c_simd)}x C's wall)" if v and c_simd else ""  # noqa: E731
+    b8 = lambda setting: ((step.get("runs") or {}).get(setting) or {}).get("batch8") or {}  # noqa: E731
+    fused = cell("after, fusion", "straight")
     m = s.get("maps", {}).get("1024")
     c = s.get("c_agreement")
     rows = [["value_and_grad <= 4x the forward pass, 64 x 20 s through `rollout_batch` as called by default, "
@@ -131,10 +152,22 @@ def _targets(s: dict, devices: dict) -> list[str]:
              ratio(_row(s.get("gradients_fast_loops"), "after", lambda r: r["checkpoint"])) or "-",
              f"{ratio(fast) or '-'}; {mem(fast) or '-'}",
              "yes" if fast and max(fast["ratio"], fast.get("cpu_ratio") or 0) <= 4 else "**no**"],
-            ["per trajectory-step at N = 1024, one core, <= 85 ns (2x the C SIMD program's Lawson step, 42.1 ns)",
-             "227 ns (wall, idle machine, earlier run)",
-             f"{_f(loop and loop['cpu_ns'])} ns CPU, {_f(loop and loop['wall_ns'])} ns wall (load {_load(step and step['load'][:1])})",
-             "yes" if loop and loop["cpu_ns"] <= 85 else "**no**"],
+            ["per trajectory-step at N = 1024, one core, <= 85 ns (2x the C SIMD program's Lawson step, 42.1 ns; "
+             f"here, side by side: {_f(c_simd)} ns wall at this load)",
+             f"{_f(cell('before', 'loop'))} ns CPU, {_f(cell('before', 'loop', 'wall_ns'))} ns wall"
+             f"{vs_c(cell('before', 'loop', 'wall_ns'))}",
+             f"{_f(cell('after', 'loop'))} ns CPU, {_f(cell('after', 'loop', 'wall_ns'))} ns wall"
+             f"{vs_c(cell('after', 'loop', 'wall_ns'))} by default; with `FURUTA_JAX_FUSION=1`: "
+             f"{_f(fused)} ns CPU, {_f(cell('after, fusion', 'straight', 'wall_ns'))} ns wall"
+             f"{vs_c(cell('after, fusion', 'straight', 'wall_ns'))}",
+             "yes, with `FURUTA_JAX_FUSION=1`" if fused and fused <= 85 and c_simd and
+             cell("after, fusion", "straight", "wall_ns") <= 2 * c_simd else
+             ("yes, with `FURUTA_JAX_FUSION=1` (CPU time)" if fused and fused <= 85 else "**no**")],
+            ["a batch of 8 <= 2x one trajectory's time (`simulate_batch` against `simulate()`, 20 s)",
+             f"{_f(b8('before').get('ratio_cpu'))}x CPU, {_f(b8('before').get('ratio_wall'))}x wall",
+             f"{_f(b8('after').get('ratio_cpu'))}x CPU, {_f(b8('after').get('ratio_wall'))}x wall",
+             "yes" if b8("after") and max(b8("after")["ratio_cpu"], b8("after")["ratio_wall"]) <= 2 else
+             ("yes (CPU time), **no** (wall)" if b8("after") and b8("after")["ratio_cpu"] <= 2 else "**no**")],
             ["`furuta-jax map --grid 1024` (1,048,576 points, 10 s) on this 2-core machine, memory bounded by the batch, "
              "`--resume` after an interrupt at 50 %", "-",
              f"{_f(m and m.get('wall_s'))} s wall, {_f(m and m.get('cpu_s'))} s CPU, peak RSS {_f(m and m.get('peak_rss_mb'))} MB"
