@@ -39,17 +39,18 @@ distorts the wall time most):
   options the `furuta-jax` command sets before JAX starts) and the solvers' stage loop:
   - *Kernels' lane loops not unrolled* (`xla_cpu_disable_loop_unrolling`) and *512-bit vectors*
     (`--xla_cpu_prefer_vector_width=512`, AVX-512 CPUs; ignored elsewhere), for every command: 1.25x
-    at N = 1024, 2.3x at N = 8 (LLVM's unrolled loops over 8 lanes were mostly remainder code),
-    bit-identical metrics in this run, and the gradient program compiles in about half the time and
-    runs 1.5x faster (64 x 2 s, ad-hoc, CPU time 0.110 s -> 0.072 s at a load of 8-11).
+    at N = 1024, 2.3x at N = 8, bit-identical metrics in this run; the gradient program compiled in
+    about half the time and ran 1.5x faster (64 x 2 s, ad-hoc: 81 s -> 43 s to the first gradient,
+    CPU time per call 0.110-0.117 s -> 0.072 s, load 8-11), and the 32 x 32 map from a fresh process
+    with an empty cache took 6.9-7.7 s of user CPU against 8.1-8.2 s (two runs each, load 16-17).
   - *Multi-output fusion* (`xla_cpu_use_multi_output_fusion`, an XLA:CPU option that only
     `$XLA_FLAGS` can set, once per process) computes a shared value once, in a kernel with several
     outputs; with it the solvers write the four stages out as straight-line code
     (`furuta_jax._internal.xla_options.multi_output_fusion`), so the whole step fuses into about 100
     kernels and 2,300 operations: 71 ns. Both forms come from the same code and agree to 1e-12
     (`tests/test_stage_forms.py`; 2.9e-15 here). It is not the default: each program compiles
-    longer (the default 128 x 128 map and the 32 x 32 map took 0.5-2.5 s more CPU from a cold cache,
-    ad-hoc), small batches run slower (150 against 100 ns at N = 8), and gradients through such a
+    longer (from a cold cache the default 128 x 128 map took 9.4-10.1 s of user CPU against 8.7-8.8 s
+    without it, the 32 x 32 map 8.6-10.2 s against 7.4-8.7 s; two runs each, load 10-16), small batches run slower (150 against 100 ns at N = 8), and gradients through such a
     program ran about 4x slower (the forward pass stores its residuals through unfused in-place
     updates; not looked into further), so `tune` and `identify` never turn it on. It pays for large
     maps and long batches (`FURUTA_JAX_FUSION=1 furuta-jax map --grid 1024 ...`).
