@@ -40,8 +40,8 @@ distorts the wall time most):
   - *Kernels' lane loops not unrolled* (`xla_cpu_disable_loop_unrolling`) and *512-bit vectors*
     (`--xla_cpu_prefer_vector_width=512`, AVX-512 CPUs; ignored elsewhere), for every command: 1.25x
     at N = 1024, 2.3x at N = 8, bit-identical metrics in this run; the gradient program compiled in
-    about half the time and ran 1.5x faster (64 x 2 s, ad-hoc: 81 s -> 43 s to the first gradient,
-    CPU time per call 0.110-0.117 s -> 0.072 s, load 8-11), and the 32 x 32 map from a fresh process
+    about half the time and ran 1.5x faster (64 x 2 s, ad-hoc, two runs each: 81-193 s -> 33-43 s to
+    the first gradient, CPU time per call 0.110-0.117 s -> 0.071-0.072 s, load 8-11), and the 32 x 32 map from a fresh process
     with an empty cache took 6.9-7.7 s of user CPU against 8.1-8.2 s (two runs each, load 16-17).
   - *Multi-output fusion* (`xla_cpu_use_multi_output_fusion`, an XLA:CPU option that only
     `$XLA_FLAGS` can set, once per process) computes a shared value once, in a kernel with several
