@@ -34,8 +34,8 @@ distorts the wall time most):
   optimized HLO of the step (`jax.jit(...).lower(...).compile().as_text()`) showed why the step
   cost 4-5x the C program's: XLA:CPU fuses a value's producers into every kernel that reads it, so
   each of the ~30 kernels of a stage recomputed the shared parts (sin/cos twice per stage, the
-  dynamics once per state component): about 9,100 element operations per trajectory-step, where
-  the arithmetic needs about 2,300. What changed, all in `furuta_jax.cli.xla_setup` (the XLA
+  dynamics once per state component): about 9,100 element operations per trajectory-step, against
+  about 2,300 once each value is computed once. What changed, all in `furuta_jax.cli.xla_setup` (the XLA
   options the `furuta-jax` command sets before JAX starts) and the solvers' stage loop:
   - *Kernels' lane loops not unrolled* (`xla_cpu_disable_loop_unrolling`) and *512-bit vectors*
     (`--xla_cpu_prefer_vector_width=512`, AVX-512 CPUs; ignored elsewhere), for every command: 1.25x
@@ -48,11 +48,13 @@ distorts the wall time most):
     outputs; with it the solvers write the four stages out as straight-line code
     (`furuta_jax._internal.xla_options.multi_output_fusion`), so the whole step fuses into about 100
     kernels and 2,300 operations: 71 ns. Both forms come from the same code and agree to 1e-12
-    (`tests/test_stage_forms.py`; 2.9e-15 here). It is not the default: each program compiles
+    (`tests/test_stage_forms.py` traces both in one process; `tests/test_fast_loops.py` runs the
+    straight-line form under the option in a fresh process against the loop; 2.9e-15 here). It is not the default: each program compiles
     longer (from a cold cache the default 128 x 128 map took 9.4-10.1 s of user CPU against 8.7-8.8 s
     without it, the 32 x 32 map 8.6-10.2 s against 7.4-8.7 s; two runs each, load 10-16), small batches run slower (150 against 100 ns at N = 8), and gradients through such a
-    program ran about 4x slower (the forward pass stores its residuals through unfused in-place
-    updates; not looked into further), so `tune` and `identify` never turn it on. It pays for large
+    program ran about 4x slower (64 x 1 s, ad-hoc; the HLO of its forward pass stores the stages'
+    residuals through some 130 unfused in-place updates per stage, which may be the cause: not
+    looked into further), so `tune` and `identify` never turn it on. It pays for large
     maps and long batches (`FURUTA_JAX_FUSION=1 furuta-jax map --grid 1024 ...`).
   - Tried and dropped: the stage loop under multi-output fusion (128 ns: the loop's carries and
     dynamic indexing cost what the fusion saves); straight-line stages without it (163-180 ns: the
