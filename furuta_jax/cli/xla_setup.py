@@ -43,10 +43,11 @@ SMALL_LOOP_BYTES = 1_000_000_000
 """Threshold (bytes per iteration) below which XLA:CPU compiles a loop as one function."""
 LOOP_OPTIONS = ("xla_cpu_disable_loop_unrolling=true",)
 """Backend options set with the small-loop one: LLVM does not unroll the fused kernels' loops over the
-lanes (smaller code: the step 1.2-1.4x faster at N = 8, the gradient's program compiled in half the time)."""
+lanes (smaller code: a step of 8 lanes about 1.3x faster, a gradient's program compiled in about half
+the time; ad-hoc, BENCHMARKS.md scale section)."""
 FLAGS = ("--xla_cpu_prefer_vector_width=512",)
 """XLA flags set with the small-loop option: 8 float64 lanes per instruction where the CPU has AVX-512
-(about 10 % faster per step and per gradient; CPUs without it keep their widest vectors)."""
+(about 1.2x faster per trajectory-step at N = 1024, ad-hoc; CPUs without it keep their widest vectors)."""
 
 
 def fast_loops_enabled(flags: str | None = None) -> bool:
