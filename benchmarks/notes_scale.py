@@ -55,7 +55,11 @@ distorts the wall time most):
     program ran about 4x slower (64 x 1 s, ad-hoc; the HLO of its forward pass stores the stages'
     residuals through some 130 unfused in-place updates per stage, which may be the cause: not
     looked into further), so `tune` and `identify` never turn it on. It pays for large
-    maps and long batches (`FURUTA_JAX_FUSION=1 furuta-jax map --grid 1024 ...`).
+    maps and long batches (`FURUTA_JAX_FUSION=1 furuta-jax map --grid 1024 ...`): from a cold cache,
+    one run each at a load of 7-10, `--grid 256` took 12.4 s of user CPU against 13.2 s without it,
+    `--grid 512` 28.2 s against 34.2 s (45.7 s against 55.5 s wall); the 512 x 512 map's 262,144
+    labels were all equal, its ITSE within 2e-11 and final states within 2e-10 relative (rounding
+    differences grown over 10 s).
   - Tried and dropped: the stage loop under multi-output fusion (128 ns: the loop's carries and
     dynamic indexing cost what the fusion saves); straight-line stages without it (163-180 ns: the
     recomputation); materialising shared values by dividing them by a run-time 1.0 so that XLA
