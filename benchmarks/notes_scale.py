@@ -28,19 +28,50 @@ distorts the wall time most):
   (each step re-run too, the tuner's setting) costs the same CPU time with the command's loop
   option (6.6x), more without it (9.2x), and the least memory; the tuner keeps it. The gradients
   equal forward mode's and the other schedules' to rounding (`tests/test_gradient_schedule.py`).
-- **The step (not improved in this round): 143 ns of CPU per trajectory-step at N = 1024, target 85.**
-  The step already uses vectorisable sin/cos and exp/log for the power rate
-  (`furuta_jax._internal.linalg.sincos`, `controllers.base.safe_power`). Tried: the four stages
-  written out instead of a four-iteration loop (`benchmarks/step_variants.py`, side by side in one
-  process): 1.2x slower (table below), as found earlier for single trajectories; accumulating the
-  stages without the first stage's select (bitwise the same results): no gain (267 against 239 CPU
-  ns in one ad-hoc run, at a lower load than the table's; CPU times on this machine vary by 1.5x
-  between runs). The C program's
-  Lawson step ran right after on this machine (AMD EPYC, not the Xeon of the latency section, whose
-  AVX-512 lanes gave 42.1 ns). Not tried for lack of time on the shared machine: the state as one
-  (N, 12) array, the observer's 2 x 2 propagators as plain arithmetic in one fused kernel, a Pallas
-  kernel, float32 storage. The small-batch fixed cost (a batch of 8 at 3.2x one trajectory) was not
-  worked on.
+- **The step: 144 -> 115 ns of CPU per trajectory-step at N = 1024 by default, 71 ns with
+  `FURUTA_JAX_FUSION=1` (target 85 ns, 2x C: met with it); a batch of 8 at 1.9x one trajectory's
+  CPU time (was 3.9x; target 2x: met in CPU time, 2.3x in wall time at a load of 15).** The
+  optimized HLO of the step (`jax.jit(...).lower(...).compile().as_text()`) showed why the step
+  cost 4-5x the C program's: XLA:CPU fuses a value's producers into every kernel that reads it, so
+  each of the ~30 kernels of a stage recomputed the shared parts (sin/cos twice per stage, the
+  dynamics once per state component): about 9,100 element operations per trajectory-step, against
+  about 2,300 once each value is computed once. What changed, all in `furuta_jax.cli.xla_setup` (the XLA
+  options the `furuta-jax` command sets before JAX starts) and the solvers' stage loop:
+  - *Kernels' lane loops not unrolled* (`xla_cpu_disable_loop_unrolling`) and *512-bit vectors*
+    (`--xla_cpu_prefer_vector_width=512`, AVX-512 CPUs; ignored elsewhere), for every command: 1.25x
+    at N = 1024, 2.3x at N = 8, bit-identical metrics in this run; the gradient program compiled in
+    about half the time and ran 1.5x faster (64 x 2 s, ad-hoc, two runs each: 81-193 s -> 33-43 s to
+    the first gradient, CPU time per call 0.110-0.117 s -> 0.071-0.072 s, load 8-11), and the 32 x 32 map from a fresh process
+    with an empty cache took 6.9-7.7 s of user CPU against 8.1-8.2 s (two runs each, load 16-17).
+  - *Multi-output fusion* (`xla_cpu_use_multi_output_fusion`, an XLA:CPU option that only
+    `$XLA_FLAGS` can set, once per process) computes a shared value once, in a kernel with several
+    outputs; with it the solvers write the four stages out as straight-line code
+    (`furuta_jax._internal.xla_options.multi_output_fusion`), so the whole step fuses into about 100
+    kernels and 2,300 operations: 71 ns. Both forms come from the same code and agree to 1e-12
+    (`tests/test_stage_forms.py` traces both in one process; `tests/test_fast_loops.py` runs the
+    straight-line form under the option in a fresh process against the loop; 2.9e-15 here). It is not the default: each program compiles
+    longer (from a cold cache the default 128 x 128 map took 9.4-10.1 s of user CPU against 8.7-8.8 s
+    without it, the 32 x 32 map 8.6-10.2 s against 7.4-8.7 s; two runs each, load 10-16), small batches run slower (150 against 100 ns at N = 8), and gradients through such a
+    program ran about 4x slower (64 x 1 s, ad-hoc; the HLO of its forward pass stores the stages'
+    residuals through some 130 unfused in-place updates per stage, which may be the cause: not
+    looked into further), so `tune` and `identify` never turn it on. It pays for large
+    maps and long batches (`FURUTA_JAX_FUSION=1 furuta-jax map --grid 1024 ...`): from a cold cache,
+    one run each at a load of 7-10, `--grid 256` took 12.4 s of user CPU against 13.2 s without it,
+    `--grid 512` 28.2 s against 34.2 s (45.7 s against 55.5 s wall); the 512 x 512 map's 262,144
+    labels were all equal, its ITSE within 2e-11 and final states within 2e-10 relative (rounding
+    differences grown over 10 s).
+  - Tried and dropped: the stage loop under multi-output fusion (128 ns: the loop's carries and
+    dynamic indexing cost what the fusion saves); straight-line stages without it (163-180 ns: the
+    recomputation); materialising shared values by dividing them by a run-time 1.0 so that XLA
+    will not duplicate them (131 ns: not enough of them); `xla_cpu_flatten_after_fusion`,
+    `xla_cpu_disable_tiled_emitter`, the old fusion emitters (no gain or slower); the time loop
+    unrolled by 2 (`fori_loop(unroll=2)`: 124 against 104 ns at N = 8, compiles 1.5x longer). Not
+    tried: the state as one (N, 12) array, a Pallas kernel (CPU Pallas runs interpreted), float32
+    storage.
+  The C program's Lawson step ran in the same run, pinned to the same core; its wall time (89 ns at
+  this load, 29 ns on this machine at a load of 1.2 earlier that day, 42.1 ns on the Xeon of the
+  latency section) is inflated by the load as the JAX wall times are, so the wall-to-wall ratio is
+  the figure to compare; CPU time is the figure the load inflates least.
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
   batches were reused, not recomputed): 21 min of wall time at a load of 20-26 on 2 cores, 158 s
