@@ -4,8 +4,8 @@
     python -m benchmarks.grad_schedule                       # 64 x 20 s; rows into benchmarks/results_scale.json
     python -m benchmarks.grad_schedule --rollouts 8 --t-final 1 --no-write
 
-*before*: the code of ``BEFORE_COMMIT`` (exported with ``git archive``: every step's intermediates
-stored by default); *after*: this checkout, its default schedule (``SimConfig(chunk=None)``) and
+*before*: the code of ``BEFORE_COMMIT`` (exported with ``git archive``: the chunk schedule, each
+stage's intermediates stored for its backward pass); *after*: this checkout, its default schedule (``SimConfig(chunk=None)``) and
 other chunk sizes, and ``checkpoint=True`` (each step re-run as well). Each code runs in its own
 process on one core (``taskset -c 0`` where there is one), the variants one after the other.
 """
@@ -22,9 +22,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BEFORE_COMMIT = "f16414f"
-"""main before the built-in schedule (reverse mode stored every step's intermediates by default)."""
-AFTER = [[False, None], [False, 150], [True, 100]]
+BEFORE_COMMIT = "a080d1d"
+"""main before each stage was re-run in its own backward pass (the built-in chunk schedule already there)."""
+AFTER = [[False, None], [False, 25], [False, 100], [True, 100]]
 """(checkpoint, chunk) variants of this checkout (chunk None: the default schedule)."""
 
 
@@ -74,7 +74,7 @@ def measure(n: int, t_final: float, variants, reps: int) -> list[dict]:
 
 def _schedule(code: str, ck: bool, chunk) -> str:
     if code == "before":
-        return "every step stored (the default then)" if not ck else "chunks re-run, each step re-run"
+        return "the default then: chunks re-run, each stage's intermediates stored"
     if ck:
         return "chunks re-run, each step re-run (checkpoint=True)"
     return "the default: chunks of ~sqrt(steps) re-run" if chunk is None else "chunks re-run"
@@ -89,7 +89,7 @@ def _run(code_dir: str | None, args) -> list[dict]:
 
         env["XLA_FLAGS"] = _with_option("")
     env["PYTHONPATH"] = os.pathsep.join([*([code_dir] if code_dir else []), str(ROOT)])
-    variants = [[False, 2000]] if code_dir else (json.loads(args.variants) if args.variants else AFTER)
+    variants = [[False, None]] if code_dir else (json.loads(args.variants) if args.variants else AFTER)
     cmd = [*prefix, sys.executable, "-c", "import sys, json; from benchmarks.grad_schedule import measure; "
            f"measure({args.rollouts}, {args.t_final}, json.loads(sys.argv[1]), {args.reps})", json.dumps(variants)]
     proc = subprocess.run(cmd, env=env, cwd=code_dir or ROOT, capture_output=True, text=True)
