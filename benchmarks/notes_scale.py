@@ -7,27 +7,41 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
-- **Gradients: the checkpoint schedule is built in.** Before, reverse mode through the time loop
-  stored every step's intermediates unless the caller asked for `checkpoint=True` (then every
-  step was also re-run): 2.2 GB of XLA buffers and 2.9 GB peak memory for 64 x 20 s. Now the
-  loop always runs as a scan over chunks whose body is a `jax.checkpoint` (a no-op for the
-  forward pass): the gradient keeps one carry per chunk and re-runs a chunk, storing its steps'
-  intermediates, when its backward pass comes. The chunk is `SimConfig.block_steps()`: `chunk` if
-  given, else a divisor of the steps near 0.35 sqrt(steps) (50 steps at 20 s, dt 1e-3 s). The
-  measured CPU-time ratios (tables below) put the default at 7.9x the forward pass as a user calls
-  it (11.1x before in the same run; 16.1x wall on an idle machine in the earlier measurement) and
-  6.6x with the command's loop option, with peak memory under 1 GB: **the 4x target is not met**,
-  the memory target is. The re-run chunk costs one forward pass; the rest is the backward pass of
-  the step itself, about 6x the step (many small element-wise adjoint kernels), which a schedule
-  cannot shorten (a hand-written adjoint of the step would be the next thing to try; the four
-  stages written out instead of a loop made the gradient slower, 6.8x against 5.8x the forward pass
-  in CPU time at 64 x 2 s, ad-hoc). Chunks of
-  25 / 50 / 100 / 150 steps were tried (ad-hoc wall times at load ~20: 5.3x / 4.0x / 9.2x at
-  20 s; CPU times in the table): the intermediates of a chunk (64 lanes x ~2.7 kB per step) should
-  stay in the cache, so the factor is a little under the memory-optimal 0.37. `checkpoint=True`
-  (each step re-run too, the tuner's setting) costs the same CPU time with the command's loop
-  option (6.6x), more without it (9.2x), and the least memory; the tuner keeps it. The gradients
-  equal forward mode's and the other schedules' to rounding (`tests/test_gradient_schedule.py`).
+- **Gradients: each Runge-Kutta stage re-run in its own backward pass (4x target still missed).**
+  The time loop runs as a scan over chunks whose body is a `jax.checkpoint` (built in earlier: the
+  gradient keeps one carry per chunk and re-runs a chunk when its backward pass comes; the chunk is
+  `SimConfig.block_steps()`, a divisor of the steps near 0.35 sqrt(steps), 50 steps at 20 s). Now
+  the body of the four-stage loop (`solvers.base._stage_loop`) is a `jax.checkpoint` as well: a
+  stage keeps only its input carry and is re-run inside its own backward pass, instead of writing
+  its right-hand side's intermediates out for the backward pass to read back (without multi-output
+  fusion on XLA:CPU each stored intermediate is a kernel of its own, and a kernel costs ~0.1 us
+  whatever its 64 lanes hold). Measured at 64 x 20 s on one core (tables below, *before* = main
+  before the change, each code in a fresh process): 2.92 -> 2.41 s of CPU for `value_and_grad`,
+  **6.9x -> 5.1x** the forward pass as a user calls it from Python; 1.37 -> 0.87 s, **5.5x -> 4.8x**
+  with the `furuta-jax` command's XLA:CPU loop option; peak RSS 835 MB (548 MB with the option),
+  XLA temporaries 8.7 -> 4.8 MB. The wall times carry the load of 7 to 12 on 2 cores.
+  `tune` now runs the default chunk re-run without also re-running each step (`checkpoint=True`,
+  its setting before): 1.09 -> 0.85 s of CPU per gradient with the loop option (6.1x -> 4.6x the
+  forward pass), 585 -> 556 MB. Chunks of 25 / 50 / 100 steps cost 2.49 / 2.41 / 2.37 s of CPU
+  (forward-pass CPU times vary 0.40-0.47 s between the rows, so the ratios differ more than the
+  gradients): the default stays at 50.
+  Tried and not kept (64 x 2 s, ad-hoc, CPU time, load 7-10): the stages written out instead of a
+  loop (the forward pass 1.5x faster, the gradient's backward pass 1.4x slower); re-running only the
+  right-hand side of a stage (less gain than the whole stage); `prevent_cse=False` (no gain);
+  keeping one carry per step and re-running each step without re-running chunks (no chunk
+  re-run, 256 MB of carries at 20 s: 6.5x against 6.0x); the controller broadcast to the lanes so
+  no per-step reduction over lanes remains (7.5x against 5.4x); the stage selects written as
+  arithmetic (5.3x against 5.7x, within the noise; it would touch the step itself); forward mode
+  (`jax.jacfwd`, 5 directions: 8.9x). Where the rest goes (compiled program at 0.2 s): per step
+  the forward pass runs ~260 kernels, the backward pass ~1,570, of which ~850 are the four
+  transposed stages (each stage's ~190 fusions, a quarter of them pads and sums of the
+  cotangents of the stacked plant state `z` read component by component by the controller and
+  the dynamics) and ~300 the re-run step. A hand-written adjoint (`jax.custom_vjp`) was not
+  built: it would make forward mode through `rollout` an error (`jax.jacfwd`, `--grad-mode
+  forward`, the tests that use it). The gradients equal forward mode's to 1e-9 and central
+  differences through `rollout` and `rollout_batch`, NDO-SMC and LQR, with the torque limit
+  active (`tests/test_gradient_routes.py`), and the other schedules' to 1e-12
+  (`tests/test_gradient_schedule.py`).
 - **The step (not improved in this round): 143 ns of CPU per trajectory-step at N = 1024, target 85.**
   The step already uses vectorisable sin/cos and exp/log for the power rate
   (`furuta_jax._internal.linalg.sincos`, `controllers.base.safe_power`). Tried: the four stages

@@ -304,14 +304,15 @@ class TuneConfig:
                            delay_fraction=self.delay_fraction)
 
     def sim_config(self) -> SimConfig:
-        """The simulation settings (checkpointed scan of ``chunk`` steps, for reverse mode)."""
+        """The simulation settings (reverse mode re-runs each chunk of ``chunk`` steps; not each step as well,
+        which measured 1.3x slower as ``tune`` runs it, BENCHMARKS.md)."""
         if not _is_number(self.t_final) or not self.t_final > 0:
             raise ValueError(f"t_final must be a finite number > 0 (s); got {self.t_final!r}")
         if not _is_number(self.dt) or not self.dt > 0:
             raise ValueError(f"dt must be a finite number > 0 (s); got {self.dt!r}")
         self.rig.validate(dt=float(self.dt), t_final=float(self.t_final))
         return SimConfig(t_final=float(self.t_final), dt=float(self.dt), solver=self.solver, chunk=int(self.chunk),
-                         checkpoint=True, **self.rig.sim_kwargs()).validate()
+                         **self.rig.sim_kwargs()).validate()
 
     # -- derived objects
     def nominal(self):

@@ -128,7 +128,7 @@ def make_problem(base: NdoSmc, params: FurutaParams, z0, disturbance, config: Si
         base: controller (validated). params: plant parameters, fields scalars or (N,).
         z0: initial states (N, 4) (rad, rad/s). disturbance: (N,) 0/1 switches or a scalar.
         config: simulation settings (``SimConfig.fast(t_final=20.0)`` for tuning: reverse mode re-runs each
-            chunk of the time loop, ``checkpoint=True`` each step as well, for the least memory).
+            chunk of the time loop; ``checkpoint=True`` each step as well, for the least memory and more time).
         weights: :class:`Weights`. Q, R: starting LQR weights (default: the paper's).
         rig: per-case friction (N, 4), noise seeds (N,) and/or delay switches (N,) booleans
             (:class:`tuning.rig_draws.RigDraws`; default: none); delayed rows go to ``Problem.delayed``.
@@ -259,8 +259,8 @@ def objective_value(theta, problem: Problem, param: Parametrization):
 def value_and_grad(theta, problem: Problem, param: Parametrization, mode: str = "reverse"):
     """Jit-compiled ((mean loss, Aux), gradient w.r.t. theta).
 
-    ``mode="reverse"`` (default) back-propagates through the scan; with
-    ``config.checkpoint`` each chunk is rematerialised, so memory grows with the number
+    ``mode="reverse"`` (default) back-propagates through the scan; each chunk of
+    ``config.block_steps()`` steps is rematerialised, so memory grows with the number
     of chunks, not of steps. ``mode="forward"`` pushes one tangent per gain forward
     (memory independent of the horizon; cost grows with the number of gains).
     """

@@ -37,8 +37,8 @@ class SimConfig:
             checkpoints (``None``, the default: :meth:`block_steps` picks it from the number of steps).
             A gradient keeps one carry per chunk and one chunk's intermediates at a time.
         checkpoint: also rematerialise each step within a chunk in reverse mode (least memory: one
-            carry per step of a chunk, not its intermediates; measured at about the default schedule's
-            time with the ``furuta-jax`` command's XLA:CPU loop option, ~1.2x without; the values are the same).
+            carry per step of a chunk, not its intermediates; measured 1.3x (with the ``furuta-jax``
+            command's XLA:CPU loop option) to 1.4x (without) the default schedule's time; the values are the same).
         early_exit: stop at the end of a chunk once the trajectory (under ``vmap``: every
             trajectory of the batch) has had its event; results are the same. Forward only
             (a ``while_loop``; ignored with ``save_every``).
