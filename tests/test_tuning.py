@@ -28,7 +28,7 @@ from furuta_jax.tuning.parametrization import GAINS, K_NAMES, Parametrization, b
 
 LOOSE = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)
 """Settle box wide enough that a 1 s run counts as stabilized (the objective is then the smooth ITSE)."""
-LAWSON_1S = fj.SimConfig.fast(t_final=1.0, checkpoint=True, chunk=500, criteria=LOOSE)
+LAWSON_1S = fj.SimConfig.fast(t_final=1.0, chunk=500, criteria=LOOSE)  # as `tune --chunk 500` runs it
 TINY_FLAGS = ["--t-final", "1", "--dt", "1e-3", "--chunk", "500", "--train-cases", "1", "--heldout-cases", "1",
               "--checkpoint-every", "1", "--no-progress", "--search", "adam"]
 """A tune run with the static settings and shapes of LAWSON_1S (it reuses that compilation)."""

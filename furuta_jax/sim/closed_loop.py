@@ -79,7 +79,9 @@ def initial_state(controller, z0, actuator: Actuator | None = None, backlash: Ba
 # arrays), and no slices or concatenates of a flat (N, 17) state reach XLA, so the
 # whole step compiles to a handful of loop fusions instead of dozens of small ones.
 def unstack(v, n: int) -> tuple:
-    return tuple(v[i] for i in range(n))
+    # One split, not n reads: reverse mode transposes it to one concatenate, where each read
+    # became a pad to the vector's length and a sum (two kernels per component; ~8 % of a gradient).
+    return tuple(a[0] for a in jax.lax.split(v, [1] * n)) if n else ()
 
 
 def stack(parts, dtype) -> jnp.ndarray:
