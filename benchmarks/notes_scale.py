@@ -7,37 +7,44 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
-- **Gradients: each Runge-Kutta stage re-run in its own backward pass (4x target still missed).**
-  The time loop runs as a scan over chunks whose body is a `jax.checkpoint` (built in earlier: the
-  gradient keeps one carry per chunk and re-runs a chunk when its backward pass comes; the chunk is
-  `SimConfig.block_steps()`, a divisor of the steps near 0.35 sqrt(steps), 50 steps at 20 s). Now
-  the body of the four-stage loop (`solvers.base._stage_loop`) is a `jax.checkpoint` as well: a
-  stage keeps only its input carry and is re-run inside its own backward pass, instead of writing
-  its right-hand side's intermediates out for the backward pass to read back (without multi-output
-  fusion on XLA:CPU each stored intermediate is a kernel of its own, and a kernel costs ~0.1 us
-  whatever its 64 lanes hold). Measured at 64 x 20 s on one core (tables below, *before* = main
-  before the change, each code in a fresh process): 2.92 -> 2.41 s of CPU for `value_and_grad`,
-  **6.9x -> 5.1x** the forward pass as a user calls it from Python; 1.37 -> 0.87 s, **5.5x -> 4.8x**
-  with the `furuta-jax` command's XLA:CPU loop option; peak RSS 835 MB (548 MB with the option),
-  XLA temporaries 8.7 -> 4.8 MB. The wall times carry the load of 7 to 12 on 2 cores.
-  `tune` now runs the default chunk re-run without also re-running each step (`checkpoint=True`,
-  its setting before): 1.09 -> 0.85 s of CPU per gradient with the loop option (6.1x -> 4.6x the
-  forward pass), 585 -> 556 MB. Chunks of 25 / 50 / 100 steps cost 2.49 / 2.41 / 2.37 s of CPU
-  (forward-pass CPU times vary 0.40-0.47 s between the rows, so the ratios differ more than the
-  gradients): the default stays at 50.
+- **Gradients: each Runge-Kutta stage re-run in its own backward pass, one split per state vector,
+  chunks of 0.7 sqrt(steps) (4x target still missed).** The time loop runs as a scan over chunks
+  whose body is a `jax.checkpoint` (built in earlier: the gradient keeps one carry per chunk and
+  re-runs a chunk when its backward pass comes). Three changes, all in the differentiation path
+  (the forward pass is the same program): (1) the body of the four-stage loop
+  (`solvers.base._stage_loop`) is a `jax.checkpoint` too: a stage keeps only its input carry and
+  is re-run inside its own backward pass, instead of writing its right-hand side's intermediates
+  out for the backward pass to read back (without multi-output fusion on XLA:CPU each stored
+  intermediate is a kernel of its own, and a kernel costs ~0.1 us whatever its 64 lanes hold);
+  (2) `sim.closed_loop.unstack` splits a vector with one `lax.split` (transposed: one
+  concatenate) instead of reading its components one by one (each read transposed to a pad to the
+  vector's length and a sum); (3) `SimConfig.block_steps` aims at 0.7 sqrt(steps) instead of 0.35
+  (100 steps at 20 s, dt 1e-3 s).
+  CPU seconds of `value_and_grad` at 64 x 20 s on one core, each code in a fresh process, the load
+  7-15 on 2 cores (the wall times in the tables carry it; forward-pass CPU times also vary by 0.37-0.47 s
+  between rows of one run, so the ratios are noisier than the gradients' seconds):
+  (1) alone: 2.92 -> 2.41 s (6.9x -> 5.1x the forward pass), and with the `furuta-jax` command's
+  XLA:CPU loop option 1.37 -> 0.87 s (5.5x -> 4.8x); (1) + (2): 3.14 -> 2.33 s, 1.13 -> 0.91 s;
+  chunks of 100 instead of 50 steps: 2.17 against 2.33 s, 0.76 against 0.91 s (and 2.37 / 2.41,
+  0.85 / 0.87 in the first run; 25 steps: 2.49 s), so (3). The final rows are in the tables below
+  (*before*: main before these changes, from the run just before, as the table's loads say).
+  Peak RSS of a fresh process stays under 1 GB (about 830 MB from Python, 550 MB with the loop
+  option, most of it the compiler's); XLA temporaries 8.7 -> 4.2 MB.
+  `tune` now runs its chunks re-run without also re-running each step (`checkpoint=True`, its
+  setting before): 1.06 -> 0.76 s of CPU per gradient with the loop option (6.1x -> 4.6x the
+  forward pass), 585 -> 567 MB.
   Tried and not kept (64 x 2 s, ad-hoc, CPU time, load 7-10): the stages written out instead of a
-  loop (the forward pass 1.5x faster, the gradient's backward pass 1.4x slower); re-running only the
-  right-hand side of a stage (less gain than the whole stage); `prevent_cse=False` (no gain);
-  keeping one carry per step and re-running each step without re-running chunks (no chunk
-  re-run, 256 MB of carries at 20 s: 6.5x against 6.0x); the controller broadcast to the lanes so
-  no per-step reduction over lanes remains (7.5x against 5.4x); the stage selects written as
-  arithmetic (5.3x against 5.7x, within the noise; it would touch the step itself); forward mode
-  (`jax.jacfwd`, 5 directions: 8.9x). Where the rest goes (compiled program at 0.2 s): per step
-  the forward pass runs ~260 kernels, the backward pass ~1,570, of which ~850 are the four
-  transposed stages (each stage's ~190 fusions, a quarter of them pads and sums of the
-  cotangents of the stacked plant state `z` read component by component by the controller and
-  the dynamics) and ~300 the re-run step. A hand-written adjoint (`jax.custom_vjp`) was not
-  built: it would make forward mode through `rollout` an error (`jax.jacfwd`, `--grad-mode
+  loop (the forward pass 1.5x faster, the gradient's backward pass 1.4x slower, with or without a
+  checkpoint per stage); re-running only the right-hand side of a stage (less gain than the whole
+  stage); `prevent_cse=False` (no gain); one carry kept per step and each step re-run, without
+  chunk re-runs (256 MB of carries at 20 s: 6.5x against 6.0x); the controller broadcast to the
+  lanes so that no per-step reduction over lanes remains (7.5x against 5.4x); the stage selects
+  written as arithmetic (5.3x against 5.7x, within the noise, and it would change the step
+  itself); forward mode (`jax.jacfwd`, 5 directions: 8.9x). Where the rest goes (the compiled
+  program at 0.2 s, before (2)): per step the forward pass runs ~260 kernels, the backward pass
+  ~1,570, of which ~850 are the four transposed stages (~190 fusions each, a quarter of them pads
+  and sums of cotangents) and ~300 the re-run step. A hand-written adjoint (`jax.custom_vjp`) was
+  not built: it would make forward mode through `rollout` an error (`jax.jacfwd`, `--grad-mode
   forward`, the tests that use it). The gradients equal forward mode's to 1e-9 and central
   differences through `rollout` and `rollout_batch`, NDO-SMC and LQR, with the torque limit
   active (`tests/test_gradient_routes.py`), and the other schedules' to 1e-12

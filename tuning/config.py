@@ -305,7 +305,7 @@ class TuneConfig:
 
     def sim_config(self) -> SimConfig:
         """The simulation settings (reverse mode re-runs each chunk of ``chunk`` steps; not each step as well,
-        which measured 1.3x slower as ``tune`` runs it, BENCHMARKS.md)."""
+        which measured 1.4x slower as ``tune`` runs it, BENCHMARKS.md)."""
         if not _is_number(self.t_final) or not self.t_final > 0:
             raise ValueError(f"t_final must be a finite number > 0 (s); got {self.t_final!r}")
         if not _is_number(self.dt) or not self.dt > 0:

@@ -18,7 +18,7 @@ __all__ = ["SimConfig", "MAX_STEPS"]
 
 MAX_STEPS = 2**31 - 1
 """Most steps one run may take (the loop counter is a 32-bit integer)."""
-BLOCK_FACTOR = 0.35
+BLOCK_FACTOR = 0.7
 """Chunk of the default schedule in units of sqrt(n_steps) (see :meth:`SimConfig.block_steps`)."""
 BLOCK_MIN = 16
 
@@ -37,8 +37,8 @@ class SimConfig:
             checkpoints (``None``, the default: :meth:`block_steps` picks it from the number of steps).
             A gradient keeps one carry per chunk and one chunk's intermediates at a time.
         checkpoint: also rematerialise each step within a chunk in reverse mode (least memory: one
-            carry per step of a chunk, not its intermediates; measured 1.3x (with the ``furuta-jax``
-            command's XLA:CPU loop option) to 1.4x (without) the default schedule's time; the values are the same).
+            carry per step of a chunk, not its intermediates; measured at 1.2x-1.4x the default schedule's
+            time, with or without the ``furuta-jax`` command's XLA:CPU loop option; the values are the same).
         early_exit: stop at the end of a chunk once the trajectory (under ``vmap``: every
             trajectory of the batch) has had its event; results are the same. Forward only
             (a ``while_loop``; ignored with ``save_every``).
