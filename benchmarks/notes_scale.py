@@ -25,14 +25,16 @@ distorts the wall time most):
   between rows of one run, so the ratios are noisier than the gradients' seconds):
   (1) alone: 2.92 -> 2.41 s (6.9x -> 5.1x the forward pass), and with the `furuta-jax` command's
   XLA:CPU loop option 1.37 -> 0.87 s (5.5x -> 4.8x); (1) + (2): 3.14 -> 2.33 s, 1.13 -> 0.91 s;
-  chunks of 100 instead of 50 steps: 2.17 against 2.33 s, 0.76 against 0.91 s (and 2.37 / 2.41,
-  0.85 / 0.87 in the first run; 25 steps: 2.49 s), so (3). The final rows are in the tables below
-  (*before*: main before these changes, from the run just before, as the table's loads say).
+  chunks of 100 instead of 50 steps: 2.17 against 2.33 s, 0.76 against 0.91 s (2.37 / 2.41 and
+  0.85 / 0.87 in the first run, 2.20 / 2.28 and 0.85 / 0.81 in the last; 25 steps: 2.49 s): a
+  little less or the same, so (3). The last run's rows are in the tables below (*before*: main
+  before these changes, from the run just before it, as the table's loads say): 3.14 -> 2.20 s of
+  CPU from Python (7.1x -> 5.7x the forward pass), 1.13 -> 0.85 s with the loop option (6.5x -> 4.7x).
   Peak RSS of a fresh process stays under 1 GB (about 830 MB from Python, 550 MB with the loop
   option, most of it the compiler's); XLA temporaries 8.7 -> 4.2 MB.
   `tune` now runs its chunks re-run without also re-running each step (`checkpoint=True`, its
-  setting before): 1.06 -> 0.76 s of CPU per gradient with the loop option (6.1x -> 4.6x the
-  forward pass), 585 -> 567 MB.
+  setting before): 1.03-1.06 -> 0.76-0.85 s of CPU per gradient with the loop option (5.8x-6.1x ->
+  4.6x-4.7x the forward pass), 585 -> 548-567 MB.
   Tried and not kept (64 x 2 s, ad-hoc, CPU time, load 7-10): the stages written out instead of a
   loop (the forward pass 1.5x faster, the gradient's backward pass 1.4x slower, with or without a
   checkpoint per stage); re-running only the right-hand side of a stage (less gain than the whole
