@@ -7,34 +7,33 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
-- **Gradients: each Runge-Kutta stage re-run in its own backward pass, one split per state vector,
-  chunks of 0.7 sqrt(steps) (4x target still missed).** The time loop runs as a scan over chunks
-  whose body is a `jax.checkpoint` (built in earlier: the gradient keeps one carry per chunk and
-  re-runs a chunk when its backward pass comes). Three changes, all in the differentiation path
-  (the forward pass is the same program): (1) the body of the four-stage loop
-  (`solvers.base._stage_loop`) is a `jax.checkpoint` too: a stage keeps only its input carry and
-  is re-run inside its own backward pass, instead of writing its right-hand side's intermediates
-  out for the backward pass to read back (without multi-output fusion on XLA:CPU each stored
-  intermediate is a kernel of its own, and a kernel costs ~0.1 us whatever its 64 lanes hold);
-  (2) `sim.closed_loop.unstack` splits a vector with one `lax.split` (transposed: one
-  concatenate) instead of reading its components one by one (each read transposed to a pad to the
-  vector's length and a sum); (3) `SimConfig.block_steps` aims at 0.7 sqrt(steps) instead of 0.35
-  (100 steps at 20 s, dt 1e-3 s).
-  CPU seconds of `value_and_grad` at 64 x 20 s on one core, each code in a fresh process, the load
-  7-15 on 2 cores (the wall times in the tables carry it; forward-pass CPU times also vary by 0.37-0.47 s
-  between rows of one run, so the ratios are noisier than the gradients' seconds):
-  (1) alone: 2.92 -> 2.41 s (6.9x -> 5.1x the forward pass), and with the `furuta-jax` command's
-  XLA:CPU loop option 1.37 -> 0.87 s (5.5x -> 4.8x); (1) + (2): 3.14 -> 2.33 s, 1.13 -> 0.91 s;
-  chunks of 100 instead of 50 steps: 2.17 against 2.33 s, 0.76 against 0.91 s (2.37 / 2.41 and
-  0.85 / 0.87 in the first run, 2.20 / 2.28 and 0.85 / 0.81 in the last; 25 steps: 2.49 s): a
-  little less or the same, so (3). The last run's rows are in the tables below (*before*: main
-  before these changes, from the run just before it, as the table's loads say): 3.14 -> 2.20 s of
-  CPU from Python (7.1x -> 5.7x the forward pass), 1.13 -> 0.85 s with the loop option (6.5x -> 4.7x).
-  Peak RSS of a fresh process stays under 1 GB (about 830 MB from Python, 550 MB with the loop
-  option, most of it the compiler's); XLA temporaries 8.7 -> 4.2 MB.
+- **Gradients: each Runge-Kutta stage re-run in its own backward pass, one split per state vector
+  (4x target still missed: 5.4x-5.9x from Python, 4.3x-4.5x with the command's loop option).** The time loop
+  runs as a scan over chunks whose body is a `jax.checkpoint` (built in earlier: the gradient keeps
+  one carry per chunk and re-runs a chunk when its backward pass comes; the chunk is
+  `SimConfig.block_steps()`, a divisor of the steps near 0.35 sqrt(steps), 50 steps at 20 s). Two
+  changes, both in the differentiation path (the forward pass is the same program): (1) the body
+  of the four-stage loop (`solvers.base._stage_loop`) is a `jax.checkpoint` too: a stage keeps
+  only its input carry and is re-run inside its own backward pass, instead of writing its
+  right-hand side's intermediates out for the backward pass to read back (without multi-output
+  fusion on XLA:CPU each stored intermediate is a kernel of its own, and a kernel costs ~0.1 us
+  whatever its 64 lanes hold); (2) `sim.closed_loop.unstack` splits a vector with one `lax.split`
+  (transposed: one concatenate) instead of reading its components one by one (each read
+  transposed to a pad to the vector's length and a sum).
+  The tables below are the last run, on a nearly idle machine (load ~1, each code in a fresh
+  process, one core); a run just before it gave the ranges' other ends. `value_and_grad` at
+  64 x 20 s takes 2.29 -> 2.17 s of CPU from Python (1.98 s in the run before: **6.2x -> 5.4x-5.9x**
+  the forward pass; 8.7 -> 4.8 MB of XLA temporaries, peak RSS ~840 MB of a fresh process, most of
+  it the compiler's) and 1.03 -> 0.77 s with the `furuta-jax` command's XLA:CPU loop option
+  (0.81 s before: **5.8x -> 4.3x-4.5x**, peak RSS ~560 MB). Earlier runs at loads of 7-15 (CPU
+  seconds; forward-pass CPU times varied by 0.37-0.47 s between rows): (1) alone 2.92 -> 2.41 s
+  and 1.37 -> 0.87 s; (1) + (2) 3.14 -> 2.33 s and 1.13 -> 0.91 s. Chunks of 25 / 50 / 100 steps:
+  2.49 / 2.41 / 2.37 s under load; 50 / 100 idle: 2.17 / 1.92 s and 1.99 / 1.98 s from Python,
+  0.77 / 0.84 s and 0.81 / 0.85 s with the loop option: within the run-to-run spread, so the
+  schedule's factor stays at 0.35.
   `tune` now runs its chunks re-run without also re-running each step (`checkpoint=True`, its
-  setting before): 1.03-1.06 -> 0.76-0.85 s of CPU per gradient with the loop option (5.8x-6.1x ->
-  4.6x-4.7x the forward pass), 585 -> 548-567 MB.
+  setting before, 1.2x-1.4x slower in every run): 0.97-1.04 -> 0.84 s of CPU per gradient idle with
+  the loop option (chunks of 100), 1.03-1.06 -> 0.76-0.85 s under load; 585 -> ~565 MB.
   Tried and not kept (64 x 2 s, ad-hoc, CPU time, load 7-10): the stages written out instead of a
   loop (the forward pass 1.5x faster, the gradient's backward pass 1.4x slower, with or without a
   checkpoint per stage); re-running only the right-hand side of a stage (less gain than the whole

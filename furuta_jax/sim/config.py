@@ -18,7 +18,7 @@ __all__ = ["SimConfig", "MAX_STEPS"]
 
 MAX_STEPS = 2**31 - 1
 """Most steps one run may take (the loop counter is a 32-bit integer)."""
-BLOCK_FACTOR = 0.7
+BLOCK_FACTOR = 0.35
 """Chunk of the default schedule in units of sqrt(n_steps) (see :meth:`SimConfig.block_steps`)."""
 BLOCK_MIN = 16
 
