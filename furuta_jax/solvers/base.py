@@ -110,8 +110,8 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
 
     # Reverse mode: a stage keeps only its input carry and is re-run inside its own backward
     # pass. Stored, its right-hand side's intermediates are written out one kernel each (no
-    # multi-output fusion on CPU) and read back by as many: 64 x 20 s gradients took 6.6x the
-    # forward pass that way, 5.4x this way (BENCHMARKS.md). A no-op for the forward pass.
+    # multi-output fusion on CPU) and read back by as many: a 64 x 2 s gradient took 6.6x the
+    # forward pass that way, 5.4x this way (at 20 s: BENCHMARKS.md). A no-op for the forward pass.
     body = jax.checkpoint(body)
     _, acc, u, margin = jax.lax.fori_loop(0, 4, body, init)
     return acc, u, margin
