@@ -7,27 +7,49 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
-- **Gradients: the checkpoint schedule is built in.** Before, reverse mode through the time loop
-  stored every step's intermediates unless the caller asked for `checkpoint=True` (then every
-  step was also re-run): 2.2 GB of XLA buffers and 2.9 GB peak memory for 64 x 20 s. Now the
-  loop always runs as a scan over chunks whose body is a `jax.checkpoint` (a no-op for the
-  forward pass): the gradient keeps one carry per chunk and re-runs a chunk, storing its steps'
-  intermediates, when its backward pass comes. The chunk is `SimConfig.block_steps()`: `chunk` if
-  given, else a divisor of the steps near 0.35 sqrt(steps) (50 steps at 20 s, dt 1e-3 s). The
-  measured CPU-time ratios (tables below) put the default at 7.9x the forward pass as a user calls
-  it (11.1x before in the same run; 16.1x wall on an idle machine in the earlier measurement) and
-  6.6x with the command's loop option, with peak memory under 1 GB: **the 4x target is not met**,
-  the memory target is. The re-run chunk costs one forward pass; the rest is the backward pass of
-  the step itself, about 6x the step (many small element-wise adjoint kernels), which a schedule
-  cannot shorten (a hand-written adjoint of the step would be the next thing to try; the four
-  stages written out instead of a loop made the gradient slower, 6.8x against 5.8x the forward pass
-  in CPU time at 64 x 2 s, ad-hoc). Chunks of
-  25 / 50 / 100 / 150 steps were tried (ad-hoc wall times at load ~20: 5.3x / 4.0x / 9.2x at
-  20 s; CPU times in the table): the intermediates of a chunk (64 lanes x ~2.7 kB per step) should
-  stay in the cache, so the factor is a little under the memory-optimal 0.37. `checkpoint=True`
-  (each step re-run too, the tuner's setting) costs the same CPU time with the command's loop
-  option (6.6x), more without it (9.2x), and the least memory; the tuner keeps it. The gradients
-  equal forward mode's and the other schedules' to rounding (`tests/test_gradient_schedule.py`).
+- **Gradients: each Runge-Kutta stage re-run in its own backward pass, one split per state vector
+  (4x target still missed: 5.4x-5.9x from Python, 4.3x-4.5x with the command's loop option).** The time loop
+  runs as a scan over chunks whose body is a `jax.checkpoint` (built in earlier: the gradient keeps
+  one carry per chunk and re-runs a chunk when its backward pass comes; the chunk is
+  `SimConfig.block_steps()`, a divisor of the steps near 0.35 sqrt(steps), 50 steps at 20 s). Two
+  changes, both in the differentiation path (the forward pass is the same program): (1) the body
+  of the four-stage loop (`solvers.base._stage_loop`) is a `jax.checkpoint` too: a stage keeps
+  only its input carry and is re-run inside its own backward pass, instead of writing its
+  right-hand side's intermediates out for the backward pass to read back (without multi-output
+  fusion on XLA:CPU each stored intermediate is a kernel of its own, and a kernel costs ~0.1 us
+  whatever its 64 lanes hold); (2) `sim.closed_loop.unstack` splits a vector with one `lax.split`
+  (transposed: one concatenate) instead of reading its components one by one (each read
+  transposed to a pad to the vector's length and a sum).
+  The tables below are the last run, on a nearly idle machine (load ~1, each code in a fresh
+  process, one core); a run just before it gave the ranges' other ends. `value_and_grad` at
+  64 x 20 s takes 2.29 -> 2.17 s of CPU from Python (1.98 s in the run before: **6.2x -> 5.4x-5.9x**
+  the forward pass; 8.7 -> 4.8 MB of XLA temporaries, peak RSS ~840 MB of a fresh process, most of
+  it the compiler's) and 1.03 -> 0.77 s with the `furuta-jax` command's XLA:CPU loop option
+  (0.81 s before: **5.8x -> 4.3x-4.5x**, peak RSS ~560 MB). Earlier runs at loads of 7-15 (CPU
+  seconds; forward-pass CPU times varied by 0.37-0.47 s between rows): (1) alone 2.92 -> 2.41 s
+  and 1.37 -> 0.87 s; (1) + (2) 3.14 -> 2.33 s and 1.13 -> 0.91 s. Chunks of 25 / 50 / 100 steps:
+  2.49 / 2.41 / 2.37 s under load; 50 / 100 idle: 2.17 / 1.92 s and 1.99 / 1.98 s from Python,
+  0.77 / 0.84 s and 0.81 / 0.85 s with the loop option: within the run-to-run spread, so the
+  schedule's factor stays at 0.35.
+  `tune` now runs its chunks re-run without also re-running each step (`checkpoint=True`, its
+  setting before, 1.2x-1.4x slower in every run): 0.97-1.04 -> 0.84 s of CPU per gradient idle with
+  the loop option (chunks of 100), 1.03-1.06 -> 0.76-0.85 s under load; 585 -> ~565 MB.
+  Tried and not kept (64 x 2 s, ad-hoc, CPU time, load 7-10): the stages written out instead of a
+  loop (the forward pass 1.5x faster, the gradient's backward pass 1.4x slower, with or without a
+  checkpoint per stage); re-running only the right-hand side of a stage (less gain than the whole
+  stage); `prevent_cse=False` (no gain); one carry kept per step and each step re-run, without
+  chunk re-runs (256 MB of carries at 20 s: 6.5x against 6.0x); the controller broadcast to the
+  lanes so that no per-step reduction over lanes remains (7.5x against 5.4x); the stage selects
+  written as arithmetic (5.3x against 5.7x, within the noise, and it would change the step
+  itself); forward mode (`jax.jacfwd`, 5 directions: 8.9x). Where the rest goes (the compiled
+  program at 0.2 s, before (2)): per step the forward pass runs ~260 kernels, the backward pass
+  ~1,570, of which ~850 are the four transposed stages (~190 fusions each, a quarter of them pads
+  and sums of cotangents) and ~300 the re-run step. A hand-written adjoint (`jax.custom_vjp`) was
+  not built: it would make forward mode through `rollout` an error (`jax.jacfwd`, `--grad-mode
+  forward`, the tests that use it). The gradients equal forward mode's to 1e-9 and central
+  differences through `rollout` and `rollout_batch`, NDO-SMC and LQR, with the torque limit
+  active (`tests/test_gradient_routes.py`), and the other schedules' to 1e-12
+  (`tests/test_gradient_schedule.py`).
 - **The step: 144 -> 115 ns of CPU per trajectory-step at N = 1024 by default, 71 ns with
   `FURUTA_JAX_FUSION=1` (target 85 ns, 2x C: met with it); a batch of 8 at 1.9x one trajectory's
   CPU time (was 3.9x; target 2x: met in CPU time, 2.3x in wall time at a load of 15).** The
