@@ -94,6 +94,14 @@ distorts the wall time most):
   this load, 29 ns on this machine at a load of 1.2 earlier that day, 42.1 ns on the Xeon of the
   latency section) is inflated by the load as the JAX wall times are, so the wall-to-wall ratio is
   the figure to compare; CPU time is the figure the load inflates least.
+  Rerun on the idle machine after the merge (load 0.5-0.9, `python -m benchmarks.step_variants`, three
+  runs one after the other; the table below is the third): at N = 1024 the default step took 121 / 118
+  / 184 ns of CPU (before: 198 / 255 / 181), the fusion form 119 / 75 / 76 ns, the C SIMD step 48 /
+  42 / 49 ns wall. The fusion form is within 2x of the C program in the two runs of 1000 steps (1.8x,
+  1.55x) and not in the run of 200 steps (2.5x); the default is 2.5x-3.8x: **the 2x target is met with
+  `FURUTA_JAX_FUSION=1` only, and not by default**. The batch of 8 cost 2.00 / 1.92 / 1.90x one
+  trajectory by default (3.6-4.2x before): **met**, by a small margin. Run-to-run spread on this
+  shared host is up to 1.5x for the same program, so single figures are upper bounds.
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
   batches were reused, not recomputed): 21 min of wall time at a load of 20-26 on 2 cores, 158 s
