@@ -50,6 +50,13 @@ distorts the wall time most):
   differences through `rollout` and `rollout_batch`, NDO-SMC and LQR, with the torque limit
   active (`tests/test_gradient_routes.py`), and the other schedules' to 1e-12
   (`tests/test_gradient_schedule.py`).
+  Rerun on the idle machine after merging the step's XLA options (load 0.6-1.2; the tables below):
+  from Python 0.64 s forward, 3.56 s `value_and_grad` of CPU (**5.6x**; before 7.2x in the same run),
+  peak RSS 830 MB; with the command's options 0.195 s and 0.853 s (**4.4x**; before 5.1x), 500 MB;
+  chunks of 25 steps 4.1x, 100 steps 4.5x, each step re-run too 5.8x. **The 4x target is still
+  missed** on both routes; the memory target (<= 1 GB) is met. From Python, without the command's
+  options, the forward pass itself is 3.3x slower: a user who wants the fast route in their own
+  script calls `furuta_jax.cli.xla_setup.enable_fast_loops()` before JAX starts.
 - **The step: 144 -> 115 ns of CPU per trajectory-step at N = 1024 by default, 71 ns with
   `FURUTA_JAX_FUSION=1` (target 85 ns, 2x C: met with it); a batch of 8 at 1.9x one trajectory's
   CPU time (was 3.9x; target 2x: met in CPU time, 2.3x in wall time at a load of 15).** The
