@@ -115,9 +115,10 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
         return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
 
     # Reverse mode: a stage keeps only its input carry and is re-run inside its own backward
-    # pass. Stored, its right-hand side's intermediates are written out one kernel each (no
-    # multi-output fusion on CPU) and read back by as many: a 64 x 2 s gradient took 6.6x the
-    # forward pass that way, 5.4x this way (at 20 s: BENCHMARKS.md). A no-op for the forward pass.
+    # pass. Stored, its right-hand side's intermediates are written out one kernel each (without
+    # multi-output fusion, XLA:CPU's default) and read back by as many: a 64 x 2 s gradient took 6.6x
+    # the forward pass that way, 5.4x this way (at 20 s: BENCHMARKS.md). A no-op for the forward pass;
+    # both stage forms get it.
     if multi_output_fusion():
         carry = init
         stage = jax.checkpoint(body, static_argnums=(0,))  # s stays a Python int
