@@ -1,6 +1,6 @@
 """Experiment: how large a step the coupled SMC's map labels allow (the reason for ``CoupledSmc.auto_dt_cap``).
 
-    .venv/bin/python experiments/coupled_smc_step.py [--grid 24]
+    .venv/bin/python -m experiments.coupled_smc_step [--grid 24]
 
 The step-size rule (:mod:`furuta_jax.sim.stepsize`) sizes the step by stability at the upright state,
 which gives the coupled SMC 1e-2 s; its sgn() switching needs a smaller one. On a GRID x GRID

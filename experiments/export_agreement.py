@@ -6,7 +6,7 @@ plant and friction, the paper's plant for the coupled SMC); its sensor readings 
 the JAX step, the generated Python module and the generated C (compiled with
 ``cc -std=c99 -O2 -ffp-contract=off``); the table gives the largest torque differences (N m).
 
-Run: ``PYTHONPATH=. python experiments/export_agreement.py`` (needs a C compiler).
+Run: ``python -m experiments.export_agreement`` (needs a C compiler).
 """
 
 import importlib.util

@@ -11,7 +11,7 @@ qube_servo2 --delay --noise-std 1e-3 --noise-seed S``).
 Also: the untuned gains with p4 = 50 (1 - 2e-16), the round trip through the tuner's log-gain
 parameters, to show how far a case's ITSE moves under a perturbation of 1e-16 with every part on.
 
-Run: ``PYTHONPATH=. python experiments/qube_servo2_compare.py``; prints markdown.
+Run: ``python -m experiments.qube_servo2_compare``; prints markdown.
 """
 
 import json

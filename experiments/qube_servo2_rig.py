@@ -6,7 +6,7 @@ noise, filtered velocities. Initial condition phi1(0) = 0.5 rad, phi2(0) = 0.2 r
 Disturbance: the paper's sinusoids (rad/s^2) scaled by the ratio of the rigs' input
 authorities, |B1| tau_max (QUBE) over |B1| 1 N m (paper's (32)), see docs/presets.md.
 
-Run: ``PYTHONPATH=. python experiments/qube_servo2_rig.py [t_final]``.
+Run: ``python -m experiments.qube_servo2_rig [t_final]``.
 """
 
 import sys

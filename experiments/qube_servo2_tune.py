@@ -1,9 +1,9 @@
 """Tune the redesigned NDO-SMC's observer and switching gains (p1..p4, c1, c2, gamma) on the
 QUBE-Servo 2 preset; K stays the preset's K_LQR.
 
-    PYTHONPATH=. python experiments/qube_servo2_tune.py              # smooth rig model, chattering weighted
-    PYTHONPATH=. python experiments/qube_servo2_tune.py --itse-only  # the same, ITSE only
-    PYTHONPATH=. python experiments/qube_servo2_tune.py --all-parts  # every rig part on, ITSE only
+    python -m experiments.qube_servo2_tune              # smooth rig model, chattering weighted
+    python -m experiments.qube_servo2_tune --itse-only  # the same, ITSE only
+    python -m experiments.qube_servo2_tune --all-parts  # every rig part on, ITSE only
 
 Default (``qube_servo2``): the rig model without its non-smooth sensor parts: DC motor with the
 10 V limit, viscous friction, Ts = 1 ms with a one-sample delay, filtered velocities, but
@@ -54,10 +54,10 @@ SETTINGS = {
 if __name__ == "__main__":
     argv = sys.argv[1:]
     if "--all-parts" in argv:
-        name, extra = "qube_servo2_allparts", ALL_PARTS
+        name, extra, flag = "qube_servo2_allparts", ALL_PARTS, " --all-parts"
     elif "--itse-only" in argv:
-        name, extra = "qube_servo2_itse", SMOOTH
+        name, extra, flag = "qube_servo2_itse", SMOOTH, " --itse-only"
     else:
-        name, extra = "qube_servo2", {**SMOOTH, "weights": {"phi1": 1.0, "phi2": 1.0, "chattering": 0.01}}
+        name, extra, flag = "qube_servo2", {**SMOOTH, "weights": {"phi1": 1.0, "phi2": 1.0, "chattering": 0.01}}, ""
     argv = [a for a in argv if a not in ("--all-parts", "--itse-only")]
-    sys.exit(run_experiment(name, {**SETTINGS, **extra}, argv))
+    sys.exit(run_experiment(name, {**SETTINGS, **extra}, argv, runs_as="python -m experiments.qube_servo2_tune" + flag))

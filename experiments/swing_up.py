@@ -12,7 +12,7 @@ Run 4 (if ``--qube``): the QUBE-Servo 2 preset with every rig part on (motor 10 
 2048-count encoders, Ts = 1 ms, one-sample delay, 1e-3 rad noise, filtered velocities).
 
 Prints the measured numbers (markdown) and writes experiments/results/swing_up.json.
-Run: ``PYTHONPATH=. python experiments/swing_up.py [--qube]``.
+Run: ``python -m experiments.swing_up [--qube]``.
 """
 
 import dataclasses

@@ -1,6 +1,6 @@
 """Experiment: what each controller needs from the actuator (torque limit, stabilized map fraction).
 
-    .venv/bin/python experiments/torque_budget.py [--grid 128]
+    .venv/bin/python -m experiments.torque_budget [--grid 128]
 
 For NDO-SMC, coupled SMC and LQR (the paper's designs, varied plant, disturbances on, the
 fast solver, float64):

@@ -1,8 +1,8 @@
 """Experiment 1: tune the observer and switching gains (p1..p4, c1, c2, gamma) with the
 sliding surface fixed to the paper's printed K.
 
-    .venv/bin/python experiments/tune_fixed_K.py
-    .venv/bin/python experiments/tune_fixed_K.py --u-max 2     # at a 2 N m torque budget (effort weight on)
+    .venv/bin/python -m experiments.tune_fixed_K
+    .venv/bin/python -m experiments.tune_fixed_K --u-max 2     # at a 2 N m torque budget (effort weight on)
 
 Writes experiments/results/tune_fixed_K_{tuned.json,comparison.md,loss.png} (run files in
 out/tune/tune_fixed_K/). With K fixed, the motion on the surface K z = 0 is fixed too, so

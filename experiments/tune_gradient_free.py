@@ -2,7 +2,7 @@
 Nelder-Mead and Powell on the same objective, with the same wall-time budget, for the 7 gains
 (K fixed to the printed K) and for the 11 (K tuned too, from K_LQR).
 
-    .venv/bin/python experiments/tune_gradient_free.py [--budget 90] [--train-cases 8]   # needs scipy (the test extra)
+    .venv/bin/python -m experiments.tune_gradient_free [--budget 90] [--train-cases 8]   # needs scipy (the test extra)
 
 Every method starts from the same point and minimises the same objective (``tuning.objective``:
 mean penalised ITSE over the training cases, the settings below); a gradient-free evaluation

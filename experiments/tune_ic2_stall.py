@@ -1,6 +1,6 @@
 """The IC-(2) stall of the joint-K run: does a backtracking line search move it?
 
-    .venv/bin/python experiments/tune_ic2_stall.py [--iters 8]
+    .venv/bin/python -m experiments.tune_ic2_stall [--iters 8]
 
 Starts from the committed experiment-2 gains (``experiments/results/tune_joint_K_tuned.json``, the best
 iterate where Adam with the guard stalled on IC-(2)'s stability boundary) with the experiment's

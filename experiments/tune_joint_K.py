@@ -1,8 +1,8 @@
 """Experiment 2: tune the sliding surface K jointly with p1..p4, c1, c2, gamma, starting
 from K_LQR of the paper's Q and R (and the paper's other gains).
 
-    .venv/bin/python experiments/tune_joint_K.py
-    .venv/bin/python experiments/tune_joint_K.py --u-max 2     # at a 2 N m torque budget (effort weight on)
+    .venv/bin/python -m experiments.tune_joint_K
+    .venv/bin/python -m experiments.tune_joint_K --u-max 2     # at a 2 N m torque budget (effort weight on)
 
 Writes experiments/results/tune_joint_K_{tuned.json,comparison.md,loss.png}. The comparison
 reports where K goes relative to the printed K and to K_LQR (distance, sliding-mode poles)

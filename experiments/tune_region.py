@@ -2,7 +2,7 @@
 larger catch region in the (phi2, phi2dot) plane, with a differentiable surrogate of the stabilized
 area (``tuning.region``) added to the penalised ITSE objective.
 
-    .venv/bin/python experiments/tune_region.py [--steps 12] [--grid 24] [--band 24]
+    .venv/bin/python -m experiments.tune_region [--steps 12] [--grid 24] [--band 24]
 
 Objective (minimised): mean penalised loss over the training cases (``tuning.objective``; 6 broad
 cases with IC-(1) and IC-(2), 20 s, effort weight 1, penalty 300) + W_REGION (1 - surrogate area),
@@ -142,7 +142,7 @@ def main(argv=None) -> int:
     records = {n: evaluate_controller(k, heldout, cfg.sim_config(), cfg.weights) for n, k in ctrls.items()}
     held = summarize(records)
     doc = {**tuned_gains(tuned, cfg, param),
-           "config": {**cfg.as_dict(), "command": "python experiments/tune_region.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+           "config": {**cfg.as_dict(), "command": "python -m experiments.tune_region " + " ".join(argv if argv is not None else sys.argv[1:]),
                       "W_REGION": args.w_region, "band": args.band, "map_grid": args.grid, "map_t_final": 10.0,
                       "map_axes": ["phi2", "phi2dot"]},
            "history": history, "best_step": best[1],

@@ -1,7 +1,7 @@
 """Torque-performance front: held-out mean ITSE and stabilized count of the paper's gains, K_LQR
 (the paper's other gains) and every committed tuned gain set, at u_max in {1, 2, 5, unlimited} N m.
 
-    .venv/bin/python experiments/tune_torque_front.py
+    .venv/bin/python -m experiments.tune_torque_front
 
 The held-out set is the experiments' (``tuning.experiment.COMMON``: 16 broad + 8 hard cases around
 IC-(2), seeds 1 and 1001), simulated with Lawson RK4 at dt = 1e-3 s over 20 s, the paper's

@@ -4,7 +4,7 @@ Nominal QUBE plant (the reading's), the preset's motor, friction, 2048-count enc
 filtered velocities, no delay or noise, the paper's disturbance sinusoids, phi1(0) = 0.3 rad,
 phi2(0) = 0.1 rad, 10 s, RK4 at 1 ms; the controllers redesigned on the reading's plant.
 
-Run: ``PYTHONPATH=. python experiments/volts_arm_inertia.py``.
+Run: ``python -m experiments.volts_arm_inertia``.
 """
 
 import jax

@@ -79,7 +79,7 @@ def budget_overrides(settings: Mapping[str, Any], u_max: float | None, effort: f
 
 
 def _parser(name: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=f"experiments/{name}.py", description=f"tuning experiment {name}")
+    p = argparse.ArgumentParser(prog=f"python -m experiments.{name}", description=f"tuning experiment {name}")
     p.add_argument("--out", help="run folder (default: out/tune/<variant>)")
     p.add_argument("--steps", type=int, help="override the number of optimiser steps")
     p.add_argument("--u-max", type=float, metavar="N_M",
@@ -94,9 +94,11 @@ def _parser(name: str) -> argparse.ArgumentParser:
 
 
 def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] | None = None,
-                   budget: Mapping[str, Any] | None = None) -> int:
+                   budget: Mapping[str, Any] | None = None, runs_as: str | None = None) -> int:
     """Run one experiment; ``argv`` may override ``--steps``, ``--out`` and add ``--resume``/``--no-progress``;
-    ``budget``: settings that replace those of ``settings`` in a run with ``--u-max`` (:func:`budget_overrides`).
+    ``budget``: settings that replace those of ``settings`` in a run with ``--u-max`` (:func:`budget_overrides`);
+    ``runs_as``: the command that starts it, as the result files record it (default
+    ``python -m experiments.<name>``), for an experiment module that runs several named variants.
 
     Turns on float64 (``jax_enable_x64``) as the CLI does: without it the run would be float32."""
     import jax
@@ -116,7 +118,7 @@ def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] |
         cfg = TuneConfig.from_stored(data, where=name)  # committed settings without "search" were run with adam
         flags = [f"--{k.replace('_', '-')} {getattr(args, k):g}" for k in ("steps", "u_max", "effort", "map_grid")
                  if getattr(args, k) is not None]
-        command = " ".join([f"python experiments/{name}.py", *flags])
+        command = " ".join([runs_as or f"python -m experiments.{name}", *flags])
         log = lambda m: print(m, file=sys.stderr)  # noqa: E731
         result = tune(cfg, out, resume=args.resume, progress=not args.no_progress, log=log, command=command)
     except ValueError as e:
