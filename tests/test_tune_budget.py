@@ -118,7 +118,7 @@ def test_committed_global_budget_result_keeps_every_case_the_paper_gains_hold():
     no held-out case lost that the paper's gains stabilize there, the torque within 2 N m."""
     tuned = json.loads((RESULTS / "tune_global_umax2_tuned.json").read_text())
     config = dict(tuned["config"])
-    assert config.pop("command") == "python experiments/tune_global.py --u-max 2"
+    assert config.pop("command") == "python -m experiments.tune_global --u-max 2"
     want = budget_overrides(_settings("tune_global"), 2.0, None, _module("tune_global").BUDGET)
     assert TuneConfig.from_stored(config).fingerprint() == TuneConfig.from_stored(want).fingerprint()
     per_case = tuned["heldout"]["per_case"]
