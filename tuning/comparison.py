@@ -14,7 +14,7 @@ from furuta_jax.model.linear import paper_lqr_gain, sliding_poles
 from furuta_jax.output.markdown import table as md_table
 from furuta_jax.controllers.observer import observer_poles
 
-__all__ = ["comparison_markdown", "fmt", "pole_text"]
+__all__ = ["comparison_markdown", "search_method", "fmt", "pole_text"]
 
 
 def fmt(v, digits=4) -> str:
@@ -56,6 +56,16 @@ def _spec_line(name, spec) -> str:
             "paper's variations.")
 
 
+def search_method(cfg) -> str:
+    """The search that made a result, in words: its strategy, coordinates and step budget."""
+    adam = f"{cfg.optimizer} (lr {cfg.learning_rate:g}, {cfg.schedule}, clip {cfg.clip}), {cfg.grad_mode}-mode gradients"
+    cma = f"CMA-ES (population {cfg.starts}, initial step {cfg.sigma:g}) in the {cfg.space} coordinates"
+    return {"adam": f"{adam}, {cfg.steps} steps",
+            "multistart": f"{cfg.starts} {adam} runs from spread starts (spread {cfg.sigma:g}), {cfg.steps} steps",
+            "cmaes": f"{cma}, at most {cfg.steps} generations",
+            "cmaes+adam": f"{cma}, then {adam}; at most {cfg.steps} generations and steps in all"}[cfg.search]
+
+
 def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dict[str, dict[str, list]],
                         summaries: dict[str, dict], cases: dict[str, list], best: dict, elapsed: float,
                         map_result: dict | None, lqr_weights: dict | None, command: str | None = None,
@@ -65,8 +75,7 @@ def comparison_markdown(cfg, param, controllers: dict[str, NdoSmc], records: dic
     if command:
         lines += ["Made by:", "", "```", command, "```", ""]
     lines += [f"Tuned: {', '.join(param.names)}; starting K: {cfg.K if isinstance(cfg.K, str) else 'given'}; "
-              f"{cfg.optimizer} (lr {cfg.learning_rate:g}, {cfg.schedule}, clip {cfg.clip}), {cfg.steps} steps, "
-              f"{cfg.grad_mode}-mode gradients; best training loss {best['loss']:.6g} at step {best['step']} "
+              f"{search_method(cfg)}; best training loss {best['loss']:.6g} at step {best['step']} "
               f"({elapsed:.0f} s).",
               f"Objective per case: {cfg.weights['phi1']:g} ITSE(phi1) + {cfg.weights['phi2']:g} ITSE(phi2)"
               + (f" + {cfg.weights['effort']:g} effort" if cfg.weights["effort"] else "")

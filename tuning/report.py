@@ -257,6 +257,11 @@ def search_markdown(search: dict[str, Any] | None) -> str:
         return ""
     lines = ["", "## Search", "",
              f"Search {search['search']}, stopped: {search['stopped']} after {search.get('rollouts', '?')} rollouts."]
+    rule = search.get("step_rule")
+    if rule:
+        lines += ["", f"Step-size rule: {rule['rejected']} of {rule['candidates']} candidates rejected (their gains need a "
+                      f"step below dt = {rule['dt']:g} s on one of {rule['plants']} plants: the training plants and the corners "
+                      f"of the parameter box); the tuned gains allow {rule['limit_of_tuned_s']:.3g} s."]
     budget = search.get("budget")
     if budget:
         lost = budget["not_recoverable"]

@@ -96,7 +96,7 @@ def _record(rec: dict, history: list, on_step, cfg_stop, bests, max_steps, secon
 
 def multistart(value_and_grad: Callable, starts, optimizer, *, steps: int, guard: bool = True,
                stop: dict | None = None, rollouts_per_eval: int = 1, on_step: Callable | None = None,
-               t_start: float | None = None, rollouts0: int = 0) -> SearchResult:
+               t_start: float | None = None, rollouts0: int = 0, rule=None) -> SearchResult:
     """S guarded Adam runs from ``starts`` (S, n) in one batch (see the module).
 
     Args:
@@ -106,6 +106,8 @@ def multistart(value_and_grad: Callable, starts, optimizer, *, steps: int, guard
         stop: tol, window, patience, max_rollouts, max_seconds of :func:`tuning.stopping.stop_reason`.
         rollouts_per_eval: trajectories per objective evaluation of one theta (the cases).
         on_step: called with each step's record. t_start, rollouts0: clock and rollouts already spent.
+        rule: a :class:`tuning.steprule.StepRule` (or ``None``): a point whose gains break the step-size rule
+            never counts as a best, and a step to it is taken back as the guard's are (with or without ``guard``).
     """
     stop = dict(stop or {})
     theta = jnp.asarray(starts, jnp.float64)
@@ -125,17 +127,21 @@ def multistart(value_and_grad: Callable, starts, optimizer, *, steps: int, guard
         loss = np.where(np.isfinite(loss), loss, np.inf)
         grad = np.where(np.isfinite(grad).all(axis=1, keepdims=True), grad, 0.0)
         th = np.asarray(theta)
+        beyond = rule.screen(th, loss)[1] if rule is not None else np.zeros(S, bool)
+        loss = np.where(beyond, np.inf, loss)
         better = loss < best_loss
         best_loss, best_theta = np.where(better, loss, best_loss), np.where(better[:, None], th, best_theta)
         rejected = np.zeros(S, bool)
         if guard and acc_failed is not None:
             rejected = has_acc & np.any(failed & ~acc_failed, axis=1)
+        rejected = rejected | (has_acc & beyond)
         bests.append(float(best_loss.min()))
         rollouts = rollouts0 + (step + 1) * S * rollouts_per_eval
         seconds = time.perf_counter() - t0
         i = int(np.argmin(loss))
         rec = {"step": step, "loss": float(loss[i]) if np.isfinite(loss[i]) else None, "best_loss": bests[-1],
-               "failed": int(failed[i].sum()), "rejected": int(rejected.sum()), "trust": float(trust.min()),
+               "failed": int(failed[i].sum()), "rejected": int(rejected.sum()), "rejected_rule": int(beyond.sum()),
+               "trust": float(trust.min()),
                "theta": th[i].tolist(), "rollouts": rollouts, "seconds": round(seconds, 3)}
         reason = _record(rec, history, on_step, stop, bests, steps, seconds)
         if reason is not None:
@@ -167,8 +173,11 @@ def multistart(value_and_grad: Callable, starts, optimizer, *, steps: int, guard
 
 def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: int, seed: int = 0,
           stop: dict | None = None, rollouts_per_eval: int = 1, on_step: Callable | None = None,
-          t_start: float | None = None) -> SearchResult:
+          t_start: float | None = None, rule=None) -> SearchResult:
     """CMA-ES (evosax) from ``mean`` (n,) with step ``sigma``, ``population`` thetas a generation (one batch).
+
+    ``rule``: a :class:`tuning.steprule.StepRule` (or ``None``): a candidate whose gains break the step-size
+    rule is ranked below every admitted one (:func:`tuning.steprule.rejected_loss`) and is never the best.
 
     ``ValueError`` when evosax is not installed (``pip install furuta-jax[search]``)."""
     try:
@@ -190,15 +199,19 @@ def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: 
         x, state = ask(k_ask, state, params)
         loss = value(x)
         loss = np.where(np.isfinite(loss), loss, np.finfo(float).max)
+        beyond = np.zeros(population, bool)
+        if rule is not None:
+            loss, beyond = rule.screen(np.asarray(x), loss)
         state, _ = tell(k_tell, x, jnp.asarray(loss), state, params)
         i = int(np.argmin(loss))
-        if loss[i] < best_loss:
+        if loss[i] < best_loss and not beyond[i]:
             best_loss, best_theta = float(loss[i]), np.asarray(x[i])
         bests.append(best_loss)
         rollouts = (gen + 1) * population * rollouts_per_eval
         seconds = time.perf_counter() - t0
         rec = {"step": gen, "loss": float(loss[i]), "best_loss": best_loss, "theta": np.asarray(x[i]).tolist(),
-               "rollouts": rollouts, "seconds": round(seconds, 3), "sigma": float(np.mean(np.asarray(state.std)))}
+               "rollouts": rollouts, "seconds": round(seconds, 3), "sigma": float(np.mean(np.asarray(state.std))),
+               "rejected_rule": int(beyond.sum())}
         reason = _record(rec, history, on_step, stop, bests, generations, seconds)
         if reason is not None:
             stopped = reason
@@ -212,21 +225,22 @@ def _stop_settings(cfg) -> dict:
             "max_seconds": cfg.max_seconds}
 
 
-def run_search(cfg, value, value_and_grad, theta0, rows: int, on_step=None) -> SearchResult:
+def run_search(cfg, value, value_and_grad, theta0, rows: int, on_step=None, rule=None) -> SearchResult:
     """The search ``cfg.search`` on a batched objective (value, value_and_grad) from theta0 (n,)
-    (``rows``: trajectories per evaluation of one theta)."""
+    (``rows``: trajectories per evaluation of one theta; ``rule``: the step-size rule the candidates
+    must keep, :class:`tuning.steprule.StepRule`, or ``None``)."""
     from furuta_jax.tuning.loop import make_optimizer
 
     stop, t0 = _stop_settings(cfg), time.perf_counter()
     if cfg.search == "multistart":
         starts = spread_starts(theta0, cfg.sigma, cfg.starts, cfg.train_seed)
         return multistart(value_and_grad, starts, make_optimizer(cfg), steps=cfg.steps, guard=cfg.guard, stop=stop,
-                          rollouts_per_eval=rows, on_step=on_step, t_start=t0)
+                          rollouts_per_eval=rows, on_step=on_step, t_start=t0, rule=rule)
     if cfg.search in ("cmaes", "cmaes+adam"):
         if cfg.search == "cmaes+adam":  # CMA_SHARE of each budget to the global phase (its rollouts are the cheap ones)
             stop = {**stop, "max_rollouts": int(CMA_SHARE * cfg.max_rollouts), "max_seconds": CMA_SHARE * cfg.max_seconds}
         found = cmaes(value, theta0, sigma=cfg.sigma, population=cfg.starts, generations=cfg.steps, seed=cfg.train_seed,
-                      stop=stop, rollouts_per_eval=rows, on_step=on_step, t_start=t0)
+                      stop=stop, rollouts_per_eval=rows, on_step=on_step, t_start=t0, rule=rule)
         if cfg.search == "cmaes":
             return found
         spent = found["history"][-1]["rollouts"]
@@ -234,7 +248,7 @@ def run_search(cfg, value, value_and_grad, theta0, rows: int, on_step=None) -> S
         offset = len(found["history"])
         polished = multistart(value_and_grad, np.asarray(found["theta"])[None], make_optimizer(cfg),
                               steps=max(1, cfg.steps - offset), guard=cfg.guard, stop=polish_stop,
-                              rollouts_per_eval=rows, t_start=t0, rollouts0=spent,
+                              rollouts_per_eval=rows, t_start=t0, rollouts0=spent, rule=rule,
                               on_step=(lambda r: on_step({**r, "step": r["step"] + offset})) if on_step else None)
         history = found["history"] + [{**r, "step": r["step"] + offset, "phase": "adam"} for r in polished["history"]]
         best = polished if polished["loss"] <= found["loss"] else found
@@ -253,6 +267,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     from furuta_jax.tuning.budget import classify_training
     from furuta_jax.tuning.loop import TuneResult, build_problem, tuned_controller
     from furuta_jax.tuning.parametrization import from_unconstrained, to_unconstrained
+    from furuta_jax.tuning.steprule import step_rule
 
     log = log or (lambda m: None)
     out = Path(out_dir)
@@ -266,6 +281,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     problem = build_problem(cfg, train)
     rows = len(train) * max(1, cfg.rig_draws)
     value, value_and_grad = batched(problem, param, cfg.grad_mode)
+    rule = step_rule(cfg, param, problem.base, train)
     bar = Progress(cfg.steps + 1, f"tune ({cfg.search})", unit="steps", enabled=progress)
     log_path = out / "log.jsonl"
     if os.path.lexists(log_path):
@@ -279,7 +295,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
             bar.update(min(rec["step"] + 1, cfg.steps + 1), rec["step"] + 1, final=rec.get("stopped") is not None,
                        rate=math.nan, tail=f"best {rec['best_loss']:.6g}")
 
-        found = run_search(cfg, value, value_and_grad, theta0, rows, on_step=on_step)
+        found = run_search(cfg, value, value_and_grad, theta0, rows, on_step=on_step, rule=rule)
     history = [json.loads(line) for line in log_path.read_text(encoding="utf-8").splitlines() if line.strip()]
     elapsed = float(history[-1]["seconds"])
     best_step = int(min(range(len(history)), key=lambda k: history[k]["best_loss"]))
@@ -290,7 +306,12 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     search = {"search": cfg.search, "stopped": found["stopped"], "rollouts": history[-1]["rollouts"],
               "starts": cfg.starts, "sigma": cfg.sigma, "space": cfg.space, "seconds": round(elapsed, 1),
               "first_step_seconds": history[0]["seconds"], "load_average_start": load,
-              "load_average_end": [round(x, 2) for x in os.getloadavg()], **({"budget": budget} if budget else {})}
+              "load_average_end": [round(x, 2) for x in os.getloadavg()],
+              "step_rule": {"dt": rule.dt, "plants": int(np.size(rule.plants.m2)),
+                            "rejected": int(sum(h.get("rejected_rule", 0) for h in history)),
+                            "candidates": int(history[-1]["rollouts"] // rows),
+                            "limit_of_tuned_s": rule.limit(found["theta"])},
+              **({"budget": budget} if budget else {})}
     tuned = report.write_results(out, cfg, param, train, heldout, tuned_ctrl, history, best, elapsed, log=log,
                                  command=command, figure=figure, search=search)
     lock.release()

@@ -1,0 +1,115 @@
+"""The step-size rule inside a search: candidates whose gains the run's step cannot simulate are kept out.
+
+A simulation refuses a step that breaks the solver's step-size rule
+(:func:`furuta_jax.sim.step_checks.check_step`), but the tuning objective is traced, so nothing
+checks it there: a search left alone drifts into gains (a fast sliding surface, large switching
+gains) whose closed-loop rates the run's ``dt`` does not resolve, and tunes on the integrator's
+error. :class:`StepRule` applies the rule to each candidate before it counts: the largest step the
+rule allows (:func:`furuta_jax.sim.member_steps.batch_limits`: RK4 stable, ``safety`` times over, on
+the closed-loop rates at the upright state, and Lawson RK4's accuracy bound) on every plant a case
+can draw (:func:`rule_plants`: the training plants and the corners of the cases' parameter box, so a
+held-out plant is covered too). A candidate whose limit is below ``dt`` is *rejected*: CMA-ES ranks
+it below every admitted one (:func:`rejected_loss`, ordered by how far it is beyond the bound, so the
+distribution is pulled back), a guarded Adam step to it is taken back like one that loses a case, and
+neither can be the best point. The searches count the rejections (``rejected_rule`` in each record,
+the total in tuned.json's ``history.search``).
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
+from furuta_jax.sim.member_steps import batch_limits
+from furuta_jax.tuning.cases import as_arrays
+from furuta_jax.tuning.parametrization import Parametrization, build_controller
+
+__all__ = ["StepRule", "step_rule", "rule_plants", "box_corners", "rejected_loss", "REJECTED_LOSS"]
+
+REJECTED_LOSS = 1e12
+"""Loss of a rejected candidate at its bound (a loss is at most the failure penalty times a few per case, far below)."""
+
+
+def rejected_loss(limits, dt: float) -> np.ndarray:
+    """The loss CMA-ES ranks a rejected candidate by: :data:`REJECTED_LOSS` times (1 + log(dt / limit)),
+    larger the further beyond the bound (``limits`` (S,) in s; the admitted ones are not changed by the caller)."""
+    limits = np.asarray(limits, dtype=float)
+    ratio = np.where(limits > 0, dt / np.maximum(limits, 1e-300), np.inf)
+    return REJECTED_LOSS * (1.0 + np.log(np.minimum(np.maximum(ratio, 1.0), 1e300)))
+
+
+def box_corners(nominal: FurutaParams, spread: float) -> FurutaParams:
+    """The 2^5 plants (fields (32,)) at the corners of the cases' parameter box: each field f of
+    ``PAPER_VARIATION`` scaled by 1 -+ spread (v_f - 1) (:mod:`tuning.cases`)."""
+    names = list(PAPER_VARIATION)
+    corners = np.array(list(itertools.product(*[(1.0 - spread * (PAPER_VARIATION[f] - 1.0),
+                                                 1.0 + spread * (PAPER_VARIATION[f] - 1.0)) for f in names])))
+    values = {f: float(np.asarray(getattr(nominal, f))) * (corners[:, names.index(f)] if f in names else np.ones(len(corners)))
+              for f in FIELDS}
+    return FurutaParams(**values)
+
+
+def rule_plants(cfg, cases: Sequence) -> FurutaParams:
+    """The plants a run's candidates are checked on: those of ``cases`` and the corners of the widest
+    parameter box of the run's two case groups (fields (N + 32,))."""
+    params, _, _ = as_arrays(cases, cfg.nominal())
+    spread = max(cfg.case_spec().spread, cfg.case_spec("hard_cases").spread)
+    corners = box_corners(cfg.nominal(), spread)
+    n = max(np.size(getattr(params, f)) for f in FIELDS)
+    return FurutaParams(**{f: np.concatenate([np.broadcast_to(np.asarray(getattr(params, f), float).reshape(-1), (n,)),
+                                              np.asarray(getattr(corners, f), float)]) for f in FIELDS})
+
+
+_controller_jit = jax.jit(build_controller, static_argnames="param")
+
+
+class StepRule:
+    """The step-size rule of a run on candidate thetas (see the module).
+
+    Args:
+        param: what theta holds. base: the controller supplying the untuned gains and the model.
+        plants: the plants to check on (fields (N,)). config: the run's
+            :class:`~furuta_jax.sim.simulation.SimConfig` (its ``dt`` is the bound).
+        Q, R: starting LQR weights (for a run that tunes some of them).
+    """
+
+    def __init__(self, param: Parametrization, base, plants: FurutaParams, config, Q=None, R=None):
+        self.param, self.base, self.plants, self.config = param, base, plants, config
+        self.Q = None if Q is None else jnp.asarray(Q)
+        self.R = None if R is None else jnp.asarray(R)
+        self.dt = float(config.dt)
+
+    def limit(self, theta) -> float:
+        """The largest step (s) the rule allows for the gains at ``theta`` (n,) on every plant (``0.0`` where the
+        gains are not finite: nothing can simulate them)."""
+        ctrl = _controller_jit(jnp.asarray(theta, jnp.float64), self.param, self.base, self.Q, self.R)
+        if not all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(ctrl)):
+            return 0.0
+        limits = batch_limits(ctrl, self.plants, self.config)
+        return float(min(limits["stability"], limits["accuracy"]))
+
+    def limits(self, thetas) -> np.ndarray:
+        """:meth:`limit` of each row of ``thetas`` (S, n): (S,) in s."""
+        return np.array([self.limit(t) for t in np.asarray(thetas, dtype=float)])
+
+    def admits(self, thetas) -> tuple[np.ndarray, np.ndarray]:
+        """(admitted (S,) bool: limit >= dt, limits (S,) in s) of candidates ``thetas`` (S, n)."""
+        lim = self.limits(thetas)
+        return lim >= self.dt * (1 - 1e-12), lim
+
+    def screen(self, thetas, loss) -> tuple[np.ndarray, np.ndarray]:
+        """(loss (S,) with each rejected candidate's replaced by :func:`rejected_loss`, rejected (S,) bool)
+        of the candidates ``thetas`` (S, n) and their losses (S,)."""
+        ok, lim = self.admits(thetas)
+        return np.where(ok, np.asarray(loss, dtype=float), rejected_loss(lim, self.dt)), ~ok
+
+
+def step_rule(cfg, param: Parametrization, base, train: Sequence) -> StepRule:
+    """The :class:`StepRule` of a run (:func:`rule_plants` of its training cases, its simulation settings)."""
+    Q, R = cfg.start_Q()
+    return StepRule(param, base, rule_plants(cfg, train), cfg.sim_config(), Q=Q, R=R)
