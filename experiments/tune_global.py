@@ -30,7 +30,7 @@ EDGE = {"phi1_min": 0.0, "phi1_max": 3.141592653589793, "phi2_min": 0.7, "phi2_m
 """The hard group at a torque budget: the edge of what 2 N m holds (the paper's gains stabilize |phi2(0)|
 up to about 0.92 rad there, most of this band), not the corner around IC-(2) that no gains recover at 2 N m."""
 BUDGET = {"hard_cases": EDGE, "hard_train_cases": 16, "heldout_cases": 48, "hard_heldout_cases": 16, "search": "cmaes",
-          "steps": 100, "max_rollouts": 24000, "patience": 16, "window": 16, "weights": {"effort": 0.1}}
+          "steps": 200, "max_rollouts": 48000, "patience": 16, "window": 16, "weights": {"effort": 0.1}}
 """Settings of a run with ``--u-max``: edge cases in training (those a candidate recovers stay in the
 loss, so losing one costs its failure penalty) and a larger held-out set (64 cases) to count the lost ones."""
 

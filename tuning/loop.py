@@ -209,6 +209,9 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
 
     train, heldout = cfg.case_sets()
     problem = build_problem(cfg, train)
+    from furuta_jax.tuning.steprule import step_rule
+
+    rule = step_rule(cfg, param, problem.base, train)  # a point beyond it is neither a best nor a step taken
     best = {"step": -1, "loss": None, "theta": np.asarray(theta).tolist()}
     accepted, trust = None, 1.0
     start = 0
@@ -243,10 +246,12 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             # The guard: a step that makes a training case fail that the last accepted point
             # stabilizes is taken back and retried with half the step (no optimiser update).
             rejected = bool(cfg.guard and accepted is not None and guard_rejects(failed_cases, accepted["failed_cases"]))
-            record = {"step": step, "loss": loss, "failed": failed, "rejected": rejected, "trust": trust,
+            beyond = bool(rule.limit(theta) < rule.dt * (1 - 1e-12))
+            rejected = rejected or (beyond and accepted is not None)
+            record = {"step": step, "loss": loss, "failed": failed, "rejected": rejected, "rejected_rule": beyond, "trust": trust,
                       "grad_norm": float(np.linalg.norm(grad)) if finite else None, "grad_finite": finite,
                       "gains": _gain_record(theta, param), "seconds": round(time.perf_counter() - t0, 3)}
-            if loss is not None and (best["loss"] is None or loss < best["loss"]):
+            if loss is not None and not beyond and (best["loss"] is None or loss < best["loss"]):
                 best = {"step": step, "loss": loss, "theta": np.asarray(theta).tolist()}
             bests.append(best["loss"])
             stopped = stop_reason(bests, steps_done=step, max_steps=cfg.steps, rollouts=(step + 1) * train_rows,
@@ -281,6 +286,9 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
     elapsed = float(sum(h["seconds"] for h in history))  # optimiser time over all sessions of the run
 
     if best["loss"] is None:
+        if any(h.get("rejected_rule") for h in history):
+            raise ValueError(f"every step's gains need a step below dt = {cfg.dt:g} s (the step-size rule, see {log_path}); "
+                             "give a smaller --dt or other starting gains")
         raise ValueError(f"no step gave a finite loss (see {log_path}); try other starting gains or a smaller learning rate")
     tuned_ctrl = tuned_controller(cfg, param, problem.base, jnp.asarray(np.array(best["theta"], dtype=float)))
     log(f"best training loss {best['loss']:.6g} at step {best['step']} ({elapsed:.0f} s); comparing on train and held-out cases")
