@@ -9,7 +9,9 @@ experiments/results/tune_timing.json: per experiment the search wall time (compi
 the first step (compile + one evaluation), the median of the other steps, the whole run (config.json
 to tuned.json: classification, search and the report's evaluations), the steps, the rollouts,
 why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
-bounds), and whether it met the goal of at most 180 s to its stopping rule on 2 cores. An
+bounds), whether it met the goal of at most 180 s to its stopping rule on 2 cores, and where the run
+records it the process CPU time of classification and search and half of it (the figure for an idle
+2-core machine). An
 experiment whose run folder is not on this machine keeps the record it has in the file.
 """
 
@@ -65,7 +67,11 @@ def main(argv=None) -> int:
             # config.json is written first, tuned.json last: classification, search and the report's evaluations
             "run_wall_s": _run_wall(log.parent),
             "load_average_start": search.get("load_average_start"),
-            "load_average_end": search.get("load_average_end"), "met_goal": bool(wall <= GOAL_S)}
+            "load_average_end": search.get("load_average_end"), "met_goal": bool(wall <= GOAL_S),
+            # process CPU seconds (all threads) of the classification and the search, and half of it: the wall
+            # time an idle 2-core machine would need if both cores were kept busy (a fairer figure at a high load)
+            **({"cpu_s": search["cpu_seconds"], "cpu_s_over_2": round(search["cpu_seconds"] / 2, 1),
+                "met_goal_cpu_over_2": bool(search["cpu_seconds"] / 2 <= GOAL_S)} if "cpu_seconds" in search else {})}
     for g in ("7", "11"):
         path = RESULTS / f"search_compare_{g}.json"
         if path.exists():

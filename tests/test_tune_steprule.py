@@ -10,26 +10,22 @@ from furuta_jax.sim.member_steps import batch_limits
 from furuta_jax.tuning.config import TuneConfig
 from furuta_jax.tuning.parametrization import build_controller, to_unconstrained
 from furuta_jax.tuning.search import cmaes, multistart
-from furuta_jax.tuning.steprule import REJECTED_LOSS, box_corners, rejected_loss, rule_plants, step_rule
+from furuta_jax.tuning.steprule import PROJECT_ROUNDS, REJECTED_LOSS, StepRule, box_corners, rejected_loss, rule_plants, step_rule
 
 jax.config.update("jax_enable_x64", True)
 
 
-class _Bound:
-    """A stand-in rule on a toy objective: theta is admitted where every entry is >= -1 (its 'limit' is
-    dt exp(min theta + 1), so the bound is limit >= dt, as :class:`tuning.steprule.StepRule`'s)."""
-
-    dt = 1e-3
+class _Bound(StepRule):
+    """The rule on a toy objective: theta is admitted where every entry is >= -1 (its 'limit' is
+    dt exp(min theta + 1), so the bound is limit >= dt, as the real rule's)."""
 
     def __init__(self):
-        self.seen = 0
+        self.dt, self.seen = 1e-3, 0
 
-    def screen(self, thetas, loss):
+    def limits(self, thetas):
         thetas = np.atleast_2d(np.asarray(thetas, dtype=float))
         self.seen += thetas.shape[0]
-        limits = self.dt * np.exp(thetas.min(axis=1) + 1.0)
-        beyond = limits < self.dt
-        return np.where(beyond, rejected_loss(limits, self.dt), loss), beyond
+        return self.dt * np.exp(thetas.min(axis=1) + 1.0)
 
 
 def test_rejected_loss_ranks_below_every_loss_and_by_distance():
@@ -37,17 +33,29 @@ def test_rejected_loss_ranks_below_every_loss_and_by_distance():
     assert got[0] == REJECTED_LOSS and np.all(np.diff(got) > 0) and np.isfinite(got).all()
 
 
+def test_projection_moves_a_candidate_onto_the_bound_and_keeps_admitted_ones():
+    rule = _Bound()
+    x = np.array([[-3.0, 0.5], [0.2, -0.4]])
+    moved, beyond, lim = rule.project(x, np.zeros(2))
+    assert beyond.tolist() == [True, False]
+    np.testing.assert_array_equal(moved[1], x[1])
+    assert -1.0 <= moved[0, 0] <= -1.0 + 3.0 / 2 ** PROJECT_ROUNDS and lim[0] >= rule.dt  # on the segment to the anchor
+    np.testing.assert_allclose(moved[0] / moved[0, 0], x[0] / x[0, 0])
+    stuck, beyond, lim = rule.project(x, np.array([-2.0, 0.0]))  # an anchor beyond the bound: nothing moves
+    np.testing.assert_array_equal(stuck, x) and np.testing.assert_array_equal(beyond, [True, False])
+
+
 def test_cmaes_never_returns_a_point_beyond_the_bound():
-    """The toy loss falls without end toward negative theta; unconstrained CMA-ES would leave the admitted
-    set, with the rule it ends at its edge (theta -> -1) and counts what it rejected."""
+    """The toy loss falls without end toward negative theta; unconstrained CMA-ES leaves the admitted
+    set, with the rule it ends at its edge (theta -> -1) and counts the candidates it moved back."""
     pytest.importorskip("evosax")
     rule = _Bound()
     res = cmaes(lambda t: np.sum(np.asarray(t), axis=1), np.zeros(3), sigma=0.5, population=8, generations=40,
                 seed=0, rule=rule)
     assert np.all(res["theta"] >= -1.0)
-    assert res["loss"] < -2.5  # close to the edge's -3
-    rejected = sum(h["rejected_rule"] for h in res["history"])
-    assert 0 < rejected < rule.seen
+    assert res["loss"] < -2.9  # close to the edge's -3
+    beyond = sum(h["rejected_rule"] for h in res["history"])
+    assert 0 < beyond <= 8 * 41
     free = cmaes(lambda t: np.sum(np.asarray(t), axis=1), np.zeros(3), sigma=0.5, population=8, generations=40, seed=0)
     assert np.any(free["theta"] < -1.0)  # without the rule the same search leaves the set (the test can fail)
 

@@ -259,9 +259,10 @@ def search_markdown(search: dict[str, Any] | None) -> str:
              f"Search {search['search']}, stopped: {search['stopped']} after {search.get('rollouts', '?')} rollouts."]
     rule = search.get("step_rule")
     if rule:
-        lines += ["", f"Step-size rule: {rule['rejected']} of {rule['candidates']} candidates rejected (their gains need a "
-                      f"step below dt = {rule['dt']:g} s on one of {rule['plants']} plants: the training plants and the corners "
-                      f"of the parameter box); the tuned gains allow {rule['limit_of_tuned_s']:.3g} s."]
+        lines += ["", f"Step-size rule: {rule['rejected']} of {rule['candidates']} candidates were beyond it (their gains need "
+                      f"a step below dt = {rule['dt']:g} s on one of {rule['plants']} plants: the training plants and the "
+                      "corners of the parameter box) and were moved onto its bound (CMA-ES) or taken back (Adam); the tuned "
+                      f"gains allow {rule['limit_of_tuned_s']:.3g} s."]
     budget = search.get("budget")
     if budget:
         lost = budget["not_recoverable"]

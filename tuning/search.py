@@ -31,10 +31,16 @@ import numpy as np
 
 from furuta_jax.sim.simulation import STABILIZED
 from furuta_jax.tuning import objective as obj
+from furuta_jax.tuning.steprule import rejected_loss
 from furuta_jax.tuning.stopping import stop_reason, trust_update
 
 __all__ = ["batched", "multistart", "cmaes", "spread_starts", "run_search", "tune_search", "SearchResult", "CMA_SHARE"]
 
+PROJECT_WEIGHT = 1.0
+"""CMA-ES learns from a sample beyond the step-size rule with the loss of its point moved onto the bound plus
+this weight x (1 + |that loss|) x the squared distance moved (theta units): sampling beyond the bound costs, and the step
+size does not collapse onto the bound as it does when the moved points themselves are told (measured on a
+linear toy loss, tests/test_tune_steprule.py)."""
 CMA_SHARE = 0.8
 """Share of the rollout and seconds budgets that ``cmaes+adam`` gives CMA-ES (a value rollout costs several
 times less than a gradient rollout, and its program compiles faster)."""
@@ -177,7 +183,9 @@ def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: 
     """CMA-ES (evosax) from ``mean`` (n,) with step ``sigma``, ``population`` thetas a generation (one batch).
 
     ``rule``: a :class:`tuning.steprule.StepRule` (or ``None``): a candidate whose gains break the step-size
-    rule is ranked below every admitted one (:func:`tuning.steprule.rejected_loss`) and is never the best.
+    rule is moved onto its bound toward the best point (:meth:`tuning.steprule.StepRule.project`), evaluated
+    and learnt from there; one it cannot move is ranked below every admitted one
+    (:func:`tuning.steprule.rejected_loss`) and is never the best.
 
     ``ValueError`` when evosax is not installed (``pip install furuta-jax[search]``)."""
     try:
@@ -197,19 +205,26 @@ def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: 
     for gen in range(generations + 1):
         key, k_ask, k_tell = jax.random.split(key, 3)
         x, state = ask(k_ask, state, params)
-        loss = value(x)
-        loss = np.where(np.isfinite(loss), loss, np.finfo(float).max)
-        beyond = np.zeros(population, bool)
+        moved, beyond, still = np.asarray(x), np.zeros(population, bool), np.zeros(population, bool)
         if rule is not None:
-            loss, beyond = rule.screen(np.asarray(x), loss)
-        state, _ = tell(k_tell, x, jnp.asarray(loss), state, params)
+            moved, beyond, lim = rule.project(moved, best_theta)
+            still = lim < rule.dt * (1 - 1e-12)
+        loss = value(moved)
+        loss = np.where(np.isfinite(loss), loss, np.finfo(float).max)
+        told = loss
+        if beyond.any():  # learn from the sample with the moved point's loss and its distance to it (Hansen's repair)
+            told = loss + PROJECT_WEIGHT * (1.0 + np.abs(loss)) * np.sum((np.asarray(x) - moved) ** 2, axis=1)
+            told = np.where(still, rejected_loss(lim, rule.dt), told)
+            loss = np.where(still, np.inf, loss)
+        state, _ = tell(k_tell, x, jnp.asarray(told), state, params)
         i = int(np.argmin(loss))
-        if loss[i] < best_loss and not beyond[i]:
-            best_loss, best_theta = float(loss[i]), np.asarray(x[i])
+        if loss[i] < best_loss:
+            best_loss, best_theta = float(loss[i]), moved[i].copy()
         bests.append(best_loss)
         rollouts = (gen + 1) * population * rollouts_per_eval
         seconds = time.perf_counter() - t0
-        rec = {"step": gen, "loss": float(loss[i]), "best_loss": best_loss, "theta": np.asarray(x[i]).tolist(),
+        finite = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731 (every candidate rejected: no loss)
+        rec = {"step": gen, "loss": finite(loss[i]), "best_loss": finite(best_loss), "theta": moved[i].tolist(),
                "rollouts": rollouts, "seconds": round(seconds, 3), "sigma": float(np.mean(np.asarray(state.std))),
                "rejected_rule": int(beyond.sum())}
         reason = _record(rec, history, on_step, stop, bests, generations, seconds)
@@ -274,6 +289,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     lock = hold(out)  # as tune(): one run per folder, stale temporary files removed
     write_json(out / "config.json", cfg.as_dict())
     load = [round(x, 2) for x in os.getloadavg()]  # the machine's load beside the timings (a shared CPU)
+    cpu0 = time.process_time()  # CPU seconds of every thread: on a shared machine fairer than the wall time
     param = cfg.parametrization()
     train, heldout = cfg.case_sets()
     theta0 = np.asarray(to_unconstrained(cfg.start_values(), param))
@@ -293,12 +309,12 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
             logf.write(json.dumps(line, allow_nan=False) + "\n")
             logf.flush()
             bar.update(min(rec["step"] + 1, cfg.steps + 1), rec["step"] + 1, final=rec.get("stopped") is not None,
-                       rate=math.nan, tail=f"best {rec['best_loss']:.6g}")
+                       rate=math.nan, tail=f"best {math.nan if rec['best_loss'] is None else rec['best_loss']:.6g}")
 
         found = run_search(cfg, value, value_and_grad, theta0, rows, on_step=on_step, rule=rule)
     history = [json.loads(line) for line in log_path.read_text(encoding="utf-8").splitlines() if line.strip()]
     elapsed = float(history[-1]["seconds"])
-    best_step = int(min(range(len(history)), key=lambda k: history[k]["best_loss"]))
+    best_step = int(min(range(len(history)), key=lambda k: math.inf if history[k]["best_loss"] is None else history[k]["best_loss"]))
     best = {"step": best_step, "loss": float(found["loss"]), "theta": np.asarray(found["theta"]).tolist()}
     tuned_ctrl = tuned_controller(cfg, param, problem.base, jnp.asarray(found["theta"]))
     log(f"{cfg.search}: best training loss {found['loss']:.6g}, stopped: {found['stopped']} after "
@@ -306,6 +322,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     search = {"search": cfg.search, "stopped": found["stopped"], "rollouts": history[-1]["rollouts"],
               "starts": cfg.starts, "sigma": cfg.sigma, "space": cfg.space, "seconds": round(elapsed, 1),
               "first_step_seconds": history[0]["seconds"], "load_average_start": load,
+              "cpu_seconds": round(time.process_time() - cpu0, 1),
               "load_average_end": [round(x, 2) for x in os.getloadavg()],
               "step_rule": {"dt": rule.dt, "plants": int(np.size(rule.plants.m2)),
                             "rejected": int(sum(h.get("rejected_rule", 0) for h in history)),

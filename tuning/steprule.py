@@ -8,11 +8,14 @@ error. :class:`StepRule` applies the rule to each candidate before it counts: th
 rule allows (:func:`furuta_jax.sim.member_steps.batch_limits`: RK4 stable, ``safety`` times over, on
 the closed-loop rates at the upright state, and Lawson RK4's accuracy bound) on every plant a case
 can draw (:func:`rule_plants`: the training plants and the corners of the cases' parameter box, so a
-held-out plant is covered too). A candidate whose limit is below ``dt`` is *rejected*: CMA-ES ranks
-it below every admitted one (:func:`rejected_loss`, ordered by how far it is beyond the bound, so the
-distribution is pulled back), a guarded Adam step to it is taken back like one that loses a case, and
-neither can be the best point. The searches count the rejections (``rejected_rule`` in each record,
-the total in tuned.json's ``history.search``).
+held-out plant is covered too). A candidate whose limit is below ``dt`` is beyond the bound: CMA-ES
+moves it onto the bound along the segment toward its best admitted point (:meth:`StepRule.project`)
+and evaluates it there (the moved point is what it learns from: the best gains of these runs sit on
+the bound, where rejecting half the samples stalls the search), and ranks any it cannot move below
+every admitted one (:func:`rejected_loss`, ordered by how far beyond); a guarded Adam step to such a
+point is taken back like one that loses a case; neither can be the best point. The searches count the
+candidates beyond the bound (``rejected_rule`` in each record, the total in tuned.json's
+``history.search.step_rule``).
 """
 
 from __future__ import annotations
@@ -29,8 +32,10 @@ from furuta_jax.sim.member_steps import batch_limits
 from furuta_jax.tuning.cases import as_arrays
 from furuta_jax.tuning.parametrization import Parametrization, build_controller
 
-__all__ = ["StepRule", "step_rule", "rule_plants", "box_corners", "rejected_loss", "REJECTED_LOSS"]
+__all__ = ["StepRule", "step_rule", "rule_plants", "box_corners", "rejected_loss", "REJECTED_LOSS", "PROJECT_ROUNDS"]
 
+PROJECT_ROUNDS = 8
+"""Halvings of the segment when a candidate is moved onto the bound (it ends within 1/256 of the segment of it)."""
 REJECTED_LOSS = 1e12
 """Loss of a rejected candidate at its bound (a loss is at most the failure penalty times a few per case, far below)."""
 
@@ -107,6 +112,32 @@ class StepRule:
         of the candidates ``thetas`` (S, n) and their losses (S,)."""
         ok, lim = self.admits(thetas)
         return np.where(ok, np.asarray(loss, dtype=float), rejected_loss(lim, self.dt)), ~ok
+
+    def project(self, thetas, anchor, rounds: int = PROJECT_ROUNDS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(thetas (S, n) with each one beyond the bound moved onto it, beyond (S,) bool, limits (S,) s of the
+        returned thetas).
+
+        A candidate beyond the bound is moved along the segment toward ``anchor`` (n,) (an admitted point:
+        the search's best) to the farthest point of it the rule admits (bisection, ``rounds`` halvings of the
+        segment); where ``anchor`` itself is beyond the bound, the candidates stay where they are (and are
+        rejected by their limits)."""
+        x = np.array(thetas, dtype=float)
+        ok, lim = self.admits(x)
+        beyond = ~ok
+        anchor = np.asarray(anchor, dtype=float)
+        if not beyond.any() or not self.admits(anchor[None])[0][0]:
+            return x, beyond, lim
+        for i in np.flatnonzero(beyond):
+            lo, hi = 0.0, 1.0  # lo: admitted, hi: beyond
+            for _ in range(rounds):
+                mid = 0.5 * (lo + hi)
+                if self.admits((anchor + mid * (x[i] - anchor))[None])[0][0]:
+                    lo = mid
+                else:
+                    hi = mid
+            x[i] = anchor + lo * (x[i] - anchor)
+            lim[i] = self.limits(x[i][None])[0]
+        return x, beyond, lim
 
 
 def step_rule(cfg, param: Parametrization, base, train: Sequence) -> StepRule:
