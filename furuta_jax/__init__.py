@@ -1,6 +1,8 @@
 """furuta-jax: simulate, analyse and tune robust controllers of the rotational pendulum.
 
-Importing the package changes no JAX or matplotlib setting. Simulations run in the
+Importing the package changes no JAX or matplotlib setting, except that, imported before JAX's
+backend starts, it adds XLA:CPU options that compile each simulation loop as one function to
+``$XLA_FLAGS`` (:mod:`furuta_jax.cli.xla_setup`; ``FURUTA_JAX_FAST_LOOPS=0``: not). Simulations run in the
 dtype of the initial state; for float64 (recommended: the observer's stiff pole and
 20 s horizons need it) call ``jax.config.update("jax_enable_x64", True)`` first. The
 ``furuta-jax`` command does so itself.
@@ -14,6 +16,9 @@ _interrupts.install_for_command()
 from furuta_jax._internal import startup as _startup
 
 _startup.pause_gc_for_command()  # the command turns it on again after its imports (furuta_jax.cli.main)
+from furuta_jax._internal import xla_options as _xla_options
+
+_xla_options.enable_fast_loops()  # before any JAX computation: XLA reads its flags when its backend starts
 
 from furuta_jax._internal import checkout as _checkout
 from furuta_jax._internal import moved as _moved

@@ -1,24 +1,180 @@
-"""Which XLA compiler options the process runs with, where the shape of a traced program depends on them.
+"""The XLA:CPU options the simulator's programs compile with: per process, and per compiled program.
 
-XLA reads ``$XLA_FLAGS`` once, when its first backend starts; the options cannot be set per
-compiled program. :mod:`furuta_jax.cli.xla_setup` sets them for the ``furuta-jax`` command; this
-module only reads them, so the solvers can trace the form of the step that compiles best.
+Per process (:func:`enable_fast_loops`, called by ``import furuta_jax`` when JAX's backend has not
+started yet): XLA reads ``$XLA_FLAGS`` once, when its first backend starts. The options set there
+compile each simulation loop as one native function (:mod:`furuta_jax.cli.xla_setup` says why
+and how much it gives).
+
+Per program (:func:`fusion_options`): XLA:CPU's multi-output fusion (a value used by several
+kernels computed once, in a kernel with several outputs) makes a large batch's forward step about
+0.6x the CPU time but a gradient about 4x slower, so it is set only for the programs that pay
+(:func:`fusion_pays`): a large batch, never differentiated. ``jax.jit(compiler_options=...)``
+cannot set it (it is an entry of DebugOptions' ``xla_backend_extra_options`` map, which JAX's
+option overrides refuse); :func:`fusion_options` gives a key that a small hook on JAX's
+``compiler.get_compile_options`` turns into that map entry for the one program. Where the hook
+cannot be installed (another JAX's internals), :func:`fusion_options` is None and every program
+compiles without fusion: slower at large N, the same results.
 """
 
 from __future__ import annotations
 
 import os
+import sys
 
-__all__ = ["MULTI_OUTPUT_OPTION", "multi_output_fusion"]
+__all__ = ["MULTI_OUTPUT_OPTION", "SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "FUSION_MIN_LANES",
+           "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "fusion_options", "fusion_pays"]
 
 MULTI_OUTPUT_OPTION = "xla_cpu_use_multi_output_fusion"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that fuses a value's producer
 with all of its users into one kernel with several outputs, instead of recomputing it in each."""
+SMALL_LOOP_OPTION = "xla_cpu_small_while_loop_byte_threshold"
+"""The XLA:CPU backend option (of ``--xla_backend_extra_options``) that :func:`enable_fast_loops` sets."""
+SMALL_LOOP_BYTES = 1_000_000_000
+"""Threshold (bytes per iteration) below which XLA:CPU compiles a loop as one function."""
+LOOP_OPTIONS = ("xla_cpu_disable_loop_unrolling=true",)
+"""Backend options set with the small-loop one: LLVM does not unroll the fused kernels' loops over the
+lanes (smaller code: a step of 8 lanes about 1.3x faster, a gradient's program compiled in about half
+the time; ad-hoc, BENCHMARKS.md scale section)."""
+FLAGS = ("--xla_cpu_prefer_vector_width=512",)
+"""XLA flags set with the small-loop option: 8 float64 lanes per instruction where the CPU has AVX-512
+(about 1.2x faster per trajectory-step at N = 1024, ad-hoc; CPUs without it keep their widest vectors)."""
+FUSION_MIN_LANES = 64
+"""Smallest batch (trajectories) whose forward program compiles with multi-output fusion (BENCHMARKS.md,
+scale section: slower at N = 8, faster from a few dozen lanes on)."""
+_BACKEND_OPTIONS_KEY = "furuta_jax_backend_extra_options"
+"""The ``compiler_options`` key the hook turns into ``xla_backend_extra_options`` entries (``k=v,k=v``)."""
 
 
 def multi_output_fusion(flags: str | None = None) -> bool:
-    """True if ``flags`` (default ``$XLA_FLAGS``) turn on :data:`MULTI_OUTPUT_OPTION`: XLA:CPU then
-    computes a value used by several kernels once. (XLA:GPU always fuses with several outputs; the
-    solvers keep their loop of stages there, the form measured so far.)"""
+    """True if ``flags`` (default ``$XLA_FLAGS``) turn on :data:`MULTI_OUTPUT_OPTION` for the whole process."""
     flags = os.environ.get("XLA_FLAGS", "") if flags is None else flags
     return f"{MULTI_OUTPUT_OPTION}=true" in flags
+
+
+def fast_loops_enabled(flags: str | None = None) -> bool:
+    """True if ``flags`` (default: ``$XLA_FLAGS``) already set the small-loop threshold."""
+    return SMALL_LOOP_OPTION in (os.environ.get("XLA_FLAGS", "") if flags is None else flags)
+
+
+def _with_option(flags: str, fusion: bool = False) -> str:
+    """``flags`` with the small-loop option, :data:`LOOP_OPTIONS` (and with ``fusion`` the multi-output
+    fusion option) added where missing, to an existing --xla_backend_extra_options if any."""
+    wanted = [f"{SMALL_LOOP_OPTION}={SMALL_LOOP_BYTES}", *LOOP_OPTIONS] + ([f"{MULTI_OUTPUT_OPTION}=true"] if fusion else [])
+    option = ",".join(o for o in wanted if o.split("=")[0] not in flags)
+    parts = flags.split() + [f for f in FLAGS if f.split("=")[0] not in flags]
+    if not option:
+        return " ".join(parts)
+    for i, part in enumerate(parts):
+        if part.startswith("--xla_backend_extra_options="):
+            parts[i] = f"{part},{option}" if part.split("=", 1)[1] else f"{part}{option}"
+            return " ".join(parts)
+    return " ".join(parts + [f"--xla_backend_extra_options={option}"])
+
+
+def enable_fast_loops(fusion: bool | None = False) -> bool:
+    """Add the small-loop option to ``$XLA_FLAGS`` unless JAX's backend already started; with
+    ``fusion``, multi-output fusion too, for every program of the process (for large forward-only
+    work: it slows gradients down and compiles longer); ``fusion=None``: as ``FURUTA_JAX_FUSION``
+    says (``1``: on; default off). An option the flags already name keeps the flags' value.
+
+    Returns True if the option is in effect for the backends JAX starts from now on (or it
+    was already set), False if it is switched off by ``FURUTA_JAX_FAST_LOOPS=0`` or came too
+    late (a backend already runs: the setting is then left unchanged).
+    """
+    if os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") == "0":
+        return False
+    if fusion is None:
+        fusion = os.environ.get("FURUTA_JAX_FUSION", "0") == "1"
+    flags = os.environ.get("XLA_FLAGS", "")
+    if _with_option(flags, fusion) == flags:
+        return True
+    if "jax" in sys.modules:  # else no backend can run yet (and importing JAX here would only cost time)
+        try:
+            from jax._src import xla_bridge
+
+            if xla_bridge.backends_are_initialized():
+                return fast_loops_enabled(flags)
+        except (ImportError, AttributeError):  # a JAX without the check: set it anyway
+            pass
+    os.environ["XLA_FLAGS"] = _with_option(flags, fusion)
+    return True
+
+
+def _field(number: int, payload: bytes) -> bytes:
+    """A length-delimited protobuf field (wire type 2)."""
+    def varint(v: int) -> bytes:
+        out = bytearray()
+        while True:
+            out.append((v & 0x7F) | (0x80 if v > 0x7F else 0))
+            v >>= 7
+            if not v:
+                return bytes(out)
+
+    return varint(number << 3 | 2) + varint(len(payload)) + payload
+
+
+def _backend_options_blob(entries: str) -> bytes:
+    """CompileOptionsProto bytes that, appended to a serialised one, add ``entries`` (``k=v,...``) to
+    executable_build_options (3) . debug_options (3) . xla_backend_extra_options (500, a map: key 1, value 2)."""
+    items = b"".join(_field(500, _field(1, k.encode()) + _field(2, v.encode()))
+                     for k, v in (e.split("=", 1) for e in entries.split(",")))
+    return _field(3, _field(3, items))
+
+
+_HOOK: list = []  # [True] once installed, [False] where it cannot be
+
+
+def _install_hook() -> bool:
+    """Wrap JAX's ``compiler.get_compile_options`` so that :data:`_BACKEND_OPTIONS_KEY` adds backend
+    options to the one program compiled with it; True if the hook is in place (checked once)."""
+    if _HOOK:
+        return _HOOK[0]
+    try:
+        import inspect
+
+        from jax._src import compiler
+        from jax._src.lib import xla_client as xc
+
+        original = compiler.get_compile_options
+        assert "env_options_overrides" in inspect.signature(original).parameters
+        entry = _field(500, _field(1, MULTI_OUTPUT_OPTION.encode()) + _field(2, b"true"))
+        merged = xc.CompileOptions.ParseFromString(xc.CompileOptions().SerializeAsString()
+                                                   + _backend_options_blob(f"{MULTI_OUTPUT_OPTION}=true"))
+        assert entry in merged.SerializeAsString()  # the field numbers above are DebugOptions' own
+    except Exception:  # noqa: BLE001 - another JAX: no per-program options, programs compile without them
+        _HOOK.append(False)
+        return False
+
+    def get_compile_options(*args, env_options_overrides=None, **kwargs):
+        extra = None
+        if env_options_overrides and _BACKEND_OPTIONS_KEY in dict(env_options_overrides):
+            env_options_overrides = dict(env_options_overrides)
+            extra = env_options_overrides.pop(_BACKEND_OPTIONS_KEY)
+        options = original(*args, env_options_overrides=env_options_overrides or None, **kwargs)
+        if extra:
+            # Appended fields merge into the embedded messages and add map entries (protobuf's rule).
+            options = xc.CompileOptions.ParseFromString(options.SerializeAsString() + _backend_options_blob(extra))
+        return options
+
+    compiler.get_compile_options = get_compile_options
+    _HOOK.append(True)
+    return True
+
+
+def fusion_options() -> dict | None:
+    """``compiler_options`` for a top-level ``jax.jit`` whose program compiles with multi-output
+    fusion (XLA:CPU), or None where that cannot be set per program (then compile without)."""
+    return {_BACKEND_OPTIONS_KEY: f"{MULTI_OUTPUT_OPTION}=true"} if _install_hook() else None
+
+
+def fusion_pays(lanes: int, platform: str | None = None) -> bool:
+    """True where a forward-only program of ``lanes`` trajectories runs faster fused (XLA:CPU, at least
+    :data:`FUSION_MIN_LANES` lanes, ``FURUTA_JAX_FUSION`` not ``0``) and fusion can be set per program.
+    ``platform``: the devices' platform (default: JAX's default backend)."""
+    if lanes < FUSION_MIN_LANES or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
+        return False
+    if platform is None:
+        import jax
+
+        platform = jax.default_backend()
+    return platform == "cpu" and fusion_options() is not None

@@ -79,7 +79,7 @@ class SimConfig:
         elif not isinstance(solver, Solver):
             raise ValueError(f"solver must be a Solver (RK4, LawsonRK4) or one of {list(SOLVERS)}; got {solver!r}")
         elif dt is not None and float(dt) != solver.dt:
-            solver = type(solver)(dt=float(dt))
+            solver = type(solver)(dt=float(dt), stages=solver.stages)
         values = dict(t_final=t_final, solver=solver, save_every=save_every, chunk=chunk, checkpoint=checkpoint,
                       early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
                       criteria=StatusCriteria() if criteria is None else criteria,

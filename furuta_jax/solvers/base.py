@@ -26,7 +26,6 @@ import numpy as np
 from furuta_jax._internal.batching import filled_like
 from furuta_jax._internal.linalg import expm_blocks
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
-from furuta_jax._internal.xla_options import multi_output_fusion
 
 __all__ = ["Solver", "rk4_stable", "DEFAULT_DT", "FAST_DT"]
 
@@ -91,20 +90,22 @@ def _stage_inputs(t, dt, d):
 
 
 # Both integrators evaluate the right-hand side once per stage, in one of two forms traced
-# from the same code (results equal to rounding, tests/test_stage_forms.py):
-# - straight-line code where XLA:CPU runs with multi-output fusion (a value used by several
-#   kernels computed once, in a kernel with several outputs; ``FURUTA_JAX_FUSION=1`` for the
-#   furuta-jax command): the step of a large batch takes about 0.6x the CPU time of the loop,
-#   with longer compilation (BENCHMARKS.md, scale section);
+# from the same code (results equal to rounding, tests/test_stage_forms.py), chosen by the
+# solver's static ``stages`` field:
+# - straight-line code (``"straight"``) for programs XLA:CPU compiles with multi-output fusion
+#   (a value used by several kernels computed once, in a kernel with several outputs; the
+#   forward programs of large batches, furuta_jax._internal.xla_options.fusion_pays): the step
+#   of a large batch takes about 0.6x the CPU time of the loop, with longer compilation
+#   (BENCHMARKS.md, scale section);
 # - else the iterations of a small loop: without that option XLA:CPU recomputes every stage
 #   value inside each state component's kernel in straight-line code (about 3x the
 #   arithmetic, and four inlined right-hand sides compile several times slower), while a loop
 #   iteration materialises each stage derivative once.
 # The running integrals (the components past n_dynamic) are quadratures: the right-hand side
 # does not read them, so they are accumulated but left out of the stage inputs.
-def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
+def _stage_loop(rhs, x: tuple, n_dynamic: int, update, straight: bool = False):
     """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)`` (``s``: a Python int in
-    the straight-line form, a traced one in the loop)."""
+    the straight-line form, ``straight``, a traced one in the loop)."""
     zero = filled_like(x[0], 0.0, x[0].dtype)
     init = (x[:n_dynamic], tuple(zero for _ in x), zero, filled_like(x[0], jnp.inf, x[0].dtype))
 
@@ -119,7 +120,7 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
     # multi-output fusion, XLA:CPU's default) and read back by as many: a 64 x 2 s gradient took 6.6x
     # the forward pass that way, 5.4x this way (at 20 s: BENCHMARKS.md). A no-op for the forward pass;
     # both stage forms get it.
-    if multi_output_fusion():
+    if straight:
         carry = init
         stage = jax.checkpoint(body, static_argnums=(0,))  # s stays a Python int
         for s in range(4):
@@ -149,7 +150,13 @@ class Solver(abc.ABC):
 
     Attributes:
         dt: step (s), static (part of the compiled program).
+        stages: ``"loop"`` (default) or ``"straight"``: the four stages as a loop or as straight-line
+            code, static (the same results to rounding; ``"straight"`` pays only where XLA:CPU
+            compiles the program with multi-output fusion, which the simulator sets for the forward
+            programs of large batches itself).
     """
+
+    STAGE_FORMS: ClassVar[tuple] = ("loop", "straight")
 
     name: ClassVar[str]
     safety: ClassVar[float] = 1.0
@@ -193,8 +200,10 @@ class Solver(abc.ABC):
         return self.accuracy_reach / top if self.accuracy_reach and top > 0 else np.inf
 
     def validate(self) -> "Solver":
-        """Raise ``ValueError`` unless dt is finite and > 0."""
+        """Raise ``ValueError`` unless dt is finite and > 0 and ``stages`` one of :attr:`STAGE_FORMS`."""
         check("dt", self.dt, lambda v: np.isfinite(v) & (v > 0), "finite and > 0 (s)")
+        if self.stages not in self.STAGE_FORMS:
+            raise ValueError(f"stages must be one of {list(self.STAGE_FORMS)}; got {self.stages!r}")
         return self
 
     def prepare(self, controller) -> Any:

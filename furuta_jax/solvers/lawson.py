@@ -39,6 +39,7 @@ class LawsonRK4(Solver):
     """
 
     dt: float = static_field(default=FAST_DT)
+    stages: str = static_field(default="loop")
     name: ClassVar[str] = "lawson_rk4"
     safety: ClassVar[float] = 2.0
     accuracy_reach: ClassVar[float | None] = ACCURACY_REACH
@@ -70,7 +71,7 @@ class LawsonRK4(Solver):
 
     def step(self, rhs, controller, x: tuple, t, d, aux, rig_size: int = 0):
         if aux is None:
-            return RK4(self.dt).step(rhs, controller, x, t, d, None, rig_size)
+            return RK4(self.dt, self.stages).step(rhs, controller, x, t, d, None, rig_size)
         dt = self.dt
         n = controller.state_size
         nc = 4 + n  # the exactly integrated controller block is x[4:nc]; the rig slot x[nc:nd] is not
@@ -103,5 +104,5 @@ class LawsonRK4(Solver):
             y = tuple(jnp.where(s == 2, f, h) + a[s] * p for f, h, p in zip(fx, hx, pk))
             return acc, y
 
-        acc, u, margin = _stage_loop(stage, x, nd, update)
+        acc, u, margin = _stage_loop(stage, x, nd, update, self.stages == "straight")
         return tuple(f + dt / 6 * aa for f, aa in zip(fx, acc)), u, margin

@@ -22,6 +22,7 @@ class RK4(Solver):
     """
 
     dt: float = static_field(default=DEFAULT_DT)
+    stages: str = static_field(default="loop")
     name: ClassVar[str] = "rk4"
 
     def exact_part(self, controller) -> np.ndarray:
@@ -43,5 +44,5 @@ class RK4(Solver):
             acc = tuple(jnp.where(s == 0, kk, aa + b[s] * kk) for aa, kk in zip(acc, k))
             return acc, tuple(xx + a[s] * kk for xx, kk in zip(x[:nd], k[:nd]))
 
-        acc, u, margin = _stage_loop(stage, x, nd, update)
+        acc, u, margin = _stage_loop(stage, x, nd, update, self.stages == "straight")
         return tuple(xx + dt / 6 * aa for xx, aa in zip(x, acc)), u, margin
