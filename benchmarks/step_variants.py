@@ -1,24 +1,28 @@
-"""The closed-loop step before and after, side by side: ns per trajectory-step (wall and CPU) at N = 1, 8
+"""The closed-loop step by route, side by side: ns per trajectory-step (wall and CPU) at N = 1, 8, 64, 256
 and 1024, the batch-of-8 ratio, and the C program's Lawson step in the same run.
 
     python -m benchmarks.step_variants            # stores the rows in results_scale.json, renders BENCHMARKS.md
     python -m benchmarks.step_variants --steps 50 --reps 2 --no-write
 
-XLA reads its options once per process, so each setting runs in its own process, one after the
-other, pinned to one core (``taskset -c 0`` where there is one):
+XLA reads its process options once, so each setting runs in its own process, one after the other,
+pinned to one core (``taskset -c 0`` where there is one):
 
-- *before*: the ``furuta-jax`` command's options before this change (the small-loop option only),
-  the stages as a 4-trip loop (the code as it was);
-- *after*: the command's options now (``enable_fast_loops()``: kernels' lane loops not unrolled,
-  512-bit vectors where the CPU has them), the stages as the loop;
-- *after, fusion*: with ``FURUTA_JAX_FUSION=1`` (``enable_fast_loops(fusion=True)``: multi-output
-  fusion too), the stages in the form the solvers then trace (straight-line code) and the loop form
-  under the same options, compiled side by side and called in turns.
+- *before, from Python*: ``import furuta_jax`` before it turned the XLA:CPU loop options on
+  (``FURUTA_JAX_FAST_LOOPS=0``: no options), the stages as the loop;
+- *default, from Python*: a plain ``import furuta_jax`` (the harness sets no flags: the package adds
+  the fast-loop options itself), with two forms compiled side by side: *loop* (the stages as a loop,
+  the program of a differentiated or small batch) and *fused* (compiled with multi-output fusion, the
+  stages as straight-line code: what ``simulate_batch`` and the maps pick for a large batch,
+  :func:`furuta_jax._internal.xla_options.fusion_pays`);
+- *default, command*: the same after the ``furuta-jax`` command's process set-up (``map``), without its
+  compilation cache (so compile times are comparable);
+- *fusion for the process*: ``FURUTA_JAX_FUSION=1`` (multi-output fusion for every program, the
+  earlier opt-in), the stages as straight-line code.
 
-In each process: one trajectory (``rollout``, the single-trajectory program), batches of 8 and 1024
-(``rollout_batch``), least time of the repetitions; the batch-of-8 target's harness (``simulate()``
-of one 20 s trajectory against ``simulate_batch`` of 8); the compile time of the N = 1024 program;
-the metrics of the N = 1024 batch, compared across every form and setting (relative difference).
+In each process: one trajectory (``rollout``, the single-trajectory program), batches of 8 .. 1024
+(``rollout_batch``), least time of the repetitions, and each program's compile time; the batch-of-8
+target's harness (``simulate()`` of one 20 s trajectory against ``simulate_batch`` of 8); the metrics
+of the N = 1024 batch, compared across every form and setting (relative difference).
 """
 
 from __future__ import annotations
@@ -34,21 +38,16 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = {
-    "before": {"fusion": False, "forms": ["loop"]},
-    "after": {"fusion": False, "forms": ["loop"]},
-    "after, fusion": {"fusion": True, "forms": ["straight", "loop"]},
+    "before, from Python": {"env": {"FURUTA_JAX_FAST_LOOPS": "0"}, "forms": ["loop"]},
+    "default, from Python": {"env": {}, "forms": ["loop", "fused"]},
+    "default, command": {"env": {}, "forms": ["loop", "fused"], "command": True},
+    "fusion for the process": {"env": {"FURUTA_JAX_FUSION": "1"}, "forms": ["straight"]},
 }
-BEFORE_FLAGS = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000"
-"""The options the furuta-jax command set before this change (what ``before`` runs with)."""
-
-
-def _flags(setting: str) -> str:
-    from furuta_jax.cli.xla_setup import _with_option
-
-    base = " ".join(f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_cpu" not in f)
-    if setting == "before":
-        return f"{base} {BEFORE_FLAGS}".strip()
-    return _with_option(base, SETTINGS[setting]["fusion"])
+SIZES = (1, 8, 64, 256, 1024)
+STEP_FACTOR = {1: 10, 8: 10, 64: 4, 256: 1, 1024: 1}
+"""Steps of each size's run, in multiples of ``--steps``."""
+REFERENCE = "before, from Python"
+"""The setting whose N = 1024 metrics the others are compared with."""
 
 
 def _least(fns: dict, reps: int) -> dict:
@@ -63,7 +62,11 @@ def _least(fns: dict, reps: int) -> dict:
 
 
 def child(setting: str, steps: int, reps: int) -> dict:
-    """The measurements of one setting, in this process (started with its XLA options)."""
+    """The measurements of one setting, in this process (started with its environment)."""
+    if SETTINGS[setting].get("command"):
+        from furuta_jax.cli.main import _configure_process
+
+        _configure_process("map")
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -71,36 +74,35 @@ def child(setting: str, steps: int, reps: int) -> dict:
     jax.config.update("jax_enable_x64", True)
     import furuta_jax as fj
     from benchmarks import workload as W
-    from furuta_jax.solvers import base
+    from furuta_jax._internal import xla_options
+    from furuta_jax.sim import fusion
 
     ctrl, plant = W.paper_setup()
     out = {"setting": setting, "xla_flags": os.environ.get("XLA_FLAGS", ""), "load": list(os.getloadavg()), "sizes": {}}
     forms = SETTINGS[setting]["forms"]
-    chosen = base.multi_output_fusion
-    for n, n_steps in ((1, 10 * steps), (8, 10 * steps), (1024, steps)):
+    for n in SIZES:
+        n_steps = steps * STEP_FACTOR[n]
         cfg = W.config(n_steps * W.FAST_DT)
         z = jnp.asarray(W.throughput_ics(n)[0] if n == 1 else W.throughput_ics(n))
         compiled, compile_s = {}, {}
-        for form in forms:
-            base.multi_output_fusion = lambda form=form: form == "straight"  # noqa: E731
-            try:
-                run = (lambda zz: fj.rollout(ctrl, plant, zz, cfg)) if n == 1 else (lambda zz: fj.rollout_batch(ctrl, plant, zz, cfg))
-                t0 = time.perf_counter()
-                compiled[form] = jax.jit(run).lower(z).compile()
-                compile_s[form] = time.perf_counter() - t0
-            finally:
-                base.multi_output_fusion = chosen
+        for form in (["loop"] if n == 1 else forms):  # one trajectory: the rollout program (never fused)
+            c = fusion.straight(cfg) if form in ("fused", "straight") else cfg
+            run = (lambda zz, c=c: fj.rollout(ctrl, plant, zz, c)) if n == 1 else (lambda zz, c=c: fj.rollout_batch(ctrl, plant, zz, c))
+            jit = fusion.fused_jit(run) if form == "fused" else jax.jit(run)
+            t0 = time.perf_counter()
+            compiled[form] = jit.lower(z).compile()
+            compile_s[form] = time.perf_counter() - t0
         results = {k: c(z) for k, c in compiled.items()}
         best = _least({k: (lambda c=c: jax.block_until_ready(c(z))) for k, c in compiled.items()}, reps)
         per = lambda s: s / (n * n_steps) * 1e9  # noqa: E731
-        row = {"steps": n_steps, "forms": {k: {"wall_ns": per(w), "cpu_ns": per(p), "compile_s": compile_s[k]}
-                                           for k, (w, p) in best.items()}}
+        row = {"steps": n_steps, "auto_fused": bool(n > 1 and xla_options.fusion_pays(n, cfg.n_steps)),
+               "forms": {k: {"wall_ns": per(w), "cpu_ns": per(p), "compile_s": compile_s[k]} for k, (w, p) in best.items()}}
         if n == 1024:
             row["status"] = {k: np.asarray(r.status).tolist() for k, r in results.items()}
             row["metrics"] = {k: np.asarray(r.metrics).ravel().tolist() for k, r in results.items()}
         out["sizes"][str(n)] = row
     # The batch-of-8 target's harness: simulate() of one 20 s trajectory against simulate_batch of 8
-    # (in the form the setting's solvers choose).
+    # (in the form simulate_batch picks).
     cfg20 = W.config(W.TABLE_T)
     z1, z8 = jnp.asarray(fj.paper.IC1), jnp.asarray(W.tuning_ics(8))
     one = lambda: fj.simulate(ctrl, plant, z1, cfg20).status.block_until_ready()  # noqa: E731
@@ -115,8 +117,9 @@ def child(setting: str, steps: int, reps: int) -> dict:
 
 
 def _run_child(setting: str, steps: int, reps: int) -> dict:
-    env = dict(os.environ, XLA_FLAGS=_flags(setting), PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-               FURUTA_JAX_FAST_LOOPS="0")  # the flags are set here, not by the package
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS", "FURUTA_JAX_FUSION")}
+    env.update(SETTINGS[setting]["env"], PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
+               FURUTA_JAX_CACHE_DIR="")  # no persistent compilation cache: compile times comparable
     pin = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     cmd = [*pin, sys.executable, "-m", "benchmarks.step_variants", "--child", setting, "--steps", str(steps), "--reps", str(reps)]
     proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True)
@@ -144,11 +147,11 @@ def c_step(n: int, steps: int, reps: int) -> dict:
 
 
 def _differences(runs: dict) -> dict:
-    """Largest relative difference of the N = 1024 metrics of every form and setting from *before*'s loop,
+    """Largest relative difference of the N = 1024 metrics of every form and setting from :data:`REFERENCE`'s loop,
     and whether every status is equal."""
     import numpy as np
 
-    ref = runs["before"]["sizes"]["1024"]
+    ref = runs[REFERENCE]["sizes"]["1024"]
     m0, s0 = np.asarray(ref["metrics"]["loop"]), ref["status"]["loop"]
     out = {}
     for setting, r in runs.items():
@@ -171,6 +174,7 @@ def measure(steps: int, reps: int) -> dict:
         os.sched_setaffinity(0, {0})  # the C program on the same core as the JAX runs
     try:
         out["c_ns"] = c_step(1024, 10 * steps, reps)
+        out["c_ns_8"] = c_step(8, 10 * steps, reps)
     finally:
         if pin is not None:
             os.sched_setaffinity(0, pin)
@@ -180,7 +184,7 @@ def measure(steps: int, reps: int) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--steps", type=int, default=200, help="steps of the N = 1024 runs (N = 1 and 8: 10x)")
+    ap.add_argument("--steps", type=int, default=200, help="steps of the N = 256 and 1024 runs (smaller N: more, STEP_FACTOR)")
     ap.add_argument("--reps", type=int, default=5)
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--child", choices=list(SETTINGS), help=argparse.SUPPRESS)

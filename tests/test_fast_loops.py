@@ -1,7 +1,8 @@
-"""The single-trajectory fast paths: the XLA:CPU small-loop option (furuta_jax.cli.xla_setup) gives
-the same results, and simulate()'s per-call work (step-size check, dtype casts) is skipped
-only where it may be."""
+"""The single-trajectory fast paths: the XLA:CPU small-loop option (furuta_jax.cli.xla_setup), which
+``import furuta_jax`` turns on in a fresh process, gives the same results, and simulate()'s per-call
+work (step-size check, dtype casts) is skipped only where it may be."""
 
+import inspect
 import json
 import os
 import subprocess
@@ -26,20 +27,41 @@ _CHILD = """
 import json, sys
 import jax, numpy as np
 jax.config.update("jax_enable_x64", True)
-from furuta_jax.cli import xla_setup
-applied = xla_setup.enable_fast_loops(fusion=None)  # FURUTA_JAX_FUSION decides
-import furuta_jax as fj
+import furuta_jax as fj  # no call of enable_fast_loops: the import decides
 ctrl, plant = fj.NdoSmc.paper(), fj.FurutaParams.paper().scaled(fj.PAPER_VARIATION)
 cfg = fj.SimConfig.fast(t_final=0.5)
 z = np.array(json.loads(sys.argv[1]))
 r = fj.simulate_batch(ctrl, plant, z, cfg)
 one = fj.simulate(ctrl, plant, z[0], cfg)
-f = jax.jit(lambda z0: fj.rollout(ctrl, plant, z0, cfg).metrics)
-text = f.lower(jax.numpy.asarray(z[0])).compile().as_text()
-print("RESULT " + json.dumps({"applied": applied, "status": np.asarray(r.status).tolist(),
-      "metrics": np.asarray(r.metrics).tolist(), "one": np.asarray(one.metrics).tolist(),
-      "hoisted": "xla_cpu_small_call" in text, "several_outputs": " fusion(" in text and ") fusion(" in text}))
+print("RESULT " + json.dumps({"flags": __import__("os").environ.get("XLA_FLAGS", ""), "status": np.asarray(r.status).tolist(),
+      "metrics": np.asarray(r.metrics).tolist(), "one": np.asarray(one.metrics).tolist(), "hoisted": _hoisted(fj, ctrl, plant, z[0], cfg)}))
 """
+
+
+def _hoisted(fj, ctrl, plant, z0, cfg):
+    """True where the simulation loop of ``rollout`` compiled as one XLA "small call" (the option's effect)."""
+    import jax
+
+    f = jax.jit(lambda z: fj.rollout(ctrl, plant, z, cfg).metrics)
+    return "xla_cpu_small_call" in f.lower(jax.numpy.asarray(z0)).compile().as_text()
+
+
+_FLAGS_AFTER_IMPORT = """
+import os, sys
+if sys.argv[1] == "started":
+    import jax
+    jax.numpy.zeros(1).block_until_ready()  # the backend runs before the package is imported
+import furuta_jax
+print("RESULT " + os.environ.get("XLA_FLAGS", ""))
+"""
+
+
+def _child(script: str, *args: str, **env_vars: str) -> str:
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS", "FURUTA_JAX_FUSION")}
+    env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", **env_vars)
+    proc = subprocess.run([sys.executable, "-c", script, *args], env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:]
 
 
 def test_option_is_added_to_existing_flags():
@@ -54,19 +76,27 @@ def test_option_is_added_to_existing_flags():
     assert xla_setup._with_option(fused, fusion=True) == fused and xla_setup._with_option(fused) == fused
 
 
+def test_import_sets_the_options_only_where_it_may():
+    # A fresh process: the import adds the options before the backend starts, keeps an option the
+    # user's flags name (a threshold of their own), and changes nothing once a backend runs.
+    mine = f"--xla_backend_extra_options={xla_setup.SMALL_LOOP_OPTION}=2048"
+    kept = _child(_FLAGS_AFTER_IMPORT, "fresh", XLA_FLAGS=mine)
+    assert kept == xla_setup._with_option(mine) and f"{xla_setup.SMALL_LOOP_OPTION}=2048" in kept
+    assert kept.count(xla_setup.SMALL_LOOP_OPTION) == 1 and all(o in kept for o in xla_setup.LOOP_OPTIONS + xla_setup.FLAGS)
+    assert _child(_FLAGS_AFTER_IMPORT, "started") == ""
+    # This process imported the package (conftest) before any computation: it runs with the options.
+    if os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":
+        assert os.environ["XLA_FLAGS"] == xla_setup._with_option(os.environ["XLA_FLAGS"])
+        assert _hoisted(fj, fj.NdoSmc.paper(), fj.FurutaParams.paper(), ICS[0], CFG)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("fusion", ["", "fusion"])
-def test_fast_loops_give_the_same_results(varied, fusion):
-    # A fresh process with the options (this one started without them): same statuses, metrics
-    # to rounding, the simulation loop compiled as one XLA "small call"; with multi-output
-    # fusion, the stages as straight-line code against this process's loop of stages.
-    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS", "FURUTA_JAX_FUSION")}
-    env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", FURUTA_JAX_FUSION="1" if fusion else "0")
-    proc = subprocess.run([sys.executable, "-c", _CHILD, json.dumps(ICS.tolist())], env=env, capture_output=True,
-                          text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    out = json.loads([line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:])
-    assert out["applied"] and out["hoisted"] and out["several_outputs"] == bool(fusion)
+def test_fast_loops_give_the_same_results(varied):
+    # This process runs with the options (the import set them), a fresh one switched off: same
+    # statuses, metrics to rounding, the simulation loop compiled as one XLA "small call" only here.
+    script = inspect.getsource(_hoisted) + _CHILD  # the child checks its program as this process does
+    out = json.loads(_child(script, json.dumps(ICS.tolist()), FURUTA_JAX_FAST_LOOPS="0"))
+    assert out["flags"] == "" and not out["hoisted"]
     ref = fj.simulate_batch(fj.NdoSmc.paper(), varied, ICS, CFG)
     np.testing.assert_array_equal(out["status"], np.asarray(ref.status))
     np.testing.assert_allclose(out["metrics"], np.asarray(ref.metrics), rtol=1e-12, atol=1e-300)

@@ -22,6 +22,7 @@ import os
 import sys
 
 __all__ = ["MULTI_OUTPUT_OPTION", "SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "FUSION_MIN_LANES",
+           "FUSION_MIN_WORK",
            "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "fusion_options", "fusion_pays"]
 
 MULTI_OUTPUT_OPTION = "xla_cpu_use_multi_output_fusion"
@@ -40,7 +41,11 @@ FLAGS = ("--xla_cpu_prefer_vector_width=512",)
 (about 1.2x faster per trajectory-step at N = 1024, ad-hoc; CPUs without it keep their widest vectors)."""
 FUSION_MIN_LANES = 64
 """Smallest batch (trajectories) whose forward program compiles with multi-output fusion (BENCHMARKS.md,
-scale section: slower at N = 8, faster from a few dozen lanes on)."""
+scale section)."""
+FUSION_MIN_WORK = 10_000_000
+"""Fewest trajectory-steps (lanes x steps) a fused program must run to repay its longer compilation
+(about 1.5 s more on one loaded core, BENCHMARKS.md scale section, against some 50 ns saved per
+trajectory-step)."""
 _BACKEND_OPTIONS_KEY = "furuta_jax_backend_extra_options"
 """The ``compiler_options`` key the hook turns into ``xla_backend_extra_options`` entries (``k=v,k=v``)."""
 
@@ -167,11 +172,12 @@ def fusion_options() -> dict | None:
     return {_BACKEND_OPTIONS_KEY: f"{MULTI_OUTPUT_OPTION}=true"} if _install_hook() else None
 
 
-def fusion_pays(lanes: int, platform: str | None = None) -> bool:
-    """True where a forward-only program of ``lanes`` trajectories runs faster fused (XLA:CPU, at least
-    :data:`FUSION_MIN_LANES` lanes, ``FURUTA_JAX_FUSION`` not ``0``) and fusion can be set per program.
-    ``platform``: the devices' platform (default: JAX's default backend)."""
-    if lanes < FUSION_MIN_LANES or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
+def fusion_pays(lanes: int, steps: int, platform: str | None = None) -> bool:
+    """True where a forward-only program of ``lanes`` trajectories of ``steps`` steps runs faster fused
+    (XLA:CPU, at least :data:`FUSION_MIN_LANES` lanes and :data:`FUSION_MIN_WORK` trajectory-steps,
+    ``FURUTA_JAX_FUSION`` not ``0``) and fusion can be set per program. ``platform``: the devices'
+    platform (default: JAX's default backend)."""
+    if lanes < FUSION_MIN_LANES or lanes * steps < FUSION_MIN_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
         return False
     if platform is None:
         import jax

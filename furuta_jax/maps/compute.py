@@ -26,6 +26,7 @@ from furuta_jax.maps import speculate
 from furuta_jax.maps.spec import MapSpec
 from furuta_jax.maps.store import CHUNK_ARRAYS, ChunkStore, chunk_shapes
 from furuta_jax.output.progress import Progress, compile_notice
+from furuta_jax.sim import fusion
 from furuta_jax.sim.simulation import NONFINITE, SINGULAR, STABILIZED, SimConfig, rollout_batch, validate_inputs
 
 __all__ = ["MapResult", "Prepared", "prepare", "compute_map", "COMPILE_SECONDS"]
@@ -51,21 +52,32 @@ def _block(controller, params, z0, config):
 _EVALUATOR_LOCK = threading.Lock()
 
 
-def _evaluator(devices: tuple):
-    """(mesh, the jitted sharded map step) of ``devices``: one per device tuple, also when the
-    background compilation (:mod:`furuta_jax.maps.speculate`) asks at the same time as the run."""
+def _evaluator(devices: tuple, fused: bool = False):
+    """(mesh, the jitted sharded map step) of ``devices``: one per device tuple (and ``fused``: compiled
+    with multi-output fusion, :mod:`furuta_jax.sim.fusion`), also when the background compilation
+    (:mod:`furuta_jax.maps.speculate`) asks at the same time as the run."""
     with _EVALUATOR_LOCK:
-        return _new_evaluator(devices)
+        return _new_evaluator(devices, fused)
 
 
 @lru_cache(maxsize=8)
-def _new_evaluator(devices: tuple):
+def _new_evaluator(devices: tuple, fused: bool):
     from jax.sharding import Mesh, PartitionSpec as P
 
     mesh = Mesh(np.array(devices), ("points",))
     sharded = jax.shard_map(_block, mesh=mesh, in_specs=(P(), P(), P("points"), P()), out_specs=P("points"),
                             check_vma=False)
-    return mesh, jax.jit(sharded)
+    return mesh, (fusion.fused_jit(sharded) if fused else jax.jit(sharded))
+
+
+def _fused(prep: "Prepared", spec: MapSpec, devices: tuple) -> "Prepared":
+    """``prep`` with the straight-line stages where a chunk's lanes per device make fusion pay (a map
+    never differentiates), else ``prep`` itself."""
+    lanes = padded_points(spec, prep.ics.shape[0], len(devices)) * prep.factors.shape[0] // len(devices)
+    chunks = -(-prep.ics.shape[0] // spec.chunk_points())  # the program runs once per chunk
+    if not fusion.pays(lanes, chunks * prep.config.n_steps, platform=devices[0].platform):
+        return prep
+    return dataclasses.replace(prep, config=fusion.straight(prep.config))
 
 
 def _replicate(tree, mesh):
@@ -103,7 +115,8 @@ def lower_args(prep: Prepared, spec: MapSpec, devices: tuple):
     the sharded shape of a chunk of initial states (for ``fn.lower``)."""
     from jax.sharding import NamedSharding, PartitionSpec as P
 
-    mesh, fn = _evaluator(devices)
+    prep = _fused(prep, spec, devices)
+    mesh, fn = _evaluator(devices, prep.config.solver.stages == "straight")
     controller, params, config = _replicate((prep.controller, prep.params, prep.config), mesh)
     padded = padded_points(spec, prep.ics.shape[0], len(devices))
     z0 = jax.ShapeDtypeStruct((padded, 4), prep.ics.dtype, sharding=NamedSharding(mesh, P("points")))
@@ -225,9 +238,9 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     devices = tuple(jax.devices() if devices is None else devices)
     spec = spec.resolved(devices)
     start = time.perf_counter()
-    prep = prepare(spec, controller, disturbance)
+    prep = _fused(prepare(spec, controller, disturbance), spec, devices)
 
-    mesh, fn = _evaluator(devices)
+    mesh, fn = _evaluator(devices, prep.config.solver.stages == "straight")
     n_dev = len(devices)
     ics = prep.ics
     n, m = ics.shape[0], prep.factors.shape[0]

@@ -22,10 +22,10 @@ from furuta_jax._internal.pytree import is_concrete
 __all__ = ["pays", "straight", "fused_jit"]
 
 
-def pays(lanes: int, *trees, platform: str | None = None) -> bool:
-    """True where a batch of ``lanes`` trajectories on ``platform`` runs faster fused and ``trees``
-    (the program's inputs) are concrete: a traced input may be differentiated."""
-    return is_concrete(*trees) and xla_options.fusion_pays(lanes, platform)
+def pays(lanes: int, steps: int, *trees, platform: str | None = None) -> bool:
+    """True where a program of ``lanes`` trajectories x ``steps`` steps (in all) on ``platform`` runs
+    faster fused and ``trees`` (its inputs) are concrete: a traced input may be differentiated."""
+    return is_concrete(*trees) and xla_options.fusion_pays(lanes, steps, platform)
 
 
 def straight(config):

@@ -320,7 +320,7 @@ def simulate_batch(controller, params: FurutaParams, z0, config: SimConfig = Sim
     params = jax.tree_util.tree_map(lambda a: jnp.broadcast_to(jnp.asarray(a, z0.dtype), (n,)), params)
     scale = jnp.broadcast_to(jnp.asarray(1.0 if disturbance_scale is None else disturbance_scale, z0.dtype), (n,))
     controller, params, config = cast_floats((controller, params, config), z0.dtype)
-    if fusion.pays(n, controller, params, z0, scale):  # a large batch, never differentiated
+    if fusion.pays(n, config.n_steps, controller, params, z0, scale):  # a large batch, never differentiated
         run = fusion.fused_jit(_run_batch, "controller_axes")
         return run(controller, params, z0, fusion.straight(config), scale, controller_axes=controller_axes)
     return _run_batch_jit(controller, params, z0, config, scale, controller_axes=controller_axes)
