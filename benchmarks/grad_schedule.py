@@ -83,7 +83,7 @@ def _schedule(code: str, ck: bool, chunk) -> str:
 def _run(code_dir: str | None, args) -> list[dict]:
     prefix = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     env = dict(os.environ)
-    env.pop("XLA_FLAGS", None)  # as a Python user runs it: no furuta-jax process settings
+    env.pop("XLA_FLAGS", None)  # as a Python user runs it: the options ``import furuta_jax`` sets (none before it did)
     if args.fast_loops:  # as the furuta-jax command (and so tune) runs it
         from furuta_jax.cli.xla_setup import _with_option
 

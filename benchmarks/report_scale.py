@@ -9,6 +9,8 @@ from furuta_jax.output.markdown import table
 from benchmarks import notes_scale
 from benchmarks.fmt import num as _f
 
+OLD, NEW, NEW_CMD = "before, from Python", "default, from Python", "default, command"
+"""The step's settings (benchmarks/step_variants.py) the targets table compares."""
 HEADING = "## Scale: the gradient's schedule, the step, a million initial states, devices"
 
 
@@ -41,29 +43,38 @@ def _step_cell(step: dict, setting: str, form: str, n: str = "1024", key: str = 
 def _steps(step: dict) -> list[str]:
     if not step or "runs" not in step:
         return []
+    sizes = list(next(iter(step["runs"].values()))["sizes"])
     rows = []
     for setting, r in step["runs"].items():
         b8 = r.get("batch8", {})
         for i, form in enumerate(r["sizes"]["1024"]["forms"]):
             diff = step.get("vs_before", {}).get(f"{setting} / {form}", {})
-            rows.append([setting, form, *[_f(_step_cell(step, setting, form, n)) for n in ("1", "8", "1024")],
+            auto = [n for n in sizes if r["sizes"][n].get("auto_fused")]
+            rows.append([setting, form, *[_f(_step_cell(step, setting, form, n) or _step_cell(step, setting, "loop", n))
+                                          if n == "1" else _f(_step_cell(step, setting, form, n)) for n in sizes],
                          _f(_step_cell(step, setting, form, key="wall_ns")), _f(_step_cell(step, setting, form, key="compile_s")),
-                         f"{_f(b8.get('ratio_cpu'))} / {_f(b8.get('ratio_wall'))}" if i == 0 else "",  # the form the setting runs
+                         f"{_f(b8.get('ratio_cpu'))} / {_f(b8.get('ratio_wall'))}" if i == 0 else "",  # the route simulate_batch takes
+                         ("N = " + ", ".join(auto) if auto else "none") if i == 0 and "fused" in r["sizes"]["1024"]["forms"] else "",
                          f"{diff['max_rel_diff_metrics']:.1e}" if diff else "-", "yes" if diff.get("status_equal") else "no",
                          _load(r.get("load"))])
-    c = step.get("c_ns")
-    if c:
-        rows.append(["C program, scalar / SIMD lanes (wall of its loop, 1 thread)", "-", "-", "-", "-",
-                     f"{_f(c['scalar'])} / {_f(c['simd'])}", "-", "-", "-", "-", _load(step.get("load"))])
-    return ["The closed-loop step before and after (`benchmarks/step_variants.py`: each XLA setting in its own "
+    for key, n in (("c_ns_8", "8"), ("c_ns", "1024")):
+        c = step.get(key)
+        if c:
+            cells = [f"{_f(c['scalar'])} / {_f(c['simd'])}" if m == n else "-" for m in sizes]
+            rows.append([f"C program at N = {n}, scalar / SIMD lanes (wall of its loop, 1 thread)", "-", *cells,
+                         f"{_f(c['scalar'])} / {_f(c['simd'])}" if n == "1024" else "-", "-", "-", "-", "-", "-",
+                         _load(step.get("load"))])
+    return ["The closed-loop step by route (`benchmarks/step_variants.py`: each setting in its own "
             "process, one after the other, pinned to one core; forms of one setting compiled side by side and called "
             f"in turns, least of {step.get('reps', '-')} repetitions; NDO-SMC, the paper's varied plant, disturbances, "
-            f"Lawson RK4 at 1e-3 s; N = 1024 over {step.get('steps', '-')} steps, N = 1 and 8 over 10x as many; "
+            f"Lawson RK4 at 1e-3 s; N = 256 and 1024 over {step.get('steps', '-')} steps, N = 64 over 4x, N = 1 and 8 "
+            "over 10x as many (N = 1: the single-trajectory `rollout` program, never fused); "
             "*batch of 8 / one*: `simulate_batch` of 8 against `simulate()` of one 20 s trajectory, CPU / wall; "
-            "*metrics vs before*: the N = 1024 metrics against *before*'s):",
-            table(["setting", "stages", "CPU ns per traj-step, N = 1", "N = 8", "N = 1024", "wall ns, N = 1024",
-                   "compile N = 1024 (s)", "batch of 8 / one", "metrics vs before (rel.)", "statuses equal",
-                   "load"], rows)]
+            "*fused by default*: the sizes whose `simulate_batch` of 20 s trajectories takes the fused form; "
+            "*metrics vs before*: the N = 1024 metrics against *before, from Python*'s):",
+            table(["setting", "stages", *[f"CPU ns per traj-step, N = {n}" if n == sizes[0] else f"N = {n}" for n in sizes],
+                   "wall ns, N = 1024", "compile N = 1024 (s)", "batch of 8 / one", "fused by default",
+                   "metrics vs before (rel.)", "statuses equal", "load"], rows)]
 
 
 def _maps(s) -> list[str]:
@@ -141,7 +152,7 @@ def _targets(s: dict, devices: dict) -> list[str]:
     c_simd = (step.get("c_ns") or {}).get("simd")
     vs_c = lambda v: f" ({_f(v / c_simd)}x C's wall)" if v and c_simd else ""  # noqa: E731
     b8 = lambda setting: ((step.get("runs") or {}).get(setting) or {}).get("batch8") or {}  # noqa: E731
-    fused = cell("after, fusion", "straight")
+    fused = cell(NEW, "fused")
     m = s.get("maps", {}).get("1024")
     c = s.get("c_agreement")
     rows = [["value_and_grad <= 4x the forward pass, 64 x 20 s through `rollout_batch` as called by default, "
@@ -153,21 +164,20 @@ def _targets(s: dict, devices: dict) -> list[str]:
              f"{ratio(fast) or '-'}; {mem(fast) or '-'}",
              "yes" if fast and max(fast["ratio"], fast.get("cpu_ratio") or 0) <= 4 else "**no**"],
             ["per trajectory-step at N = 1024, one core, <= 85 ns (2x the C SIMD program's Lawson step, 42.1 ns; "
-             f"here, side by side: {_f(c_simd)} ns wall at this load)",
-             f"{_f(cell('before', 'loop'))} ns CPU, {_f(cell('before', 'loop', 'wall_ns'))} ns wall"
-             f"{vs_c(cell('before', 'loop', 'wall_ns'))}",
-             f"{_f(cell('after', 'loop'))} ns CPU, {_f(cell('after', 'loop', 'wall_ns'))} ns wall"
-             f"{vs_c(cell('after', 'loop', 'wall_ns'))} by default; with `FURUTA_JAX_FUSION=1`: "
-             f"{_f(fused)} ns CPU, {_f(cell('after, fusion', 'straight', 'wall_ns'))} ns wall"
-             f"{vs_c(cell('after, fusion', 'straight', 'wall_ns'))}",
-             "yes, with `FURUTA_JAX_FUSION=1`" if fused and fused <= 85 and c_simd and
-             cell("after, fusion", "straight", "wall_ns") <= 2 * c_simd else
-             ("yes, with `FURUTA_JAX_FUSION=1` (CPU time)" if fused and fused <= 85 else "**no**")],
+             f"here, side by side: {_f(c_simd)} ns wall at this load), by default",
+             f"from Python {_f(cell(OLD, 'loop'))} ns CPU, {_f(cell(OLD, 'loop', 'wall_ns'))} ns wall"
+             f"{vs_c(cell(OLD, 'loop', 'wall_ns'))}; the command {_f(cell(NEW_CMD, 'loop'))} ns CPU",
+             f"{_f(fused)} ns CPU, {_f(cell(NEW, 'fused', 'wall_ns'))} ns wall{vs_c(cell(NEW, 'fused', 'wall_ns'))} "
+             f"from Python, {_f(cell(NEW_CMD, 'fused'))} ns CPU, {_f(cell(NEW_CMD, 'fused', 'wall_ns'))} ns wall"
+             f"{vs_c(cell(NEW_CMD, 'fused', 'wall_ns'))} from the command (the fused route `simulate_batch` and the maps take "
+             f"for large batches; a differentiated or small batch: {_f(cell(NEW, 'loop'))} ns CPU)",
+             "yes" if fused and fused <= 85 and c_simd and cell(NEW, "fused", "wall_ns") <= 2 * c_simd else
+             ("yes (CPU time)" if fused and fused <= 85 else "**no**")],
             ["a batch of 8 <= 2x one trajectory's time (`simulate_batch` against `simulate()`, 20 s)",
-             f"{_f(b8('before').get('ratio_cpu'))}x CPU, {_f(b8('before').get('ratio_wall'))}x wall",
-             f"{_f(b8('after').get('ratio_cpu'))}x CPU, {_f(b8('after').get('ratio_wall'))}x wall",
-             "yes" if b8("after") and max(b8("after")["ratio_cpu"], b8("after")["ratio_wall"]) <= 2 else
-             ("yes (CPU time), **no** (wall)" if b8("after") and b8("after")["ratio_cpu"] <= 2 else "**no**")],
+             f"{_f(b8(OLD).get('ratio_cpu'))}x CPU, {_f(b8(OLD).get('ratio_wall'))}x wall (from Python)",
+             f"{_f(b8(NEW).get('ratio_cpu'))}x CPU, {_f(b8(NEW).get('ratio_wall'))}x wall",
+             "yes" if b8(NEW) and max(b8(NEW)["ratio_cpu"], b8(NEW)["ratio_wall"]) <= 2 else
+             ("yes (CPU time), **no** (wall)" if b8(NEW) and b8(NEW)["ratio_cpu"] <= 2 else "**no**")],
             ["`furuta-jax map --grid 1024` (1,048,576 points, 10 s) on this 2-core machine, memory bounded by the batch, "
              "`--resume` after an interrupt at 50 %", "-",
              f"{_f(m and m.get('wall_s'))} s wall, {_f(m and m.get('cpu_s'))} s CPU, peak RSS {_f(m and m.get('peak_rss_mb'))} MB"

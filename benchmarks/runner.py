@@ -34,6 +34,7 @@ def run_task(name: str, devices: int, args: dict, log, *, fast_loops: bool = Tru
             env["XLA_FLAGS"] = _with_option(env["XLA_FLAGS"])
     elif not fast_loops:
         env["XLA_FLAGS"] = " ".join(f for f in flags if "small_while_loop" not in f)
+        env["FURUTA_JAX_FAST_LOOPS"] = "0"  # else ``import furuta_jax`` adds the option itself
     env["PYTHONPATH"] = os.pathsep.join([*([code] if code else []), str(ROOT), env.get("PYTHONPATH", "")])
     cmd = [sys.executable, "-m", "benchmarks.tasks", name, json.dumps(args)]
     t0 = time.perf_counter()

@@ -95,7 +95,7 @@ def child(setting: str, steps: int, reps: int) -> dict:
         results = {k: c(z) for k, c in compiled.items()}
         best = _least({k: (lambda c=c: jax.block_until_ready(c(z))) for k, c in compiled.items()}, reps)
         per = lambda s: s / (n * n_steps) * 1e9  # noqa: E731
-        row = {"steps": n_steps, "auto_fused": bool(n > 1 and xla_options.fusion_pays(n, cfg.n_steps)),
+        row = {"steps": n_steps, "auto_fused": bool(n > 1 and xla_options.fusion_pays(n, round(W.TABLE_T / W.FAST_DT))),
                "forms": {k: {"wall_ns": per(w), "cpu_ns": per(p), "compile_s": compile_s[k]} for k, (w, p) in best.items()}}
         if n == 1024:
             row["status"] = {k: np.asarray(r.status).tolist() for k, r in results.items()}

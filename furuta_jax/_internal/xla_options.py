@@ -40,12 +40,14 @@ FLAGS = ("--xla_cpu_prefer_vector_width=512",)
 """XLA flags set with the small-loop option: 8 float64 lanes per instruction where the CPU has AVX-512
 (about 1.2x faster per trajectory-step at N = 1024, ad-hoc; CPUs without it keep their widest vectors)."""
 FUSION_MIN_LANES = 64
-"""Smallest batch (trajectories) whose forward program compiles with multi-output fusion (BENCHMARKS.md,
-scale section)."""
-FUSION_MIN_WORK = 10_000_000
-"""Fewest trajectory-steps (lanes x steps) a fused program must run to repay its longer compilation
-(about 1.5 s more on one loaded core, BENCHMARKS.md scale section, against some 50 ns saved per
-trajectory-step)."""
+"""Fewest lanes (trajectories per device) of a program compiled with multi-output fusion: at N = 8 the
+fused step was slower (127 against 93 ns CPU per trajectory-step), at N = 64 twice as fast (51 against
+103; BENCHMARKS.md, scale section)."""
+FUSION_MIN_WORK = 20_000_000
+"""Fewest trajectory-steps (lanes x steps, every run of the program together) that repay a fused
+program's longer compilation: about 0.8 s more on one loaded core against some 40 ns saved per
+trajectory-step, so even at 2e7 (1024 trajectories of 20 s at dt = 1e-3 s); the default map (128 x 128
+points of 1000 steps, 1.6e7) ran 0.6 s slower fused from an empty cache, 256 x 256 1.3 s faster."""
 _BACKEND_OPTIONS_KEY = "furuta_jax_backend_extra_options"
 """The ``compiler_options`` key the hook turns into ``xla_backend_extra_options`` entries (``k=v,k=v``)."""
 
@@ -172,12 +174,13 @@ def fusion_options() -> dict | None:
     return {_BACKEND_OPTIONS_KEY: f"{MULTI_OUTPUT_OPTION}=true"} if _install_hook() else None
 
 
-def fusion_pays(lanes: int, steps: int, platform: str | None = None) -> bool:
+def fusion_pays(lanes: int, steps: int, platform: str | None = None, lanes_per_device: int | None = None) -> bool:
     """True where a forward-only program of ``lanes`` trajectories of ``steps`` steps runs faster fused
-    (XLA:CPU, at least :data:`FUSION_MIN_LANES` lanes and :data:`FUSION_MIN_WORK` trajectory-steps,
-    ``FURUTA_JAX_FUSION`` not ``0``) and fusion can be set per program. ``platform``: the devices'
-    platform (default: JAX's default backend)."""
-    if lanes < FUSION_MIN_LANES or lanes * steps < FUSION_MIN_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
+    (XLA:CPU, at least :data:`FUSION_MIN_LANES` lanes on each device, ``lanes_per_device`` (default
+    ``lanes``), and :data:`FUSION_MIN_WORK` trajectory-steps in all, ``FURUTA_JAX_FUSION`` not ``0``)
+    and fusion can be set per program. ``platform``: the devices' platform (default: JAX's default backend)."""
+    per_device = lanes if lanes_per_device is None else lanes_per_device
+    if per_device < FUSION_MIN_LANES or lanes * steps < FUSION_MIN_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
         return False
     if platform is None:
         import jax

@@ -73,9 +73,10 @@ def _new_evaluator(devices: tuple, fused: bool):
 def _fused(prep: "Prepared", spec: MapSpec, devices: tuple) -> "Prepared":
     """``prep`` with the straight-line stages where a chunk's lanes per device make fusion pay (a map
     never differentiates), else ``prep`` itself."""
-    lanes = padded_points(spec, prep.ics.shape[0], len(devices)) * prep.factors.shape[0] // len(devices)
-    chunks = -(-prep.ics.shape[0] // spec.chunk_points())  # the program runs once per chunk
-    if not fusion.pays(lanes, chunks * prep.config.n_steps, platform=devices[0].platform):
+    lanes = padded_points(spec, prep.ics.shape[0], len(devices)) * prep.factors.shape[0]
+    chunks = -(-prep.ics.shape[0] // spec.chunk_points())  # one program, compiled once, runs every chunk
+    if not fusion.pays(lanes, chunks * prep.config.n_steps, lanes_per_device=lanes // len(devices),
+                       platform=devices[0].platform):
         return prep
     return dataclasses.replace(prep, config=fusion.straight(prep.config))
 

@@ -22,10 +22,11 @@ from furuta_jax._internal.pytree import is_concrete
 __all__ = ["pays", "straight", "fused_jit"]
 
 
-def pays(lanes: int, steps: int, *trees, platform: str | None = None) -> bool:
-    """True where a program of ``lanes`` trajectories x ``steps`` steps (in all) on ``platform`` runs
-    faster fused and ``trees`` (its inputs) are concrete: a traced input may be differentiated."""
-    return is_concrete(*trees) and xla_options.fusion_pays(lanes, steps, platform)
+def pays(lanes: int, steps: int, *trees, lanes_per_device: int | None = None, platform: str | None = None) -> bool:
+    """True where a program of ``lanes`` trajectories x ``steps`` steps (in all its runs; sharded: of
+    ``lanes_per_device`` lanes on each device) on ``platform`` runs faster fused and ``trees`` (its
+    inputs) are concrete: a traced input may be differentiated."""
+    return is_concrete(*trees) and xla_options.fusion_pays(lanes, steps, platform, lanes_per_device)
 
 
 def straight(config):
