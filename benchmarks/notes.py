@@ -159,8 +159,8 @@ LATENCY = """\
   `furuta_jax.cli.xla_setup.enable_fast_loops` raises it to 1e9 before JAX starts (the `furuta-jax`
   command and the benchmarks do; `FURUTA_JAX_FAST_LOOPS=0` turns it off), so the whole time loop
   becomes one function. Results are unchanged to rounding (test: statuses equal, metrics within
-  1e-12 relative, `tests/test_fast_loops.py`). It is a process-wide XLA flag, so importing the
-  package still changes nothing.
+  1e-12 relative, `tests/test_fast_loops.py`). It is a process-wide XLA flag; since the scale
+  section's change `import furuta_jax` sets it too, when JAX's backend has not started yet.
 - **Per-call work of `simulate()`.** The step-size check (Jacobian, eigenvalues, the observer
   matrix built by eager scatters) ran on every call; a triple (controller, plant, config) that
   passed is now remembered by value, and leaves already strongly typed in the simulation dtype

@@ -55,8 +55,7 @@ distorts the wall time most):
   peak RSS 830 MB; with the command's options 0.195 s and 0.853 s (**4.4x**; before 5.1x), 500 MB;
   chunks of 25 steps 4.1x, 100 steps 4.5x, each step re-run too 5.8x. **The 4x target is still
   missed** on both routes; the memory target (<= 1 GB) is met. From Python, without the command's
-  options, the forward pass itself is 3.3x slower: a user who wants the fast route in their own
-  script calls `furuta_jax.cli.xla_setup.enable_fast_loops()` before JAX starts.
+  options, the forward pass itself was 3.3x slower; `import furuta_jax` now sets them (next items).
 - **The step: 144 -> 115 ns of CPU per trajectory-step at N = 1024 by default, 71 ns with
   `FURUTA_JAX_FUSION=1` (target 85 ns, 2x C: met with it); a batch of 8 at 1.9x one trajectory's
   CPU time (was 3.9x; target 2x: met in CPU time, 2.3x in wall time at a load of 15).** The
@@ -109,6 +108,40 @@ distorts the wall time most):
   `FURUTA_JAX_FUSION=1` only, and not by default**. The batch of 8 cost 2.00 / 1.92 / 1.90x one
   trajectory by default (3.6-4.2x before): **met**, by a small margin. Run-to-run spread on this
   shared host is up to 1.5x for the same program, so single figures are upper bounds.
+- **The fast step is the default route (met by default: 66-69 ns of CPU per trajectory-step at
+  N = 1024, 1.1-1.2x the C SIMD program's wall time in the same run; the batch of 8 at 1.9-2.0x one
+  trajectory).** Two changes, measured in the table below (`python -m benchmarks.step_variants
+  --steps 1000`, two runs at a load of 5-6 on the shared machine, the table is the second):
+  - *`import furuta_jax` sets the command's XLA:CPU options* (`enable_fast_loops()`, now in
+    `furuta_jax._internal.xla_options`) when JAX's backend has not started yet; `FURUTA_JAX_FAST_LOOPS=0`
+    or options already in the user's `$XLA_FLAGS` win, and after a JAX computation nothing changes.
+    From Python the step at N = 1024 went from 155-157 to 106-110 ns of CPU, one trajectory from
+    6.6 us to 0.4 us per step, and the gradient of 64 x 2 s through `rollout_batch` (`benchmarks/grad_schedule.py
+    --t-final 2`, two runs each, load 7-8) from 0.24 s to 0.057-0.058 s of CPU per `value_and_grad`
+    (forward 0.040 -> 0.013 s; 4.3-4.4x the forward pass against 5.9-6.1x): not slower, 4x faster.
+    Peak RSS 790-840 -> 500-506 MB. Results: metrics within 7e-15 of the option-less run, statuses equal.
+  - *Multi-output fusion per compiled program.* `jax.jit(compiler_options=...)` cannot set it: it is
+    an entry of DebugOptions' `xla_backend_extra_options` map, and JAX's option overrides refuse a
+    map ("not a valid message value"; `xla_cpu_use_multi_output_fusion` as a key: "no such compile
+    option"). A small hook on JAX's `compiler.get_compile_options` (`furuta_jax._internal.xla_options`,
+    checked once; where it cannot be installed programs compile without fusion) adds the map entry
+    to the serialised compile options of the one program whose `compiler_options` carry the
+    package's key, so the persistent cache keys it too. The stage form is now the solvers' static
+    `stages` field (`"loop"` / `"straight"`), chosen by the caller, not read from the environment.
+    The fused route (straight stages, fusion on) is taken by the programs that never differentiate:
+    `simulate_batch` called with concrete inputs and the maps' batches, where the batch has at least
+    64 lanes per device and 2e7 trajectory-steps per program (`FUSION_MIN_LANES`, `FUSION_MIN_WORK`).
+    The switch by measurement: at N = 8 the fused step is slower (133-137 against 94-98 ns), at N = 64
+    twice as fast (53-54 against 106-111); a fused program compiles 0.6-1.8 s longer at this load
+    (N = 1024: 3.1 against 1.3 s from Python), about what 2e7 trajectory-steps save at 40 ns each
+    (a `simulate_batch` of 1024 x 20 s; later calls of the same shapes reuse the program). Maps, end
+    to end from an empty cache on the 2 cores (load 5, one run each): the default 128 x 128 map (1.6e7
+    trajectory-steps: not fused) took 8.0-8.3 s unfused against 8.8-8.9 s fused, 256 x 256 (6.6e7:
+    fused) 9.0 s fused against 10.3 s unfused. Gradients never take it: a program differentiated in
+    the user's `grad` or `jit` sees tracers and keeps the loop form. Fusion for the whole process
+    (`FURUTA_JAX_FUSION=1`, the earlier opt-in, kept) measured slower than per program in both runs
+    here (93-96 ns; not looked into). The command's route is the Python route now (the same flags;
+    the row *default, command* runs after the command's process set-up).
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
   batches were reused, not recomputed): 21 min of wall time at a load of 20-26 on 2 cores, 158 s
