@@ -26,7 +26,11 @@ def _fast(**kwargs):
 
 
 def _equal(a, b):
-    return all(np.array_equal(np.asarray(x), np.asarray(y), equal_nan=True) for x, y in zip(a[:7], b[:7]))
+    """Same statuses, the rest equal to rounding: the programs differ (simulate()'s and a fresh jit),
+    and XLA:CPU compiles each loop as one function, which may reorder a sum (1e-12 relative, as the
+    stage forms' and the XLA options' tests allow)."""
+    return np.array_equal(np.asarray(a.status), np.asarray(b.status)) and all(
+        np.allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-300, equal_nan=True) for x, y in zip(a[:7], b[:7]))
 
 
 @pytest.mark.slow

@@ -10,8 +10,11 @@ import numpy as np
 import pytest
 
 import furuta_jax as fj
+from furuta_jax import maps
 from furuta_jax._internal import xla_options
+from furuta_jax.maps import compute
 from furuta_jax.sim import fusion
+from map_cases import LQR, lqr_map  # noqa: F401 (lqr_map: a fixture)
 from furuta_jax.status import DIVERGED
 
 ICS = np.array([fj.paper.IC1, fj.paper.IC2, [0.2, -0.1, 1.4, 0.5], [0.0, 0.0, 1.3, -3.0]])
@@ -82,6 +85,19 @@ def test_large_batch_route_agrees(varied, monkeypatch):
     _assert_same(fused, _run(fj.NdoSmc.paper(), varied, config, False, ics))
     jax.jit(lambda z: fj.simulate_batch(fj.NdoSmc.paper(), varied, z, config).metrics)(jnp.asarray(ics))
     assert taken == [1]
+
+
+def test_fused_map_agrees(lqr_map, monkeypatch):
+    # A map large enough to fuse (the thresholds lowered here) compiles its own fused step with the
+    # straight stages and labels every point as the loop form does.
+    monkeypatch.setattr(xla_options, "FUSION_MIN_LANES", 1)
+    monkeypatch.setattr(xla_options, "FUSION_MIN_WORK", 0)
+    before = compute._new_evaluator.cache_info().misses
+    fused = maps.compute_map(LQR, "lqr", progress=False)
+    assert compute._new_evaluator.cache_info().misses == before + (jax.default_backend() == "cpu")
+    np.testing.assert_array_equal(fused.status, lqr_map.status)
+    for field in ("itse", "final_z", "t_event"):
+        np.testing.assert_allclose(getattr(fused, field), getattr(lqr_map, field), rtol=1e-12, atol=1e-300, err_msg=field)
 
 
 def test_multi_output_fusion_is_read_from_the_flags():

@@ -20,10 +20,10 @@ options your own ``$XLA_FLAGS`` already name keep your values. GPUs ignore the o
 XLA:CPU one).
 
 Multi-output fusion is set per compiled program, without any flag: the forward-only programs
-of large batches (the maps' batches, :func:`furuta_jax.simulate_batch` of at least
-:data:`~furuta_jax._internal.xla_options.FUSION_MIN_LANES` trajectories called outside a
-``jit`` or a differentiation) compile with it and with the straight-line stage form
-(:mod:`furuta_jax._internal.xla_options`); ``FURUTA_JAX_FUSION=0`` turns that off.
+of large batches (the maps' batches and :func:`furuta_jax.simulate_batch` called outside a ``jit``
+or a differentiation, with enough lanes and steps:
+:func:`furuta_jax._internal.xla_options.fusion_pays`) compile with it and with the straight-line
+stage form; ``FURUTA_JAX_FUSION=0`` turns that off.
 
 ``FURUTA_JAX_FUSION=1`` (for the command's subcommands without gradients; from Python
 ``enable_fast_loops(fusion=True)``) turns multi-output fusion on for every program of the process
