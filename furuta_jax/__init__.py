@@ -18,7 +18,7 @@ from furuta_jax._internal import startup as _startup
 _startup.pause_gc_for_command()  # the command turns it on again after its imports (furuta_jax.cli.main)
 from furuta_jax._internal import xla_options as _xla_options
 
-_xla_options.enable_fast_loops()  # before any JAX computation: XLA reads its flags when its backend starts
+_xla_options.enable_on_import()  # before any JAX computation: XLA reads its flags when its backend starts
 
 from furuta_jax._internal import checkout as _checkout
 from furuta_jax._internal import moved as _moved

@@ -56,11 +56,13 @@ print("RESULT " + os.environ.get("XLA_FLAGS", ""))
 """
 
 
-def _child(script: str, *args: str, **env_vars: str) -> str:
+def _child(script: str, *args: str, stderr: list | None = None, **env_vars: str) -> str:
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "FURUTA_JAX_FAST_LOOPS", "FURUTA_JAX_FUSION")}
     env.update(PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", **env_vars)
     proc = subprocess.run([sys.executable, "-c", script, *args], env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    if stderr is not None:
+        stderr.append(proc.stderr)
     return [line for line in proc.stdout.splitlines() if line.startswith("RESULT ")][-1][7:]
 
 
@@ -80,10 +82,12 @@ def test_import_sets_the_options_only_where_it_may():
     # A fresh process: the import adds the options before the backend starts, keeps an option the
     # user's flags name (a threshold of their own), and changes nothing once a backend runs.
     mine = f"--xla_backend_extra_options={xla_setup.SMALL_LOOP_OPTION}=2048"
-    kept = _child(_FLAGS_AFTER_IMPORT, "fresh", XLA_FLAGS=mine)
+    quiet, late = [], []
+    kept = _child(_FLAGS_AFTER_IMPORT, "fresh", XLA_FLAGS=mine, stderr=quiet)
     assert kept == xla_setup._with_option(mine) and f"{xla_setup.SMALL_LOOP_OPTION}=2048" in kept
     assert kept.count(xla_setup.SMALL_LOOP_OPTION) == 1 and all(o in kept for o in xla_setup.LOOP_OPTIONS + xla_setup.FLAGS)
-    assert _child(_FLAGS_AFTER_IMPORT, "started") == ""
+    assert _child(_FLAGS_AFTER_IMPORT, "started", stderr=late) == ""  # too late: unchanged, and said once
+    assert "imported after a JAX computation" not in quiet[0] and late[0].count("imported after a JAX computation") == 1
     # This process imported the package (conftest) before any computation: it runs with the options.
     if os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") != "0":
         assert os.environ["XLA_FLAGS"] == xla_setup._with_option(os.environ["XLA_FLAGS"])

@@ -23,7 +23,7 @@ import sys
 
 __all__ = ["MULTI_OUTPUT_OPTION", "SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "FUSION_MIN_LANES",
            "FUSION_MIN_WORK",
-           "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "fusion_options", "fusion_pays"]
+           "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "enable_on_import", "fusion_options", "fusion_pays"]
 
 MULTI_OUTPUT_OPTION = "xla_cpu_use_multi_output_fusion"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that fuses a value's producer
@@ -105,6 +105,23 @@ def enable_fast_loops(fusion: bool | None = False) -> bool:
             pass
     os.environ["XLA_FLAGS"] = _with_option(flags, fusion)
     return True
+
+
+def enable_on_import() -> bool:
+    """:func:`enable_fast_loops` for ``import furuta_jax``; imported after a JAX computation on CPU
+    (too late for the options), one warning saying how to get them."""
+    if enable_fast_loops() or os.environ.get("FURUTA_JAX_FAST_LOOPS", "1") == "0":
+        return fast_loops_enabled()
+    import warnings
+
+    import jax
+
+    if jax.default_backend() == "cpu":
+        warnings.warn("furuta_jax was imported after a JAX computation: its simulation loops run without "
+                      "XLA:CPU's small-loop options (several times slower for few trajectories). Import "
+                      "furuta_jax before any JAX computation, or see furuta_jax.cli.xla_setup for the flags "
+                      "(FURUTA_JAX_FAST_LOOPS=0 silences this).", stacklevel=3)
+    return False
 
 
 def _field(number: int, payload: bytes) -> bytes:

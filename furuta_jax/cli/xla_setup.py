@@ -10,8 +10,9 @@ dt = 1e-3) took 20 ms instead of 0.32 s in BENCHMARKS.md, with the same results 
 
 ``import furuta_jax`` calls :func:`enable_fast_loops` when JAX's backend has not started yet
 (no JAX computation has run in the process), so Python users and the ``furuta-jax`` command get
-the same options. Imported after a JAX computation, the package changes nothing (XLA has read
-its flags); then set them yourself before the first computation, or import furuta_jax first::
+the same options. Imported after a JAX computation on CPU, the package changes nothing (XLA has
+read its flags) and warns once; then set them yourself before the first computation, or import
+furuta_jax first::
 
     XLA_FLAGS="--xla_cpu_prefer_vector_width=512 --xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1000000000,xla_cpu_disable_loop_unrolling=true"
 
