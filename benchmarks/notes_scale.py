@@ -114,7 +114,8 @@ distorts the wall time most):
   --steps 1000`, two runs at a load of 5-6 on the shared machine, the table is the second):
   - *`import furuta_jax` sets the command's XLA:CPU options* (`enable_fast_loops()`, now in
     `furuta_jax._internal.xla_options`) when JAX's backend has not started yet; `FURUTA_JAX_FAST_LOOPS=0`
-    or options already in the user's `$XLA_FLAGS` win, and after a JAX computation nothing changes.
+    or options already in the user's `$XLA_FLAGS` win, and after a JAX computation nothing changes
+    (on CPU one warning says how to get the options).
     From Python the step at N = 1024 went from 155-157 to 106-110 ns of CPU, one trajectory from
     6.6 us to 0.4 us per step, and the gradient of 64 x 2 s through `rollout_batch` (`benchmarks/grad_schedule.py
     --t-final 2`, two runs each, load 7-8) from 0.24 s to 0.057-0.058 s of CPU per `value_and_grad`
