@@ -141,7 +141,8 @@ distorts the wall time most):
     fused) 9.0 s fused against 10.3 s unfused. Gradients never take it: a program differentiated in
     the user's `grad` or `jit` sees tracers and keeps the loop form. Fusion for the whole process
     (`FURUTA_JAX_FUSION=1`, the earlier opt-in, kept) measured slower than per program in both runs
-    here (93-96 ns; not looked into). The command's route is the Python route now (the same flags;
+    here (93-96 ns), though its optimized HLO is the per-program one line for line (N = 256, checked
+    by hand): not the program, perhaps the load during that process (run last); not looked into further. The command's route is the Python route now (the same flags;
     the row *default, command* runs after the command's process set-up).
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
