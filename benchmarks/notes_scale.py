@@ -142,7 +142,8 @@ distorts the wall time most):
     the user's `grad` or `jit` sees tracers and keeps the loop form. Fusion for the whole process
     (`FURUTA_JAX_FUSION=1`, the earlier opt-in, kept) measured slower than per program in both runs
     here (93-96 ns), though its optimized HLO is the per-program one line for line (N = 256, checked
-    by hand): not the program, perhaps the load during that process (run last); not looked into further. The command's route is the Python route now (the same flags;
+    by hand); in one process afterwards (N = 1024, 1000 steps, load 8) the two took 69.1 and 68.4 ns:
+    the same program, the difference was that process's share of the core. The command's route is the Python route now (the same flags;
     the row *default, command* runs after the command's process set-up).
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
