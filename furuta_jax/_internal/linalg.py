@@ -6,12 +6,26 @@ products they fuse with the surrounding elementwise code.
 """
 
 
+def parts(a, n: int | None = None) -> list:
+    """The n components of ``a`` along its last axis. A traced array is read with one split:
+    reverse mode transposes that to one concatenate of the components' cotangents, where n
+    reads by index became n pads to the array's length and their sums (two kernels per read;
+    inside the time loop every read of the state, the gains or the observer's is one)."""
+    import jax
+
+    n = a.shape[-1] if n is None else n
+    if isinstance(a, jax.core.Tracer):
+        return [p[..., 0] for p in jax.lax.split(a, [1] * n, axis=a.ndim - 1)]
+    return [a[..., i] for i in range(n)]
+
+
 def dot(a, b):
     """Inner product over the last axis (static length)."""
     n = a.shape[-1]
-    out = a[..., 0] * b[..., 0]
+    pa, pb = parts(a, n), parts(b, n)
+    out = pa[0] * pb[0]
     for i in range(1, n):
-        out = out + a[..., i] * b[..., i]
+        out = out + pa[i] * pb[i]
     return out
 
 

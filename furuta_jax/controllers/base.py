@@ -23,6 +23,8 @@ import abc
 
 import jax.numpy as jnp
 
+from furuta_jax._internal.remat import kept
+
 
 
 __all__ = ["Controller", "sat", "safe_power"]
@@ -40,7 +42,9 @@ def safe_power(x: jnp.ndarray, gamma: jnp.ndarray) -> jnp.ndarray:
     safe = jnp.where(nonzero, ax, 1.0)
     # exp(gamma log|x|) rather than |x|**gamma: XLA on CPU vectorises exp and log but
     # calls libm's pow one element at a time (the largest cost of a batched step).
-    return jnp.where(nonzero, jnp.exp(gamma * jnp.log(safe)), 0.0)
+    # Reverse mode keeps both (furuta_jax._internal.remat): the stage's re-run skips them.
+    log = kept(jnp.log(safe))
+    return jnp.where(nonzero, kept(jnp.exp(gamma * log)), 0.0)
 
 
 class Controller(abc.ABC):

@@ -34,7 +34,7 @@ import numpy as np
 
 from furuta_jax._internal.arguments import real_array
 from furuta_jax.model import paper
-from furuta_jax._internal.linalg import dot, matvec
+from furuta_jax._internal.linalg import dot, matvec, parts
 
 __all__ = ["ASSIGNMENTS", "channel_gains", "observer_matrix", "observer_poles", "observer_init", "observer_estimates", "observer_rhs", "lumped_disturbance",
            "observer_gains_for_poles"]
@@ -114,7 +114,8 @@ def observer_rhs(xhat, z, u, zdot, A, B, p, assignment: Assignment = "as_printed
         zdot: the plant's true state derivative (4,) (only to move zhat' into error form).
         A, B: nominal linear model (4, 4), (4,). p: gains [p1, p2, p3, p4] (> 0).
     """
-    kd, kz = channel_gains(p, assignment)
+    kd, kz = (parts(g, 2) for g in channel_gains(p, assignment))
+    xhat, zdot = parts(xhat, 4), parts(zdot, 4)
     out = []
     for j, row in enumerate(_VELOCITY_ROWS):
         e, dhat = xhat[2 * j], xhat[2 * j + 1]

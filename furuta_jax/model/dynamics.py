@@ -15,6 +15,7 @@ import jax.numpy as jnp
 
 from furuta_jax.model.params import FurutaParams
 from furuta_jax._internal.arguments import real_array, require
+from furuta_jax._internal.linalg import parts
 
 __all__ = [
     "mass_matrix",
@@ -82,7 +83,7 @@ def _dynamics(params: FurutaParams, z, u, sin, cos, u2=None):
     # dynamics() with sin(phi2), cos(phi2) given (the integrator passes vectorised ones);
     # u2: a generalized force at the pendulum joint (friction), None: none, not even a + 0.
     p = params
-    _, w1, phi2, w2 = z
+    _, w1, phi2, w2 = parts(z, 4)
     b = p.m2 * p.l1 * p.l2
     h = p.m2 * p.l2**2 * sin * cos
     d11 = p.J1 + p.m2 * (p.l1**2 + p.l2**2 * sin**2)

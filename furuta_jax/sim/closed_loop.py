@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax._internal.linalg import sincos
+from furuta_jax._internal.remat import kept
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.backlash import Backlash
 from furuta_jax.disturbances import Disturbance
@@ -123,11 +124,12 @@ def rhs(controller, params, t, d: tuple, xs: tuple, actuator: Actuator | None = 
     xc = stack(xs[4 : 4 + n], z.dtype)
     u_cmd, u, tau = torques(controller, xs, t, actuator, backlash, params, w_measured)
     plant = params if backlash is None else backlash.arm_params(params)  # the arm without the gear's motor side
+    sc = kept(*sincos(xs[2]))  # reverse mode keeps them (furuta_jax._internal.remat)
     if friction is not None and friction.active:
         f1, f2 = friction.torques(xs[1], xs[3])
-        f = unstack(_dynamics(plant, z, tau - f1, *sincos(xs[2]), -f2), 4)
+        f = unstack(_dynamics(plant, z, tau - f1, *sc, -f2), 4)
     else:  # no friction terms at all: the frictionless program is traced unchanged
-        f = unstack(_dynamics(plant, z, tau, *sincos(xs[2])), 4)
+        f = unstack(_dynamics(plant, z, tau, *sc), 4)
     d1, d2 = d
     zdot = (f[0], f[1] + d1, f[2], f[3] + d2)
     u_obs = u_cmd if actuator is not None and actuator.observer_input == "commanded" else u

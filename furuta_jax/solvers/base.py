@@ -26,6 +26,7 @@ import numpy as np
 from furuta_jax._internal.batching import filled_like
 from furuta_jax._internal.linalg import expm_blocks
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
+from furuta_jax._internal.remat import STAGE_POLICY
 from furuta_jax._internal.xla_options import multi_output_fusion
 
 __all__ = ["Solver", "rk4_stable", "DEFAULT_DT", "FAST_DT"]
@@ -114,19 +115,20 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update):
         acc, y = update(s, k, acc)
         return y, acc, jnp.where(s == 0, u, u0), jnp.minimum(m, ms)
 
-    # Reverse mode: a stage keeps only its input carry and is re-run inside its own backward
+    # Reverse mode: a stage keeps only its input carry and the few values named by
+    # furuta_jax._internal.remat (sin, cos, the law's power) and is re-run inside its own backward
     # pass. Stored, its right-hand side's intermediates are written out one kernel each (without
     # multi-output fusion, XLA:CPU's default) and read back by as many: a 64 x 2 s gradient took 6.6x
-    # the forward pass that way, 5.4x this way (at 20 s: BENCHMARKS.md). A no-op for the forward pass;
-    # both stage forms get it.
+    # the forward pass that way, 5.4x re-run (at 20 s: BENCHMARKS.md); keeping the named values saves
+    # their recomputation (about 5 % of a gradient). A no-op for the forward pass; both stage forms get it.
     if multi_output_fusion():
         carry = init
-        stage = jax.checkpoint(body, static_argnums=(0,))  # s stays a Python int
+        stage = jax.checkpoint(body, static_argnums=(0,), policy=STAGE_POLICY)  # s stays a Python int
         for s in range(4):
             carry = stage(s, carry)
         _, acc, u, margin = carry
     else:
-        _, acc, u, margin = jax.lax.fori_loop(0, 4, jax.checkpoint(body), init)
+        _, acc, u, margin = jax.lax.fori_loop(0, 4, jax.checkpoint(body, policy=STAGE_POLICY), init)
     return acc, u, margin
 
 
