@@ -5,7 +5,7 @@
     python -m benchmarks.grad_schedule --rollouts 8 --t-final 1 --no-write
 
 *before*: the code of ``BEFORE_COMMIT`` (exported with ``git archive``: the chunk schedule, each
-stage's intermediates stored for its backward pass); *after*: this checkout, its default schedule (``SimConfig(chunk=None)``) and
+stage re-run whole in its backward pass, components read by index); *after*: this checkout, its default schedule (``SimConfig(chunk=None)``) and
 other chunk sizes, and ``checkpoint=True`` (each step re-run as well). Each code runs in its own
 process on one core (``taskset -c 0`` where there is one), the variants one after the other.
 """
@@ -22,8 +22,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-BEFORE_COMMIT = "a080d1d"
-"""main before each stage was re-run in its own backward pass (the built-in chunk schedule already there)."""
+BEFORE_COMMIT = "d0d1249"
+"""main before the stage's checkpoint kept sin, cos and the law's power and before the split reads of
+the state, the gains and the observer (each stage already re-run in its own backward pass)."""
 AFTER = [[False, None], [False, 25], [False, 100], [True, 100]]
 """(checkpoint, chunk) variants of this checkout (chunk None: the default schedule)."""
 
@@ -74,10 +75,11 @@ def measure(n: int, t_final: float, variants, reps: int) -> list[dict]:
 
 def _schedule(code: str, ck: bool, chunk) -> str:
     if code == "before":
-        return "the default then: chunks re-run, each stage's intermediates stored"
+        return "the default then: chunks re-run, each stage re-run whole"
     if ck:
         return "chunks re-run, each step re-run (checkpoint=True)"
-    return "the default: chunks of ~sqrt(steps) re-run" if chunk is None else "chunks re-run"
+    return ("the default: chunks of ~sqrt(steps) re-run, each stage re-run but for its kept values" if chunk is None
+            else "chunks re-run")
 
 
 def _run(code_dir: str | None, args) -> list[dict]:
