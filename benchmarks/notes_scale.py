@@ -7,6 +7,48 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
+- **Gradients: components read with one split, the stage's costly values kept (4x target met with the
+  command's options: 4.3x-4.6x -> 3.6x-3.8x of CPU, 3.9x-4.1x wall at loads of 8-10; from Python
+  5.9x-6.2x -> 5.4x-5.5x, missed).** Two changes, both
+  in the differentiation path (the forward pass computes the same values in the same order; its
+  compiled program has the same 109 kernels): (1) the state, the observer's state, its gains and
+  the plant's state inside the dynamics are read with one `lax.split` each
+  (`furuta_jax._internal.linalg.parts`, used by `dot`, `_dynamics`, `observer_rhs`) instead of by
+  index: reverse mode transposed each indexed read to a pad to the vector's length plus a sum (the
+  optimized HLO of a stage's backward pass had 44 pads of (4, 64) of its 175 kernels), now one
+  concatenate per vector (2 pads left, 136 kernels); (2) the stage's `jax.checkpoint` keeps the
+  values named in `furuta_jax._internal.remat` (sin and cos of the pendulum angle, the log and the
+  power of the law's `|sigma|^gamma`; `save_only_these_names`) and re-runs the rest. Measured with
+  `benchmarks/grad_schedule.py` at 64 x 20 s, one core, before = main at d0d1249 in its own process
+  just before, CPU seconds (the machine shared, load 7.7-10.6 during these runs; wall times
+  inflated and noisy): with the command's options forward 0.14 s, `value_and_grad` 0.60 -> 0.51 s
+  (the table below, the last of three runs: **4.33x -> 3.64x** of CPU, 4.12x -> 3.94x wall; the runs
+  before: 4.64x -> 3.70x (wall 5.23x -> 4.05x) and 4.61x -> 3.77x), chunks of 25 steps 3.68x-3.71x,
+  of 100 steps (`tune`'s setting) 3.75x-4.14x, each step re-run too 4.98x-4.99x; peak RSS ~480-520 MB; from
+  Python without options forward 0.39-0.40 s, 2.46 -> 2.11 s (**6.17x -> 5.36x**; earlier run 5.94x ->
+  5.52x), chunks of 25 / 100 steps 5.10x / 5.09x, peak RSS 770-850 MB (the compiler's mostly). The
+  gradients are the same to the last printed digit (15 significant) before and after.
+  Tried and not kept (64 x 20 s, the command's options, CPU ratio, ad-hoc, one run each, load 3-9):
+  chunk length before these changes, 10 / 16 / 20 / 25 / 32 / 40 / 50 / 80 / 100 steps: 4.34 /
+  4.25 / 4.36 / 4.21 / 4.26 / 4.35 / 4.28 / 4.24 / 4.55 (no change to the rule); stage checkpoint
+  policies before (1): none (whole re-run) 4.38, no stage checkpoint 5.24,
+  `dots_with_no_batch_dims_saveable` 4.54 (there are no dots), sin/cos kept 4.24, sin/cos/log/power
+  4.12, those and the accelerations 4.24. Where the rest goes: the gradient in c1, c2, gamma
+  alone costs 3.47x, with the observer gains p 4.31x: p reaches every stage through the Lawson
+  propagators and the observer, shared by the lanes, so each use of one of their entries is a
+  reduction over the 64 lanes in the backward pass (29 per stage, each a product kernel and a
+  reduce-window; with the propagators' cotangent cut, a timing experiment only, 3.72x). Removing
+  those reductions did not pay: the gains or propagators copied to each lane before the loop
+  (8.7x-9.1x: per-lane (64, 4, 4) slices and pads), per step (6.9x-10.1x), the propagators' entries
+  as scalars shared (4.21x, no gain), per lane before the loop (4.46x) or per step (4.74x), or as
+  one vector per lane (4.85x, and the forward pass 1.15x slower): XLA:CPU gives each accumulated
+  per-lane cotangent its own kernel, which costs what the reduction did; a tangent rule
+  (`jax.custom_jvp`) of the matrix-vector product whose matrix part is one `matmul` (11.2x: a dot
+  kernel per product) or one broadcast product and sum (6.1x). A hand-written adjoint
+  (`jax.custom_vjp`) was not built (forward mode through `rollout` would fail). Tests:
+  `tests/test_gradient_observer_gains.py` (the gradient in p and gamma against forward mode to
+  1e-9 and central differences, through `rollout` and `rollout_batch`, the torque limit active),
+  with `tests/test_gradient_routes.py` and `tests/test_gradient_schedule.py` unchanged and passing.
 - **Gradients: each Runge-Kutta stage re-run in its own backward pass, one split per state vector
   (4x target still missed: 5.4x-5.9x from Python, 4.3x-4.5x with the command's loop option).** The time loop
   runs as a scan over chunks whose body is a `jax.checkpoint` (built in earlier: the gradient keeps
