@@ -8,7 +8,7 @@ figure is an upper bound; CPU seconds of the process are given next to them wher
 distorts the wall time most):
 
 - **Gradients: components read with one split, the stage's costly values kept (4x target met with the
-  command's options: 4.3x-4.6x -> 3.6x-3.8x of CPU, 3.9x-4.1x wall at loads of 8-10; from Python
+  command's options: 4.2x-4.6x -> 3.6x-3.8x of CPU, 3.8x-4.1x wall at loads of 4-10; from Python
   5.9x-6.2x -> 5.4x-5.5x, missed).** Two changes, both
   in the differentiation path (the forward pass computes the same values in the same order; its
   compiled program has the same 109 kernels): (1) the state, the observer's state, its gains and
@@ -20,11 +20,13 @@ distorts the wall time most):
   values named in `furuta_jax._internal.remat` (sin and cos of the pendulum angle, the log and the
   power of the law's `|sigma|^gamma`; `save_only_these_names`) and re-runs the rest. Measured with
   `benchmarks/grad_schedule.py` at 64 x 20 s, one core, before = main at d0d1249 in its own process
-  just before, CPU seconds (the machine shared, load 7.7-10.6 during these runs; wall times
-  inflated and noisy): with the command's options forward 0.14 s, `value_and_grad` 0.60 -> 0.51 s
-  (the table below, the last of three runs: **4.33x -> 3.64x** of CPU, 4.12x -> 3.94x wall; the runs
-  before: 4.64x -> 3.70x (wall 5.23x -> 4.05x) and 4.61x -> 3.77x), chunks of 25 steps 3.68x-3.71x,
-  of 100 steps (`tune`'s setting) 3.75x-4.14x, each step re-run too 4.98x-4.99x; peak RSS ~480-520 MB; from
+  just before, CPU seconds (the machine shared, load 4.2-10.6 during these runs; wall times
+  inflated and noisy): with the command's options forward 0.13 s, `value_and_grad` 0.54 -> 0.49 s
+  (the table below, the last of five runs, load 4.3: **4.23x -> 3.74x** of CPU, 4.30x -> 3.78x wall;
+  the runs before at loads of 8-10: 4.33x -> 3.64x (wall 4.12x -> 3.94x), 4.64x -> 3.70x (wall
+  5.23x -> 4.05x), 4.61x -> 3.77x; one more at load 4.3 had *before*'s forward pass inflated to
+  0.172 s, 2.98x -> 3.64x, not kept), chunks of 25 steps 3.68x-3.71x, of 100 steps (`tune`'s
+  setting) 3.60x-4.14x, each step re-run too 4.93x-5.02x; peak RSS ~480-525 MB; from
   Python without options forward 0.39-0.40 s, 2.46 -> 2.11 s (**6.17x -> 5.36x**; earlier run 5.94x ->
   5.52x), chunks of 25 / 100 steps 5.10x / 5.09x, peak RSS 770-850 MB (the compiler's mostly). The
   gradients are the same to the last printed digit (15 significant) before and after.
