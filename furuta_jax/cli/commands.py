@@ -167,14 +167,15 @@ def _map(args) -> None:
         param_samples=args.param_samples, spread=args.spread, seed=args.seed, chunk_size=args.batch_size,
         rig=rig,
     )
-    _compile_ahead(args, spec)  # the map's program compiles in the background while the rule and the checks run
-    spec = spec.validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.sim.stepsize) or 5e-5 (rk4)
-    config = sim_config(t_final=args.t_final, dt=spec.dt, solver=args.solver, rig=rig)
+    # before the step-size rule, which sizes the step of every plant draw (seconds for a million)
     n_points = len(spec.ics) if spec.ics is not None else spec.grid_shape[0] * spec.grid_shape[1]
     if n_points * spec.n_draws > MAX_SIMULATIONS:
         option = "--param-samples" if spec.n_draws > 1 else "--grid"
         raise CliError(f"{option}: {n_points} points x {spec.n_draws} plant draws is {n_points * spec.n_draws} "
                        f"simulations; at most {MAX_SIMULATIONS}")
+    _compile_ahead(args, spec)  # the map's program compiles in the background while the rule and the checks run
+    spec = spec.validate()  # without --dt: the step-size rule's step (lawson_rk4, furuta_jax.sim.stepsize) or 5e-5 (rk4)
+    config = sim_config(t_final=args.t_final, dt=spec.dt, solver=args.solver, rig=rig)
     _precheck([spec.build_controller(name) for name in spec.controller_names()], config, spec.draws()[1])
     check_out(args.out, kind="dir")
     if args.resume:
