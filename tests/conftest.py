@@ -12,6 +12,33 @@ import furuta_jax as fj  # noqa: E402
 SHORT = fj.SimConfig(t_final=0.5)
 """Short RK4-reference horizon for unit tests (10 000 steps)."""
 
+LONGEST_FILES = (
+    "test_multiprocess.py", "test_tune_search.py", "test_simulation.py", "test_identify.py", "test_backlash.py",
+    "test_device_script.py", "test_pytrees.py", "test_tune_rig_draws.py", "test_tuning.py", "test_tutorial.py",
+    "test_sampled.py", "test_readme.py", "test_gradient_routes.py", "test_gradient_schedule.py",
+    "test_region_map.py", "test_disturbances.py", "test_plugins.py", "test_export.py",
+)
+"""The files with the longest sums of test times on 2 cores, longest first (measured with
+``--durations``); only their order of scheduling depends on this list."""
+
+
+def pytest_configure(config):
+    # ``--dist loadfile`` hands each worker one whole file at a time, by default the files with the
+    # most tests first: a long file of few tests (the two-process tuning step) then starts last and
+    # one worker runs it alone at the end. Keep the order of the collection instead (below).
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest files first, then the others by their number of tests (most first), each file's
+    tests in their order: the workers then finish close together."""
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    count = {}
+    for item in items:
+        count[item.path] = count.get(item.path, 0) + 1
+    items.sort(key=lambda item: (rank.get(item.path.name, len(rank)), -count[item.path], str(item.path)))
+
 
 @pytest.fixture(scope="session")
 def nominal():
