@@ -1,6 +1,8 @@
 """Shared fixtures: float64 everywhere, one plant and config objects reused across files
 so jit caches are shared (same static config -> no recompilation)."""
 
+import gc
+
 import jax
 import numpy as np
 import pytest
@@ -8,6 +10,13 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 import furuta_jax as fj  # noqa: E402
+
+# The imports' objects (JAX, SciPy, this package: some hundreds of thousands) out of the collector's
+# sight and a larger youngest generation: with Python's defaults its full passes walk them all, ~5 %
+# of a test file's CPU time (measured with gc.callbacks). Other thresholds than the command's
+# (furuta_jax._internal.startup.GC_THRESHOLD), so the test of the command's settings still sees them change.
+gc.freeze()
+gc.set_threshold(20_000, 10, 10)
 
 SHORT = fj.SimConfig(t_final=0.5)
 """Short RK4-reference horizon for unit tests (10 000 steps)."""
