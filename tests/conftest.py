@@ -1,6 +1,8 @@
 """Shared fixtures: float64 everywhere, one plant and config objects reused across files
 so jit caches are shared (same static config -> no recompilation)."""
 
+import gc
+
 import jax
 import numpy as np
 import pytest
@@ -9,8 +11,42 @@ jax.config.update("jax_enable_x64", True)
 
 import furuta_jax as fj  # noqa: E402
 
+# The imports' objects (JAX, SciPy, this package: some hundreds of thousands) out of the collector's
+# sight and a larger youngest generation: with Python's defaults its full passes walk them all, ~5 %
+# of a test file's CPU time (measured with gc.callbacks). Other thresholds than the command's
+# (furuta_jax._internal.startup.GC_THRESHOLD), so the test of the command's settings still sees them change.
+gc.freeze()
+gc.set_threshold(20_000, 10, 10)
+
 SHORT = fj.SimConfig(t_final=0.5)
 """Short RK4-reference horizon for unit tests (10 000 steps)."""
+
+LONGEST_FILES = (
+    "test_multiprocess.py", "test_tune_search.py", "test_simulation.py", "test_identify.py", "test_backlash.py",
+    "test_device_script.py", "test_pytrees.py", "test_tune_rig_draws.py", "test_tuning.py", "test_tutorial.py",
+    "test_sampled.py", "test_readme.py", "test_gradient_routes.py", "test_gradient_schedule.py",
+    "test_region_map.py", "test_disturbances.py", "test_plugins.py", "test_export.py",
+)
+"""The files with the longest sums of test times on 2 cores, longest first (measured with
+``--durations``); only their order of scheduling depends on this list."""
+
+
+def pytest_configure(config):
+    # ``--dist loadfile`` hands each worker one whole file at a time, by default the files with the
+    # most tests first: a long file of few tests (the two-process tuning step) then starts last and
+    # one worker runs it alone at the end. Keep the order of the collection instead (below).
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    """The longest files first, then the others by their number of tests (most first), each file's
+    tests in their order: the workers then finish close together."""
+    rank = {name: i for i, name in enumerate(LONGEST_FILES)}
+    count = {}
+    for item in items:
+        count[item.path] = count.get(item.path, 0) + 1
+    items.sort(key=lambda item: (rank.get(item.path.name, len(rank)), -count[item.path], str(item.path)))
 
 
 @pytest.fixture(scope="session")
