@@ -99,7 +99,11 @@ def test_an_interrupted_map_resumes_to_the_whole_map(tmp_path):
 
 
 def test_importing_the_package_leaves_the_signal_handlers_alone():
-    import furuta_jax  # noqa: F401 (already imported by the tests: not the command, so nothing installed)
-
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    # A fresh process: here the package is imported already. Compared with the handlers the process
+    # started with, not with Python's defaults (a job started in the background inherits SIGINT ignored).
+    code = ("import signal; s = (signal.SIGTERM, signal.SIGINT); before = [signal.getsignal(n) for n in s]; "
+            "import furuta_jax; after = [signal.getsignal(n) for n in s]; print(before == after, before, after)")
+    r = subprocess.run([sys.executable, "-c", code], env=command_env(), capture_output=True, text=True,
+                       timeout=120, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("True"), r.stdout
