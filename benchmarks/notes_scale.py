@@ -7,9 +7,15 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
-- **Gradients: components read with one split, the stage's costly values kept (4x target met with the
-  command's options: 4.2x-4.6x -> 3.6x-3.8x of CPU, 3.8x-4.1x wall at loads of 4-10; from Python
-  5.9x-6.2x -> 5.4x-5.5x, missed).** Two changes, both
+- **Gradients: components read with one split, the stage's costly values kept (4x target met: on the
+  idle machine 3.61x of CPU from Python, where `import furuta_jax` now sets the loop options, and 3.65x
+  with the command's; 4.2x-4.6x -> 3.6x-3.8x of CPU, 3.8x-4.1x wall at loads of 4-10 while it was
+  built).** Rerun on the idle machine after the merge (load 0.7-1.0, the tables below, one run each):
+  from Python forward 0.138 s, `value_and_grad` 0.50 s of CPU (**3.61x**, wall the same; *before*,
+  d0d1249 without the options it did not set then, 5.34x at 0.50 / 2.67 s), peak RSS 488 MB; with the
+  command's options 0.139 / 0.508 s (**3.65x**; before 0.193 / 0.606 s, 3.14x: that run's forward
+  pass of the old code was slower, its gradient too), chunks of 25 steps 3.73x, 100 steps 3.33x.
+  Two changes, both
   in the differentiation path (the forward pass computes the same values in the same order; its
   compiled program has the same 109 kernels): (1) the state, the observer's state, its gains and
   the plant's state inside the dynamics are read with one `lax.split` each
@@ -153,8 +159,13 @@ distorts the wall time most):
   trajectory by default (3.6-4.2x before): **met**, by a small margin. Run-to-run spread on this
   shared host is up to 1.5x for the same program, so single figures are upper bounds.
 - **The fast step is the default route (met by default: 66-69 ns of CPU per trajectory-step at
-  N = 1024, 1.1-1.2x the C SIMD program's wall time in the same run; the batch of 8 at 1.9-2.0x one
-  trajectory).** Two changes, measured in the table below (`python -m benchmarks.step_variants
+  N = 1024, 1.1-1.2x the C SIMD program's wall time in the same run at a load of 5-6; idle, 71 ns
+  against 42.6 ns, 1.67x; the batch of 8 at 1.9-2.0x one trajectory).** Rerun on the idle machine
+  after the merge (load 0.5-3.3, `python -m benchmarks.step_variants`, 200 steps, the table below):
+  the large-batch (fused) route 71.1 ns of CPU from Python and 71.9 ns from the command, C SIMD
+  42.6 ns wall: **1.67x / 1.69x**; the loop form (differentiated or small batches) 115 ns (2.7x);
+  before, from Python, 163 ns. The batch of 8: 1.91x one trajectory from Python, 2.02x from the
+  command (at the line; 1.65x-2.16x in the runs while it was built). Two changes, measured in the table below (`python -m benchmarks.step_variants
   --steps 1000`, two runs at a load of 5-6 on the shared machine, the table is the second):
   - *`import furuta_jax` sets the command's XLA:CPU options* (`enable_fast_loops()`, now in
     `furuta_jax._internal.xla_options`) when JAX's backend has not started yet; `FURUTA_JAX_FAST_LOOPS=0`

@@ -58,7 +58,12 @@ CPU seconds, user + system of the process, are the steadier figure):
   (NumPy's ufunc-loop registration, `PyUFunc_AddLoop`, quadratic in the loops registered); the map
   step's XLA compilation, 1.5-1.8 s of CPU on one thread, is the program of the step itself; the tune
   command's option choices import the tuning package (about 0.05 s) when any command builds its parser.
-- **On the idle machine** (the table below, load 0.7-1.8, after merging the step's XLA options): the
+- **On the idle machine, after the fast step became the default route** (the table below, load
+  0.9-1.5): the cold map takes 3.47 s against 2.33 s for the C SIMD brute force in the same rounds
+  (**1.49x: not met**), warm 2.30 s (**met**: 0.99x); the C program ran faster than in the run
+  before (2.33 s against 2.99 s), so the machine was quicker overall; imports and set-up 1.24 s of
+  the warm run.
+- **On the idle machine, the run before** (load 0.7-1.8, after merging the step's XLA options): the
   cold map takes 4.97 s against 9.82 s before and 2.99 s for the C SIMD brute force (1.66x; the C
   program too runs faster idle, 2.99 s against 4.02 s in the earlier idle measurement), warm 3.46 s
   against 3.96 s (1.16x). Importing JAX alone takes 1.83 s of it. **The target is not met**, cold
