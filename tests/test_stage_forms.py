@@ -92,9 +92,10 @@ def test_fused_map_agrees(lqr_map, monkeypatch):
     # straight stages and labels every point as the loop form does.
     monkeypatch.setattr(xla_options, "FUSION_MIN_LANES", 1)
     monkeypatch.setattr(xla_options, "FUSION_MIN_WORK", 0)
-    before = compute._new_evaluator.cache_info().misses
+    asked, evaluator = [], compute._evaluator
+    monkeypatch.setattr(compute, "_evaluator", lambda devices, fused=False: asked.append(fused) or evaluator(devices, fused))
     fused = maps.compute_map(LQR, "lqr", progress=False)
-    assert compute._new_evaluator.cache_info().misses == before + (jax.default_backend() == "cpu")
+    assert asked and all(f == (jax.default_backend() == "cpu") for f in asked), asked
     np.testing.assert_array_equal(fused.status, lqr_map.status)
     for field in ("itse", "final_z", "t_event"):
         np.testing.assert_allclose(getattr(fused, field), getattr(lqr_map, field), rtol=1e-12, atol=1e-300, err_msg=field)
