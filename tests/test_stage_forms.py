@@ -107,6 +107,17 @@ def test_multi_output_fusion_is_read_from_the_flags():
     assert not xla_options.multi_output_fusion("") and not xla_options.multi_output_fusion(on.replace("true", "false"))
 
 
+def test_process_wide_fusion_picks_the_straight_stages_for_concrete_inputs(monkeypatch):
+    # FURUTA_JAX_FUSION=1 compiles every program fused: a forward program of any size then takes the
+    # form that fuses; a traced (maybe differentiated) one keeps the loop.
+    z = np.zeros((2, 4))
+    monkeypatch.setenv("XLA_FLAGS", f"--xla_backend_extra_options={xla_options.MULTI_OUTPUT_OPTION}=true")
+    assert fusion.pays(2, 10, z)
+    assert not jax.jit(lambda a: jnp.asarray(fusion.pays(2, 10, a)))(z)
+    monkeypatch.setenv("XLA_FLAGS", "")
+    assert not fusion.pays(2, 10, z)  # too small to pay on its own
+
+
 @pytest.mark.parametrize("solver", ["lawson_rk4", "rk4"])
 def test_ndo_smc_forms_agree(varied, solver):
     config = fj.SimConfig(t_final=0.4, solver=solver, dt=1e-3 if solver == "lawson_rk4" else 5e-5)

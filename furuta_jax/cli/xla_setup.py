@@ -28,8 +28,8 @@ stage form; ``FURUTA_JAX_FUSION=0`` turns that off.
 
 ``FURUTA_JAX_FUSION=1`` (for the command's subcommands without gradients; from Python
 ``enable_fast_loops(fusion=True)``) turns multi-output fusion on for every program of the process
-instead: XLA:CPU computes a value used by several kernels once, in a kernel with several outputs,
-instead of in each of them. A large batch's step then takes about 0.6x the CPU time, with the same
+instead (forward programs of any size then trace the straight-line stages): XLA:CPU computes a
+value used by several kernels once, in a kernel with several outputs, instead of in each of them. A large batch's step then takes about 0.6x the CPU time, with the same
 results to rounding, but each program compiles longer, small batches run slower and gradients
 about 4x slower (BENCHMARKS.md, scale section): ``tune`` and ``identify`` never turn it on.
 """

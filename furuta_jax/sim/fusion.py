@@ -24,9 +24,12 @@ __all__ = ["pays", "straight", "fused_jit"]
 
 def pays(lanes: int, steps: int, *trees, lanes_per_device: int | None = None, platform: str | None = None) -> bool:
     """True where a program of ``lanes`` trajectories x ``steps`` steps (in all its runs; sharded: of
-    ``lanes_per_device`` lanes on each device) on ``platform`` runs faster fused and ``trees`` (its
-    inputs) are concrete: a traced input may be differentiated."""
-    return is_concrete(*trees) and xla_options.fusion_pays(lanes, steps, platform, lanes_per_device)
+    ``lanes_per_device`` lanes on each device) on ``platform`` runs faster fused, or the whole process
+    compiles with fusion (``FURUTA_JAX_FUSION=1``: the straight stages are then the form that fuses,
+    at any size), and ``trees`` (its inputs) are concrete: a traced input may be differentiated."""
+    if not is_concrete(*trees):
+        return False
+    return xla_options.multi_output_fusion() or xla_options.fusion_pays(lanes, steps, platform, lanes_per_device)
 
 
 def straight(config):
