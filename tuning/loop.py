@@ -246,7 +246,7 @@ def tune(cfg: TuneConfig, out_dir, *, resume: bool = False, progress: bool = Tru
             # The guard: a step that makes a training case fail that the last accepted point
             # stabilizes is taken back and retried with half the step (no optimiser update).
             rejected = bool(cfg.guard and accepted is not None and guard_rejects(failed_cases, accepted["failed_cases"]))
-            beyond = bool(rule.limit(theta) < rule.dt * (1 - 1e-12))
+            beyond = bool(rule.beyond(rule.limit(theta)))
             rejected = rejected or (beyond and accepted is not None)
             record = {"step": step, "loss": loss, "failed": failed, "rejected": rejected, "rejected_rule": beyond, "trust": trust,
                       "grad_norm": float(np.linalg.norm(grad)) if finite else None, "grad_finite": finite,

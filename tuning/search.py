@@ -208,7 +208,7 @@ def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: 
         moved, beyond, still = np.asarray(x), np.zeros(population, bool), np.zeros(population, bool)
         if rule is not None:
             moved, beyond, lim = rule.project(moved, best_theta)
-            still = lim < rule.dt * (1 - 1e-12)
+            still = rule.beyond(lim)
         loss = value(moved)
         loss = np.where(np.isfinite(loss), loss, np.finfo(float).max)
         told = loss

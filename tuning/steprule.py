@@ -102,10 +102,14 @@ class StepRule:
         """:meth:`limit` of each row of ``thetas`` (S, n): (S,) in s."""
         return np.array([self.limit(t) for t in np.asarray(thetas, dtype=float)])
 
+    def beyond(self, limits) -> np.ndarray:
+        """True where a step limit (s; any shape) is below the run's dt (to rounding): beyond the bound."""
+        return np.asarray(limits) < self.dt * (1 - 1e-12)
+
     def admits(self, thetas) -> tuple[np.ndarray, np.ndarray]:
         """(admitted (S,) bool: limit >= dt, limits (S,) in s) of candidates ``thetas`` (S, n)."""
         lim = self.limits(thetas)
-        return lim >= self.dt * (1 - 1e-12), lim
+        return ~self.beyond(lim), lim
 
     def screen(self, thetas, loss) -> tuple[np.ndarray, np.ndarray]:
         """(loss (S,) with each rejected candidate's replaced by :func:`rejected_loss`, rejected (S,) bool)
