@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from furuta_jax._internal.pytree import check, pytree_dataclass, static_field
@@ -79,7 +81,7 @@ class SimConfig:
         elif not isinstance(solver, Solver):
             raise ValueError(f"solver must be a Solver (RK4, LawsonRK4) or one of {list(SOLVERS)}; got {solver!r}")
         elif dt is not None and float(dt) != solver.dt:
-            solver = type(solver)(dt=float(dt), stages=solver.stages)
+            solver = dataclasses.replace(solver, dt=float(dt))  # its other fields (the stage form) kept
         values = dict(t_final=t_final, solver=solver, save_every=save_every, chunk=chunk, checkpoint=checkpoint,
                       early_exit=early_exit, disturbance=Sinusoids() if disturbance is None else disturbance,
                       criteria=StatusCriteria() if criteria is None else criteria,
