@@ -88,12 +88,13 @@ def test_guess_of_a_map():
 
 
 def _main_thread_compiles(fn):
-    """(fn's value, XLA compilations this thread ran during it)."""
+    """(fn's value, XLA compilations of a map program this thread ran during it)."""
     count = [0]
     me = threading.current_thread()
 
     def listener(event, secs, **kw):
-        if event == "/jax/core/compile/backend_compile_duration" and threading.current_thread() is me:
+        if (event == "/jax/core/compile/backend_compile_duration" and threading.current_thread() is me
+                and "_block" in str(kw.get("fun_name", "_block"))):  # not the step-size rule's Jacobian
             count[0] += 1
 
     jax.monitoring.register_event_duration_secs_listener(listener)
@@ -106,7 +107,18 @@ def _main_thread_compiles(fn):
 @pytest.mark.slow
 def test_map_compiled_ahead_is_reused_and_a_wrong_guess_is_not(monkeypatch):
     spec = MapSpec(grid=3, t_final=0.3, ranges={"phi1": (-0.4, 0.4), "phi2": (-0.3, 0.3)})
-    assert speculate.compile_ahead(spec)
+    lowered = []
+
+    def listener(event, secs, **kw):
+        if event == "/jax/core/compile/jaxpr_to_mlir_module_duration":
+            lowered.append(threading.current_thread().name)
+
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        assert speculate.compile_ahead(spec)
+        assert "furuta-jax-map-compile" in lowered  # it returns once the program is lowered, not before
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
     ahead, compiles = _main_thread_compiles(lambda: compute_map(spec.validate(), "ndo_smc", progress=False))
     assert compiles == 0  # the run waited for the background compilation and used it
 

@@ -11,6 +11,11 @@ then waits (:func:`wait`) for a compilation of the same map instead of starting 
 reuses it (same program, same arguments: nothing about the results changes). A wrong guess
 costs one unused compilation in the background, never a wrong map: the guessed map is only
 ever used when its fingerprint (``dt`` included) equals the real one's.
+
+Tracing and lowering are Python work that holds the interpreter's lock, so :func:`compile_ahead`
+returns only once the map's first program is lowered (or failed to): the rule's Jacobian, the
+input checks and the figure warm-up then trace while XLA compiles the map's program, instead of
+taking turns with its tracing on the path to the result.
 """
 
 from __future__ import annotations
@@ -57,8 +62,9 @@ def guess(spec) -> Any | None:
 
 def compile_ahead(spec, devices: Sequence[Any] | None = None) -> bool:
     """Start compiling the map program of every controller of ``spec`` for the guessed ``dt``
-    (:func:`guess`) in a background thread; ``False`` (nothing started) without a guess or with
-    several processes (``jax.distributed``). Call it before ``spec.validate()`` runs the rule."""
+    (:func:`guess`) in a background thread and return once the first is lowered (XLA compiles it
+    on); ``False`` (nothing started) without a guess or with several processes
+    (``jax.distributed``). Call it before ``spec.validate()`` runs the rule."""
     if jax.process_count() > 1:
         return False
     guessed = guess(spec)
@@ -74,24 +80,29 @@ def compile_ahead(spec, devices: Sequence[Any] | None = None) -> bool:
             _PENDING[k] = threading.Event()
     if not keys:
         return False
-    thread = threading.Thread(target=_compile, args=(resolved, devices, keys), name="furuta-jax-map-compile",
+    lowered = threading.Event()
+    thread = threading.Thread(target=_compile, args=(resolved, devices, keys, lowered), name="furuta-jax-map-compile",
                               daemon=True)
     _THREADS.append(thread)
     thread.start()
+    lowered.wait()
     return True
 
 
-def _compile(spec, devices: tuple, keys: list[tuple]) -> None:
+def _compile(spec, devices: tuple, keys: list[tuple], lowered: threading.Event) -> None:
     from furuta_jax.maps.compute import lower_args, prepare
 
     for key in keys:
         try:
             prep = prepare(spec, key[1], check=False)  # the real run checks its inputs itself
             fn, args = lower_args(prep, spec, devices)
-            fn.lower(*args).compile()  # kept by JAX: the run's call of fn with these arguments reuses it
+            program = fn.lower(*args)
+            lowered.set()  # the rest is XLA's, with Python's lock released
+            program.compile()  # kept by JAX: the run's call of fn with these arguments reuses it
         except Exception:  # only a head start: the run compiles (and reports) on its own
             pass
         finally:
+            lowered.set()
             _PENDING[key].set()
 
 
