@@ -22,7 +22,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal import host_eval
 from furuta_jax._internal.linalg import sincos
+from furuta_jax._internal.pytree import is_concrete
 from furuta_jax._internal.remat import kept
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.backlash import Backlash
@@ -177,12 +179,30 @@ def _jacobian(controller, params, actuator, friction, backlash):
 _jacobian_jit = jax.jit(_jacobian)
 
 
+def _outside_trace() -> bool:
+    try:
+        from jax._src.core import trace_state_clean
+    except ImportError:  # a JAX without it: compile, as under a trace
+        return False
+    return trace_state_clean()
+
+
 def closed_loop_jacobian(controller, params: FurutaParams, actuator: Actuator | None = None,
                          friction: Friction | None = None, backlash: Backlash | None = None) -> np.ndarray:
     """Jacobian (4 + n + m, 4 + n + m) of [z', xc', rig slot'] at the upright equilibrium (z = 0,
     xc = 0, t = 0, no disturbance; each rig part at its ``check_state``: the drive at rest,
-    the gear just in contact): the rates the solvers' step-size rules are checked against."""
-    out = _jacobian_jit(controller, params, actuator, friction, backlash)  # one compiled program (cold start: ~1 s)
+    the gear just in contact): the rates the solvers' step-size rules are checked against.
+
+    Concrete inputs outside a trace: the traced program run with NumPy
+    (:mod:`furuta_jax._internal.host_eval`), no XLA compilation; else (or where the program
+    needs a primitive that runs only compiled) one compiled program."""
+    args = (controller, params, actuator, friction, backlash)
+    if is_concrete(*args) and _outside_trace():
+        try:
+            return np.asarray(host_eval.evaluate(_jacobian_jit, *args))
+        except host_eval.Unsupported:
+            pass
+    out = _jacobian_jit(controller, params, actuator, friction, backlash)  # one compiled program (cold start: ~0.5 s)
     if isinstance(out, jax.core.Tracer):  # called while tracing (simulate under jit): evaluate op by op
         with jax.ensure_compile_time_eval():
             out = _jacobian_jit(controller, params, actuator, friction, backlash)
