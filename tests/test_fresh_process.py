@@ -73,6 +73,27 @@ def test_garbage_collector_settings_apply_to_the_command_only():
         gc.set_threshold(*old)
 
 
+def test_the_command_ends_without_teardown_only_as_the_command(monkeypatch, capsys):
+    class Exited(Exception):
+        pass
+
+    def fake_exit(status):
+        raise Exited(status)
+
+    monkeypatch.setattr(startup.os, "_exit", fake_exit)
+    assert startup.end_command(3) == 3  # pytest is not the furuta-jax command: the normal exit
+    monkeypatch.setattr(startup, "is_command", lambda: True)
+    print("last line", end="")
+    with pytest.raises(Exited) as ended:
+        startup.end_command(2)
+    assert ended.value.args == (2,)
+    assert capsys.readouterr().out == "last line"
+    from jax._src import distributed
+
+    monkeypatch.setattr(distributed.global_state, "client", object())  # a jax.distributed run shuts down at exit
+    assert startup.end_command(0) == 0
+
+
 def test_likely_step_is_the_rule_step_where_the_limit_does_not_bind(varied):
     ndo, coupled = fj.NdoSmc.paper(), fj.CoupledSmc.paper()
     for controllers, t_final in (([ndo], 10.0), ([coupled], 10.0), ([ndo, coupled], 10.0), ([ndo], 0.015)):

@@ -133,7 +133,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     0: success; 1: an output could not be written; 2: bad input (one line on stderr);
     130: interrupted (Ctrl-C; 143: SIGTERM). Called without ``argv`` (the installed command), a
     signal ends the process at once (:mod:`furuta_jax._internal.interrupts`: temporary files
-    removed, no teardown of XLA's threads); called with ``argv``, a ``KeyboardInterrupt`` returns 130.
+    removed, no teardown of XLA's threads), and so does the end of the command
+    (:func:`furuta_jax._internal.startup.end_command`); called with ``argv``, a
+    ``KeyboardInterrupt`` returns 130.
     """
     process = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -142,10 +144,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         startup.settle_gc()  # the imports are done (furuta_jax._internal.startup)
         _configure_process(argv[0] if argv else None)
     try:
-        return _run(argv)
+        status = _run(argv)
     except KeyboardInterrupt:
         message = _interrupted_message(argv[0] if argv and argv[0] in COMMANDS else None)
         if process:
             interrupts.terminate(signal.SIGINT)
         print(message, file=sys.stderr, flush=True)
         return 130
+    return startup.end_command(status) if process else status
