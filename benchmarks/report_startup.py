@@ -7,6 +7,7 @@ from furuta_jax.output.markdown import table
 
 from benchmarks.fmt import mmm as _mmm
 from benchmarks.fmt import num as _f
+from benchmarks.notes_startup import COLD_START
 
 
 TRIED = """\
@@ -147,7 +148,8 @@ def render(s, numba) -> list[str]:
            f"written; the C program: input read, labels and metrics written), {s['reps']} rounds of all runs one after the "
            f"other; the C program (`benchmarks/c_ref/furuta_ref.c`, `cc -O3 -march=native -fopenmp`) on the initial states "
            f"read back from the map's `map.npz`, with early stop at the event. *Scalar*: one trajectory per OpenMP "
-           f"iteration; *SIMD*: 8 per AVX-512 vector (glibc's vector math).", "",
+           f"iteration; *SIMD*: 8 per AVX-512 vector (glibc's vector math)."
+           + (" The package's Python bytecode is written before the timed runs, as `pip install` does." if s.get("bytecode_ahead") else ""), "",
            table(["run", "process (s), min", "median (min-max) (s)", "C loop alone (s), min", "labels equal to the furuta-jax map"],
                  rows), "",
            f"From these minima: compilation and cache writing cost the first run {_f(cold - warm)} s (cold less warm); the "
@@ -174,7 +176,7 @@ def render(s, numba) -> list[str]:
                 f"lowering {_f(v['trace_s'] + v['lower_s'])} s; `run_map` {_f(r['wall_s'])} s: tracing {_f(r['trace_s'])} s, "
                 f"lowering {_f(r['lower_s'])} s, XLA compilation {_f(r['xla_compile_s'])} s, cache reads {_f(r['cache_read_s'])} s, "
                 f"the rest (simulation, files, figure) {_f(r['rest_s'])} s."]
-    out += ["", TRIED]
+    out += ["", TRIED, "", COLD_START]
     srows = []
     for r in s["step_costs"]:
         nb = numba(r["solver"], r["n"], r["threads"]) if r["layout"] == "scalar" else None

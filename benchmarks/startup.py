@@ -21,8 +21,9 @@ from pathlib import Path
 from benchmarks import report
 from benchmarks.runner import cpu_name, run_task
 
-BEFORE_COMMIT = "a080d1de01588e0871266b2087aaa1d4df0a57b3"
-"""main before the start-up changes (lazy figure set-up, programs compiled ahead, fewer programs)."""
+BEFORE_COMMIT = "12ba8d3ed86b926c9886ae677e6ec79df1668b14"
+"""main before the cold-start changes (the map's program lowered first, the rule's Jacobian in NumPy, no
+teardown). It runs in this environment, so with the ``ml_dtypes`` this checkout's ``pyproject.toml`` allows."""
 
 
 def export(commit: str, dest: Path) -> str:

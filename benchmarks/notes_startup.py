@@ -1,0 +1,60 @@
+"""Prose of BENCHMARKS.md's start-up section: the cold start of a 32 x 32 map, the changes after the
+fast step became the default route and what each gave (numbers from ad-hoc same-round runs)."""
+
+COLD_START = """\
+**A cold map's critical path** (the changes since the idle table above; each measured as a fresh
+`furuta-jax map --grid 32` with an empty cache on the shared 2-core machine while another job kept
+both cores busy, so wall times are upper bounds; every commit's `map.npz` is bit for bit main's):
+
+| change | XLA programs compiled | CPU (s), min | wall (s), min |
+|---|---|---|---|
+| before (main, `ml_dtypes` 0.7.0) | 2 | 4.65 | 4.86 |
+| `ml_dtypes` 0.7.0 excluded | 2 | 5.44 | 5.47 |
+| the map's program lowered before the rule traces | 2 | 4.63 | 4.74 |
+| the rule's Jacobian run with NumPy | 1 | 3.56 | 3.68 |
+| the command leaves without the interpreter's teardown | 1 | 3.38 | 3.51 |
+
+(4 rounds, load average 2.7-4.4: the rows differ by less than the noise between rounds of the
+same commit, 3.4-6.9 s of CPU; the single measurements below are the steadier figures.)
+
+- **`ml_dtypes` 0.7.0 excluded** (`pyproject.toml`: `ml_dtypes>=0.5,!=0.7.0`). JAX's dtype
+  package registers its NumPy ufunc loops at import; version 0.7.0 does it through
+  `PyUFunc_AddLoop`'s linear search (quadratic in the loops registered): 0.51-0.89 s of CPU, where
+  0.6.0 takes 4 ms with the same dtypes (JAX asks for >= 0.5). `import furuta_jax.cli.main`: 1.45 s
+  of CPU against 0.90 s (6 rounds each, minimum, load 3). A reinstall (`pip install -e .`) picks 0.6.0.
+- **The map's program lowered first** (`furuta_jax.maps.speculate.compile_ahead` returns once the
+  background thread has lowered it). Tracing holds Python's lock; the map's tracing (0.18-0.19 s
+  alone) took 0.33-0.45 s while the step-size rule traced its Jacobian on the main thread at the
+  same time. Now the rule, the input checks and the figure warm-up run while XLA compiles the map.
+- **The rule's Jacobian with NumPy** (`furuta_jax._internal.host_eval`, used by
+  `closed_loop_jacobian` for concrete inputs outside a trace). The 8 x 8 Jacobian's program
+  compiled in 0.32-0.49 s on the second core, beside the map's compilation; its traced program
+  (about 650 equations of elementwise, shape and call primitives) now runs equation by equation on
+  NumPy arrays in about 10 ms, to 1e-12 of the compiled values for every controller and rig part
+  (`tests/test_host_eval.py`; for the paper's NDO-SMC bit for bit); an uncovered primitive compiles
+  the program as before. One XLA program is compiled per cold map instead of two.
+- **No teardown** (`furuta_jax._internal.startup.end_command`). After its files are written and
+  its streams flushed, the command leaves with `os._exit`: Python's teardown of JAX's caches,
+  XLA's client and thread pools took 0.28-0.41 s, now 0.03 s (4 runs each, load 4.7). Not in a
+  `jax.distributed` run (it shuts down at exit) or when a stream cannot be flushed.
+- **Bytecode** (`benchmarks.tasks_startup`). The benchmark machine sets `PYTHONDONTWRITEBYTECODE`,
+  so every module of the package was compiled from source in every timed process (about 0.11 s
+  for the imports and the parser alone, 6 rounds, load 2.6); the task now writes the package's
+  bytecode before timing, as `pip install` does for a user (the C program is compiled ahead too).
+- **Where a cold map spends its time now** (one quiet moment, load 2.4, seconds into the
+  process): imports done at 0.50, the map's program traced (0.18) and lowered (0.07) by 0.83,
+  compiled by XLA by 2.08 (1.25 s), simulated, written and drawn by 2.29.
+- **Tried and dropped.** The map's XLA compilation is the one large item left. Its optimised
+  program has 6565 HLO lines in 127 fused kernels, most of them recomputing the same elementwise
+  producers (four copies of a 237-instruction kernel, and so on); XLA's own passes take about 0.5
+  s of it (Shardy 0.13 s), LLVM the rest. A smaller program has other kernel boundaries, and
+  XLA:CPU always lets LLVM fuse a multiply and an add, so the rounding moves: multi-output fusion
+  for the map compiled in 1.13 s against 1.55 s but moved ITSE by 1.1e-13 and the final states
+  by 8.7e-13; `xla_backend_optimization_level=2` compiled faster (1.50 s against 1.84 s) with other
+  bits; level 1, `xla_llvm_disable_expensive_passes` and GSPMD instead of Shardy kept the bits but
+  not the time (within the noise). Ahead-of-time export (`jax.export` of the map's program, the
+  pytrees flattened): bit-identical, 52 KB, but tracing and lowering the exported call took
+  0.24-0.31 s against 0.40-0.45 s for the traced program (load 3): about 0.15 s, for a new runtime
+  dependency (`flatbuffers`) and an artifact to regenerate whenever the simulation's code changes;
+  not done. The tune parser's import of the tuning package costs 0.026 s with bytecode: left.
+"""
