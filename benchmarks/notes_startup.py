@@ -17,6 +17,11 @@ both cores busy, so wall times are upper bounds; every commit's `map.npz` is bit
 (4 rounds, load average 2.7-4.4: the rows differ by less than the noise between rounds of the
 same commit, 3.4-6.9 s of CPU; the single measurements below are the steadier figures.)
 
+- **All of them against the C brute force, same rounds, loaded** (5 rounds, load average 6.1-7.1
+  while three test suites ran on the 2 cores; `main` with `ml_dtypes` 0.7.0): the cold map took
+  12.6 s (median; minimum 8.1 s, 6.7 s of CPU) before and 9.6 s (7.2 s, 4.8 s of CPU) now, the C
+  SIMD RK4 program (2 threads) 10.7 s (8.0 s) on the same points. The idle figures are the table
+  above once `python -m benchmarks.startup` runs again.
 - **`ml_dtypes` 0.7.0 excluded** (`pyproject.toml`: `ml_dtypes>=0.5,!=0.7.0`). JAX's dtype
   package registers its NumPy ufunc loops at import; version 0.7.0 does it through
   `PyUFunc_AddLoop`'s linear search (quadratic in the loops registered): 0.51-0.89 s of CPU, where
