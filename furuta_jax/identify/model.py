@@ -25,6 +25,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from furuta_jax._internal.linalg import sincos
 from furuta_jax.model.dynamics import _dynamics
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig.friction import COULOMB_EPS, Friction
@@ -67,7 +68,9 @@ def derivative(kappa, z, u, b_emf, g: float = 9.81):
     params = FurutaParams(**fields(kappa, g))
     friction = Friction(b1=kappa[5], tau_c1=kappa[6], b2=kappa[7], tau_c2=kappa[8], eps=COULOMB_EPS)
     f1, f2 = friction.torques(z[1], z[3])
-    return _dynamics(params, z, u - f1 - b_emf * z[1], jnp.sin(z[2]), jnp.cos(z[2]), -f2)
+    # the simulator's vectorised sin and cos (furuta_jax._internal.linalg): XLA:CPU's float64 ones run one
+    # element at a time and were half of a segment's simulation
+    return _dynamics(params, z, u - f1 - b_emf * z[1], *sincos(z[2]), -f2)
 
 
 def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2):

@@ -9,8 +9,9 @@ The unknowns: the combinations a, b, c, d, e and the friction of :mod:`furuta_ja
 (started from a linear inverse-dynamics regression on the smoothed data), and 4 states per segment.
 A Levenberg-Marquardt of its own solves the problem from several starts and keeps the best: each
 segment depends on the plant and on its own 4 states only, so its Jacobian is computed with 13
-tangents (jax.jacfwd, vmapped over the segments) and the states are eliminated per segment (Schur
-complement) before the 9 x 9 step; the dense formulation that a general solver (optimistix's) takes
+tangents (forward mode, :func:`value_and_jacfwd`, vmapped over the segments: the residuals come with
+it), reduced to the normal equations' blocks inside the same compiled program, and the states are
+eliminated per segment (Schur complement) before the 9 x 9 step; the dense formulation that a general solver (optimistix's) takes
 carries 9 + 4 S tangents through every segment, ~10 times the work at 8 segments (the tests check
 this solver against optimistix's on a small problem). One compiled program per number and length of
 segments.
@@ -35,7 +36,7 @@ from furuta_jax.identify.data import Run, savgol
 from furuta_jax.identify.model import KAPPA, ROD_J2_RATIO, fields, simulate_segment
 from furuta_jax.rig.friction import COULOMB_EPS
 
-__all__ = ["Fit", "fit", "predict", "SEPARATION", "noise_level", "initial_kappa"]
+__all__ = ["Fit", "fit", "predict", "SEPARATION", "noise_level", "initial_kappa", "value_and_jacfwd"]
 
 SEPARATION = 0.1
 """A direction of the parameters whose relative standard error (data only) exceeds this is 'not separated'."""
@@ -160,31 +161,64 @@ def _residuals(kappa, delta, data, g, substeps):
 
 
 @functools.partial(jax.jit, static_argnames=("g", "substeps"))
-def _segment_residuals(kappa, delta, data, *, g, substeps):
-    """(S, 2L) weighted residuals of every segment."""
-    return _data_residuals(kappa, delta, data, g, substeps).reshape(delta.shape[0], -1)
+def _cost(theta, delta, ref, scale, data, *, g, substeps):
+    """The least-squares cost 0.5 (|r|^2 + prior^2) at (theta, delta), one compiled program (the
+    parametrisation and the prior, run op by op, cost more than the segments' simulation did)."""
+    kappa = _kappa_of(theta, ref, scale)
+    r = _data_residuals(kappa, delta, data, g, substeps)
+    return 0.5 * (jnp.sum(r**2) + _prior(kappa) ** 2)
 
 
-@functools.partial(jax.jit, static_argnames=("g", "substeps"))
-def _linearise(kappa, delta, data, *, g, substeps):
-    """Per segment: residuals r (S, 2L) and their Jacobians w.r.t. kappa (S, 2L, 9) and the segment's own
-    state unknowns (S, 2L, 4); each segment depends on its own 4 states only, so each Jacobian carries
-    13 tangents rather than 9 + 4 S."""
+def value_and_jacfwd(f, x):
+    """(f(x), its Jacobian (m, n)) of f: (n,) -> (m,) by forward mode, one tangent per column of the
+    identity, vmapped. The primal is not batched, so it runs once (``jax.jacfwd`` runs the same program
+    but drops the value: the residuals would cost another forward pass)."""
+    y, J = jax.vmap(lambda t: jax.jvp(f, (x,), (t,)), out_axes=(None, -1))(jnp.eye(x.shape[0], dtype=x.dtype))
+    return y, J
+
+
+def _segment_jacobians(kappa, delta, data, g, substeps):
+    """Per segment: residuals r (S, 2L) and their Jacobian (S, 2L, 13) w.r.t. (kappa, the segment's own
+    state unknowns); each segment depends on its own 4 states only, so each Jacobian carries 13
+    tangents rather than 9 + 4 S."""
     z0, u, meas, dt, b_emf, weight = data
 
     def one(z, dz, uu, m, h, b, w):
-        def r(k, dl):
-            zs = simulate_segment(k, z + dl * _DELTA, uu, h, b, g, substeps)
+        def r(x):
+            zs = simulate_segment(x[:9], z + x[9:] * _DELTA, uu, h, b, g, substeps)
             return ((zs[:, (0, 2)] - m) * w).ravel()
 
-        Jk, Jd = jax.jacfwd(r, argnums=(0, 1))(kappa, dz)
-        return r(kappa, dz), Jk, Jd
+        return value_and_jacfwd(r, jnp.concatenate([kappa, dz]))
 
     return jax.vmap(one)(z0, delta, u, meas, dt, b_emf, weight)
 
 
+@functools.partial(jax.jit, static_argnames=("g", "substeps"))
+def _normal_blocks(kappa, delta, data, *, g, substeps):
+    """What the normal equations need of the segments, formed where the Jacobian is (it never leaves
+    the program): per segment J^T J (S, 13, 13) and J^T r (S, 13), with J the Jacobian w.r.t. (kappa,
+    the segment's states), and |r|^2 over all segments."""
+    r, J = _segment_jacobians(kappa, delta, data, g, substeps)
+    return jnp.einsum("sni,snj->sij", J, J), jnp.einsum("sni,sn->si", J, r), jnp.sum(r**2)
+
+
 _prior_grad = jax.jit(jax.value_and_grad(_prior))
 _kappa_jac = jax.jit(lambda th, ref, scale: (_kappa_of(th, ref, scale), jax.jacfwd(_kappa_of)(th, ref, scale)))
+
+
+def _gauss_newton(theta, delta, ref, scale, data, *, g, substeps):
+    """The block-arrow normal equations at (theta, delta) in theta: (H0 (9, 9) = A^T A + P P^T summed
+    over the segments, g0 (9,), A^T B (S, 9, 4), B^T B (S, 4, 4), B^T r (S, 4)), A the residuals'
+    Jacobian w.r.t. theta, B w.r.t. the segment states, P the prior's gradient in theta."""
+    kappa, dk = _kappa_jac(theta, ref, scale)
+    G, Gr, _ = (np.asarray(x) for x in _normal_blocks(kappa, delta, data, g=g, substeps=substeps))
+    p, dp = _prior_grad(kappa)
+    dk = np.asarray(dk)
+    P = np.asarray(dp) @ dk
+    H0 = dk.T @ G[:, :9, :9].sum(0) @ dk + np.outer(P, P)
+    g0 = dk.T @ Gr[:, :9].sum(0) + P * float(p)
+    AtB = np.einsum("ai,sab->sib", dk, G[:, :9, 9:])
+    return H0, g0, AtB, G[:, 9:, 9:], Gr[:, 9:]
 
 
 def _levenberg_marquardt(theta, delta, ref, scale, data, *, g, substeps, max_steps, rtol=1e-10, fixed=False):
@@ -194,21 +228,11 @@ def _levenberg_marquardt(theta, delta, ref, scale, data, *, g, substeps, max_ste
     ref, scale = jnp.asarray(ref), jnp.asarray(scale)
 
     def cost_at(th, dl):
-        k = _kappa_of(th, ref, scale)
-        r = np.asarray(_segment_residuals(k, dl, data, g=g, substeps=substeps))
-        return 0.5 * (np.sum(r**2) + float(_prior(k)) ** 2)
+        return float(_cost(jnp.asarray(th), jnp.asarray(dl), ref, scale, data, g=g, substeps=substeps))
 
     lam, cost, steps, small = 1e-3, cost_at(theta, delta), 0, 0
     for steps in range(1, max_steps + 1):
-        kappa, dk = _kappa_jac(theta, ref, scale)
-        r, Jk, Jd = (np.asarray(x) for x in _linearise(kappa, delta, data, g=g, substeps=substeps))
-        p, dp = _prior_grad(kappa)
-        A = Jk @ np.asarray(dk)  # (S, 2L, 9): w.r.t. theta
-        P = np.asarray(dp) @ np.asarray(dk)
-        AtA, AtB, BtB = (np.einsum("sni,snj->sij", X, Y) for X, Y in ((A, A), (A, Jd), (Jd, Jd)))
-        Atr, Btr = np.einsum("sni,sn->si", A, r), np.einsum("sni,sn->si", Jd, r)
-        H0 = AtA.sum(0) + np.outer(P, P)
-        g0 = Atr.sum(0) + P * float(p)
+        H0, g0, AtB, BtB, Btr = _gauss_newton(theta, delta, ref, scale, data, g=g, substeps=substeps)
         Dt, Ds = np.maximum(np.diag(H0), 1e-12), np.maximum(np.einsum("sii->si", BtB), 1e-12)
         while True:
             M = BtB + lam * np.einsum("si,ij->sij", Ds, np.eye(4))
@@ -295,19 +319,19 @@ def fit(runs: Sequence[Run], *, segment: float = 0.5, starts: int = 4, max_steps
 
 
 def _summarise(runs, kappa, delta, data, seg_starts, sigma, scale, costs, steps, samples, g, substeps) -> Fit:
-    r, Jk, Jd = (np.asarray(x) for x in _linearise(kappa, delta, data, g=float(g), substeps=int(substeps)))
+    G, _, r2 = (np.asarray(x) for x in _normal_blocks(kappa, delta, data, g=float(g), substeps=int(substeps)))
     p, dp = _prior_grad(kappa)
     kappa = np.asarray(kappa)
     rel = np.concatenate([kappa[:5], scale])  # log units for the combinations, friction per its scale
-    A = Jk * rel
     P = np.asarray(dp) * rel
-    n_data = r.size
-    dof = max(n_data - 9 - Jd.shape[0] * 4, 1)
-    s2 = float(np.sum(r**2) / dof)
+    n_data = int(np.prod(data[2].shape))
+    dof = max(n_data - 9 - G.shape[0] * 4, 1)
+    s2 = float(r2 / dof)
     # the segment states eliminated: the Schur complement of their (block-diagonal) information
-    AtB = np.einsum("sni,snj->sij", A, Jd)
-    BtB_inv = np.linalg.pinv(np.einsum("sni,snj->sij", Jd, Jd), hermitian=True)
-    marginal = np.einsum("sni,snj->ij", A, A) - np.einsum("sij,sjk,slk->il", AtB, BtB_inv, AtB)  # data only
+    AtB = rel[None, :, None] * G[:, :9, 9:]
+    BtB_inv = np.linalg.pinv(G[:, 9:, 9:], hermitian=True)
+    marginal = (np.outer(rel, rel) * G[:, :9, :9].sum(0)
+                - np.einsum("sij,sjk,slk->il", AtB, BtB_inv, AtB))  # data only
     cov = s2 * np.linalg.pinv(marginal + np.outer(P, P), rcond=1e-14, hermitian=True) * np.outer(rel, rel)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
     lam, vec = np.linalg.eigh(marginal / s2)
