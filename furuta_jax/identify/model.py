@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 
 from furuta_jax._internal.linalg import sincos
+from furuta_jax._internal.remat import STAGE_POLICY, kept
 from furuta_jax.model.dynamics import _dynamics
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig.friction import COULOMB_EPS, Friction
@@ -69,20 +70,24 @@ def derivative(kappa, z, u, b_emf, g: float = 9.81):
     friction = Friction(b1=kappa[5], tau_c1=kappa[6], b2=kappa[7], tau_c2=kappa[8], eps=COULOMB_EPS)
     f1, f2 = friction.torques(z[1], z[3])
     # the simulator's vectorised sin and cos (furuta_jax._internal.linalg): XLA:CPU's float64 ones run one
-    # element at a time and were half of a segment's simulation
-    return _dynamics(params, z, u - f1 - b_emf * z[1], *sincos(z[2]), -f2)
+    # element at a time and were half of a segment's simulation; kept by a stage's checkpoint
+    return _dynamics(params, z, u - f1 - b_emf * z[1], *kept(*sincos(z[2])), -f2)
 
 
 def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2):
     """The states (L, 4) at the L samples of a segment: RK4, ``substeps`` steps per sample period ``dt``
     (s), the torque u[k] (N m) held over [t_k, t_k + dt) (zero-order hold); row 0 is ``z0``."""
     h = dt / substeps
+    # reverse mode re-runs each stage but for its sin and cos (as the simulator's stages,
+    # furuta_jax._internal.remat) instead of storing and reading back all its intermediates:
+    # the gradient of a cost about 4x the forward pass instead of 10x; forward mode and the values are unchanged
+    f = jax.checkpoint(lambda z, uk: derivative(kappa, z, uk, b_emf, g), policy=STAGE_POLICY)
 
     def rk4(z, uk):
-        k1 = derivative(kappa, z, uk, b_emf, g)
-        k2 = derivative(kappa, z + h / 2 * k1, uk, b_emf, g)
-        k3 = derivative(kappa, z + h / 2 * k2, uk, b_emf, g)
-        k4 = derivative(kappa, z + h * k3, uk, b_emf, g)
+        k1 = f(z, uk)
+        k2 = f(z + h / 2 * k1, uk)
+        k3 = f(z + h / 2 * k2, uk)
+        k4 = f(z + h * k3, uk)
         return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
     def sample(z, uk):

@@ -150,9 +150,18 @@ def _prior(kappa):
     return (jnp.log(x / (1 - x)) - jnp.log(x0 / (1 - x0))) / _PRIOR_STD
 
 
+def _states(kappa, delta, data, g, substeps):
+    z0, u, _, dt, b_emf, _ = data
+    return jax.vmap(lambda z, uu, h, b: simulate_segment(kappa, z, uu, h, b, g, substeps))(z0 + delta * _DELTA, u, dt, b_emf)
+
+
+# (S, L, 4) states of every segment, compiled once per shape (run op by op, its loop compiled at each call)
+_segment_states = functools.partial(jax.jit, static_argnames=("g", "substeps"))(_states)
+
+
 def _data_residuals(kappa, delta, data, g, substeps):
-    z0, u, meas, dt, b_emf, weight = data
-    zs = jax.vmap(lambda z, uu, h, b: simulate_segment(kappa, z, uu, h, b, g, substeps))(z0 + delta * _DELTA, u, dt, b_emf)
+    _, _, meas, _, _, weight = data
+    zs = _states(kappa, delta, data, g, substeps)
     return ((zs[:, :, (0, 2)] - meas) * weight[:, None, :]).ravel()
 
 
@@ -346,8 +355,7 @@ def _summarise(runs, kappa, delta, data, seg_starts, sigma, scale, costs, steps,
     names = ("m2", "l1", "l2", "J1", "J2")
     G = np.asarray(jax.jacfwd(lambda k: jnp.stack([fields(k, g)[n] for n in names]))(jnp.asarray(kappa)))
     params_cov = G @ cov @ G.T
-    zs = np.asarray(jax.vmap(lambda z, uu, h, b: simulate_segment(jnp.asarray(kappa), z, uu, h, b, g, substeps))(
-        data[0] + delta * _DELTA, data[1], data[3], data[4]))
+    zs = np.asarray(_segment_states(jnp.asarray(kappa), delta, data, g=float(g), substeps=int(substeps)))
     meas = np.asarray(data[2])
     segments, nrms, i = [], [], 0
     for run, s in zip(runs, seg_starts):

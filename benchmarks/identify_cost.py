@@ -1,0 +1,212 @@
+"""The identifier's derivatives, measured: per Levenberg-Marquardt iteration, the forward pass against
+the Jacobian the iteration needs, and the reverse-mode gradient of the scalar loss beside them.
+
+    python -m benchmarks.identify_cost              # before and after; into benchmarks/results_identify.json
+    python -m benchmarks.identify_cost --no-write   # print the rows only
+
+The problem is the one ``python -m experiments.identify_synthetic`` solves: two 5 s runs at 1 kHz
+through a 4096-count encoder, segments of 0.5 s (20 segments of 500 samples, 20,000 residuals and the
+prior's, 9 plant unknowns and 4 per segment: 89). *before*: the code of ``BEFORE_COMMIT`` (exported
+with ``git archive``); *after*: this checkout. Each code runs in its own process on one core
+(``taskset -c 0`` where there is one), one after the other. Per figure the least wall and CPU seconds
+of ``--reps`` calls after a first (compiling) one:
+
+- *forward*: the weighted residuals of all segments (one compiled program, the values to NumPy);
+- *trial cost*: the cost of a trial step as the iteration evaluates it;
+- *linearisation*: what an iteration computes before its damping loop: the residuals' Jacobian in the
+  plant and the segment states (13 tangents per segment) and the normal equations' blocks;
+- *one column*: one Jacobian-vector product of all segments (one tangent), the unit of forward mode;
+- *value_and_grad*: ``jax.value_and_grad`` of the cost 0.5 |r|^2 in all 89 unknowns (reverse mode);
+- *LM step*: ``_levenberg_marquardt`` with ``max_steps=1`` (its start's cost, one linearisation, the
+  damping loop's trials);
+- *fit*: ``fit(runs, segment=0.5, starts=4)`` first (compilation included) and again (warm).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results_identify.json"
+BEFORE_COMMIT = "12ba8d3"
+"""main before the identifier's linearisation returned the values with the Jacobian and the normal
+equations' blocks (``jax.jacfwd`` per segment, the residuals again, the blocks in NumPy)."""
+G, SUBSTEPS, SEGMENT = 9.81, 1, 0.5
+
+
+def _times(fn, reps: int) -> dict:
+    """{wall, cpu}: least wall and CPU seconds (the process's) of ``reps`` calls of fn, after a first."""
+    fn()
+    walls, cpus = [], []
+    for _ in range(reps):
+        w, c = time.perf_counter(), time.process_time()
+        fn()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+    return {"wall": min(walls), "cpu": min(cpus)}
+
+
+def _temp_mb(jitted, *args, **kw) -> float | None:
+    try:
+        return jitted.lower(*args, **kw).compile().memory_analysis().temp_size_in_bytes / 1e6
+    except Exception:  # noqa: BLE001 (a backend without memory analysis)
+        return None
+
+
+def _before_linearisation(S, theta, delta, ref, scale, data):
+    """The lines of main's iteration before its damping loop (BEFORE_COMMIT), as they were."""
+    import numpy as np
+
+    kappa, dk = S._kappa_jac(theta, ref, scale)
+    r, Jk, Jd = (np.asarray(x) for x in S._linearise(kappa, delta, data, g=G, substeps=SUBSTEPS))
+    p, dp = S._prior_grad(kappa)
+    A = Jk @ np.asarray(dk)
+    P = np.asarray(dp) @ np.asarray(dk)
+    AtA, AtB, BtB = (np.einsum("sni,snj->sij", X, Y) for X, Y in ((A, A), (A, Jd), (Jd, Jd)))
+    Atr, Btr = np.einsum("sni,sn->si", A, r), np.einsum("sni,sn->si", Jd, r)
+    return AtA.sum(0) + np.outer(P, P), Atr.sum(0) + P * float(p), AtB, BtB, Btr
+
+
+def _before_cost(S, theta, delta, ref, scale, data):
+    import numpy as np
+
+    k = S._kappa_of(theta, ref, scale)
+    r = np.asarray(S._segment_residuals(k, delta, data, g=G, substeps=SUBSTEPS))
+    return 0.5 * (np.sum(r**2) + float(S._prior(k)) ** 2)
+
+
+def measure(reps: int) -> dict:
+    """The figures of the module docstring for the code ``furuta_jax`` is imported from, in this process."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+    import numpy as np
+
+    from benchmarks.workload import load_average, peak_rss_mb
+    from experiments.identify_synthetic import runs
+    from furuta_jax.identify import fit
+    from furuta_jax.identify import shooting as S
+
+    load0 = load_average()
+    train = runs(5.0)[:2]
+    samples = int(round(SEGMENT / train[0].dt))
+    data, _, _ = S._segments(train, samples)
+    ref, scale = (jnp.asarray(x) for x in S.initial_kappa(train))
+    theta = jnp.asarray(S._theta_of(np.asarray(ref), np.asarray(ref), np.asarray(scale)))
+    delta = jnp.zeros((data[0].shape[0], 4))
+    kappa = S._kappa_of(theta, ref, scale)
+    after = hasattr(S, "_normal_blocks")
+
+    fwd = jax.jit(lambda k, dl, d: S._data_residuals(k, dl, d, G, SUBSTEPS))
+    loss = lambda x: 0.5 * jnp.sum(fwd(x[:9], x[9:].reshape(-1, 4), data) ** 2)  # noqa: E731
+    x0 = jnp.concatenate([kappa, delta.ravel()])
+    vg = jax.jit(jax.value_and_grad(loss))
+    col = jax.jit(lambda x, t: jax.jvp(loss_r, (x,), (t,)))
+    loss_r = lambda x: fwd(x[:9], x[9:].reshape(-1, 4), data)  # noqa: E731
+    tangent = jnp.zeros_like(x0).at[0].set(1.0)
+    if after:
+        lin = lambda: S._gauss_newton(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS)  # noqa: E731
+        cost = lambda: float(S._cost(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS))  # noqa: E731
+        jac_prog, jac_args = S._normal_blocks, (kappa, delta, data)
+    else:
+        lin = lambda: _before_linearisation(S, theta, delta, ref, scale, data)  # noqa: E731
+        cost = lambda: _before_cost(S, theta, delta, ref, scale, data)  # noqa: E731
+        jac_prog, jac_args = S._linearise, (kappa, delta, data)
+    t0 = time.perf_counter()
+    jax.block_until_ready(jac_prog(*jac_args, g=G, substeps=SUBSTEPS))
+    jac_first = time.perf_counter() - t0
+    lm = lambda: S._levenberg_marquardt(theta, delta, np.asarray(ref), np.asarray(scale), data, g=G,  # noqa: E731
+                                        substeps=SUBSTEPS, max_steps=1)
+    row = {"forward": _times(lambda: np.asarray(fwd(kappa, delta, data)), reps),
+           "trial_cost": _times(cost, reps),
+           "linearisation": _times(lin, reps),
+           "jacobian_program": _times(lambda: jax.block_until_ready(jac_prog(*jac_args, g=G, substeps=SUBSTEPS)), reps),
+           "column": _times(lambda: jax.block_until_ready(col(x0, tangent)), reps),
+           "value_and_grad": _times(lambda: jax.block_until_ready(vg(x0)), reps),
+           "lm_step": _times(lm, reps)}
+    row["jacobian_first_s"] = jac_first
+    row["temp_mb"] = {"forward": _temp_mb(fwd, kappa, delta, data),
+                      "jacobian": _temp_mb(jac_prog, *jac_args, g=G, substeps=SUBSTEPS),
+                      "value_and_grad": _temp_mb(vg, x0)}
+    compiles = []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda name, secs, **kw: compiles.append(name) if name.endswith("backend_compile_duration") else None)
+    t0 = time.perf_counter()
+    first = fit(train, segment=SEGMENT, starts=4)
+    row["fit_first_s"] = time.perf_counter() - t0
+    n_first = len(compiles)
+    t0, c0 = time.perf_counter(), time.process_time()
+    warm = fit(train, segment=SEGMENT, starts=4)
+    row["fit_warm_s"], row["fit_warm_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    row["compiles"] = {"first_fit": n_first, "warm_fit": len(compiles) - n_first}
+    row["fit_steps"], row["fit_kappa"] = warm.steps, list(warm.kappa.values())
+    row["fit_se"] = list(warm.se.values())
+    row["fit_cost"] = min(first.costs)
+    n_seg = int(data[0].shape[0])
+    row.update(segments=n_seg, samples=samples, residuals=int(np.prod(data[2].shape)) + 1, unknowns=9 + 4 * n_seg,
+               tangents_per_segment=13, rss_mb=peak_rss_mb(), load_start=load0, load_end=load_average())
+    return row
+
+
+def _run(code_dir: str | None, reps: int) -> dict:
+    prefix = ["taskset", "-c", "0"] if shutil.which("taskset") else []
+    env = dict(os.environ)
+    env.pop("XLA_FLAGS", None)  # as a Python user runs it: the options ``import furuta_jax`` sets
+    env["PYTHONPATH"] = os.pathsep.join([*([code_dir] if code_dir else []), str(ROOT)])
+    cmd = [*prefix, sys.executable, "-c", "import json, furuta_jax; from benchmarks.identify_cost import measure; "
+           f"r = measure({reps}); r['code_file'] = furuta_jax.__file__; print('ROW ' + json.dumps(r))"]
+    proc = subprocess.run(cmd, env=env, cwd=code_dir or ROOT, capture_output=True, text=True)
+    rows = [json.loads(line[4:]) for line in proc.stdout.splitlines() if line.startswith("ROW ")]
+    if proc.returncode != 0 or not rows:
+        print(proc.stderr[-3000:], file=sys.stderr)
+        return {}
+    return rows[0]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--reps", type=int, default=7)
+    ap.add_argument("--no-write", action="store_true", help="print the rows instead of storing them")
+    args = ap.parse_args(argv)
+    out = {}
+    with tempfile.TemporaryDirectory() as old:
+        archive = subprocess.run(["git", "archive", BEFORE_COMMIT, "furuta_jax"], cwd=ROOT, capture_output=True,
+                                 check=True).stdout
+        subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
+        for code, folder in (("before", old), ("after", None)):
+            out[code] = _run(folder, args.reps)
+            print(code, json.dumps(out[code]), flush=True)
+    result = {"before_commit": BEFORE_COMMIT, "reps": args.reps, "segment_s": SEGMENT, "substeps": SUBSTEPS,
+              "cpu": _cpu(), "rows": out}
+    if args.no_write:
+        return 0
+    from furuta_jax.output.io import write_json
+
+    write_json(RESULTS, result)
+    from benchmarks.report import write
+
+    write()
+    return 0
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "-"
+
+
+if __name__ == "__main__":
+    sys.exit(main())
