@@ -106,12 +106,25 @@ def measure(reps: int) -> dict:
     kappa = S._kappa_of(theta, ref, scale)
     after = hasattr(S, "_normal_blocks")
 
+    fits, compiles = {}, []
+    jax.monitoring.register_event_duration_secs_listener(
+        lambda name, secs, **kw: compiles.append(name) if name.endswith("backend_compile_duration") else None)
+    t0 = time.perf_counter()
+    first = fit(train, segment=SEGMENT, starts=4)
+    fits["fit_first_s"] = time.perf_counter() - t0
+    n_first = len(compiles)
+    t0, c0 = time.perf_counter(), time.process_time()
+    warm = fit(train, segment=SEGMENT, starts=4)
+    fits["fit_warm_s"], fits["fit_warm_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    fits["compiles"] = {"first_fit": n_first, "warm_fit": len(compiles) - n_first}
+    fits["fit_steps"], fits["fit_kappa"] = warm.steps, list(warm.kappa.values())
+    fits["fit_se"] = list(warm.se.values())
+    fits["fit_cost"] = min(first.costs)
     fwd = jax.jit(lambda k, dl, d: S._data_residuals(k, dl, d, G, SUBSTEPS))
     loss = lambda x: 0.5 * jnp.sum(fwd(x[:9], x[9:].reshape(-1, 4), data) ** 2)  # noqa: E731
     x0 = jnp.concatenate([kappa, delta.ravel()])
     vg = jax.jit(jax.value_and_grad(loss))
-    col = jax.jit(lambda x, t: jax.jvp(loss_r, (x,), (t,)))
-    loss_r = lambda x: fwd(x[:9], x[9:].reshape(-1, 4), data)  # noqa: E731
+    col = jax.jit(lambda x, t: jax.jvp(lambda y: fwd(y[:9], y[9:].reshape(-1, 4), data), (x,), (t,)))
     tangent = jnp.zeros_like(x0).at[0].set(1.0)
     if after:
         lin = lambda: S._gauss_newton(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS)  # noqa: E731
@@ -133,24 +146,10 @@ def measure(reps: int) -> dict:
            "column": _times(lambda: jax.block_until_ready(col(x0, tangent)), reps),
            "value_and_grad": _times(lambda: jax.block_until_ready(vg(x0)), reps),
            "lm_step": _times(lm, reps)}
-    row["jacobian_first_s"] = jac_first
+    row.update(fits, jacobian_first_s=jac_first)
     row["temp_mb"] = {"forward": _temp_mb(fwd, kappa, delta, data),
                       "jacobian": _temp_mb(jac_prog, *jac_args, g=G, substeps=SUBSTEPS),
                       "value_and_grad": _temp_mb(vg, x0)}
-    compiles = []
-    jax.monitoring.register_event_duration_secs_listener(
-        lambda name, secs, **kw: compiles.append(name) if name.endswith("backend_compile_duration") else None)
-    t0 = time.perf_counter()
-    first = fit(train, segment=SEGMENT, starts=4)
-    row["fit_first_s"] = time.perf_counter() - t0
-    n_first = len(compiles)
-    t0, c0 = time.perf_counter(), time.process_time()
-    warm = fit(train, segment=SEGMENT, starts=4)
-    row["fit_warm_s"], row["fit_warm_cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
-    row["compiles"] = {"first_fit": n_first, "warm_fit": len(compiles) - n_first}
-    row["fit_steps"], row["fit_kappa"] = warm.steps, list(warm.kappa.values())
-    row["fit_se"] = list(warm.se.values())
-    row["fit_cost"] = min(first.costs)
     n_seg = int(data[0].shape[0])
     row.update(segments=n_seg, samples=samples, residuals=int(np.prod(data[2].shape)) + 1, unknowns=9 + 4 * n_seg,
                tangents_per_segment=13, rss_mb=peak_rss_mb(), load_start=load0, load_end=load_average())

@@ -6,7 +6,7 @@
 The page is rendered from ``benchmarks/results_latency.json`` (``python -m benchmarks.latency``),
 ``benchmarks/results.json`` (``python -m benchmarks.run``), ``benchmarks/results_scale.json``
 (``python -m benchmarks.scale``, ``benchmarks.grad_schedule``) with ``benchmarks/results_device_*.json``
-(``python -m benchmarks.gpu``) and the prose of ``benchmarks/notes.py``, in that order, then the history section; nothing in BENCHMARKS.md is edited by hand. Both suites
+(``python -m benchmarks.gpu``), ``benchmarks/results_identify.json`` (``python -m benchmarks.identify_cost``) and the prose of ``benchmarks/notes.py``, in that order, then the history section; nothing in BENCHMARKS.md is edited by hand. Both suites
 call :func:`write` when they finish, so a new run of either rewrites the whole page.
 """
 
@@ -17,13 +17,14 @@ import json
 import sys
 from pathlib import Path
 
-from benchmarks import notes, report_latency, report_scale, report_suite
+from benchmarks import notes, report_identify, report_latency, report_scale, report_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 REPORT = ROOT / "BENCHMARKS.md"
 SUITE_RESULTS = ROOT / "benchmarks" / "results.json"
 LATENCY_RESULTS = ROOT / "benchmarks" / "results_latency.json"
 SCALE_RESULTS = ROOT / "benchmarks" / "results_scale.json"
+IDENTIFY_RESULTS = ROOT / "benchmarks" / "results_identify.json"
 DEVICE_RESULTS = "results_device_*.json"
 """``python -m benchmarks.gpu``'s files in benchmarks/, one per platform it ran on."""
 
@@ -32,9 +33,10 @@ def _load(path: Path) -> dict | None:
     return json.loads(path.read_text()) if path.exists() else None
 
 
-def render(suite: dict | None, latency: dict | None, scale: dict | None = None, devices: dict | None = None) -> str:
+def render(suite: dict | None, latency: dict | None, scale: dict | None = None, devices: dict | None = None,
+           identify: dict | None = None) -> str:
     """The text of BENCHMARKS.md from the suites' results (any may be missing; ``devices``: the
-    device script's results by platform)."""
+    device script's results by platform; ``identify``: the identifier's derivative costs)."""
     parts = ["# Benchmarks", notes.OVERVIEW]
     if latency is not None:
         parts.append(report_latency.render(latency))
@@ -42,6 +44,8 @@ def render(suite: dict | None, latency: dict | None, scale: dict | None = None, 
         parts.append(report_suite.render(suite))
     if scale is not None or devices:
         parts.append(report_scale.render(scale, devices or {}))
+    if identify is not None:
+        parts.append(report_identify.render(identify))
     parts.append(notes.HISTORY)
     return "\n\n".join(p.strip("\n") for p in parts) + "\n"
 
@@ -54,9 +58,10 @@ def _devices(folder: Path) -> dict:
     return out
 
 
-def render_stored(suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS, scale: Path = SCALE_RESULTS) -> str:
+def render_stored(suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS, scale: Path = SCALE_RESULTS,
+                  identify: Path = IDENTIFY_RESULTS) -> str:
     """:func:`render` of the results stored in the given files (the device files beside ``scale``)."""
-    return render(_load(suite), _load(latency), _load(scale), _devices(scale.parent))
+    return render(_load(suite), _load(latency), _load(scale), _devices(scale.parent), _load(identify))
 
 
 def write(report: Path = REPORT, suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS,

@@ -33,7 +33,8 @@ def test_page_has_both_suites_and_the_history_once():
     headings = [line for line in text.splitlines() if line.startswith("## ")]
     assert headings == ["## Latency: one trajectory, a command from a cold start, the map's step, gradients (before and after)",
                         "## Throughput and accuracy",
-                        "## Scale: the gradient's schedule, the step, a million initial states, devices", "## History"]
+                        "## Scale: the gradient's schedule, the step, a million initial states, devices",
+                        "## Identification: the cost of derivatives", "## History"]
     assert "<!--" not in text  # no splice markers
 
 

@@ -22,6 +22,8 @@ does not matter, where they do not it picks the fields among those with the same
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -70,7 +72,7 @@ def derivative(kappa, z, u, b_emf, g: float = 9.81):
     friction = Friction(b1=kappa[5], tau_c1=kappa[6], b2=kappa[7], tau_c2=kappa[8], eps=COULOMB_EPS)
     f1, f2 = friction.torques(z[1], z[3])
     # the simulator's vectorised sin and cos (furuta_jax._internal.linalg): XLA:CPU's float64 ones run one
-    # element at a time and were half of a segment's simulation; kept by a stage's checkpoint
+    # element at a time and were half of a segment's simulation; kept by a step's checkpoint
     return _dynamics(params, z, u - f1 - b_emf * z[1], *kept(*sincos(z[2])), -f2)
 
 
@@ -78,16 +80,16 @@ def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2
     """The states (L, 4) at the L samples of a segment: RK4, ``substeps`` steps per sample period ``dt``
     (s), the torque u[k] (N m) held over [t_k, t_k + dt) (zero-order hold); row 0 is ``z0``."""
     h = dt / substeps
-    # reverse mode re-runs each stage but for its sin and cos (as the simulator's stages,
-    # furuta_jax._internal.remat) instead of storing and reading back all its intermediates:
-    # the gradient of a cost about 4x the forward pass instead of 10x; forward mode and the values are unchanged
-    f = jax.checkpoint(lambda z, uk: derivative(kappa, z, uk, b_emf, g), policy=STAGE_POLICY)
 
+    # reverse mode re-runs each RK4 step but for its sin and cos (kept, furuta_jax._internal.remat)
+    # instead of storing and reading back all its intermediates: the gradient of a cost ~3.9x the
+    # forward pass instead of ~12x (a checkpoint per stage instead: ~4.3x); forward mode is unchanged
+    @functools.partial(jax.checkpoint, policy=STAGE_POLICY)
     def rk4(z, uk):
-        k1 = f(z, uk)
-        k2 = f(z + h / 2 * k1, uk)
-        k3 = f(z + h / 2 * k2, uk)
-        k4 = f(z + h * k3, uk)
+        k1 = derivative(kappa, z, uk, b_emf, g)
+        k2 = derivative(kappa, z + h / 2 * k1, uk, b_emf, g)
+        k3 = derivative(kappa, z + h / 2 * k2, uk, b_emf, g)
+        k4 = derivative(kappa, z + h * k3, uk, b_emf, g)
         return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
     def sample(z, uk):
