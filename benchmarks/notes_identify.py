@@ -25,8 +25,8 @@ bounds; the CPU seconds of the process are the figure the other jobs inflate lea
   i moves state i of every segment, and each segment sees its own column): 14.3 -> 11.4 ms ad hoc
   against a Jacobian per segment, vmapped; (3) the normal equations' blocks J^T J and J^T r per
   segment are formed in the same compiled program: the Jacobian (20 x 1,000 x 13 float64, 2 MB) is no
-  longer copied to NumPy and multiplied there (`einsum`: 9.5 ms of the 22 ms of a linearisation,
-  ad hoc); (4) the cost of a trial step is one compiled program (the parametrisation and the prior
+  longer copied to NumPy and multiplied there (`einsum`: before, 5.8 ms of the linearisation's 23 ms,
+  the table's *linearisation* less *the Jacobian's compiled program*); (4) the cost of a trial step is one compiled program (the parametrisation and the prior
   had run op by op: 1.66x -> 1.11x a forward pass); (5) the segments' sin and cos are the
   simulator's vectorised ones (`furuta_jax._internal.linalg.sincos`, within 2 ulp of libm; XLA:CPU's
   float64 ones run one element at a time): the forward pass 1.67 -> 0.93 ms, so every ratio above has
@@ -40,8 +40,8 @@ bounds; the CPU seconds of the process are the figure the other jobs inflate lea
   compiled, 7.4 -> 5.5 s with compilation.
 - **Tried, not kept** (ad hoc, one core, loads 3.5-4.5, one or two runs each): `jax.linearize` once
   and the linear map vmapped over the tangents (21 ms against 14 ms then: it stores and reads back
-  the linearisation); the scan unrolled by 2, 5, 10 (the Jacobian 1.2x-3x slower); XLA:CPU's
-  multi-output fusion (the Jacobian 2x slower, the gradient 30x-60x); the friction's tanh kept as
+  the linearisation); the scan unrolled by 2, 5, 10 (the Jacobian 1.1x-2.8x slower); XLA:CPU's
+  multi-output fusion (the Jacobian 1.4x-2.4x slower, the gradient 17x-38x); the friction's tanh kept as
   well, the state read with one split (`linalg.parts`), the plant's fields computed outside the loop
   (no change: XLA hoists them); the plant copied to each segment (the gradient 4.9x against 4.0x:
   its cotangent is then summed once, but every use of a parameter is a lane-wide operation); the
