@@ -11,10 +11,10 @@ A Levenberg-Marquardt of its own solves the problem from several starts and keep
 segment depends on the plant and on its own 4 states only, so its Jacobian is computed with 13
 tangents (forward mode, :func:`value_and_jacfwd`, all segments at once: the residuals come with
 it), reduced to the normal equations' blocks inside the same compiled program, and the states are
-eliminated per segment (Schur complement) before the 9 x 9 step; the dense formulation that a general solver (optimistix's) takes
-carries 9 + 4 S tangents through every segment, ~10 times the work at 8 segments (the tests check
-this solver against optimistix's on a small problem). One compiled program per number and length of
-segments.
+eliminated per segment (Schur complement) before the 9 x 9 step; the dense formulation that a
+general solver (optimistix's) takes carries 9 + 4 S tangents through every segment, ~10 times the
+work at 8 segments (the tests check this solver against optimistix's on a small problem). One
+compiled program per number and length of segments.
 
 Standard errors come from the Gauss-Newton covariance s^2 (J^T J)^-1 at the solution, with s^2 the
 weighted residual sum of squares over its degrees of freedom, marginalised over the segment
@@ -323,18 +323,18 @@ def fit(runs: Sequence[Run], *, segment: float = 0.5, starts: int = 4, max_steps
 
 
 def _summarise(runs, kappa, delta, data, seg_starts, sigma, scale, costs, steps, samples, g, substeps) -> Fit:
-    G, _, r2 = (np.asarray(x) for x in _normal_blocks(kappa, delta, data, g=float(g), substeps=int(substeps)))
+    JtJ, _, r2 = (np.asarray(x) for x in _normal_blocks(kappa, delta, data, g=float(g), substeps=int(substeps)))
     p, dp = _prior_grad(kappa)
     kappa = np.asarray(kappa)
     rel = np.concatenate([kappa[:5], scale])  # log units for the combinations, friction per its scale
     P = np.asarray(dp) * rel
     n_data = int(np.prod(data[2].shape))
-    dof = max(n_data - 9 - G.shape[0] * 4, 1)
+    dof = max(n_data - 9 - JtJ.shape[0] * 4, 1)
     s2 = float(r2 / dof)
     # the segment states eliminated: the Schur complement of their (block-diagonal) information
-    AtB = rel[None, :, None] * G[:, :9, 9:]
-    BtB_inv = np.linalg.pinv(G[:, 9:, 9:], hermitian=True)
-    marginal = (np.outer(rel, rel) * G[:, :9, :9].sum(0)
+    AtB = rel[None, :, None] * JtJ[:, :9, 9:]
+    BtB_inv = np.linalg.pinv(JtJ[:, 9:, 9:], hermitian=True)
+    marginal = (np.outer(rel, rel) * JtJ[:, :9, :9].sum(0)
                 - np.einsum("sij,sjk,slk->il", AtB, BtB_inv, AtB))  # data only
     cov = s2 * np.linalg.pinv(marginal + np.outer(P, P), rcond=1e-14, hermitian=True) * np.outer(rel, rel)
     se = np.sqrt(np.maximum(np.diag(cov), 0.0))
