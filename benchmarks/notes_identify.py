@@ -15,8 +15,9 @@ bounds; the CPU seconds of the process are the figure the other jobs inflate lea
   mode one tangent per column. Forward mode it is, and as each segment depends on the plant and on
   its own 4 states only, 13 tangents carry all 89 columns; a Jacobian of n columns costs up to n
   tangents, so the line applies per column (second row: 1.06x -> 0.88x of a forward pass per column,
-  under 1 because the tangents share the forward pass's sines and cosines). The whole linearisation
-  (third row, 13.8x -> 11.4x) has no constant line: it grows with the tangents.
+  under 1 because the tangents share the forward pass's sines and cosines; per unknown, 89 columns
+  from 13 tangents, 0.15x -> 0.13x). The whole linearisation (third row, 13.8x -> 11.4x) has no
+  constant line: it grows with the tangents.
 - **What changed** (furuta_jax/identify; the fit's combinations and friction are the same to 6e-14
   relative, their standard errors to 2e-13, the same 6 steps): (1) the Jacobian comes with its
   residuals (`shooting.value_and_jacfwd`: one `jax.jvp` per column of the identity, vmapped, the
