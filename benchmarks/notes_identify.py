@@ -4,7 +4,10 @@ IDENTIFY = """\
 What a Levenberg-Marquardt iteration of `identify` costs against its forward pass, and which line
 applies (the tables below are rendered from `benchmarks/results_identify.json`, one run of
 `python -m benchmarks.identify_cost` on the shared 2-core machine at a load average of 3.5-3.9: upper
-bounds; the CPU seconds of the process are the figure the other jobs inflate least).
+bounds; the CPU seconds of the process are the figure the other jobs inflate least). A second run
+at a load of 1.7-2.2, not stored, had every time 1.5x-2x longer, the pinned core busy with other
+jobs, and the same picture: the gradient 8.8x -> 4.3x, the linearisation 11.1x -> 10.4x (0.85x ->
+0.80x per column), one step 13.8x -> 14.2x, the compiled fit 3.19 -> 0.99 s.
 
 - **Which measure the 4x line applies to.** The line is reverse mode's cheap-gradient bound: the
   gradient of one scalar in any number of unknowns for a few times the scalar's cost. In the
