@@ -22,9 +22,13 @@ does not matter, where they do not it picks the fields among those with the same
 
 from __future__ import annotations
 
+import functools
+
 import jax
 import jax.numpy as jnp
 
+from furuta_jax._internal.linalg import sincos
+from furuta_jax._internal.remat import STAGE_POLICY, kept
 from furuta_jax.model.dynamics import _dynamics
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig.friction import COULOMB_EPS, Friction
@@ -67,7 +71,9 @@ def derivative(kappa, z, u, b_emf, g: float = 9.81):
     params = FurutaParams(**fields(kappa, g))
     friction = Friction(b1=kappa[5], tau_c1=kappa[6], b2=kappa[7], tau_c2=kappa[8], eps=COULOMB_EPS)
     f1, f2 = friction.torques(z[1], z[3])
-    return _dynamics(params, z, u - f1 - b_emf * z[1], jnp.sin(z[2]), jnp.cos(z[2]), -f2)
+    # the simulator's vectorised sin and cos (furuta_jax._internal.linalg): XLA:CPU's float64 ones run one
+    # element at a time and were half of a segment's simulation; kept by a step's checkpoint
+    return _dynamics(params, z, u - f1 - b_emf * z[1], *kept(*sincos(z[2])), -f2)
 
 
 def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2):
@@ -75,6 +81,10 @@ def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2
     (s), the torque u[k] (N m) held over [t_k, t_k + dt) (zero-order hold); row 0 is ``z0``."""
     h = dt / substeps
 
+    # reverse mode re-runs each RK4 step but for its sin and cos (kept, furuta_jax._internal.remat)
+    # instead of storing and reading back all its intermediates: the gradient of a cost ~3.9x the
+    # forward pass instead of ~12x (a checkpoint per stage instead: ~4.3x); forward mode is unchanged
+    @functools.partial(jax.checkpoint, policy=STAGE_POLICY)
     def rk4(z, uk):
         k1 = derivative(kappa, z, uk, b_emf, g)
         k2 = derivative(kappa, z + h / 2 * k1, uk, b_emf, g)
