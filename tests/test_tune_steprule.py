@@ -106,3 +106,19 @@ def test_the_rule_admits_the_paper_gains_and_rejects_a_stiff_switching_gain(desi
     plant = jax.tree_util.tree_map(lambda a: np.asarray(a)[worst], plants)
     with pytest.raises(ValueError, match="dt must be at most"):
         fj.simulate(ctrl, plant, np.array([0.1, 0.0, 0.05, 0.0]), cfg.sim_config())
+
+
+def test_batched_limits_are_each_candidates_own(design_run):
+    """The candidates' limits from one vmapped Jacobian program agree with the rule on each controller alone
+    (``batch_limits``), a non-finite candidate gets 0, and a batch of 3 pads without changing any."""
+    cfg, param, train, rule = design_run
+    theta0 = np.asarray(to_unconstrained(cfg.start_values(), param))
+    thetas = theta0 + 0.3 * np.random.default_rng(3).standard_normal((3, theta0.size))
+    thetas[1, param.names.index("c2")] = np.nan
+    got = rule.limits(thetas)
+    assert got[1] == 0.0
+    for i in (0, 2):
+        ctrl = build_controller(jax.numpy.asarray(thetas[i]), param, cfg.start_controller(), *cfg.start_Q())
+        alone = batch_limits(ctrl, rule.plants, cfg.sim_config())
+        assert got[i] == pytest.approx(min(alone["stability"], alone["accuracy"]), rel=1e-12)
+    assert rule.limit(thetas[2]) == got[2]

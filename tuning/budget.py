@@ -56,18 +56,24 @@ def least_torque(controller, params, z0, dist, config, lo, hi: float = U_MAX_HIG
     Args:
         params: plant parameters (fields (N,)). z0: (N, 4) initial states. dist: (N,) 0/1 switches.
         config: simulation settings (the limit is replaced). lo: lower end (N m, > 0), per case (N,) or one.
-        hi: upper end. rounds, k: bisection rounds of k limits each (geometric grid of each case's bracket).
+        hi: upper end. rounds, k: bisection rounds (>= 1) of k (>= 2) limits each (geometric grid of each
+            case's bracket, its ends included).
 
     Each round simulates the k limits of every case in one vmapped call and keeps the bracket
     between the largest failing and the smallest stabilizing limit; returns (values (N,) list with
     ``None`` where even ``hi`` fails, the bracket's relative width)."""
+    if rounds < 1 or k < 2:
+        raise ValueError(f"rounds must be >= 1 and k >= 2; got rounds = {rounds}, k = {k}")
     n = np.asarray(z0).shape[0]
     lo = np.broadcast_to(np.asarray(lo, float), (n,)).copy()
     hi = np.full(n, float(hi))
-    ok_hi = _statuses(controller, params, z0, dist, config, hi[:, None])[:, 0] == STABILIZED
+    ok_hi = None
     for _ in range(rounds):
         grid = np.exp(np.linspace(np.log(lo), np.log(hi), k, axis=1))
+        grid[:, -1] = hi  # the bracket's end exactly: the first round's last column is the check at ``hi``
         ok = _statuses(controller, params, z0, dist, config, grid) == STABILIZED
+        if ok_hi is None:  # one program shape for every round (the check at hi is not a second compile)
+            ok_hi = ok[:, -1].copy()
         first = np.where(ok.any(axis=1), np.argmax(ok, axis=1), k - 1)
         new_hi = grid[np.arange(n), first]
         new_lo = np.where(first > 0, grid[np.arange(n), np.maximum(first - 1, 0)], grid[:, 0] / 2)
@@ -96,12 +102,12 @@ def classify_training(cfg, train: list, param, theta0, *, log: Callable[[str], N
     if not cfg.classify or u_max is None or not math.isfinite(u_max):
         return train, None
     from furuta_jax.tuning.loop import build_problem
-    from furuta_jax.tuning.search import _batch_value_jit, spread_starts
+    from furuta_jax.tuning.batch_value import value_program
+    from furuta_jax.tuning.search import spread_starts
 
     problem = build_problem(cfg, train, rig_draws=False)
     starts = spread_starts(theta0, cfg.sigma, max(2, cfg.starts), cfg.train_seed)
-    _, status = _batch_value_jit(jnp.asarray(starts), problem, param)
-    status = np.asarray(status)
+    _, status = value_program(problem, param)(starts)
     # build_problem may split delayed rows; without rig draws the rows are the cases in order
     recover = (status == STABILIZED).any(axis=0)
     params, z0, dist = as_arrays(train, cfg.nominal())

@@ -100,10 +100,14 @@ def run_experiment(name: str, settings: Mapping[str, Any], argv: Sequence[str] |
     ``runs_as``: the command that starts it, as the result files record it (default
     ``python -m experiments.<name>``), for an experiment module that runs several named variants.
 
-    Turns on float64 (``jax_enable_x64``) as the CLI does: without it the run would be float32."""
+    Turns on float64 (``jax_enable_x64``) as the CLI does (without it the run would be float32), and one JAX
+    CPU device per core as well: a search's candidates are split over them (:mod:`tuning.batch_value`)."""
     import jax
 
+    from furuta_jax._internal.devices import use_every_core
+
     jax.config.update("jax_enable_x64", True)
+    use_every_core()
     from furuta_jax.tuning.config import TuneConfig
     from furuta_jax.tuning.loop import tune
 

@@ -31,6 +31,7 @@ import numpy as np
 
 from furuta_jax.sim.simulation import STABILIZED
 from furuta_jax.tuning import objective as obj
+from furuta_jax.tuning.batch_value import value_program
 from furuta_jax.tuning.steprule import rejected_loss
 from furuta_jax.tuning.stopping import stop_reason, trust_update
 
@@ -46,30 +47,26 @@ CMA_SHARE = 0.8
 times less than a gradient rollout, and its program compiles faster)."""
 
 
-def _batch_value(thetas, problem, param):
-    obj.TRACES["batch_value"] += 1
-    loss, aux = jax.vmap(obj.objective, in_axes=(0, None, None))(thetas, problem, param)
-    return loss, aux.status
-
-
 def _batch_value_and_grad(thetas, problem, param, mode):
     obj.TRACES[f"batch_value_and_grad/{mode}"] += 1
     ((loss, aux), grad) = jax.vmap(obj._value_and_grad, in_axes=(0, None, None, None))(thetas, problem, param, mode)
     return loss, aux.status, grad
 
 
-_batch_value_jit = jax.jit(_batch_value, static_argnames="param")
 _batch_value_and_grad_jit = jax.jit(_batch_value_and_grad, static_argnames=("param", "mode"))
 
 
-def batched(problem, param, mode: str = "reverse"):
+def batched(problem, param, mode: str = "reverse", calls: int = 1):
     """(value, value_and_grad) of the tuning objective on a batch of thetas (S, n), NumPy in and out.
 
     value(thetas) -> loss (S,); value_and_grad(thetas) -> (loss (S,), failed (S, N) bool, grad (S, n)).
-    Each is one compiled program per batch shape (``objective.TRACES``: ``batch_value``, ...)."""
+    Each is one compiled program per batch shape (``objective.TRACES``: ``batch_value``, ...); the value
+    is :func:`tuning.batch_value.value_program`'s (fused where ``calls`` evaluations pay for it, the
+    candidates split over the devices)."""
+    batch_value = value_program(problem, param, calls=calls)
+
     def value(thetas):
-        loss, _ = _batch_value_jit(jnp.asarray(thetas, jnp.float64), problem, param)
-        return np.asarray(loss)
+        return batch_value(thetas)[0]
 
     def value_and_grad(thetas):
         loss, status, grad = _batch_value_and_grad_jit(jnp.asarray(thetas, jnp.float64), problem, param, mode)
@@ -195,7 +192,8 @@ def cmaes(value: Callable, mean, *, sigma: float, population: int, generations: 
     stop = dict(stop or {})
     mean = jnp.asarray(mean, jnp.float64)
     es = CMA_ES(population_size=population, solution=mean)
-    params = es.default_params.replace(std_init=float(sigma))
+    # evosax computes its defaults op by op (some 50 programs compiled, ~4 s cold); traced, they are one
+    params = jax.jit(lambda: es.default_params)().replace(std_init=float(sigma))
     key = jax.random.key(seed)
     state = es.init(key, mean, params)
     ask, tell = jax.jit(es.ask), jax.jit(es.tell)
@@ -296,7 +294,7 @@ def tune_search(cfg, out_dir, *, progress: bool = True, log: Callable[[str], Non
     train, budget = classify_training(cfg, train, param, theta0, log=log)
     problem = build_problem(cfg, train)
     rows = len(train) * max(1, cfg.rig_draws)
-    value, value_and_grad = batched(problem, param, cfg.grad_mode)
+    value, value_and_grad = batched(problem, param, cfg.grad_mode, calls=cfg.steps + 1)
     rule = step_rule(cfg, param, problem.base, train)
     bar = Progress(cfg.steps + 1, f"tune ({cfg.search})", unit="steps", enabled=progress)
     log_path = out / "log.jsonl"

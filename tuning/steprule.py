@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
-from furuta_jax.sim.member_steps import batch_limits
+from furuta_jax.sim.member_steps import controllers_limits
 from furuta_jax.tuning.cases import as_arrays
 from furuta_jax.tuning.parametrization import Parametrization, build_controller
 
@@ -70,7 +70,11 @@ def rule_plants(cfg, cases: Sequence) -> FurutaParams:
                                               np.asarray(getattr(corners, f), float)]) for f in FIELDS})
 
 
-_controller_jit = jax.jit(build_controller, static_argnames="param")
+def _controllers(thetas, param, base, Q, R):
+    return jax.vmap(lambda t: build_controller(t, param, base, Q, R))(thetas)
+
+
+_controllers_jit = jax.jit(_controllers, static_argnames="param")
 
 
 class StepRule:
@@ -92,15 +96,26 @@ class StepRule:
     def limit(self, theta) -> float:
         """The largest step (s) the rule allows for the gains at ``theta`` (n,) on every plant (``0.0`` where the
         gains are not finite: nothing can simulate them)."""
-        ctrl = _controller_jit(jnp.asarray(theta, jnp.float64), self.param, self.base, self.Q, self.R)
-        if not all(np.all(np.isfinite(np.asarray(leaf))) for leaf in jax.tree_util.tree_leaves(ctrl)):
-            return 0.0
-        limits = batch_limits(ctrl, self.plants, self.config)
-        return float(min(limits["stability"], limits["accuracy"]))
+        return float(self.limits(np.asarray(theta, dtype=float)[None])[0])
 
     def limits(self, thetas) -> np.ndarray:
-        """:meth:`limit` of each row of ``thetas`` (S, n): (S,) in s."""
-        return np.array([self.limit(t) for t in np.asarray(thetas, dtype=float)])
+        """:meth:`limit` of each row of ``thetas`` (S, n): (S,) in s. The candidates' controllers and their
+        Jacobians on every plant are two vmapped programs (the batch padded to a power of two >= 8, so
+        few shapes compile), the limits from their rates one candidate at a time."""
+        x = np.asarray(thetas, dtype=float)
+        size = x.shape[0]
+        padded = max(8, 1 << max(size - 1, 0).bit_length())
+        x = np.concatenate([x, np.repeat(x[-1:], padded - size, axis=0)])[:padded] if size else x
+        out = np.zeros(size)
+        if not size:
+            return out
+        ctrls = jax.tree_util.tree_map(np.asarray, _controllers_jit(jnp.asarray(x), self.param, self.base, self.Q, self.R))
+        finite = np.all([np.isfinite(leaf.reshape(padded, -1)).all(axis=1) for leaf in jax.tree_util.tree_leaves(ctrls)],
+                        axis=0)[:size]
+        if finite.any():
+            limits = controllers_limits(ctrls, size, self.plants, self.config)
+            out[finite] = [min(lim["stability"], lim["accuracy"]) for lim, ok in zip(limits, finite) if ok]
+        return out
 
     def beyond(self, limits) -> np.ndarray:
         """True where a step limit (s; any shape) is below the run's dt (to rounding): beyond the bound."""
@@ -131,16 +146,15 @@ class StepRule:
         anchor = np.asarray(anchor, dtype=float)
         if not beyond.any() or not self.admits(anchor[None])[0][0]:
             return x, beyond, lim
-        for i in np.flatnonzero(beyond):
-            lo, hi = 0.0, 1.0  # lo: admitted, hi: beyond
-            for _ in range(rounds):
-                mid = 0.5 * (lo + hi)
-                if self.admits((anchor + mid * (x[i] - anchor))[None])[0][0]:
-                    lo = mid
-                else:
-                    hi = mid
-            x[i] = anchor + lo * (x[i] - anchor)
-            lim[i] = self.limits(x[i][None])[0]
+        idx = np.flatnonzero(beyond)
+        step = x[idx] - anchor
+        lo, hi = np.zeros(idx.size), np.ones(idx.size)  # lo: admitted, hi: beyond; every segment halved at once
+        for _ in range(rounds):
+            mid = 0.5 * (lo + hi)
+            good = self.admits(anchor + mid[:, None] * step)[0]
+            lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+        x[idx] = anchor + lo[:, None] * step
+        lim[idx] = self.limits(x[idx])
         return x, beyond, lim
 
 

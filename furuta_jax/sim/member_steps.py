@@ -22,7 +22,7 @@ from furuta_jax.model.params import FIELDS, FurutaParams
 if TYPE_CHECKING:
     from furuta_jax.sim.config import SimConfig
 
-__all__ = ["distinct_plants", "member_rates", "batch_limits", "check_members", "rule_limit"]
+__all__ = ["distinct_plants", "member_rates", "sampled_rates", "rate_limits", "batch_limits", "controllers_limits", "check_members", "rule_limit"]
 
 _BLOCK = 1024
 """Plants per vmapped Jacobian call (padded to a power of two >= 8, so few programs are compiled)."""
@@ -41,20 +41,28 @@ def distinct_plants(params: FurutaParams) -> tuple[np.ndarray, np.ndarray]:
     return rows[order], first[order]
 
 
-def _jacobians(controller, rows: np.ndarray, config: SimConfig) -> np.ndarray:
+def _jacobian_program(controllers: bool = False):
+    """The vmapped Jacobian over plants (and with ``controllers`` over a leading controller axis too)."""
     if not _JIT:
         from furuta_jax.sim.closed_loop import _jacobian
 
-        _JIT.append(jax.jit(jax.vmap(_jacobian, in_axes=(None, 0, None, None, None))))
+        over_plants = jax.vmap(_jacobian, in_axes=(None, 0, None, None, None))
+        _JIT.extend([jax.jit(over_plants), jax.jit(jax.vmap(over_plants, in_axes=(0, None, None, None, None)))])
+    return _JIT[1 if controllers else 0]
+
+
+def _jacobians(controller, rows: np.ndarray, config: SimConfig, controllers: bool = False) -> np.ndarray:
+    """Jacobians (U, k, k) of ``controller`` on the plants ``rows`` (U, 6); with ``controllers``, of a
+    batch of controllers (leaves with a leading axis S) on each: (S, U, k, k)."""
     out = []
     for start in range(0, rows.shape[0], _BLOCK):
         block = rows[start : start + _BLOCK]
         size = max(8, 1 << (block.shape[0] - 1).bit_length())
         padded = np.concatenate([block, np.repeat(block[-1:], size - block.shape[0], axis=0)])
         plants = FurutaParams(**{f: padded[:, i] for i, f in enumerate(FIELDS)})
-        jac = _JIT[0](controller, plants, config.actuator, config.friction, config.backlash)
-        out.append(np.asarray(jac)[: block.shape[0]])
-    return np.concatenate(out)
+        jac = _jacobian_program(controllers)(controller, plants, config.actuator, config.friction, config.backlash)
+        out.append(np.asarray(jac)[..., : block.shape[0], :, :])
+    return np.concatenate(out, axis=-3)
 
 
 def _sampled(controller, config: SimConfig):
@@ -68,13 +76,9 @@ def _sampled(controller, config: SimConfig):
     return _Hold(), RK4(config.dt)
 
 
-def member_rates(controller, params: FurutaParams, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(rates (U, k) complex, first (U,)): for each distinct plant of ``params`` the closed-loop
-    rates (1/s) at the upright state that the solver samples (the Jacobian less its exactly
-    integrated part); the rows of members whose Jacobian is not finite are NaN."""
-    controller, solver = _sampled(controller, config)
-    rows, first = distinct_plants(params)
-    J = _jacobians(controller, rows, config)
+def sampled_rates(controller, J: np.ndarray, solver) -> np.ndarray:
+    """(U, k) complex: the rates (1/s) ``solver`` samples from the closed-loop Jacobians ``J`` (U, k, k) of
+    ``controller`` (each less its exactly integrated part); NaN rows where a Jacobian is not finite."""
     exact = solver.exact_part(controller)
     m = J.shape[-1] - exact.shape[0]
     J = J - np.pad(exact, [(0, m), (0, m)])
@@ -82,7 +86,29 @@ def member_rates(controller, params: FurutaParams, config: SimConfig) -> tuple[n
     rates = np.full(J.shape[:2], np.nan, dtype=complex)
     if finite.any():
         rates[finite] = np.linalg.eigvals(J[finite])
-    return rates, first
+    return rates
+
+
+def member_rates(controller, params: FurutaParams, config: SimConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(rates (U, k) complex, first (U,)): for each distinct plant of ``params`` the closed-loop
+    rates (1/s) at the upright state that the solver samples (the Jacobian less its exactly
+    integrated part); the rows of members whose Jacobian is not finite are NaN."""
+    controller, solver = _sampled(controller, config)
+    rows, first = distinct_plants(params)
+    return sampled_rates(controller, _jacobians(controller, rows, config), solver), first
+
+
+def rate_limits(rates: np.ndarray, first: np.ndarray, solver) -> dict:
+    """:func:`batch_limits`' record from the members' sampled rates (U, k) and their first indices (U,)."""
+    ok = np.all(np.isfinite(rates), axis=1)
+    if not ok.any():
+        return {"stability": np.inf, "accuracy": np.inf, "stiffest": 0, "fastest_rate": 0.0}
+    good = rates[ok]
+    # One member's stable steps are [0, its limit]; the batch's are their intersection, so the
+    # limit over the members is the limit of the union of their rates.
+    fastest = np.max(np.abs(good), axis=1)
+    return {"stability": float(solver.stability_limit(good.ravel())), "accuracy": float(solver.accuracy_limit(good.ravel())),
+            "stiffest": int(first[ok][np.argmax(fastest)]), "fastest_rate": float(np.max(fastest))}
 
 
 def batch_limits(controller, params: FurutaParams, config: SimConfig) -> dict:
@@ -95,15 +121,18 @@ def batch_limits(controller, params: FurutaParams, config: SimConfig) -> dict:
     nothing to size the step by (``inf``, as :func:`furuta_jax.sim.step_checks.step_limit`)."""
     _, solver = _sampled(controller, config)
     rates, first = member_rates(controller, params, config)
-    ok = np.all(np.isfinite(rates), axis=1)
-    if not ok.any():
-        return {"stability": np.inf, "accuracy": np.inf, "stiffest": 0, "fastest_rate": 0.0}
-    good = rates[ok]
-    # One member's stable steps are [0, its limit]; the batch's are their intersection, so the
-    # limit over the members is the limit of the union of their rates.
-    fastest = np.max(np.abs(good), axis=1)
-    return {"stability": float(solver.stability_limit(good.ravel())), "accuracy": float(solver.accuracy_limit(good.ravel())),
-            "stiffest": int(first[ok][np.argmax(fastest)]), "fastest_rate": float(np.max(fastest))}
+    return rate_limits(rates, first, solver)
+
+
+def controllers_limits(controllers, size: int, params: FurutaParams, config: SimConfig) -> list[dict]:
+    """:func:`batch_limits` of each of ``size`` controllers (every leaf batched along axis 0) on the same
+    plants ``params``: their Jacobians in one vmapped program, not one program call a controller."""
+    member = lambda i: jax.tree_util.tree_map(lambda a: np.asarray(a)[i], controllers)  # noqa: E731
+    if config.sampling is not None:  # the rule samples the held plant alone: the same limits for every controller
+        return [batch_limits(member(0), params, config)] * size
+    rows, first = distinct_plants(params)
+    J = _jacobians(controllers, rows, config, controllers=True)
+    return [rate_limits(sampled_rates(member(i), J[i], config.solver), first, config.solver) for i in range(size)]
 
 
 def _plant_text(params: FurutaParams, index: int) -> str:
