@@ -11,7 +11,8 @@ compiles) and the median of the others, the CPU nanoseconds per trajectory-step 
 loss after each generation (two trees should agree to rounding) and the load average before and
 after (a shared machine: the timings are upper bounds). ``--tree`` is a source tree of this project
 (``git archive REV | tar -x -C DIR``; its ``tuning/`` is linked as ``furuta_jax/tuning`` when it has
-none). Appends the runs to ``benchmarks/results_tune.json`` (``--out``).
+none); ``--dt`` sets the step of both trees where their experiments differ. Appends the runs to
+``benchmarks/results_tune.json`` (``--out``).
 """
 
 from __future__ import annotations
@@ -44,7 +45,10 @@ from furuta_jax.tuning.steprule import step_rule
 from furuta_jax.tuning import search as S
 
 generations = int(sys.argv[1])
-cfg = TuneConfig.from_stored(budget_overrides(SETTINGS, 2.0, None, BUDGET), where="benchmark")
+settings = budget_overrides(SETTINGS, 2.0, None, BUDGET)
+if sys.argv[3]:
+    settings["dt"] = float(sys.argv[3])
+cfg = TuneConfig.from_stored(settings, where="benchmark")
 clock = lambda: (time.perf_counter(), time.process_time())
 load0 = os.getloadavg()
 param = cfg.parametrization()
@@ -75,14 +79,15 @@ print(json.dumps({"devices": len(jax.devices()), "cases": len(train), "populatio
 """
 
 
-def run_tree(tree: Path, generations: int, devices: int) -> dict:
-    """One fresh process on ``tree`` (its record, see the module)."""
+def run_tree(tree: Path, generations: int, devices: int, dt: float | None = None) -> dict:
+    """One fresh process on ``tree`` (its record, see the module); ``dt`` (s) replaces the experiment's."""
     tree = tree.resolve()
     if not (tree / "furuta_jax" / "tuning").exists() and (tree / "tuning").is_dir():
         (tree / "furuta_jax" / "tuning").symlink_to(tree / "tuning")
     env = {**os.environ, "PYTHONPATH": str(tree), "JAX_PLATFORMS": "cpu"}
     env.pop("JAX_NUM_CPU_DEVICES", None)
-    proc = subprocess.run([sys.executable, "-c", _CHILD, str(generations), str(devices)], cwd=tree, env=env,
+    proc = subprocess.run([sys.executable, "-c", _CHILD, str(generations), str(devices), "" if dt is None else repr(dt)],
+                          cwd=tree, env=env,
                           capture_output=True, text=True)
     if proc.returncode:
         raise RuntimeError(f"benchmark run on {tree} failed:\n{proc.stderr[-3000:]}")
@@ -95,12 +100,13 @@ def main(argv=None) -> int:
     ap.add_argument("--label", default="this code", help="name of the run in the results")
     ap.add_argument("--generations", type=int, default=20, help="CMA-ES generations (>= 2)")
     ap.add_argument("--devices", type=int, default=0, help="JAX CPU devices (0: JAX's default, one)")
+    ap.add_argument("--dt", type=float, help="time step (s) instead of the experiment's (to compare trees whose experiments differ)")
     ap.add_argument("--out", default=str(OUT), help="JSON file the run is appended to")
     args = ap.parse_args(argv)
     if args.generations < 2 or args.devices < 0:
         print("tune_generations: error: --generations must be >= 2 and --devices >= 0", file=sys.stderr)
         return 2
-    record = {"label": args.label, **run_tree(Path(args.tree), args.generations, args.devices)}
+    record = {"label": args.label, **run_tree(Path(args.tree), args.generations, args.devices, args.dt)}
     out = Path(args.out)
     runs = json.loads(out.read_text())["runs"] if out.exists() else []
     from furuta_jax.output.io import write_json

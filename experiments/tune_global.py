@@ -11,7 +11,7 @@ to CMA-ES, 30 generations of 12 x 10 cases). With ``--u-max`` the
 training cases are classified first (``classify``): those no candidate recovers at the limit
 are reported with the torque they need and left out of the loss, and the settings of ``BUDGET``
 replace these: an edge group the limit can still hold instead of the cases around IC-(2), 64
-held-out cases, CMA-ES alone at dt = 5e-4 s for up to 200 generations, stopping when the best loss
+held-out cases, CMA-ES alone at dt = 2.5e-4 s for up to 200 generations, stopping when the best loss
 gained less than 0.1 % over 40 generations or none in 40 (the candidates kept to the step-size
 rule of that dt, ``tuning.steprule``; docs/tuning.md). Writes
 experiments/results/tune_global[_umax2]_{tuned.json,comparison.md,loss.png}.
@@ -33,11 +33,11 @@ EDGE = {"phi1_min": 0.0, "phi1_max": 3.141592653589793, "phi2_min": 0.7, "phi2_m
 up to about 0.92 rad there, most of this band), not the corner around IC-(2) that no gains recover at 2 N m."""
 BUDGET = {"hard_cases": EDGE, "hard_train_cases": 16, "heldout_cases": 48, "hard_heldout_cases": 16, "search": "cmaes",
           "steps": 200, "max_rollouts": 48000, "patience": 40, "window": 40, "weights": {"effort": 0.1},
-          "dt": 5e-4}
+          "dt": 2.5e-4}
 """Settings of a run with ``--u-max``: edge cases in training (those a candidate recovers stay in the
 loss, so losing one costs its failure penalty), a larger held-out set (64 cases) to count the lost ones,
-and dt = 5e-4 s: the best gains at 2 N m sit on the step-size rule's bound (c2 ~ 1400), and at 1e-3 s
-that bound held the search to 0.109 of the paper's ITSE (0.104 here)."""
+and dt = 2.5e-4 s: the best gains at 2 N m sit on the step-size rule's bound (c2 ~ 1400 at 5e-4 s,
+~2900 here), and the held-out ITSE ratio was 0.109 at 1e-3 s, 0.104 at 5e-4 s and 0.103 here."""
 
 if __name__ == "__main__":
     sys.exit(run_experiment("tune_global", SETTINGS, sys.argv[1:], budget=BUDGET))
