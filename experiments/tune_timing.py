@@ -7,8 +7,8 @@ Reads the run folders of ``experiments/tune_global.py`` (unlimited, ``--u-max 2`
 search comparison (``experiments/results/search_compare_<7|11>.json``) and writes
 experiments/results/tune_timing.json: per experiment the search wall time (compile included),
 the first step (compile + one evaluation), the median of the other steps, the whole run (config.json
-to tuned.json: classification, search and the report's evaluations), the steps, the rollouts,
-why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
+to tuned.json: classification, search and the report's evaluations), config.json to the stop (the
+search's last record: case draws, classification and search), the steps, the rollouts, why it stopped, the load average at its start and end (the CPU is shared: the timings are upper
 bounds), whether it met the goal of at most 180 s to its stopping rule on 2 cores, and where the run
 records it the process CPU time of classification and search and half of it (the figure for an idle
 2-core machine). An
@@ -37,9 +37,10 @@ def _steps(seconds):
     return float(np.median(np.diff(s))) if s.size > 1 else None
 
 
-def _run_wall(folder: Path) -> float | None:
-    """Seconds from config.json to tuned.json of a run folder (``None`` when a copy has reset the times)."""
-    t = (folder / "tuned.json").stat().st_mtime - (folder / "config.json").stat().st_mtime
+def _run_wall(folder: Path, last: str = "tuned.json") -> float | None:
+    """Seconds from config.json to ``last`` (tuned.json: the whole run; log.jsonl: its last record, the stop)
+    of a run folder (``None`` when a copy has reset the times)."""
+    t = (folder / last).stat().st_mtime - (folder / "config.json").stat().st_mtime
     return round(t, 1) if t > 0 else None
 
 
@@ -66,6 +67,8 @@ def main(argv=None) -> int:
             "median_step_s": _steps([r["seconds"] for r in recs]),
             # config.json is written first, tuned.json last: classification, search and the report's evaluations
             "run_wall_s": _run_wall(log.parent),
+            # config.json to the search's last record: case draws, classification and search, compile included
+            "to_stop_wall_s": _run_wall(log.parent, "log.jsonl"),
             "load_average_start": search.get("load_average_start"),
             "load_average_end": search.get("load_average_end"), "met_goal": bool(wall <= GOAL_S),
             # process CPU seconds (all threads) of the classification and the search, and half of it: the wall
