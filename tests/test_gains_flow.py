@@ -144,7 +144,7 @@ def test_map_takes_the_swing_up_with_its_status_rules(tmp_path):
     assert criteria["wrap_phi2"] == 1.0
 
 
-STIFF = ROOT / "experiments" / "results" / "tune_global_tuned.json"  # a tuned observer too stiff for dt = 1e-3 s
+STIFF = ROOT / "experiments" / "results" / "tune_global_umax2_tuned.json"  # gains tuned at dt = 2.5e-4 s: too stiff for 1e-3 s
 
 
 def test_without_dt_a_stiff_gains_file_gets_the_rules_shorter_step_and_other_files_keep_the_default():
