@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable
 
 import jax
@@ -107,15 +108,18 @@ def classify_training(cfg, train: list, param, theta0, *, log: Callable[[str], N
 
     problem = build_problem(cfg, train, rig_draws=False)
     starts = spread_starts(theta0, cfg.sigma, max(2, cfg.starts), cfg.train_seed)
-    _, status = value_program(problem, param)(starts)
-    # build_problem may split delayed rows; without rig draws the rows are the cases in order
-    recover = (status == STABILIZED).any(axis=0)
     params, z0, dist = as_arrays(train, cfg.nominal())
     config = cfg.sim_config()
-    swing = _swing_up_status(cfg, params, z0, dist, config)
-    lost = np.flatnonzero(~recover)
-    needs = least_torque(cfg.start_controller(), jax.tree_util.tree_map(lambda a: np.asarray(a)[lost], params),
-                         z0[lost], dist[lost], config, lo=u_max) if lost.size else []
+    # The swing-up's run depends on nothing else here: on a thread, its compile overlaps the others'
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        swing_run = pool.submit(_swing_up_status, cfg, params, z0, dist, config)
+        _, status = value_program(problem, param)(starts)
+        # build_problem may split delayed rows; without rig draws the rows are the cases in order
+        recover = (status == STABILIZED).any(axis=0)
+        lost = np.flatnonzero(~recover)
+        needs = least_torque(cfg.start_controller(), jax.tree_util.tree_map(lambda a: np.asarray(a)[lost], params),
+                             z0[lost], dist[lost], config, lo=u_max) if lost.size else []
+        swing = swing_run.result()
     record = {"u_max": float(u_max), "candidates": int(starts.shape[0]) + (1 if isinstance(swing, np.ndarray) else 0),
               "recoverable": [int(i) for i in np.flatnonzero(recover)],
               "not_recoverable": [{"case": int(i), "ic": train[int(i)]["ic"] if isinstance(train[int(i)], dict) else None,
