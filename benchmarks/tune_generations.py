@@ -10,8 +10,8 @@ process CPU seconds and the wall seconds of the classification, of the first gen
 compiles) and the median of the others, the CPU nanoseconds per trajectory-step of those, the best
 loss after each generation (two trees should agree to rounding) and the load average before and
 after (a shared machine: the timings are upper bounds). ``--tree`` is a source tree of this project
-(``git archive REV | tar -x -C DIR``; its ``tuning/`` is linked as ``furuta_jax/tuning`` when it has
-none); ``--dt`` sets the step of both trees where their experiments differ. Appends the runs to
+(``git archive REV | tar -x -C DIR``; unless it is this checkout, its ``tuning/`` is linked as
+``furuta_jax/tuning`` when it has none); ``--dt`` sets the step of both trees where their experiments differ. Appends the runs to
 ``benchmarks/results_tune.json`` (``--out``).
 """
 
@@ -82,8 +82,10 @@ print(json.dumps({"devices": len(jax.devices()), "cases": len(train), "populatio
 def run_tree(tree: Path, generations: int, devices: int, dt: float | None = None) -> dict:
     """One fresh process on ``tree`` (its record, see the module); ``dt`` (s) replaces the experiment's."""
     tree = tree.resolve()
-    if not (tree / "furuta_jax" / "tuning").exists() and (tree / "tuning").is_dir():
-        (tree / "furuta_jax" / "tuning").symlink_to(tree / "tuning")
+    link = tree / "furuta_jax" / "tuning"
+    # another tree's tuning/ would otherwise be this checkout's (the editable install maps the package here)
+    if tree != ROOT and not link.exists() and (tree / "tuning").is_dir():
+        link.symlink_to(tree / "tuning")
     env = {**os.environ, "PYTHONPATH": str(tree), "JAX_PLATFORMS": "cpu"}
     env.pop("JAX_NUM_CPU_DEVICES", None)
     proc = subprocess.run([sys.executable, "-c", _CHILD, str(generations), str(devices), "" if dt is None else repr(dt)],
