@@ -6,7 +6,9 @@
 The page is rendered from ``benchmarks/results_latency.json`` (``python -m benchmarks.latency``),
 ``benchmarks/results.json`` (``python -m benchmarks.run``), ``benchmarks/results_scale.json``
 (``python -m benchmarks.scale``, ``benchmarks.grad_schedule``) with ``benchmarks/results_device_*.json``
-(``python -m benchmarks.gpu``), ``benchmarks/results_identify.json`` (``python -m benchmarks.identify_cost``) and the prose of ``benchmarks/notes.py``, in that order, then the history section; nothing in BENCHMARKS.md is edited by hand. Both suites
+(``python -m benchmarks.gpu``), ``benchmarks/results_identify.json`` (``python -m benchmarks.identify_cost``),
+``experiments/results/tune_timing.json`` (``python -m experiments.tune_timing``) with ``benchmarks/results_tune.json``
+(``python -m benchmarks.tune_generations``) and the prose of ``benchmarks/notes.py``, in that order, then the history section; nothing in BENCHMARKS.md is edited by hand. Both suites
 call :func:`write` when they finish, so a new run of either rewrites the whole page.
 """
 
@@ -17,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from benchmarks import notes, report_identify, report_latency, report_scale, report_suite
+from benchmarks import notes, report_identify, report_latency, report_scale, report_suite, report_tune
 
 ROOT = Path(__file__).resolve().parents[1]
 REPORT = ROOT / "BENCHMARKS.md"
@@ -25,6 +27,8 @@ SUITE_RESULTS = ROOT / "benchmarks" / "results.json"
 LATENCY_RESULTS = ROOT / "benchmarks" / "results_latency.json"
 SCALE_RESULTS = ROOT / "benchmarks" / "results_scale.json"
 IDENTIFY_RESULTS = ROOT / "benchmarks" / "results_identify.json"
+TUNE_TIMING = ROOT / "experiments" / "results" / "tune_timing.json"
+TUNE_GENERATIONS = ROOT / "benchmarks" / "results_tune.json"
 DEVICE_RESULTS = "results_device_*.json"
 """``python -m benchmarks.gpu``'s files in benchmarks/, one per platform it ran on."""
 
@@ -34,9 +38,10 @@ def _load(path: Path) -> dict | None:
 
 
 def render(suite: dict | None, latency: dict | None, scale: dict | None = None, devices: dict | None = None,
-           identify: dict | None = None) -> str:
+           identify: dict | None = None, tune_timing: dict | None = None, tune_generations: dict | None = None) -> str:
     """The text of BENCHMARKS.md from the suites' results (any may be missing; ``devices``: the
-    device script's results by platform; ``identify``: the identifier's derivative costs)."""
+    device script's results by platform; ``identify``: the identifier's derivative costs;
+    ``tune_timing``, ``tune_generations``: the tuning experiments' times and a generation's cost)."""
     parts = ["# Benchmarks", notes.OVERVIEW]
     if latency is not None:
         parts.append(report_latency.render(latency))
@@ -46,6 +51,8 @@ def render(suite: dict | None, latency: dict | None, scale: dict | None = None, 
         parts.append(report_scale.render(scale, devices or {}))
     if identify is not None:
         parts.append(report_identify.render(identify))
+    if tune_timing is not None or tune_generations is not None:
+        parts.append(report_tune.render(tune_timing, tune_generations))
     parts.append(notes.HISTORY)
     return "\n\n".join(p.strip("\n") for p in parts) + "\n"
 
@@ -59,9 +66,11 @@ def _devices(folder: Path) -> dict:
 
 
 def render_stored(suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS, scale: Path = SCALE_RESULTS,
-                  identify: Path = IDENTIFY_RESULTS) -> str:
+                  identify: Path = IDENTIFY_RESULTS, tune_timing: Path = TUNE_TIMING,
+                  tune_generations: Path = TUNE_GENERATIONS) -> str:
     """:func:`render` of the results stored in the given files (the device files beside ``scale``)."""
-    return render(_load(suite), _load(latency), _load(scale), _devices(scale.parent), _load(identify))
+    return render(_load(suite), _load(latency), _load(scale), _devices(scale.parent), _load(identify),
+                  _load(tune_timing), _load(tune_generations))
 
 
 def write(report: Path = REPORT, suite: Path = SUITE_RESULTS, latency: Path = LATENCY_RESULTS,

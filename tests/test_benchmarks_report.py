@@ -34,7 +34,8 @@ def test_page_has_both_suites_and_the_history_once():
     assert headings == ["## Latency: one trajectory, a command from a cold start, the map's step, gradients (before and after)",
                         "## Throughput and accuracy",
                         "## Scale: the gradient's schedule, the step, a million initial states, devices",
-                        "## Identification: the cost of derivatives", "## History"]
+                        "## Identification: the cost of derivatives",
+                        "## Tuning: time per experiment and per generation", "## History"]
     assert "<!--" not in text  # no splice markers
 
 

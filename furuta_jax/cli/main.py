@@ -9,7 +9,7 @@ import sys
 import warnings
 from typing import Sequence
 
-from furuta_jax._internal import interrupts, startup
+from furuta_jax._internal import devices, interrupts, startup
 
 from furuta_jax.cli.checks import option_names
 from furuta_jax.cli.commands import COMMANDS
@@ -59,11 +59,7 @@ def _configure_process(command: str | None = None) -> None:
     enable_fast_loops(fusion=False if command in _GRADIENT_COMMANDS else None)
     import jax
 
-    if "JAX_NUM_CPU_DEVICES" not in os.environ and "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
-        try:
-            jax.config.update("jax_num_cpu_devices", len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1))
-        except RuntimeError:  # the backend already started (an embedding process): keep its devices
-            pass
+    devices.use_every_core()
     path = _cache_dir()
     if path:
         try:
