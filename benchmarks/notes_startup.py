@@ -20,8 +20,18 @@ same commit, 3.4-6.9 s of CPU; the single measurements below are the steadier fi
 - **All of them against the C brute force, same rounds, loaded** (5 rounds, load average 6.1-7.1
   while three test suites ran on the 2 cores; `main` with `ml_dtypes` 0.7.0): the cold map took
   12.6 s (median; minimum 8.1 s, 6.7 s of CPU) before and 9.6 s (7.2 s, 4.8 s of CPU) now, the C
-  SIMD RK4 program (2 threads) 10.7 s (8.0 s) on the same points. The idle figures are the table
-  above once `python -m benchmarks.startup` runs again.
+  SIMD RK4 program (2 threads) 10.7 s (8.0 s) on the same points.
+- **On the idle machine, all of them** (the table above: `python -m benchmarks.startup --reps 5`,
+  load 1.4-2.0, the benchmark's own processes): the cold map 3.16 s (median 3.56 s) against 2.78 s
+  (median 3.07 s) for the C SIMD brute force in the same rounds, **1.14x: not met**; before
+  (`12ba8d3`, in the same rounds and the same environment, so with `ml_dtypes` 0.6.0 too) 3.80 s.
+  Warm 2.07 s (met: 0.74x). A run of 3 rounds minutes earlier (load 0.5-1.6) gave 3.12 s against
+  3.37 s for the C program (0.93x; before 4.18 s): the C program's own time moved by 20 % between
+  the two runs, so the ratio sits at the line within this machine's noise.
+- **Multi-output fusion with the loop stages** (tried after the merge, a one-off patch of the
+  map's evaluator; 3 + 2 alternating rounds, load 1.3-2.0): a cold 32 x 32 map 2.67-3.38 s against
+  3.29-3.73 s, but the default 128 x 128 map 5.85-5.94 s against 4.87-5.11 s (the fused loop runs
+  slower a step), and the results move in the last bits (the ITSE by about 1e-13); not kept.
 - **`ml_dtypes` 0.7.0 excluded** (`pyproject.toml`: `ml_dtypes>=0.5,!=0.7.0`). JAX's dtype
   package registers its NumPy ufunc loops at import; version 0.7.0 does it through
   `PyUFunc_AddLoop`'s linear search (quadratic in the loops registered): 0.51-0.89 s of CPU, where

@@ -59,7 +59,7 @@ CPU seconds, user + system of the process, are the steadier figure):
   (NumPy's ufunc-loop registration, `PyUFunc_AddLoop`, quadratic in the loops registered); the map
   step's XLA compilation, 1.5-1.8 s of CPU on one thread, is the program of the step itself; the tune
   command's option choices import the tuning package (about 0.05 s) when any command builds its parser.
-- **On the idle machine, after the fast step became the default route** (the table below, load
+- **On the idle machine, after the fast step became the default route** (that run of the start-up benchmark, load
   0.9-1.5): the cold map takes 3.47 s against 2.33 s for the C SIMD brute force in the same rounds
   (**1.49x: not met**), warm 2.30 s (**met**: 0.99x); the C program ran faster than in the run
   before (2.33 s against 2.99 s), so the machine was quicker overall; imports and set-up 1.24 s of
