@@ -27,9 +27,8 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "experiments" / "results"
 GOAL_S = 180.0
 VARIANTS = ("tune_global", "tune_global_umax2", "tune_global_qube")
-REPEATS = {"tune_global (repeat, cold compile, lighter load)": ("timing_unlimited", ROOT / "out" / "results_timing" / "tune_global_tuned.json"),
-           "tune_global_umax2 (repeat, cold compile, lighter load)": ("timing_umax2", ROOT / "out" / "results_timing" / "tune_global_umax2_tuned.json")}
-"""Timing repeats: ``python -m experiments.tune_global [--u-max 2] --out out/tune/timing_<unlimited|umax2> --results out/results_timing``."""
+REPEATS = {"tune_global_umax2 (repeat, cold compile, lighter load)": ("timing_umax2", ROOT / "out" / "results_timing" / "tune_global_umax2_tuned.json")}
+"""Timing repeats: ``python -m experiments.tune_global --u-max 2 --out out/tune/timing_umax2 --results out/results_timing``."""
 
 
 def _steps(seconds):
