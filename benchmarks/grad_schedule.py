@@ -30,17 +30,11 @@ AFTER = [[False, None], [False, 25], [False, 100], [True, 100]]
 
 
 def _times(fn, reps: int) -> tuple[float, float]:
-    """(least wall seconds, least CPU seconds of the process) of ``reps`` calls of fn: on a shared
-    machine the CPU time is the figure that the other jobs inflate least."""
-    import time
+    """(least wall seconds, least CPU seconds of the process) of ``reps`` calls of fn
+    (:func:`benchmarks.workload.least_times`)."""
+    from benchmarks.workload import least_times
 
-    walls, cpus = [], []
-    for _ in range(reps):
-        w, c = time.perf_counter(), time.process_time()
-        fn()
-        walls.append(time.perf_counter() - w)
-        cpus.append(time.process_time() - c)
-    return min(walls), min(cpus)
+    return least_times(fn, reps)
 
 
 def measure(n: int, t_final: float, variants, reps: int) -> list[dict]:

@@ -44,14 +44,11 @@ G, SUBSTEPS, SEGMENT = 9.81, 1, 0.5
 
 def _times(fn, reps: int) -> dict:
     """{wall, cpu}: least wall and CPU seconds (the process's) of ``reps`` calls of fn, after a first."""
+    from benchmarks.workload import least_times
+
     fn()
-    walls, cpus = [], []
-    for _ in range(reps):
-        w, c = time.perf_counter(), time.process_time()
-        fn()
-        walls.append(time.perf_counter() - w)
-        cpus.append(time.process_time() - c)
-    return {"wall": min(walls), "cpu": min(cpus)}
+    wall, cpu = least_times(fn, reps)
+    return {"wall": wall, "cpu": cpu}
 
 
 def _temp_mb(jitted, *args, **kw) -> float | None:
@@ -184,8 +181,10 @@ def main(argv=None) -> int:
         for code, folder in (("before", old), ("after", None)):
             out[code] = _run(folder, args.reps)
             print(code, json.dumps(out[code]), flush=True)
+    from benchmarks.runner import cpu_name
+
     result = {"before_commit": BEFORE_COMMIT, "reps": args.reps, "segment_s": SEGMENT, "substeps": SUBSTEPS,
-              "cpu": _cpu(), "rows": out}
+              "cpu": cpu_name(), "rows": out}
     if args.no_write:
         return 0
     from furuta_jax.output.io import write_json
@@ -195,16 +194,6 @@ def main(argv=None) -> int:
 
     write()
     return 0
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "-"
 
 
 if __name__ == "__main__":

@@ -150,6 +150,18 @@ def timed(fn: Callable[[], Any], reps: int) -> dict[str, float]:
     return stats(out)
 
 
+def least_times(fn: Callable[[], Any], reps: int) -> tuple[float, float]:
+    """(least wall seconds, least CPU seconds of the process) of ``reps`` calls of fn: on a shared
+    machine the CPU time is the figure that the other jobs inflate least."""
+    walls, cpus = [], []
+    for _ in range(reps):
+        w, c = time.perf_counter(), time.process_time()
+        fn()
+        walls.append(time.perf_counter() - w)
+        cpus.append(time.process_time() - c)
+    return min(walls), min(cpus)
+
+
 def block(x):
     import jax
 
