@@ -165,7 +165,13 @@ distorts the wall time most):
   the large-batch (fused) route 71.1 ns of CPU from Python and 71.9 ns from the command, C SIMD
   42.6 ns wall: **1.67x / 1.69x**; the loop form (differentiated or small batches) 115 ns (2.7x);
   before, from Python, 163 ns. The batch of 8: 1.91x one trajectory from Python, 2.02x from the
-  command (at the line; 1.65x-2.16x in the runs while it was built). Two changes, measured in the table below (`python -m benchmarks.step_variants
+  command (at the line; 1.65x-2.16x in the runs while it was built). **Measured again on the idle
+  machine a session later** (the table below is the second of two runs, load 1.0-1.9, the code
+  unchanged on this path): the fused step 66.7 / 62.6 ns of CPU from Python, 71.1 / 65.9 ns from the
+  command, but the C SIMD program, in the same runs, 31.6 / 29.7 ns (42.6 ns before): **2.1x-2.2x,
+  over the 2x line, under the 85 ns target**; the loop form 107 / 102 ns; the batch of 8 1.96x /
+  1.90x-1.97x. The C program's time moves by a third between runs on this machine; the package's
+  by a tenth. Two changes, measured in the table below (`python -m benchmarks.step_variants
   --steps 1000`, two runs at a load of 5-6 on the shared machine, the table is the second):
   - *`import furuta_jax` sets the command's XLA:CPU options* (`enable_fast_loops()`, now in
     `furuta_jax._internal.xla_options`) when JAX's backend has not started yet; `FURUTA_JAX_FAST_LOOPS=0`

@@ -172,7 +172,7 @@ def _targets(s: dict, devices: dict) -> list[str]:
              f"{vs_c(cell(NEW_CMD, 'fused', 'wall_ns'))} from the command (the fused route `simulate_batch` and the maps take "
              f"for large batches; a differentiated or small batch: {_f(cell(NEW, 'loop'))} ns CPU)",
              "yes" if fused and fused <= 85 and c_simd and cell(NEW, "fused", "wall_ns") <= 2 * c_simd else
-             ("yes (CPU time)" if fused and fused <= 85 else "**no**")],
+             ("<= 85 ns yes; 2x the C program in the same run **no**" if fused and fused <= 85 else "**no**")],
             ["a batch of 8 <= 2x one trajectory's time (`simulate_batch` against `simulate()`, 20 s)",
              f"{_f(b8(OLD).get('ratio_cpu'))}x CPU, {_f(b8(OLD).get('ratio_wall'))}x wall (from Python)",
              f"{_f(b8(NEW).get('ratio_cpu'))}x CPU, {_f(b8(NEW).get('ratio_wall'))}x wall",
