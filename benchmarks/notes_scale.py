@@ -15,7 +15,8 @@ distorts the wall time most):
   d0d1249 without the options it did not set then, 5.34x at 0.50 / 2.67 s), peak RSS 488 MB; with the
   command's options 0.139 / 0.508 s (**3.65x**; before 0.193 / 0.606 s, 3.14x: that run's forward
   pass of the old code was slower, its gradient too), chunks of 25 steps 3.73x, 100 steps 3.33x.
-  Two changes, both
+  Measured again a session later (idle, load 0.9-1.0; the table below from Python): 0.134 / 0.488 s,
+  **3.64x**, 486 MB. Two changes, both
   in the differentiation path (the forward pass computes the same values in the same order; its
   compiled program has the same 109 kernels): (1) the state, the observer's state, its gains and
   the plant's state inside the dynamics are read with one `lax.split` each
