@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from furuta_jax.model.params import FIELDS, PAPER_VARIATION, FurutaParams
-from furuta_jax.sim.member_steps import controllers_limits
+from furuta_jax.sim.member_steps import controllers_limits, padded_size
 from furuta_jax.tuning.cases import as_arrays
 from furuta_jax.tuning.parametrization import Parametrization, build_controller
 
@@ -104,8 +104,8 @@ class StepRule:
         few shapes compile), the limits from their rates one candidate at a time."""
         x = np.asarray(thetas, dtype=float)
         size = x.shape[0]
-        padded = max(8, 1 << max(size - 1, 0).bit_length())
-        x = np.concatenate([x, np.repeat(x[-1:], padded - size, axis=0)])[:padded] if size else x
+        padded = padded_size(size)
+        x = np.concatenate([x, np.repeat(x[-1:], padded - size, axis=0)]) if size else x
         out = np.zeros(size)
         if not size:
             return out

@@ -22,7 +22,7 @@ from furuta_jax.model.params import FIELDS, FurutaParams
 if TYPE_CHECKING:
     from furuta_jax.sim.config import SimConfig
 
-__all__ = ["distinct_plants", "member_rates", "sampled_rates", "rate_limits", "batch_limits", "controllers_limits", "check_members", "rule_limit"]
+__all__ = ["padded_size", "distinct_plants", "member_rates", "sampled_rates", "rate_limits", "batch_limits", "controllers_limits", "check_members", "rule_limit"]
 
 _BLOCK = 1024
 """Plants per vmapped Jacobian call (padded to a power of two >= 8, so few programs are compiled)."""
@@ -41,6 +41,11 @@ def distinct_plants(params: FurutaParams) -> tuple[np.ndarray, np.ndarray]:
     return rows[order], first[order]
 
 
+def padded_size(n: int) -> int:
+    """``n`` rows padded to a power of two >= 8: the vmapped Jacobian programs then compile for few shapes."""
+    return max(8, 1 << max(n - 1, 0).bit_length())
+
+
 def _jacobian_program(controllers: bool = False):
     """The vmapped Jacobian over plants (and with ``controllers`` over a leading controller axis too)."""
     if not _JIT:
@@ -57,7 +62,7 @@ def _jacobians(controller, rows: np.ndarray, config: SimConfig, controllers: boo
     out = []
     for start in range(0, rows.shape[0], _BLOCK):
         block = rows[start : start + _BLOCK]
-        size = max(8, 1 << (block.shape[0] - 1).bit_length())
+        size = padded_size(block.shape[0])
         padded = np.concatenate([block, np.repeat(block[-1:], size - block.shape[0], axis=0)])
         plants = FurutaParams(**{f: padded[:, i] for i, f in enumerate(FIELDS)})
         jac = _jacobian_program(controllers)(controller, plants, config.actuator, config.friction, config.backlash)
