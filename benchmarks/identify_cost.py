@@ -36,9 +36,11 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results_identify.json"
-BEFORE_COMMIT = "12ba8d3"
-"""main before the identifier's linearisation returned the values with the Jacobian and the normal
-equations' blocks (``jax.jacfwd`` per segment, the residuals again, the blocks in NumPy)."""
+BEFORE_COMMIT = "9af54d4"
+"""main before the segments' simulation carried its state as 4 lane-wide values in the combinations'
+equations and re-ran each RK4 step whole in reverse mode (each step then kept its sines and cosines;
+12ba8d3, before the Jacobian came with its values and the normal equations' blocks, is the code the
+prose's earlier figures compare to: ``_before_linearisation`` and ``_before_cost`` measure it)."""
 G, SUBSTEPS, SEGMENT = 9.81, 1, 0.5
 
 

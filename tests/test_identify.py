@@ -4,6 +4,8 @@ the excitation plan within its limits, and identify on the plan's own output."""
 import json
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -11,6 +13,7 @@ from cli_helpers import run_cli
 from furuta_jax.identify import combinations, fit, predict, read_run
 from furuta_jax.identify.data import Run, motor_torque_model
 from furuta_jax.identify.excite import multisine, plan_excitation
+from furuta_jax.identify.model import derivative
 from furuta_jax.model.params import FurutaParams
 
 HIDDEN = FurutaParams(m2=0.027, l1=0.09, l2=0.07, J1=2.6e-4, J2=4.0e-5)
@@ -52,6 +55,18 @@ def _simulate(z0, u, p=HIDDEN, friction=FRICTION, sub=4):
             z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         out.append(z)
     return np.stack(out, 1)
+
+
+def test_the_fits_equations_in_the_combinations_are_the_plant_with_friction():
+    # the fit's equations of motion, written in (a, b, c, d, e), against the matrix form in the fields
+    rng = np.random.default_rng(0)
+    z = rng.uniform(-3.0, 3.0, (256, 4)) * np.array([1.0, 5.0, 1.0, 5.0])
+    u, b_emf = rng.uniform(-0.1, 0.1, 256), 2e-3
+    kappa = jnp.asarray(np.concatenate([np.asarray(combinations(HIDDEN)), FRICTION]))
+    got = np.asarray(jax.vmap(lambda zz, uu: derivative(kappa, zz, uu, b_emf))(z, u))
+    ref = _numpy_rhs(z, u - b_emf * z[:, 1], HIDDEN.as_dict(), FRICTION)
+    # both sides round a few tens of operations and a 2 x 2 solve (D well conditioned for this plant)
+    assert np.all(np.abs(got - ref) <= 100 * np.finfo(float).eps * np.max(np.abs(ref), axis=0))
 
 
 def _encoder(angle, rng):

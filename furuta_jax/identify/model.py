@@ -28,8 +28,6 @@ import jax
 import jax.numpy as jnp
 
 from furuta_jax._internal.linalg import sincos
-from furuta_jax._internal.remat import STAGE_POLICY, kept
-from furuta_jax.model.dynamics import _dynamics
 from furuta_jax.model.params import FurutaParams
 from furuta_jax.rig.friction import COULOMB_EPS, Friction
 
@@ -65,36 +63,61 @@ def fields(kappa, g: float = 9.81) -> dict:
     return {"m2": m2l2 / l2, "l1": b / m2l2, "l2": l2, "J1": a - b**2 / d, "J2": c - d, "g": g}
 
 
+def _rates(kappa, z, u, b_emf):
+    """dz/dt as 4 values from the 9 values ``kappa`` and the 4 of ``z`` (scalars or arrays of one
+    shape): the equations of motion of :func:`furuta_jax.model.dynamics.dynamics` written in the
+    combinations, D11 = a + d sin^2 phi2, D12 = b cos phi2, D22 = c, with the friction torques and
+    the back-EMF term at the arm. Through the fields instead (m2 l1 l2 from m2, l1, l2 ...) the same
+    values to rounding, at twice the operations: every use of a field is a product of fields."""
+    a, b, c, d, e, *coulomb = kappa
+    _, w1, phi2, w2 = z
+    f1, f2 = Friction(b1=coulomb[0], tau_c1=coulomb[1], b2=coulomb[2], tau_c2=coulomb[3], eps=COULOMB_EPS).torques(w1, w2)
+    # the simulator's vectorised sin and cos (furuta_jax._internal.linalg): XLA:CPU's float64 ones run
+    # one element at a time and were half of a segment's simulation
+    sin, cos = sincos(phi2)
+    h = d * sin * cos
+    d11 = a + d * sin**2
+    d12 = b * cos
+    r1 = u - f1 - b_emf * w1 - 2.0 * h * w1 * w2 + b * sin * w2**2
+    r2 = h * w1**2 + e * sin - f2
+    det = d11 * c - d12**2
+    return w1, (c * r1 - d12 * r2) / det, w2, (d11 * r2 - d12 * r1) / det
+
+
 def derivative(kappa, z, u, b_emf, g: float = 9.81):
     """dz/dt (4,) of the plant with friction at state z (4,) under the arm torque u (N m); ``b_emf``
-    (N m s/rad): a known extra viscous term at the arm (a motor's back-EMF when u came from volts)."""
-    params = FurutaParams(**fields(kappa, g))
-    friction = Friction(b1=kappa[5], tau_c1=kappa[6], b2=kappa[7], tau_c2=kappa[8], eps=COULOMB_EPS)
-    f1, f2 = friction.torques(z[1], z[3])
-    # the simulator's vectorised sin and cos (furuta_jax._internal.linalg): XLA:CPU's float64 ones run one
-    # element at a time and were half of a segment's simulation; kept by a step's checkpoint
-    return _dynamics(params, z, u - f1 - b_emf * z[1], *kept(*sincos(z[2])), -f2)
+    (N m s/rad): a known extra viscous term at the arm (a motor's back-EMF when u came from volts).
+    ``g`` (m/s^2) does not enter: the combination e = m2 l2 g carries it."""
+    return jnp.stack(_rates(tuple(kappa[i] for i in range(9)), tuple(z[i] for i in range(4)), u, b_emf))
 
 
 def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2):
     """The states (L, 4) at the L samples of a segment: RK4, ``substeps`` steps per sample period ``dt``
-    (s), the torque u[k] (N m) held over [t_k, t_k + dt) (zero-order hold); row 0 is ``z0``."""
+    (s), the torque u[k] (N m) held over [t_k, t_k + dt) (zero-order hold); row 0 is ``z0``. ``g``
+    does not enter (:func:`derivative`)."""
     h = dt / substeps
+    k = tuple(kappa[i] for i in range(9))
 
-    # reverse mode re-runs each RK4 step but for its sin and cos (kept, furuta_jax._internal.remat)
-    # instead of storing and reading back all its intermediates: the gradient of a cost ~3.9x the
-    # forward pass instead of ~12x (a checkpoint per stage instead: ~4.3x); forward mode is unchanged
-    @functools.partial(jax.checkpoint, policy=STAGE_POLICY)
+    def axpy(z, a, dz):
+        return tuple(zi + a * di for zi, di in zip(z, dz))
+
+    # The state is 4 values (each a lane-wide array once the segments are vmapped), not a (4,) vector:
+    # the stacking and indexing of a vector made the forward pass 2.5x slower (strided lanes).
+    # Reverse mode re-runs each RK4 step from its input and keeps nothing of it: storing any of the
+    # step's values (its sines and cosines, or all) costs more here than recomputing them (the
+    # gradient of a cost ~3.3x the forward pass, against ~4x keeping sin and cos and ~11x no
+    # checkpoint). prevent_cse=False: inside a loop the re-run cannot be merged with the forward.
+    @functools.partial(jax.checkpoint, policy=jax.checkpoint_policies.nothing_saveable, prevent_cse=False)
     def rk4(z, uk):
-        k1 = derivative(kappa, z, uk, b_emf, g)
-        k2 = derivative(kappa, z + h / 2 * k1, uk, b_emf, g)
-        k3 = derivative(kappa, z + h / 2 * k2, uk, b_emf, g)
-        k4 = derivative(kappa, z + h * k3, uk, b_emf, g)
-        return z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        k1 = _rates(k, z, uk, b_emf)
+        k2 = _rates(k, axpy(z, h / 2, k1), uk, b_emf)
+        k3 = _rates(k, axpy(z, h / 2, k2), uk, b_emf)
+        k4 = _rates(k, axpy(z, h, k3), uk, b_emf)
+        return tuple(zi + h / 6 * (a + 2 * b + 2 * c + d) for zi, a, b, c, d in zip(z, k1, k2, k3, k4))
 
     def sample(z, uk):
         z = jax.lax.fori_loop(0, substeps, lambda _, y: rk4(y, uk), z)
         return z, z
 
-    _, zs = jax.lax.scan(sample, z0, u[:-1])
-    return jnp.concatenate([z0[None], zs])
+    _, zs = jax.lax.scan(sample, tuple(z0[i] for i in range(4)), u[:-1])
+    return jnp.concatenate([z0[None], jnp.stack(zs, -1)])

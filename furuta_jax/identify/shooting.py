@@ -152,7 +152,11 @@ def _prior(kappa):
 
 def _states(kappa, delta, data, g, substeps):
     z0, u, _, dt, b_emf, _ = data
-    return jax.vmap(lambda z, uu, h, b: simulate_segment(kappa, z, uu, h, b, g, substeps))(z0 + delta * _DELTA, u, dt, b_emf)
+    # the plant copied to every segment (one lane each): reverse mode then accumulates its cotangent
+    # per lane through the time loop and sums over the segments once, after it, where a shared plant
+    # has a sum over the segments at every use in every step (the gradient ~1.2x slower)
+    plant = jnp.broadcast_to(kappa, (z0.shape[0],) + kappa.shape)
+    return jax.vmap(lambda k, z, uu, h, b: simulate_segment(k, z, uu, h, b, g, substeps))(plant, z0 + delta * _DELTA, u, dt, b_emf)
 
 
 # (S, L, 4) states of every segment, compiled once per shape (run op by op, its loop compiled at each call)
