@@ -8,10 +8,13 @@ The problem is the one ``python -m experiments.identify_synthetic`` solves: two 
 through a 4096-count encoder, segments of 0.5 s (20 segments of 500 samples, 20,000 residuals and the
 prior's, 9 plant unknowns and 4 per segment: 89). *before*: the code of ``BEFORE_COMMIT`` (exported
 with ``git archive``); *after*: this checkout. Each code runs in its own process on one core
-(``taskset -c 0`` where there is one), one after the other. Per figure the least wall and CPU seconds
-of ``--reps`` calls after a first (compiling) one:
+(``taskset -c 0`` where there is one), ``--processes`` of each, the codes alternating. In a process
+the figures are timed in ``--rounds`` rounds, each figure in turn ``--reps`` calls per round, after
+a first (compiling) call, so that the load of the shared machine moves them alike; per figure the
+least wall and CPU seconds over all rounds and processes of its code:
 
-- *forward*: the weighted residuals of all segments (one compiled program, the values to NumPy);
+- *forward*: the weighted residuals of all segments (one compiled program; like every figure, timed
+  until its values are ready on the device);
 - *trial cost*: the cost of a trial step as the iteration evaluates it;
 - *linearisation*: what an iteration computes before its damping loop: the residuals' Jacobian in the
   plant and the segment states (13 tangents per segment) and the normal equations' blocks;
@@ -44,13 +47,20 @@ prose's earlier figures compare to: ``_before_linearisation`` and ``_before_cost
 G, SUBSTEPS, SEGMENT = 9.81, 1, 0.5
 
 
-def _times(fn, reps: int) -> dict:
-    """{wall, cpu}: least wall and CPU seconds (the process's) of ``reps`` calls of fn, after a first."""
+def _interleaved(figures: dict, reps: int, rounds: int) -> dict:
+    """{name: {wall, cpu}}: least wall and CPU seconds (the process's) of each figure's function over
+    ``rounds`` rounds of ``reps`` calls each, after a first call; each round times every figure once in
+    turn, so that a change of the machine's load between figures moves all of them alike."""
     from benchmarks.workload import least_times
 
-    fn()
-    wall, cpu = least_times(fn, reps)
-    return {"wall": wall, "cpu": cpu}
+    for fn in figures.values():
+        fn()
+    out = {name: {"wall": float("inf"), "cpu": float("inf")} for name in figures}
+    for _ in range(rounds):
+        for name, fn in figures.items():
+            wall, cpu = least_times(fn, reps)
+            out[name] = {"wall": min(out[name]["wall"], wall), "cpu": min(out[name]["cpu"], cpu)}
+    return out
 
 
 def _temp_mb(jitted, *args, **kw) -> float | None:
@@ -82,7 +92,7 @@ def _before_cost(S, theta, delta, ref, scale, data):
     return 0.5 * (np.sum(r**2) + float(S._prior(k)) ** 2)
 
 
-def measure(reps: int) -> dict:
+def measure(reps: int, rounds: int = 1) -> dict:
     """The figures of the module docstring for the code ``furuta_jax`` is imported from, in this process."""
     import jax
 
@@ -138,13 +148,14 @@ def measure(reps: int) -> dict:
     jac_first = time.perf_counter() - t0
     lm = lambda: S._levenberg_marquardt(theta, delta, np.asarray(ref), np.asarray(scale), data, g=G,  # noqa: E731
                                         substeps=SUBSTEPS, max_steps=1)
-    row = {"forward": _times(lambda: np.asarray(fwd(kappa, delta, data)), reps),
-           "trial_cost": _times(cost, reps),
-           "linearisation": _times(lin, reps),
-           "jacobian_program": _times(lambda: jax.block_until_ready(jac_prog(*jac_args, g=G, substeps=SUBSTEPS)), reps),
-           "column": _times(lambda: jax.block_until_ready(col(x0, tangent)), reps),
-           "value_and_grad": _times(lambda: jax.block_until_ready(vg(x0)), reps),
-           "lm_step": _times(lm, reps)}
+    # every figure waits for its values on the device (the forward pass as the gradient: not copied to NumPy)
+    row = _interleaved({"forward": lambda: jax.block_until_ready(fwd(kappa, delta, data)),
+                        "trial_cost": cost,
+                        "linearisation": lin,
+                        "jacobian_program": lambda: jax.block_until_ready(jac_prog(*jac_args, g=G, substeps=SUBSTEPS)),
+                        "column": lambda: jax.block_until_ready(col(x0, tangent)),
+                        "value_and_grad": lambda: jax.block_until_ready(vg(x0)),
+                        "lm_step": lm}, reps, rounds)
     row.update(fits, jacobian_first_s=jac_first)
     row["temp_mb"] = {"forward": _temp_mb(fwd, kappa, delta, data),
                       "jacobian": _temp_mb(jac_prog, *jac_args, g=G, substeps=SUBSTEPS),
@@ -155,13 +166,13 @@ def measure(reps: int) -> dict:
     return row
 
 
-def _run(code_dir: str | None, reps: int) -> dict:
+def _run(code_dir: str | None, reps: int, rounds: int) -> dict:
     prefix = ["taskset", "-c", "0"] if shutil.which("taskset") else []
     env = dict(os.environ)
     env.pop("XLA_FLAGS", None)  # as a Python user runs it: the options ``import furuta_jax`` sets
     env["PYTHONPATH"] = os.pathsep.join([*([code_dir] if code_dir else []), str(ROOT)])
     cmd = [*prefix, sys.executable, "-c", "import json, furuta_jax; from benchmarks.identify_cost import measure; "
-           f"r = measure({reps}); r['code_file'] = furuta_jax.__file__; print('ROW ' + json.dumps(r))"]
+           f"r = measure({reps}, {rounds}); r['code_file'] = furuta_jax.__file__; print('ROW ' + json.dumps(r))"]
     proc = subprocess.run(cmd, env=env, cwd=code_dir or ROOT, capture_output=True, text=True)
     rows = [json.loads(line[4:]) for line in proc.stdout.splitlines() if line.startswith("ROW ")]
     if proc.returncode != 0 or not rows:
@@ -170,23 +181,54 @@ def _run(code_dir: str | None, reps: int) -> dict:
     return rows[0]
 
 
+def _least(rows: list) -> dict:
+    """The first process's row with each timed figure the least over all the processes' rows (the
+    loads at start and end: the range over them)."""
+    rows = [r for r in rows if r]
+    if not rows:
+        return {}
+    out = dict(rows[0])
+    for key, value in rows[0].items():
+        if isinstance(value, dict) and set(value) == {"wall", "cpu"}:
+            out[key] = {c: min(r[key][c] for r in rows) for c in ("wall", "cpu")}
+    out["load_start"] = [min(r["load_start"][i] for r in rows) for i in range(3)]
+    out["load_end"] = [max(r["load_end"][i] for r in rows) for i in range(3)]
+    out["fit_warm_s"] = min(r["fit_warm_s"] for r in rows)
+    return out
+
+
+def _ratio(row: dict) -> float | None:
+    """The gradient's CPU seconds over the forward pass's, in one process's row."""
+    try:
+        return row["value_and_grad"]["cpu"] / row["forward"]["cpu"]
+    except (KeyError, TypeError, ZeroDivisionError):
+        return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--reps", type=int, default=7)
+    ap.add_argument("--reps", type=int, default=3, help="calls per figure and round")
+    ap.add_argument("--rounds", type=int, default=8, help="rounds of every figure in turn, per process")
+    ap.add_argument("--processes", type=int, default=2, help="processes per code, the codes alternating")
     ap.add_argument("--no-write", action="store_true", help="print the rows instead of storing them")
     args = ap.parse_args(argv)
-    out = {}
+    out, runs = {}, {"before": [], "after": []}
     with tempfile.TemporaryDirectory() as old:
         archive = subprocess.run(["git", "archive", BEFORE_COMMIT, "furuta_jax"], cwd=ROOT, capture_output=True,
                                  check=True).stdout
         subprocess.run(["tar", "-x", "-C", old], input=archive, check=True)
-        for code, folder in (("before", old), ("after", None)):
-            out[code] = _run(folder, args.reps)
-            print(code, json.dumps(out[code]), flush=True)
+        for i in range(args.processes):
+            for code, folder in (("before", old), ("after", None)):
+                row = _run(folder, args.reps, args.rounds)
+                runs[code].append(row)
+                print(code, i, json.dumps(row), flush=True)
+    for code, rows in runs.items():
+        out[code] = _least(rows)
     from benchmarks.runner import cpu_name
 
-    result = {"before_commit": BEFORE_COMMIT, "reps": args.reps, "segment_s": SEGMENT, "substeps": SUBSTEPS,
-              "cpu": cpu_name(), "rows": out}
+    result = {"before_commit": BEFORE_COMMIT, "reps": args.reps, "rounds": args.rounds, "processes": args.processes,
+              "segment_s": SEGMENT, "substeps": SUBSTEPS, "cpu": cpu_name(), "rows": out,
+              "ratios": {code: [_ratio(r) for r in rows] for code, rows in runs.items()}}
     if args.no_write:
         return 0
     from furuta_jax.output.io import write_json
