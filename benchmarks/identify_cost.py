@@ -183,7 +183,7 @@ def _run(code_dir: str | None, reps: int, rounds: int) -> dict:
 
 def _least(rows: list) -> dict:
     """The first process's row with each timed figure the least over all the processes' rows (the
-    loads at start and end: the range over them)."""
+    loads at start and end: the least and the largest over them)."""
     rows = [r for r in rows if r]
     if not rows:
         return {}
@@ -193,7 +193,8 @@ def _least(rows: list) -> dict:
             out[key] = {c: min(r[key][c] for r in rows) for c in ("wall", "cpu")}
     out["load_start"] = [min(r["load_start"][i] for r in rows) for i in range(3)]
     out["load_end"] = [max(r["load_end"][i] for r in rows) for i in range(3)]
-    out["fit_warm_s"] = min(r["fit_warm_s"] for r in rows)
+    for key in ("fit_warm_s", "fit_first_s", "jacobian_first_s"):  # wall seconds: the least too
+        out[key] = min(r[key] for r in rows)
     return out
 
 

@@ -56,6 +56,15 @@ def _targets(before: dict, after: dict) -> str:
     return table(["target (CPU seconds' ratio)", "before", "after", "met"], rows)
 
 
+def _runs(data: dict) -> str:
+    """How the figures were timed (older results: least of ``reps`` calls, one process per code)."""
+    if not data.get("rounds"):
+        return f"one after the other, least of {data.get('reps')} calls after a first"
+    return (f"{data.get('processes')} processes per code, the codes alternating; in each, {data.get('rounds')} rounds "
+            f"of every figure in turn, {data.get('reps')} calls each, after a first; per figure the least over all of a "
+            "code's calls")
+
+
 def render(data: dict | None) -> str:
     """The section from the stored results (None: the prose only)."""
     parts = [HEADING, notes_identify.IDENTIFY]
@@ -68,9 +77,13 @@ def render(data: dict | None) -> str:
                  f"(segments of {_f(data.get('segment_s'))} s, RK4 with {data.get('substeps')} step per sample), "
                  f"{r['residuals']:,} residuals, {r['unknowns']} unknowns (9 of the plant, 4 per segment); "
                  f"`benchmarks/identify_cost.py` on {data.get('cpu', '-')}, each code in its own process pinned to one "
-                 f"core, one after the other, least of {data.get('reps')} calls after a first; *before*: main at "
-                 f"{data.get('before_commit')}. Times in ms, CPU / wall; ratios of CPU seconds (wall in brackets):")
+                 f"core, {_runs(data)}; *before*: main at {data.get('before_commit')}. Times in ms, CPU / wall; "
+                 f"ratios of CPU seconds (wall in brackets):")
     parts.append(_targets(before, after))
+    per = data.get("ratios") or {}
+    if per:
+        parts.append("The gradient over the forward pass in each process: "
+                     + "; ".join(f"{code} {', '.join(_x(v) for v in per.get(code, []))}" for code in ("before", "after")) + ".")
     body = []
     for key, label in FIGURES:
         body.append([label, _ms(before, key), _x(ratio(before, key)) + f" ({_x(ratio(before, key, 'wall'))})",
