@@ -67,8 +67,9 @@ def _rates(kappa, z, u, b_emf):
     """dz/dt as 4 values from the 9 values ``kappa`` and the 4 of ``z`` (scalars or arrays of one
     shape): the equations of motion of :func:`furuta_jax.model.dynamics.dynamics` written in the
     combinations, D11 = a + d sin^2 phi2, D12 = b cos phi2, D22 = c, with the friction torques and
-    the back-EMF term at the arm. Through the fields instead (m2 l1 l2 from m2, l1, l2 ...) the same
-    values to rounding, at twice the operations: every use of a field is a product of fields."""
+    the back-EMF term at the arm. Through the fields instead the same values to rounding, at more
+    operations: every use of a combination there is a product of fields (m2 l1 l2 from m2, l1, l2),
+    and in reverse mode each of those is a cotangent more."""
     a, b, c, d, e, *coulomb = kappa
     _, w1, phi2, w2 = z
     f1, f2 = Friction(b1=coulomb[0], tau_c1=coulomb[1], b2=coulomb[2], tau_c2=coulomb[3], eps=COULOMB_EPS).torques(w1, w2)
@@ -102,7 +103,7 @@ def simulate_segment(kappa, z0, u, dt, b_emf, g: float = 9.81, substeps: int = 2
         return tuple(zi + a * di for zi, di in zip(z, dz))
 
     # The state is 4 values (each a lane-wide array once the segments are vmapped), not a (4,) vector:
-    # the stacking and indexing of a vector made the forward pass 2.5x slower (strided lanes).
+    # the stacking and indexing of a vector made the forward pass about 2x slower (strided lanes).
     # Reverse mode re-runs each RK4 step from its input and keeps nothing of it: storing any of the
     # step's values (its sines and cosines, or all) costs more here than recomputing them (the
     # gradient of a cost ~3.3x the forward pass, against ~4x keeping sin and cos and ~11x no
