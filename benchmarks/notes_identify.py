@@ -5,9 +5,10 @@ What a Levenberg-Marquardt iteration of `identify` costs against its forward pas
 applies (the tables below are rendered from `benchmarks/results_identify.json`, one run of
 `python -m benchmarks.identify_cost` on the shared 2-core machine at a load average of 3.4-4.7: upper
 bounds; the CPU seconds of the process are the figure the other jobs inflate least, and the figures
-of a process are timed in interleaved rounds so that a change of load moves them alike). A second
-run at a load of 4.5-5.4, not stored (2 processes per code), gave the same picture: the gradient
-4.01x, 4.16x before, 3.08x, 3.09x after; the forward pass 0.82 -> 0.39 ms, the gradient 3.29 -> 1.21 ms.
+of a process are timed in interleaved rounds so that a change of load moves them alike). Two more
+runs, not stored (2 processes per code each), gave the same picture: at a load of 4.5-5.4 the
+gradient 4.01x, 4.16x before, 3.08x, 3.09x after (the forward pass 0.82 -> 0.39 ms, the gradient
+3.29 -> 1.21 ms); at 7.6-8.2, with the other jobs on both cores, 4.07x, 3.71x before, 3.18x, 3.14x after.
 
 - **Which measure the 4x line applies to.** The line is reverse mode's cheap-gradient bound: the
   gradient of one scalar in any number of unknowns for a few times the scalar's cost. In the
