@@ -41,9 +41,9 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results_identify.json"
 BEFORE_COMMIT = "9af54d4"
 """main before the segments' simulation carried its state as 4 lane-wide values in the combinations'
-equations and re-ran each RK4 step whole in reverse mode (each step then kept its sines and cosines;
-12ba8d3, before the Jacobian came with its values and the normal equations' blocks, is the code the
-prose's earlier figures compare to: ``_before_linearisation`` and ``_before_cost`` measure it)."""
+equations and re-ran each RK4 step whole in reverse mode (each step then kept its sines and cosines).
+The prose's earlier figures compare to 12ba8d3, before the Jacobian came with its values and the normal
+equations' blocks; this module's git history measured that code."""
 G, SUBSTEPS, SEGMENT = 9.81, 1, 0.5
 
 
@@ -70,28 +70,6 @@ def _temp_mb(jitted, *args, **kw) -> float | None:
         return None
 
 
-def _before_linearisation(S, theta, delta, ref, scale, data):
-    """The lines of main's iteration before its damping loop (BEFORE_COMMIT), as they were."""
-    import numpy as np
-
-    kappa, dk = S._kappa_jac(theta, ref, scale)
-    r, Jk, Jd = (np.asarray(x) for x in S._linearise(kappa, delta, data, g=G, substeps=SUBSTEPS))
-    p, dp = S._prior_grad(kappa)
-    A = Jk @ np.asarray(dk)
-    P = np.asarray(dp) @ np.asarray(dk)
-    AtA, AtB, BtB = (np.einsum("sni,snj->sij", X, Y) for X, Y in ((A, A), (A, Jd), (Jd, Jd)))
-    Atr, Btr = np.einsum("sni,sn->si", A, r), np.einsum("sni,sn->si", Jd, r)
-    return AtA.sum(0) + np.outer(P, P), Atr.sum(0) + P * float(p), AtB, BtB, Btr
-
-
-def _before_cost(S, theta, delta, ref, scale, data):
-    import numpy as np
-
-    k = S._kappa_of(theta, ref, scale)
-    r = np.asarray(S._segment_residuals(k, delta, data, g=G, substeps=SUBSTEPS))
-    return 0.5 * (np.sum(r**2) + float(S._prior(k)) ** 2)
-
-
 def measure(reps: int, rounds: int = 1) -> dict:
     """The figures of the module docstring for the code ``furuta_jax`` is imported from, in this process."""
     import jax
@@ -113,7 +91,6 @@ def measure(reps: int, rounds: int = 1) -> dict:
     theta = jnp.asarray(S._theta_of(np.asarray(ref), np.asarray(ref), np.asarray(scale)))
     delta = jnp.zeros((data[0].shape[0], 4))
     kappa = S._kappa_of(theta, ref, scale)
-    after = hasattr(S, "_normal_blocks")
 
     fits, compiles = {}, []
     jax.monitoring.register_event_duration_secs_listener(
@@ -135,14 +112,9 @@ def measure(reps: int, rounds: int = 1) -> dict:
     vg = jax.jit(jax.value_and_grad(loss))
     col = jax.jit(lambda x, t: jax.jvp(lambda y: fwd(y[:9], y[9:].reshape(-1, 4), data), (x,), (t,)))
     tangent = jnp.zeros_like(x0).at[0].set(1.0)
-    if after:
-        lin = lambda: S._gauss_newton(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS)  # noqa: E731
-        cost = lambda: float(S._cost(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS))  # noqa: E731
-        jac_prog, jac_args = S._normal_blocks, (kappa, delta, data)
-    else:
-        lin = lambda: _before_linearisation(S, theta, delta, ref, scale, data)  # noqa: E731
-        cost = lambda: _before_cost(S, theta, delta, ref, scale, data)  # noqa: E731
-        jac_prog, jac_args = S._linearise, (kappa, delta, data)
+    lin = lambda: S._gauss_newton(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS)  # noqa: E731
+    cost = lambda: float(S._cost(theta, delta, ref, scale, data, g=G, substeps=SUBSTEPS))  # noqa: E731
+    jac_prog, jac_args = S._normal_blocks, (kappa, delta, data)
     t0 = time.perf_counter()
     jax.block_until_ready(jac_prog(*jac_args, g=G, substeps=SUBSTEPS))
     jac_first = time.perf_counter() - t0
