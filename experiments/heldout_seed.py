@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 
-def _draw(config: dict, seed: int) -> list:
+def draw_cases(config: dict, seed: int) -> list:
+    """The held-out cases of a tuned file's ``config`` drawn again with ``seed`` (those of its training set left out)."""
     from furuta_jax.tuning.config import TuneConfig
 
     cfg = TuneConfig.from_stored({k: v for k, v in config.items() if k != "command"}, where="config")
@@ -50,7 +51,7 @@ def main(argv=None) -> int:
     work = Path(args.work)
     work.mkdir(parents=True, exist_ok=True)
     cases = work / f"cases_seed{args.seed}.json"
-    cases.write_text(json.dumps(_draw(config, args.seed)))
+    cases.write_text(json.dumps(draw_cases(config, args.seed)))
     common = ["--cases", str(cases), "--t-final", f"{config['t_final']:g}"]
     if config.get("u_max") is not None:
         common += ["--u-max", f"{config['u_max']:g}"]
