@@ -6,7 +6,8 @@
 Starts from ``experiments/results/tune_global_umax2_tuned.json`` (tuned at dt = 2.5e-4 s, c2 on the step-size
 rule's bound there) and evaluates, at ``--dt`` (finer, so points beyond that bound can be simulated), the
 tuned gains and points one step away along single design coordinates (``tuning.design``: c2 scaled, the
-sliding poles a, omega, zeta faster or slower, |K B|, the arm observer, c1, gamma). For each point: the
+sliding poles a, omega, zeta faster or slower, |K B|, the arm observer, c1, gamma) or with a setting outside
+them changed (the compensation, Omega, c1 tenfold). For each point: the
 step-size rule's limit on the run's plants (the training plants and the corners of the parameter box),
 the training cases it loses (those the run tuned on, all of which the paper's gains stabilize at 2 N m)
 and its mean J there, and on the run's held-out cases (seed 1) and on a second held-out draw (seed 2,
@@ -19,6 +20,7 @@ Writes experiments/results/tune_global_umax2_frontier.json.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -40,6 +42,8 @@ STEPS = [{"c2": math.log(f)} for f in (0.8, 1.25, 1.5, 2.0)] + [
     {"K2": 0.05}, {"K2": 0.1}, {"K2": -0.05}, {"K3": 0.05}, {"K3": -0.05}, {"K4": 0.05}, {"K4": -0.05}, {"K1": 0.2},
     {"K2": 0.1, "c2": math.log(1.5)}, {"p1": 0.2}, {"c1": 0.2}, {"gamma": 0.2}]
 """The points evaluated besides the tuned gains: theta offsets (design coordinates)."""
+VARIANTS = [{"compensation": "unweighted"}, {"Omega": 0.5}, {"Omega": 0.005}, {"c1": 10.0}]
+"""Changes outside theta applied to the tuned controller: another compensation, Omega (s) set, c1 scaled by the value."""
 
 
 def _ratio(records, paper) -> dict:
@@ -86,10 +90,12 @@ def main(argv=None) -> int:
     n1, n2 = len(train), len(train) + len(seed1)
     theta0 = np.asarray(to_unconstrained(tuned["history"]["best_values"], param))
 
-    def point(theta, label, offset=None) -> dict:
+    def point(theta, label, offset=None, change=None) -> dict:
         ctrl = build_controller(jnp.asarray(theta), param, problem.base)
+        if change:
+            ctrl = dataclasses.replace(ctrl, **{k: ctrl.c1 * v if k == "c1" else v for k, v in change.items()})
         limit = rule_limit(ctrl, plants, config)
-        rec = {"label": label, "offset": offset or {}, "rule_limit_s": limit,
+        rec = {"label": label, "offset": offset or {}, "change": change or {}, "rule_limit_s": limit,
                "gains": {k: float(v) for k, v in from_unconstrained(jnp.asarray(theta), param).items()}}
         if limit < args.dt * (1 - 1e-12):
             return {**rec, "skipped": f"beyond the step-size rule at dt = {args.dt:g} s"}
@@ -97,7 +103,9 @@ def main(argv=None) -> int:
         tr = recs[:n1]
         lost = [i for i, r in enumerate(tr) if r["status"] != "stabilized"]
         rec.update(within_rule_at_run_dt=bool(limit >= float(stored["dt"]) * (1 - 1e-12)),
-                   train={"lost": lost, "mean_J_of_stabilized": float(np.mean([r["J"] for r in tr if r["status"] == "stabilized"]))},
+                   train={"lost": lost, "lost_cases": [{"ic": train[i]["ic"], "m2_scale": train[i]["scale"].get("m2", 1.0),
+                                                        "status": tr[i]["status"]} for i in lost],
+                          "mean_J_of_stabilized": float(np.mean([r["J"] for r in tr if r["status"] == "stabilized"]))},
                    seed1=_ratio(recs[n1:n2], paper[n1:n2]), seed2=_ratio(recs[n2:], paper[n2:]))
         print(f"{label}: limit {limit:.4g} s, train lost {lost or 'none'}, seed 1 {rec['seed1']['ratio']:.4f} "
               f"(lost {rec['seed1']['lost'] or 'none'}), seed 2 {rec['seed2']['ratio']:.4f} (lost {rec['seed2']['lost'] or 'none'})",
@@ -112,6 +120,9 @@ def main(argv=None) -> int:
             theta[names.index(name)] += step
         label = ", ".join(f"{DESIGN_NAMES[n]} {s:+.3g}" for n, s in offset.items())
         points.append(point(theta, label, offset))
+    for change in VARIANTS:
+        label = ", ".join(f"c1 x {v:g}" if k == "c1" else f"{k} = {v}" for k, v in change.items())
+        points.append(point(theta0, label, change=change))
     polish = None
     if args.polish:
         value = value_program(problem, param, calls=args.polish + 1)
