@@ -127,3 +127,31 @@ def test_committed_global_budget_result_keeps_every_case_the_paper_gains_hold():
             if p["status"] == "stabilized" and t["status"] != "stabilized"]
     assert lost == [] and tuned["heldout"]["summary"]["tuned"]["lost_vs_paper"] == []
     assert max(r["max_abs_u"] for r in per_case["tuned"]) <= 2.0 + 1e-9
+
+
+def test_committed_frontier_of_the_global_budget_result_backs_its_claim():
+    """``tune_global_umax2_frontier.json`` (``experiments/tune_umax2_frontier.py``) starts from the committed
+    2 N m gains and says what binds them: every point it evaluates below 0.10 of the paper's held-out ITSE
+    loses a training case the paper's gains stabilize, and none that keeps them all reaches 0.10."""
+    tuned = json.loads((RESULTS / "tune_global_umax2_tuned.json").read_text())
+    doc = json.loads((RESULTS / "tune_global_umax2_frontier.json").read_text())
+    assert doc["dt"] <= tuned["config"]["dt"] and doc["u_max"] == tuned["config"]["u_max"]
+    assert doc["paper_stabilized"]["train"] == doc["cases"]["train"] == len(tuned["train"]["cases"])
+    start = doc["points"][0]
+    assert start["offset"] == {} and start["change"] == {} and start["train"]["lost"] == []
+    for name, value in tuned["history"]["best_values"].items():  # the design coordinates' round trip
+        assert start["gains"][name] == pytest.approx(value, rel=1e-9)
+    per_case = tuned["heldout"]["per_case"]
+    both = [p["status"] == t["status"] == "stabilized" for p, t in zip(per_case["paper"], per_case["tuned"])]
+    ratio = (sum(t["itse_phi1"] + t["itse_phi2"] for t, b in zip(per_case["tuned"], both) if b)
+             / sum(p["itse_phi1"] + p["itse_phi2"] for p, b in zip(per_case["paper"], both) if b))
+    assert start["seed1"]["common"] == sum(both)
+    assert start["seed1"]["ratio"] == pytest.approx(ratio, rel=1e-4)  # run's dt against half of it: Lawson RK4's error
+    run = [p for p in doc["points"] if "skipped" not in p]
+    assert len(run) >= 10
+    for p in run:
+        below = min(p["seed1"]["ratio"], p["seed2"]["ratio"]) < 0.10
+        assert not below or p["train"]["lost"], p["label"]
+        assert p["seed1"]["max_abs_u"] <= doc["u_max"] + 1e-9 and p["seed2"]["max_abs_u"] <= doc["u_max"] + 1e-9
+    assert any(p["train"]["lost"] and not p["seed1"]["lost"] and not p["seed2"]["lost"] and p["seed1"]["ratio"] < 0.10
+               for p in run)  # the binding case is a training case: held-out draws lose nothing there
