@@ -43,7 +43,7 @@ STEPS = [{"c2": math.log(f)} for f in (0.8, 1.25, 1.5, 2.0)] + [
     {"K2": 0.1, "c2": math.log(1.5)}, {"p1": 0.2}, {"c1": 0.2}, {"gamma": 0.2}]
 """The points evaluated besides the tuned gains: theta offsets (design coordinates)."""
 VARIANTS = [{"compensation": "unweighted"}, {"Omega": 0.5}, {"Omega": 0.005}, {"c1": 10.0}]
-"""Changes outside theta applied to the tuned controller: another compensation, Omega (s) set, c1 scaled by the value."""
+"""Changes outside theta applied to the tuned controller: another compensation, the boundary layer Omega set, c1 scaled by the value."""
 
 
 def _ratio(records, paper) -> dict:
