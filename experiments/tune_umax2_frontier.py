@@ -2,6 +2,7 @@
 
     .venv/bin/python -m experiments.tune_umax2_frontier            # dt = 1.25e-4 s, with the CMA-ES polish
     .venv/bin/python -m experiments.tune_umax2_frontier --polish 0  # the steps alone
+    .venv/bin/python -m experiments.tune_umax2_frontier --without 18  # and a search without training case 18
 
 Starts from ``experiments/results/tune_global_umax2_tuned.json`` (tuned at dt = 2.5e-4 s, c2 on the step-size
 rule's bound there) and evaluates, at ``--dt`` (finer, so points beyond that bound can be simulated), the
@@ -13,7 +14,9 @@ the training cases it loses (those the run tuned on, all of which the paper's ga
 and its mean J there, and on the run's held-out cases (seed 1) and on a second held-out draw (seed 2,
 ``experiments.heldout_seed``) the ratio of mean ITSE(phi1) + ITSE(phi2) to the paper's gains over the cases
 both stabilize and the cases lost. With ``--polish G`` a CMA-ES run (population 12, step 0.02) from the
-tuned gains on the run's training objective at ``--dt`` for at most G generations is evaluated the same way.
+tuned gains on the run's training objective at ``--dt`` for at most G generations is evaluated the same way;
+with ``--without I`` a second one (step 0.3, at the run's dt, at most 100 generations) on the training cases
+less case I: what holding that case costs, and what it protects.
 Writes experiments/results/tune_global_umax2_frontier.json.
 """
 
@@ -59,7 +62,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m experiments.tune_umax2_frontier", description=__doc__.splitlines()[0])
     p.add_argument("--dt", type=float, default=1.25e-4, help="step of every evaluation, s (default 1.25e-4)")
     p.add_argument("--polish", type=int, default=60, metavar="G", help="CMA-ES generations of the polish (0: none)")
-    p.add_argument("--out", default=str(RESULTS / "tune_global_umax2_frontier.json"))
+    p.add_argument("--without", type=int, metavar="I",
+                   help="also search (CMA-ES, step 0.3, at the run's dt) on the training cases less case I (an index)")
+    p.add_argument("--out", default=str(RESULTS / "tune_global_umax2_frontier.json"), help="the JSON written (default: %(default)s)")
     args = p.parse_args(argv)
     import jax
 
@@ -75,7 +80,7 @@ def main(argv=None) -> int:
     from furuta_jax.tuning.parametrization import build_controller, from_unconstrained, to_unconstrained
     from furuta_jax.tuning.report import evaluate_controller
     from furuta_jax.tuning.search import cmaes
-    from furuta_jax.tuning.steprule import rule_plants
+    from furuta_jax.tuning.steprule import StepRule, rule_plants
 
     t0, load0 = time.perf_counter(), [round(x, 2) for x in os.getloadavg()]
     tuned = json.loads(SOURCE.read_text())
@@ -123,28 +128,36 @@ def main(argv=None) -> int:
     for change in VARIANTS:
         label = ", ".join(f"c1 x {v:g}" if k == "c1" else f"{k} = {v}" for k, v in change.items())
         points.append(point(theta0, label, change=change))
-    polish = None
-    if args.polish:
-        value = value_program(problem, param, calls=args.polish + 1)
-        from furuta_jax.tuning.steprule import StepRule
-
-        rule = StepRule(param, problem.base, plants, config, *cfg.start_Q())
-        found = cmaes(lambda th: value(th)[0], theta0, sigma=0.02, population=12, generations=args.polish,
+    def search(cases, dt, sigma, generations, label) -> dict:
+        """CMA-ES (population 12) from the committed gains on the run's objective over ``cases`` at ``dt``, kept to
+        the step-size rule of that dt; its best point is evaluated as the others."""
+        cfg_s = cfg.replace(dt=dt)
+        prob = build_problem(cfg_s, cases)
+        value = value_program(prob, param, calls=generations + 1)
+        rule = StepRule(param, prob.base, rule_plants(cfg_s, cases), cfg_s.sim_config(), *cfg_s.start_Q())
+        found = cmaes(lambda th: value(th)[0], theta0, sigma=sigma, population=12, generations=generations,
                       stop={"tol": 1e-3, "window": 20, "patience": 20, "max_rollouts": 0, "max_seconds": 0}, rule=rule)
-        start_loss = float(value(theta0[None])[0][0])
-        polish = {"generations": len(found["history"]), "stopped": found["stopped"], "start_loss": start_loss,
-                  "best_loss": float(found["loss"]), "sigma": 0.02, "population": 12}
-        points.append(point(np.asarray(found["theta"]), "CMA-ES polish at this dt"))
+        points.append(point(np.asarray(found["theta"]), label))
+        return {"dt": dt, "sigma": sigma, "population": 12, "training_cases": len(cases),
+                "generations": len(found["history"]), "stopped": found["stopped"],
+                "start_loss": float(value(theta0[None])[0][0]), "best_loss": float(found["loss"])}
+
+    polish = search(train, args.dt, 0.02, args.polish, "CMA-ES polish at this dt") if args.polish else None
+    without = None
+    if args.without is not None:
+        rest = [c for i, c in enumerate(train) if i != args.without]
+        without = {"case": args.without, **search(rest, float(stored["dt"]), 0.3, 100,
+                                                  f"CMA-ES without training case {args.without}")}
     doc = {"source": str(SOURCE.relative_to(ROOT)), "dt": args.dt, "run_dt": stored["dt"], "u_max": stored["u_max"],
            "cases": {"train": len(train), "seed1": len(seed1), "seed2": len(seed2)},
            "paper_stabilized": {"train": sum(r["status"] == "stabilized" for r in paper[:n1]),
                                 "seed1": sum(r["status"] == "stabilized" for r in paper[n1:n2]),
                                 "seed2": sum(r["status"] == "stabilized" for r in paper[n2:])},
-           "coordinates": DESIGN_NAMES, "points": points, "polish": polish,
+           "coordinates": DESIGN_NAMES, "points": points, "polish": polish, "without": without,
            "wall_s": round(time.perf_counter() - t0, 1), "load_average_start": load0,
            "load_average_end": [round(x, 2) for x in os.getloadavg()],
            "command": "python -m experiments.tune_umax2_frontier" + ("" if args.polish == 60 else f" --polish {args.polish}")
-           + ("" if args.dt == 1.25e-4 else f" --dt {args.dt:g}")}
+           + ("" if args.dt == 1.25e-4 else f" --dt {args.dt:g}") + ("" if args.without is None else f" --without {args.without}")}
     write_json(Path(args.out), doc)
     print(f"{args.out}: {len(points)} points in {doc['wall_s']} s", file=sys.stderr)
     return 0

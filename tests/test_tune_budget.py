@@ -155,3 +155,8 @@ def test_committed_frontier_of_the_global_budget_result_backs_its_claim():
         assert p["seed1"]["max_abs_u"] <= doc["u_max"] + 1e-9 and p["seed2"]["max_abs_u"] <= doc["u_max"] + 1e-9
     assert any(p["train"]["lost"] and not p["seed1"]["lost"] and not p["seed2"]["lost"] and p["seed1"]["ratio"] < 0.10
                for p in run)  # the binding case is a training case: held-out draws lose nothing there
+    without = doc["without"]
+    if without is not None:  # the search without the binding case: lower ITSE, but held-out cases the paper's gains hold lost
+        last = doc["points"][-1]
+        assert last["label"].endswith(f"training case {without['case']}") and without["best_loss"] < without["start_loss"]
+        assert last["train"]["lost"] == [without["case"]] and (last["seed1"]["lost"] or last["seed2"]["lost"])
