@@ -22,8 +22,9 @@ import os
 import sys
 
 __all__ = ["MULTI_OUTPUT_OPTION", "SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "FUSION_MIN_LANES",
-           "FUSION_MIN_WORK",
-           "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "enable_on_import", "fusion_options", "fusion_pays"]
+           "FUSION_MIN_WORK", "QUICK_COMPILE_MAX_WORK",
+           "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "enable_on_import", "fusion_options", "fusion_pays",
+           "quick_compile_pays", "quick_compile_options"]
 
 MULTI_OUTPUT_OPTION = "xla_cpu_use_multi_output_fusion"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that fuses a value's producer
@@ -48,6 +49,16 @@ FUSION_MIN_WORK = 20_000_000
 program's longer compilation: about 0.8 s more on one loaded core against some 40 ns saved per
 trajectory-step, so even at 2e7 (1024 trajectories of 20 s at dt = 1e-3 s); the default map (128 x 128
 points of 1000 steps, 1.6e7) ran 0.6 s slower fused from an empty cache, 256 x 256 1.3 s faster."""
+QUICK_COMPILE_MAX_WORK = 2_000_000
+"""Most trajectory-steps (lanes x steps, every run of the program together) of a forward-only program
+compiled in the form that compiles fastest (:func:`quick_compile_pays`, :func:`quick_compile_options`):
+the loop stages in one time loop, multi-output fusion, XLA:CPU's classic kernel emitter. A 32 x 32
+map's program (1.0e6) compiled in about two thirds of the plain loop form's CPU time (1.0 s against
+1.5 s, minimum of 9 in one process) and ran about 50-100 ns per trajectory-step slower on two
+devices, so it pays below some 4e6 trajectory-steps (BENCHMARKS.md, start-up section)."""
+QUICK_EMITTER_OPTION = "xla_cpu_use_fusion_emitters"
+"""XLA:CPU's debug option for its MLIR fusion emitters; off in the quick form, whose kernels with
+several outputs the classic emitter compiles faster and runs about twice as fast (same results)."""
 _BACKEND_OPTIONS_KEY = "furuta_jax_backend_extra_options"
 """The ``compiler_options`` key the hook turns into ``xla_backend_extra_options`` entries (``k=v,k=v``)."""
 
@@ -191,6 +202,14 @@ def fusion_options() -> dict | None:
     return {_BACKEND_OPTIONS_KEY: f"{MULTI_OUTPUT_OPTION}=true"} if _install_hook() else None
 
 
+def quick_compile_options() -> dict | None:
+    """``compiler_options`` for a top-level ``jax.jit`` compiled in the quick form (multi-output
+    fusion, the classic kernel emitter; :data:`QUICK_COMPILE_MAX_WORK`), or None where fusion cannot
+    be set per program."""
+    fused = fusion_options()
+    return None if fused is None else {**fused, QUICK_EMITTER_OPTION: False}
+
+
 def fusion_pays(lanes: int, steps: int, platform: str | None = None, lanes_per_device: int | None = None) -> bool:
     """True where a forward-only program of ``lanes`` trajectories of ``steps`` steps runs faster fused
     (XLA:CPU, at least :data:`FUSION_MIN_LANES` lanes on each device, ``lanes_per_device`` (default
@@ -198,6 +217,22 @@ def fusion_pays(lanes: int, steps: int, platform: str | None = None, lanes_per_d
     and fusion can be set per program. ``platform``: the devices' platform (default: JAX's default backend)."""
     per_device = lanes if lanes_per_device is None else lanes_per_device
     if per_device < FUSION_MIN_LANES or lanes * steps < FUSION_MIN_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
+        return False
+    if platform is None:
+        import jax
+
+        platform = jax.default_backend()
+    return platform == "cpu" and fusion_options() is not None
+
+
+def quick_compile_pays(lanes: int, steps: int, platform: str | None = None) -> bool:
+    """True where a forward-only program of ``lanes`` trajectories of ``steps`` steps (in all its runs)
+    is so small that its compilation is most of its cost (:data:`QUICK_COMPILE_MAX_WORK`
+    trajectory-steps at most), on XLA:CPU with per-program fusion available and ``FURUTA_JAX_FUSION``
+    not ``0``: it then compiles in the form that compiles fastest (the maps' small programs,
+    :func:`furuta_jax.maps.compute.program_form`, :func:`quick_compile_options`), not the one that
+    runs fastest."""
+    if lanes * steps > QUICK_COMPILE_MAX_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
         return False
     if platform is None:
         import jax

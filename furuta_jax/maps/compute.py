@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from furuta_jax._internal import xla_options
 from furuta_jax.disturbances import Disturbance
 from furuta_jax.output.rundir import fingerprint
 from furuta_jax.maps import speculate
@@ -52,33 +53,59 @@ def _block(controller, params, z0, config):
 _EVALUATOR_LOCK = threading.Lock()
 
 
-def _evaluator(devices: tuple, fused: bool = False):
-    """(mesh, the jitted sharded map step) of ``devices``: one per device tuple (and ``fused``: compiled
-    with multi-output fusion, :mod:`furuta_jax.sim.fusion`), also when the background compilation
+def _evaluator(devices: tuple, fused: bool | str = False):
+    """(mesh, the jitted sharded map step) of ``devices``: one per device tuple (and ``fused``: True,
+    compiled with multi-output fusion, :mod:`furuta_jax.sim.fusion`; ``"quick"``, with the options of
+    the form that compiles fastest, :func:`program_form`), also when the background compilation
     (:mod:`furuta_jax.maps.speculate`) asks at the same time as the run."""
     with _EVALUATOR_LOCK:
         return _new_evaluator(devices, fused)
 
 
 @lru_cache(maxsize=8)
-def _new_evaluator(devices: tuple, fused: bool):
+def _new_evaluator(devices: tuple, fused: bool | str):
     from jax.sharding import Mesh, PartitionSpec as P
 
     mesh = Mesh(np.array(devices), ("points",))
     sharded = jax.shard_map(_block, mesh=mesh, in_specs=(P(), P(), P("points"), P()), out_specs=P("points"),
                             check_vma=False)
+    if fused == "quick":
+        return mesh, jax.jit(sharded, compiler_options=xla_options.quick_compile_options())
     return mesh, (fusion.fused_jit(sharded) if fused else jax.jit(sharded))
+
+
+def _work(prep: "Prepared", spec: MapSpec, devices: tuple) -> tuple[int, int]:
+    """(lanes of a chunk's program, steps of all its runs): one program, compiled once, runs every chunk."""
+    lanes = padded_points(spec, prep.ics.shape[0], len(devices)) * prep.factors.shape[0]
+    chunks = -(-prep.ics.shape[0] // spec.chunk_points())
+    return lanes, chunks * prep.config.n_steps
 
 
 def _fused(prep: "Prepared", spec: MapSpec, devices: tuple) -> "Prepared":
     """``prep`` with the straight-line stages where a chunk's lanes per device make fusion pay (a map
     never differentiates), else ``prep`` itself."""
-    lanes = padded_points(spec, prep.ics.shape[0], len(devices)) * prep.factors.shape[0]
-    chunks = -(-prep.ics.shape[0] // spec.chunk_points())  # one program, compiled once, runs every chunk
-    if not fusion.pays(lanes, chunks * prep.config.n_steps, lanes_per_device=lanes // len(devices),
-                       platform=devices[0].platform):
+    lanes, steps = _work(prep, spec, devices)
+    if not fusion.pays(lanes, steps, lanes_per_device=lanes // len(devices), platform=devices[0].platform):
         return prep
     return dataclasses.replace(prep, config=fusion.straight(prep.config))
+
+
+def program_form(prep: "Prepared", spec: MapSpec, devices: tuple) -> tuple["Prepared", bool | str]:
+    """(``prep`` in the form its map program compiles in, its options: ``fused`` of :func:`_evaluator`),
+    by the program's size: a large map runs fastest with the straight stages fused (:func:`_fused`);
+    a small one spends most of its time compiling, so it takes the form that compiles fastest
+    (``"quick"``: the loop stages in one time loop without the early stop's chunks, multi-output
+    fusion, the classic kernel emitter; :func:`furuta_jax._internal.xla_options.quick_compile_pays`);
+    the rest the plain loop form. The forms' results differ by rounding only (labels equal, metrics
+    to 1e-12)."""
+    fused = _fused(prep, spec, devices)
+    if fused is not prep:
+        return fused, True
+    lanes, steps = _work(prep, spec, devices)
+    if prep.config.solver.stages == "loop" and xla_options.quick_compile_pays(lanes, steps, devices[0].platform):
+        config = dataclasses.replace(prep.config, early_exit=False, chunk=prep.config.n_steps)
+        return dataclasses.replace(prep, config=config), "quick"
+    return prep, False
 
 
 def _replicate(tree, mesh):
@@ -116,8 +143,8 @@ def lower_args(prep: Prepared, spec: MapSpec, devices: tuple):
     the sharded shape of a chunk of initial states (for ``fn.lower``)."""
     from jax.sharding import NamedSharding, PartitionSpec as P
 
-    prep = _fused(prep, spec, devices)
-    mesh, fn = _evaluator(devices, prep.config.solver.stages == "straight")
+    prep, fused = program_form(prep, spec, devices)
+    mesh, fn = _evaluator(devices, fused)
     controller, params, config = _replicate((prep.controller, prep.params, prep.config), mesh)
     padded = padded_points(spec, prep.ics.shape[0], len(devices))
     z0 = jax.ShapeDtypeStruct((padded, 4), prep.ics.dtype, sharding=NamedSharding(mesh, P("points")))
@@ -239,9 +266,9 @@ def compute_map(spec: MapSpec, controller: str, *, chunk_dir: str | os.PathLike 
     devices = tuple(jax.devices() if devices is None else devices)
     spec = spec.resolved(devices)
     start = time.perf_counter()
-    prep = _fused(prepare(spec, controller, disturbance), spec, devices)
+    prep, fused = program_form(prepare(spec, controller, disturbance), spec, devices)
 
-    mesh, fn = _evaluator(devices, prep.config.solver.stages == "straight")
+    mesh, fn = _evaluator(devices, fused)
     n_dev = len(devices)
     ics = prep.ics
     n, m = ics.shape[0], prep.factors.shape[0]
