@@ -16,6 +16,7 @@ _interrupts.install_for_command()
 from furuta_jax._internal import startup as _startup
 
 _startup.pause_gc_for_command()  # the command turns it on again after its imports (furuta_jax.cli.main)
+_startup.skip_remote_paths()  # the command's cache folder is local: JAX needs no remote-path module
 from furuta_jax._internal import xla_options as _xla_options
 
 _xla_options.enable_on_import()  # before any JAX computation: XLA reads its flags when its backend starts

@@ -1,6 +1,6 @@
 """The set-up work of a fresh ``furuta-jax map``: the step checks evaluate eagerly only under a
 trace, the observer matrix of host gains is NumPy, the figure warm-up thread, the command's
-garbage-collector settings, the rule's likely step and the map program compiled ahead of the rule
+garbage-collector settings, the remote-path module hidden from JAX, the rule's likely step and the map program compiled ahead of the rule
 (used only for the same map, never for another step)."""
 
 import contextlib
@@ -71,6 +71,18 @@ def test_garbage_collector_settings_apply_to_the_command_only():
     finally:
         gc.unfreeze()
         gc.set_threshold(*old)
+
+
+def test_the_remote_path_module_is_hidden_from_jax_in_the_command_only(monkeypatch):
+    before = {"numpy": object()}  # JAX not imported yet
+    assert startup.skip_remote_paths(dict(before)) is False  # pytest is not the furuta-jax command
+    monkeypatch.setattr(startup, "is_command", lambda: True)
+    monkeypatch.delenv("FURUTA_JAX_CACHE_DIR", raising=False)
+    modules = dict(before)
+    assert startup.skip_remote_paths(modules) is True and modules[startup.REMOTE_PATHS] is None
+    assert startup.skip_remote_paths({**before, "jax": object()}) is False  # too late: JAX chose already
+    monkeypatch.setenv("FURUTA_JAX_CACHE_DIR", "gs://bucket/cache")  # a remote cache needs the module
+    assert startup.skip_remote_paths(dict(before)) is False
 
 
 def test_the_command_ends_without_teardown_only_as_the_command(monkeypatch, capsys):
