@@ -155,9 +155,14 @@ def render(s, numba) -> list[str]:
            f"From these minima: compilation and cache writing cost the first run {_f(cold - warm)} s (cold less warm); the "
            f"warm run spends {_f(warm - fj if fj is not None else None)} s after what `import furuta_jax` alone takes. "
            f"The cache held {cache.get('files', '-')} file(s) ({_f(cache.get('bytes', 0) / 1e6)} MB) after the first run."]
-    if "before_map_identical" in s:
+    agree = s.get("before_map_agreement")
+    if "before_map_identical" in s and (s["before_map_identical"] or not agree):
         out[-1] += (f" The before and after maps are {'identical' if s['before_map_identical'] else '**not** identical'} "
                     f"(every array of `map.npz`, bit for bit).")
+    elif agree:
+        out[-1] += (f" The before and after maps: statuses {'equal' if agree['status_equal'] else '**not** equal'}, "
+                    f"the other arrays of `map.npz` equal to {agree['max_rel']:.1e} relative (rounding: the program's "
+                    f"form differs).")
     load = s.get("load_1min")
     if load:
         out[-1] += (f" Load average (1 min) at the start of each round: "

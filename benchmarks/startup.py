@@ -21,9 +21,11 @@ from pathlib import Path
 from benchmarks import report
 from benchmarks.runner import cpu_name, run_task
 
-BEFORE_COMMIT = "12ba8d3ed86b926c9886ae677e6ec79df1668b14"
-"""main before the cold-start changes (the map's program lowered first, the rule's Jacobian in NumPy, no
-teardown). It runs in this environment, so with the ``ml_dtypes`` this checkout's ``pyproject.toml`` allows."""
+BEFORE_COMMIT = "9af54d4a8e04cb7d14603c501af4087203e8a36e"
+"""main before the small map's quick program form and the hidden remote-path module (the commit before
+those: 12ba8d3, before the map's program was lowered first, the rule's Jacobian in NumPy and the exit
+without teardown). It runs in this environment, so with the ``ml_dtypes`` this checkout's
+``pyproject.toml`` allows."""
 
 
 def export(commit: str, dest: Path) -> str:

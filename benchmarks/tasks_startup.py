@@ -79,6 +79,23 @@ def _same_npz(a: Path, b: Path) -> bool:
         return all(np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind == "f") for k in x.files)
 
 
+def _npz_agreement(a: Path, b: Path) -> dict:
+    """How two ``map.npz`` files agree: their statuses equal, and the largest difference of their float
+    arrays relative to the larger magnitude of the two (0 where both are equal, NaN with NaN)."""
+    with np.load(a) as x, np.load(b) as y:
+        worst = 0.0
+        for k in x.files:
+            if x[k].dtype.kind != "f" or x[k].shape != y[k].shape:
+                continue
+            both = np.isfinite(x[k]) & np.isfinite(y[k])
+            if not np.array_equal(both, np.isfinite(x[k])) or not np.array_equal(both, np.isfinite(y[k])):
+                return {"status_equal": bool(np.array_equal(x["status"], y["status"])), "max_rel": float("inf")}
+            d = np.abs(x[k][both] - y[k][both])
+            scale = np.maximum(np.abs(x[k][both]), np.abs(y[k][both]))
+            worst = max(worst, float(np.max(np.where(d > 0, d / np.where(scale > 0, scale, 1.0), 0.0), initial=0.0)))
+        return {"status_equal": bool(np.array_equal(x["status"], y["status"])), "max_rel": worst}
+
+
 def _step_costs(c_ref, c, a) -> list[dict]:
     """ns per trajectory-step of the C loop alone (no early stop, ICs that stay alive), RK4 at the
     reference step and Lawson RK4 at furuta-jax's fast step, scalar and SIMD lanes."""
@@ -193,8 +210,9 @@ def task_startup(a):
     out["load_1min"] = {"rounds": loads, "end": os.getloadavg()[0]}
     if before:
         out["before_commit"] = a.get("before_commit")
-        out["before_map_identical"] = _same_npz(work / "cli_cold_0" / "ndo_smc" / "map.npz",
-                                                work / "before_cold_0" / "ndo_smc" / "map.npz")
+        after, before_npz = work / "cli_cold_0" / "ndo_smc" / "map.npz", work / "before_cold_0" / "ndo_smc" / "map.npz"
+        out["before_map_identical"] = _same_npz(after, before_npz)
+        out["before_map_agreement"] = _npz_agreement(after, before_npz)
     # The phases of a warm run (the last round's cache), in a fresh process.
     last = work / f"cache_cli_{a['reps'] - 1}"
     proc = subprocess.run([py, "-m", "benchmarks.tasks_startup", str(work / "phases"), str(a["grid"])],
