@@ -73,3 +73,53 @@ same commit, 3.4-6.9 s of CPU; the single measurements below are the steadier fi
   dependency (`flatbuffers`) and an artifact to regenerate whenever the simulation's code changes;
   not done. The tune parser's import of the tuning package costs 0.026 s with bytecode: left.
 """
+
+QUICK_FORM = """\
+**Where a cold 32 x 32 map's time goes, and the small map's quick form** (this series; the shared
+2-core machine at load 3-5 throughout, so wall times are upper bounds and the comparisons are side by
+side in the same process or in alternating rounds).
+
+- **Profile** (one cold `furuta-jax map --grid 32` with every phase marked, load 4, seconds from
+  the interpreter's start): `import furuta_jax` (JAX with it) done at 0.57-0.68 s, the parser and
+  the spec by 0.60-0.72 s; the map's program traced and lowered in the background thread by
+  1.03-1.16 s (0.42 s; the main thread waits); XLA compiles it for 2.3-2.9 s of wall (1.0-1.5 s of
+  CPU: the rest is the other jobs' share of the cores); meanwhile the step-size rule traces its
+  Jacobian (0.30 s) and the figure warm-up draws its stand-in (1.5 s, load 4); then the simulation
+  0.14-0.18 s, `map.npz` 0.005 s, the figure 0.17-0.25 s, and the exit. A CPU profile of the
+  compilation (`perf`): LLVM 36 % of the process's samples (its optimisation passes 20 %, machine
+  code 16 %), XLA's HLO passes 14 % (Shardy 6 %), the MLIR fusion emitters 10 %. Tracing: about 1500
+  equations, 770 of them calls through `jax.numpy`'s jitted ufuncs (the step's code; left).
+- **The quick form** (`furuta_jax.maps.compute.program_form`; at most
+  `QUICK_COMPILE_MAX_WORK` = 2e6 trajectory-steps, all chunks together): the loop stages, one time
+  loop over the horizon instead of the early stop's ten chunks, multi-output fusion, and XLA:CPU's
+  classic kernel emitter (`xla_cpu_use_fusion_emitters=false`, set for that program only). The
+  32 x 32 map's program compiled in 1.00 s of CPU (minimum of 9, median 1.50 s) against 1.52 s (2.02 s)
+  for the loop form, alternating in one process (load 3.5-4.7); fused with the MLIR emitters 1.08 s
+  (1.83 s), the emitters off alone 1.31 s (2.01 s, bit for bit the loop form's results), one loop
+  alone no faster. The run (all chunks of the map, two devices, minimum of 7): 0.29 s against
+  0.24 s; with the MLIR emitters the fused loop ran 0.57 s against 0.26 s (it is these kernels with
+  several outputs that the classic emitter compiles faster and runs twice as fast). At 64 x 64 the
+  quick form ran 1.27 s against 0.83 s, about its compile saving: hence the bound at 2e6 (the default
+  128 x 128 map keeps the loop form, 256 x 256 and larger the straight fused one). The results move by
+  rounding: statuses equal at every point, ITSE within 2.1e-14 relative, final states 1.7e-14,
+  event times 1.9e-16 (`tests/test_map_forms.py` checks 1e-12 on a map with diverging points).
+- **End to end, before and after** (8 alternating rounds of a cold map, load 3.2-3.7): 2.45 s
+  (median 3.72 s; CPU 3.29 s, median 3.84 s) against 2.49 s (4.92 s; 3.39 s, 5.35 s) for main
+  (`9af54d4`): the medians 1.2 s lower, the minima within the noise.
+- **Remote paths** (`furuta_jax._internal.startup.skip_remote_paths`): JAX imports `etils.epath`
+  where it is installed (flax and orbax bring it; the test extra does), about 75 modules; the
+  command, whose cache is a local folder, marks it absent before JAX is imported, and JAX uses
+  `pathlib`. `import furuta_jax.cli`: 0.97 s of CPU against 1.06 s (minimum of 10 alternating
+  rounds, load 3-4).
+- **Tried and dropped** (the same in-process comparison of the loop form's compilation, 3-4 rounds
+  each, load 4-5): `xla_backend_optimization_level` 1 or 2, `xla_llvm_disable_expensive_passes`,
+  `xla_cpu_prefer_vector_width=256`, `xla_cpu_max_isa=AVX2`,
+  `xla_cpu_enable_concurrency_optimized_scheduler=false`: none faster beyond the noise. The straight
+  stages fused compile slowest (1.74 s, median 1.97 s). The parser's imports of the tuning and export
+  packages (0.01-0.04 s each, for `tune`'s and `export`'s option choices) are left: both packages
+  import all their modules in their `__init__`.
+- **Left.** Importing JAX (about 0.6-0.9 s of CPU), the map's tracing (0.2-0.4 s, the step's
+  `jax.numpy` calls) and its compilation (1.0 s of CPU in the quick form) are most of a cold map;
+  while XLA compiles, the rule and the figure warm-up (about 1 s of Python together) hold the other
+  core, so a shorter compilation alone stops paying once it is shorter than they are.
+"""

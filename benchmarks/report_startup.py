@@ -7,7 +7,7 @@ from furuta_jax.output.markdown import table
 
 from benchmarks.fmt import mmm as _mmm
 from benchmarks.fmt import num as _f
-from benchmarks.notes_startup import COLD_START
+from benchmarks.notes_startup import COLD_START, QUICK_FORM
 
 
 TRIED = """\
@@ -181,7 +181,7 @@ def render(s, numba) -> list[str]:
                 f"lowering {_f(v['trace_s'] + v['lower_s'])} s; `run_map` {_f(r['wall_s'])} s: tracing {_f(r['trace_s'])} s, "
                 f"lowering {_f(r['lower_s'])} s, XLA compilation {_f(r['xla_compile_s'])} s, cache reads {_f(r['cache_read_s'])} s, "
                 f"the rest (simulation, files, figure) {_f(r['rest_s'])} s."]
-    out += ["", TRIED, "", COLD_START]
+    out += ["", QUICK_FORM, "", TRIED, "", COLD_START]
     srows = []
     for r in s["step_costs"]:
         nb = numba(r["solver"], r["n"], r["threads"]) if r["layout"] == "scalar" else None
