@@ -48,6 +48,16 @@ def test_small_maps_take_the_quick_form_and_large_ones_the_loop(monkeypatch):
     assert fused is True and prep.config.solver.stages == "straight"
 
 
+def test_quick_options_turn_the_fusion_emitters_off_where_xla_has_the_option(monkeypatch):
+    if not QUICK:
+        pytest.skip("no per-program fusion here")
+    known = xla_options._emitter_option_known()
+    assert xla_options.quick_compile_options().get(xla_options.QUICK_EMITTER_OPTION, "absent") == (False if known else "absent")
+    monkeypatch.setattr(xla_options, "QUICK_EMITTER_OPTION", "xla_cpu_no_such_option")
+    monkeypatch.setattr(xla_options, "_EMITTER", [])
+    assert xla_options.quick_compile_options() == xla_options.fusion_options()  # an XLA without it: fusion only
+
+
 def test_work_counts_every_chunk_and_draw():
     # 6 points in chunks of 4 simulations, 2 draws: 2 points per chunk, 3 chunks of 2 points x 2 draws.
     spec = dataclasses.replace(NDO, chunk_size=4, param_samples=2).resolved(tuple(jax.devices()))

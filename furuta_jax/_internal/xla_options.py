@@ -202,12 +202,32 @@ def fusion_options() -> dict | None:
     return {_BACKEND_OPTIONS_KEY: f"{MULTI_OUTPUT_OPTION}=true"} if _install_hook() else None
 
 
+_EMITTER: list = []  # [whether this XLA knows QUICK_EMITTER_OPTION], once asked
+
+
+def _emitter_option_known() -> bool:
+    """Whether this XLA accepts :data:`QUICK_EMITTER_OPTION` (an XLA without it refuses the program):
+    a one-operation program compiled with it, once per process."""
+    if not _EMITTER:
+        import jax
+        import numpy as np
+
+        try:
+            jax.jit(lambda x: x + 1.0, compiler_options={QUICK_EMITTER_OPTION: False}).lower(np.float32(0.0)).compile()
+            _EMITTER.append(True)
+        except Exception:  # noqa: BLE001 - "No such compile option": the quick form keeps XLA's emitters
+            _EMITTER.append(False)
+    return _EMITTER[0]
+
+
 def quick_compile_options() -> dict | None:
     """``compiler_options`` for a top-level ``jax.jit`` compiled in the quick form (multi-output
-    fusion, the classic kernel emitter; :data:`QUICK_COMPILE_MAX_WORK`), or None where fusion cannot
-    be set per program."""
+    fusion, the classic kernel emitter where this XLA has the option; :data:`QUICK_COMPILE_MAX_WORK`),
+    or None where fusion cannot be set per program."""
     fused = fusion_options()
-    return None if fused is None else {**fused, QUICK_EMITTER_OPTION: False}
+    if fused is None:
+        return None
+    return {**fused, QUICK_EMITTER_OPTION: False} if _emitter_option_known() else fused
 
 
 def fusion_pays(lanes: int, steps: int, platform: str | None = None, lanes_per_device: int | None = None) -> bool:
