@@ -54,8 +54,12 @@ def test_quick_options_turn_the_fusion_emitters_off_where_xla_has_the_option(mon
     known = xla_options._emitter_option_known()
     assert xla_options.quick_compile_options().get(xla_options.QUICK_EMITTER_OPTION, "absent") == (False if known else "absent")
     monkeypatch.setattr(xla_options, "QUICK_EMITTER_OPTION", "xla_cpu_no_such_option")
-    monkeypatch.setattr(xla_options, "_EMITTER", [])
-    assert xla_options.quick_compile_options() == xla_options.fusion_options()  # an XLA without it: fusion only
+    for probe in (False, True):  # asked directly, or found by a probe started ahead
+        monkeypatch.setattr(xla_options, "_EMITTER", [])
+        monkeypatch.setattr(xla_options, "_PROBE", [])
+        if probe:
+            xla_options.probe_emitter_option()
+        assert xla_options.quick_compile_options() == xla_options.fusion_options()  # an XLA without it: fusion only
 
 
 def test_work_counts_every_chunk_and_draw():

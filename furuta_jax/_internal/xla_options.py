@@ -24,7 +24,7 @@ import sys
 __all__ = ["MULTI_OUTPUT_OPTION", "SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "FUSION_MIN_LANES",
            "FUSION_MIN_WORK", "QUICK_COMPILE_MAX_WORK",
            "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "enable_on_import", "fusion_options", "fusion_pays",
-           "quick_compile_pays", "quick_compile_options"]
+           "quick_compile_pays", "quick_compile_options", "probe_emitter_option"]
 
 MULTI_OUTPUT_OPTION = "xla_cpu_use_multi_output_fusion"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that fuses a value's producer
@@ -203,20 +203,39 @@ def fusion_options() -> dict | None:
 
 
 _EMITTER: list = []  # [whether this XLA knows QUICK_EMITTER_OPTION], once asked
+_PROBE: list = []  # the thread of probe_emitter_option, while it runs
+
+
+def _probe() -> None:
+    import jax
+    import numpy as np
+
+    try:
+        jax.jit(lambda x: x + 1.0, compiler_options={QUICK_EMITTER_OPTION: False}).lower(np.float32(0.0)).compile()
+        _EMITTER.append(True)
+    except Exception:  # noqa: BLE001 - "No such compile option": the quick form keeps XLA's emitters
+        _EMITTER.append(False)
+
+
+def probe_emitter_option() -> None:
+    """Start finding out, in a thread, whether this XLA accepts :data:`QUICK_EMITTER_OPTION` (newer
+    XLAs removed it and refuse a program that names it): XLA compiles a one-operation program with
+    the option (about 0.05 s) with Python's lock released, so the caller goes on meanwhile."""
+    if not _EMITTER and not _PROBE:
+        import threading
+
+        thread = threading.Thread(target=_probe, name="furuta-jax-option-probe", daemon=True)
+        _PROBE.append(thread)
+        thread.start()
 
 
 def _emitter_option_known() -> bool:
-    """Whether this XLA accepts :data:`QUICK_EMITTER_OPTION` (an XLA without it refuses the program):
-    a one-operation program compiled with it, once per process."""
-    if not _EMITTER:
-        import jax
-        import numpy as np
-
-        try:
-            jax.jit(lambda x: x + 1.0, compiler_options={QUICK_EMITTER_OPTION: False}).lower(np.float32(0.0)).compile()
-            _EMITTER.append(True)
-        except Exception:  # noqa: BLE001 - "No such compile option": the quick form keeps XLA's emitters
-            _EMITTER.append(False)
+    """Whether this XLA accepts :data:`QUICK_EMITTER_OPTION` (:func:`probe_emitter_option`'s answer,
+    waited for; found here if no probe was started), once per process."""
+    if _PROBE:
+        _PROBE[0].join()
+    elif not _EMITTER:
+        _probe()
     return _EMITTER[0]
 
 

@@ -27,6 +27,8 @@ from typing import Any, Sequence
 
 import jax
 
+from furuta_jax._internal import xla_options
+
 __all__ = ["compile_ahead", "guess", "wait", "in_flight"]
 
 _LOCK = threading.Lock()
@@ -67,6 +69,7 @@ def compile_ahead(spec, devices: Sequence[Any] | None = None) -> bool:
     (``jax.distributed``). Call it before ``spec.validate()`` runs the rule."""
     if jax.process_count() > 1:
         return False
+    xla_options.probe_emitter_option()  # a small map's program form asks; found while the spec is checked
     guessed = guess(spec)
     if guessed is None:
         return False
@@ -128,5 +131,5 @@ def in_flight() -> bool:
 @atexit.register
 def _join() -> None:
     # Never leave the interpreter while a thread is inside XLA (its teardown would race the compiler).
-    for thread in _THREADS:
+    for thread in _THREADS + xla_options._PROBE:
         thread.join()
