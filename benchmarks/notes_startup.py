@@ -80,7 +80,7 @@ QUICK_FORM = """\
 side in the same process or in alternating rounds).
 
 - **Profile** (one cold `furuta-jax map --grid 32` with every phase marked, load 4, seconds from
-  the interpreter's start): `import furuta_jax` (JAX with it) done at 0.57-0.68 s, the parser and
+  the start of its first statement): `import furuta_jax` (JAX with it) done at 0.57-0.68 s, the parser and
   the spec by 0.60-0.72 s; the map's program traced and lowered in the background thread by
   1.03-1.16 s (0.42 s; the main thread waits); XLA compiles it for 2.3-2.9 s of wall (1.0-1.5 s of
   CPU: the rest is the other jobs' share of the cores); meanwhile the step-size rule traces its
@@ -103,9 +103,15 @@ side in the same process or in alternating rounds).
   128 x 128 map keeps the loop form, 256 x 256 and larger the straight fused one). The results move by
   rounding: statuses equal at every point, ITSE within 2.1e-14 relative, final states 1.7e-14,
   event times 1.9e-16 (`tests/test_map_forms.py` checks 1e-12 on a map with diverging points).
-- **End to end, before and after** (8 alternating rounds of a cold map, load 3.2-3.7): 2.45 s
-  (median 3.72 s; CPU 3.29 s, median 3.84 s) against 2.49 s (4.92 s; 3.39 s, 5.35 s) for main
-  (`9af54d4`): the medians 1.2 s lower, the minima within the noise.
+  Newer XLAs removed the emitter option and refuse a program that names it, so a thread started
+  with the compile-ahead compiles a one-operation program with it first (about 0.05-0.09 s of CPU
+  under load, while the spec is checked; without the option the quick form keeps XLA's emitters).
+- **End to end, before and after** (a cold `furuta-jax map --grid 32`, this code and main `9af54d4`
+  alternating, 8 rounds each time): with every change of this series (load 4.2-4.7) 3.16 s (median
+  4.34 s; CPU 2.85 s, median 4.08 s) against 3.65 s (5.61 s; 3.53 s, 5.35 s); with the quick form
+  alone (load 3.2-3.7) 2.45 s (3.72 s; 3.29 s, 3.84 s) against 2.49 s (4.92 s; 3.39 s, 5.35 s). The
+  table above is a run at load 4.4-8 while other jobs ran (every figure in it, the C program's too,
+  1.5-3x its idle value): an upper bound, to be measured again idle.
 - **Remote paths** (`furuta_jax._internal.startup.skip_remote_paths`): JAX imports `etils.epath`
   where it is installed (flax and orbax bring it; the test extra does), about 75 modules; the
   command, whose cache is a local folder, marks it absent before JAX is imported, and JAX uses
