@@ -110,8 +110,10 @@ side in the same process or in alternating rounds).
   alternating, 8 rounds each time): with every change of this series (load 4.2-4.7) 3.16 s (median
   4.34 s; CPU 2.85 s, median 4.08 s) against 3.65 s (5.61 s; 3.53 s, 5.35 s); with the quick form
   alone (load 3.2-3.7) 2.45 s (3.72 s; 3.29 s, 3.84 s) against 2.49 s (4.92 s; 3.39 s, 5.35 s). The
-  table above is a run at load 4.4-8 while other jobs ran (every figure in it, the C program's too,
-  1.5-3x its idle value): an upper bound, to be measured again idle.
+  table above is a run at load 3.2-5.2 while other jobs ran (4 rounds): cold 3.39 s against 3.38 s
+  before, medians 3.75 s against 4.22 s, the C SIMD program 4.65 s (2.78 s in the idle run before:
+  every figure of the table 1.2-2x its idle value); a run minutes earlier at load 4.4-8 gave 3.65 s
+  against 4.46 s before and 5.09 s for C SIMD. Upper bounds both, to be measured again idle.
 - **Remote paths** (`furuta_jax._internal.startup.skip_remote_paths`): JAX imports `etils.epath`
   where it is installed (flax and orbax bring it; the test extra does), about 75 modules; the
   command, whose cache is a local folder, marks it absent before JAX is imported, and JAX uses
