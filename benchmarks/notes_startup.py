@@ -96,7 +96,10 @@ side in the same process or in alternating rounds).
   32 x 32 map's program compiled in 1.00 s of CPU (minimum of 9, median 1.50 s) against 1.52 s (2.02 s)
   for the loop form, alternating in one process (load 3.5-4.7); fused with the MLIR emitters 1.08 s
   (1.83 s), the emitters off alone 1.31 s (2.01 s, bit for bit the loop form's results), one loop
-  alone no faster. The run (all chunks of the map, two devices, minimum of 7): 0.29 s against
+  alone no faster; through `program_form` itself (its quick form against the loop form it gives
+  with the bound at 0, 7 alternating compilations, load 2.0-2.3) 1.12 s against 1.61 s (medians 1.31 s
+  and 1.92 s; wall equal to CPU: XLA compiles this program on one thread). The run (all chunks of
+  the map, two devices, minimum of 7): 0.29 s against
   0.24 s; with the MLIR emitters the fused loop ran 0.57 s against 0.26 s (it is these kernels with
   several outputs that the classic emitter compiles faster and runs twice as fast). At 64 x 64 the
   quick form ran 1.27 s against 0.83 s, about its compile saving: hence the bound at 2e6 (the default
