@@ -24,7 +24,7 @@ from furuta_jax.sim.closed_loop import N_INTEGRALS, closed_loop_rhs, initial_sta
 from furuta_jax.disturbances import Disturbance, Sinusoids
 from furuta_jax.rig.friction import Friction
 from furuta_jax.model.params import FurutaParams
-from furuta_jax.sim import fusion
+from furuta_jax.sim import fusion, tiles
 from furuta_jax.sim.config import MAX_STEPS, SimConfig
 from furuta_jax.sim.loops import _advance, _Carry, _finish, _start
 from furuta_jax.sim.result import SimResult, Trajectory
@@ -68,6 +68,10 @@ def _run(controller, params, z0, config: SimConfig, scale=1.0, controller_axes=_
     # the controller shared or batched along controller_axes): under a vmap of the whole
     # run JAX traces each loop body several times over (see furuta_jax._internal.batching).
     lanes = controller_axes is not _SINGLE
+    if lanes and tiles.applies(config, z0.shape[0]):  # a large forward-only batch: tile by tile (sim.tiles)
+        c_axes = controller_axes if _is_batched(controller_axes) else None
+        return tiles.by_tiles(lambda c, p, z, s: _run(c, p, z, config, s, controller_axes),
+                              (controller, params, z0, scale), (c_axes, 0, 0, 0), z0.shape[0])
     # The initial state's dtype is the simulation's: float32 runs stay float32 throughout.
     dtype = jnp.result_type(z0)
     controller, params, config = cast_floats((controller, params, config), dtype)
