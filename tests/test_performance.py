@@ -14,7 +14,7 @@ import pytest
 import furuta_jax as fj
 from furuta_jax.model import paper
 from furuta_jax.sim import simulation
-from furuta_jax._internal.linalg import sincos
+from furuta_jax._internal.linalg import log, sincos
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the benchmarks package
 
@@ -115,6 +115,22 @@ def test_vectorised_sincos_matches_libm():
     assert float(d) == pytest.approx(np.cos(0.7) - 3 * np.sin(0.7), rel=1e-15)
     s32, c32 = sincos(jnp.asarray([0.5], jnp.float32))
     assert s32.dtype == jnp.float32 and c32.dtype == jnp.float32
+
+
+def test_vectorised_log_matches_libm():
+    rng = np.random.default_rng(0)
+    tiny = np.finfo(float).tiny
+    x = np.concatenate([np.exp(rng.uniform(-700, 700, 20000)), rng.uniform(0.5, 2.0, 20000),
+                        1.0 + rng.uniform(-1e-6, 1e-6, 2000), [tiny, 0.5, 1.0, 2.0, np.sqrt(0.5), np.sqrt(2.0),
+                                                               np.finfo(float).max]])
+    got = np.asarray(jax.jit(log)(jnp.asarray(x)))
+    want = np.log(x)
+    assert (np.abs(got - want) / np.spacing(np.maximum(np.abs(want), tiny))).max() <= 1.0
+    assert got[np.flatnonzero(x == 1.0)[0]] == 0.0
+    special = np.asarray(log(jnp.asarray([0.0, np.inf, -1.0, np.nan])))
+    assert special[0] == -np.inf and special[1] == np.inf and np.isnan(special[2:]).all()
+    assert float(jax.grad(log)(0.7)) == pytest.approx(1 / 0.7, rel=1e-15)
+    assert log(jnp.asarray([0.5], jnp.float32)).dtype == jnp.float32
 
 
 @pytest.mark.parametrize("assignment", ["as_printed", "swapped"])

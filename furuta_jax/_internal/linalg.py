@@ -104,6 +104,70 @@ sincos.__doc__ = """(sin x, cos x), vectorisable; float64 by the fdlibm algorith
 other dtypes by ``jnp.sin``/``jnp.cos``. Derivatives are exact (cos, -sin)."""
 
 
+
+# --- log for the integrator's hot loop ----------------------------------------------
+# XLA on CPU emits float64 log as a call to libm per element (its exp it vectorises): the
+# power-rate term |sigma|^gamma = exp(gamma log|sigma|) of a sliding-mode law made four
+# scalar calls a trajectory-step, a large part of a fused batched step. This is musl's
+# (fdlibm's) log written with array operations only: x = 2^k (1 + f) with 1 + f in
+# [sqrt(2)/2, sqrt(2)) from the bits, log(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)),
+# s = f / (2 + f). Error under 1 ulp (checked against libm in tests); subnormals scaled
+# first; log(0) = -inf, log(inf) = inf, negative and NaN give NaN.
+
+_LN2_HI = 6.93147180369123816490e-01  # ln 2, its first 32 bits (k ln2_hi exact)
+_LN2_LO = 1.90821492927058770002e-10  # ln 2 - _LN2_HI
+_LG = (6.666666666666735130e-01, 3.999999999940941908e-01, 2.857142874366239149e-01, 2.222219843214978396e-01,
+       1.818357216161805012e-01, 1.531383769920937332e-01, 1.479819860511658591e-01)
+_SQRT_HALF_HIGH = 0x3FE6A09E  # high word of sqrt(2)/2
+_TINY = 2.2250738585072014e-308  # smallest normal float64
+
+
+def _log_f64(x):
+    import jax
+    import jax.numpy as jnp
+
+    sub = x < _TINY
+    y = jnp.where(sub, x * 2.0**54, x)
+    bits = jax.lax.bitcast_convert_type(y, jnp.int64)
+    hx = (bits >> 32) + (0x3FF00000 - _SQRT_HALF_HIGH)  # the exponent of 1 + f, f in [sqrt(2)/2 - 1, sqrt(2) - 1)
+    k = (hx >> 20) - 0x3FF - jnp.where(sub, 54, 0)
+    m = (((hx & 0x000FFFFF) + _SQRT_HALF_HIGH) << 32) | (bits & 0xFFFFFFFF)
+    f = jax.lax.bitcast_convert_type(m, jnp.float64) - 1.0
+    hfsq = 0.5 * f * f
+    s = f / (2.0 + f)
+    z = s * s
+    w = z * z
+    t1 = w * (_LG[1] + w * (_LG[3] + w * _LG[5]))
+    t2 = z * (_LG[0] + w * (_LG[2] + w * (_LG[4] + w * _LG[6])))
+    dk = k.astype(x.dtype)
+    out = s * (hfsq + t1 + t2) + dk * _LN2_LO - hfsq + f + dk * _LN2_HI
+    out = jnp.where(x == jnp.inf, jnp.inf, out)
+    out = jnp.where(x == 0, -jnp.inf, out)
+    return jnp.where(x < 0, jnp.nan, jnp.where(jnp.isnan(x), x, out))
+
+
+def _make_log():
+    import jax
+    import jax.numpy as jnp
+
+    @jax.custom_jvp
+    def log(x):
+        if jnp.result_type(x) != jnp.float64:
+            return jnp.log(x)
+        return _log_f64(x)
+
+    @log.defjvp
+    def _jvp(primals, tangents):
+        (x,), (dx,) = primals, tangents
+        return log(x), dx / x
+
+    return log
+
+
+log = _make_log()
+log.__doc__ = """The natural log, vectorisable; float64 by musl's algorithm (see above), other dtypes by
+``jnp.log``. Derivative 1/x."""
+
 # --- exp and solve of block-diagonal matrices -----------------------------------------
 # jax.scipy.linalg.expm (Pade approximants, scaling and squaring, LU solves) costs about
 # 0.5 s of compilation and more of tracing under vmap in every program that holds it. The

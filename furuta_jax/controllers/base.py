@@ -23,6 +23,7 @@ import abc
 
 import jax.numpy as jnp
 
+from furuta_jax._internal import linalg
 from furuta_jax._internal.remat import kept
 
 
@@ -40,10 +41,11 @@ def safe_power(x: jnp.ndarray, gamma: jnp.ndarray) -> jnp.ndarray:
     ax = jnp.abs(x)
     nonzero = ax > 0
     safe = jnp.where(nonzero, ax, 1.0)
-    # exp(gamma log|x|) rather than |x|**gamma: XLA on CPU vectorises exp and log but
-    # calls libm's pow one element at a time (the largest cost of a batched step).
-    # Reverse mode keeps both (furuta_jax._internal.remat): the stage's re-run skips them.
-    log = kept(jnp.log(safe))
+    # exp(gamma log|x|) rather than |x|**gamma: XLA on CPU vectorises exp but calls libm's
+    # pow and float64 log one element at a time (the largest costs of a batched step); the
+    # log is linalg.log, written to vectorise. Reverse mode keeps both
+    # (furuta_jax._internal.remat): the stage's re-run skips them.
+    log = kept(linalg.log(safe))
     return jnp.where(nonzero, kept(jnp.exp(gamma * log)), 0.0)
 
 
