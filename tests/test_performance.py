@@ -1,5 +1,5 @@
 """Performance-related properties without timing: no retracing when only values change,
-the benchmark references agree with furuta_jax, the hot loop's vectorised sin/cos, and
+the benchmark references agree with furuta_jax, the hot loop's vectorised sin/cos and log, and
 the structural assumptions the fast integrator makes."""
 
 import dataclasses
@@ -14,6 +14,7 @@ import pytest
 import furuta_jax as fj
 from furuta_jax.model import paper
 from furuta_jax.sim import simulation
+from furuta_jax._internal import linalg
 from furuta_jax._internal.linalg import log, sincos
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the benchmarks package
@@ -131,6 +132,30 @@ def test_vectorised_log_matches_libm():
     assert special[0] == -np.inf and special[1] == np.inf and np.isnan(special[2:]).all()
     assert float(jax.grad(log)(0.7)) == pytest.approx(1 / 0.7, rel=1e-15)
     assert log(jnp.asarray([0.5], jnp.float32)).dtype == jnp.float32
+
+
+def test_vectorised_log_leaves_the_closed_loop_as_libm_gives_it(varied, monkeypatch):
+    # The NDO-SMC's power-rate term through linalg.log against jnp.log (libm): statuses equal, the
+    # rest to 1e-12 relative over a horizon with stabilizing and diverging lanes.
+    ics = jnp.asarray([paper.IC1, paper.IC2, [0.2, -0.1, 1.4, 0.5], [0.0, 0.0, 1.5, 6.0]])
+    config = fj.SimConfig.fast(t_final=0.4)
+
+    def step():  # a new function each time: its own trace with the log of the moment
+        return lambda z: fj.rollout_batch(fj.NdoSmc.paper(), varied, z, config)
+
+    def run():
+        return jax.jit(step())(ics)
+
+    assert " log " not in str(jax.make_jaxpr(step())(ics))  # no log primitive left: nothing for libm
+    vector = run()
+    monkeypatch.setattr(linalg, "log", jnp.log)
+    assert " log " in str(jax.make_jaxpr(step())(ics))
+    libm = run()
+    np.testing.assert_array_equal(np.asarray(vector.status), np.asarray(libm.status))
+    assert len(set(np.asarray(libm.status).tolist())) > 1
+    for field in ("metrics", "effort", "max_abs_u", "chattering", "final_z", "t_event"):
+        np.testing.assert_allclose(np.asarray(getattr(vector, field)), np.asarray(getattr(libm, field)),
+                                   rtol=1e-12, atol=1e-300, err_msg=field)
 
 
 @pytest.mark.parametrize("assignment", ["as_printed", "swapped"])
