@@ -92,3 +92,13 @@ def test_an_uncovered_primitive_is_refused_and_the_jacobian_compiled(monkeypatch
     monkeypatch.setattr(host_eval, "evaluate", refuse)
     args = (fj.CoupledSmc.paper(), varied, None, None, None)
     np.testing.assert_array_equal(closed_loop.closed_loop_jacobian(*args), np.asarray(closed_loop._jacobian_jit(*args)))
+
+
+def test_the_vectorised_log_runs_in_numpy():
+    # Its bit operations (bitcast, shifts) are covered, with the compiled program's values.
+    from furuta_jax._internal.linalg import log
+
+    x = np.concatenate([np.exp(np.linspace(-700.0, 700.0, 301)), [0.5, 1.0, np.sqrt(2.0), np.inf, 0.0]])
+    jitted = jax.jit(lambda v: log(v))
+    host, compiled = host_eval.evaluate(jitted, x), np.asarray(jitted(x))
+    np.testing.assert_array_equal(host, compiled)

@@ -33,6 +33,13 @@ def _div(a, b):
     return np.divide(a, b)
 
 
+def _bitcast(x, dtype):
+    x = np.asarray(x)
+    if x.dtype.itemsize != np.dtype(dtype).itemsize:
+        raise Unsupported("bitcast_convert_type between types of different sizes")
+    return x.view(dtype)
+
+
 def _integer_pow(x, y):
     return np.power(x, y) if y >= 0 else 1.0 / np.power(x, -y)
 
@@ -78,13 +85,15 @@ _UNARY = {"neg": np.negative, "abs": np.abs, "sin": np.sin, "cos": np.cos, "tan"
 _BINARY = {"add": np.add, "add_any": np.add, "sub": np.subtract, "mul": np.multiply, "div": _div, "max": np.maximum,
            "min": np.minimum, "pow": np.power, "atan2": np.arctan2, "eq": np.equal, "ne": np.not_equal, "lt": np.less,
            "le": np.less_equal, "gt": np.greater, "ge": np.greater_equal, "and": lambda a, b: a & b,
-           "or": lambda a, b: a | b, "xor": lambda a, b: a ^ b, "rem": np.fmod}
+           "or": lambda a, b: a | b, "xor": lambda a, b: a ^ b, "rem": np.fmod,
+           "shift_left": np.left_shift, "shift_right_arithmetic": np.right_shift}
 _OTHER = {
     "integer_pow": lambda x, y: _integer_pow(x, y),
     "round": _round,
     "select_n": _select_n,
     "clamp": lambda lo, x, hi: np.clip(x, lo, hi),
     "convert_element_type": lambda x, new_dtype, **_: np.asarray(x).astype(new_dtype),
+    "bitcast_convert_type": lambda x, new_dtype: _bitcast(x, new_dtype),  # the vectorised log's bits
     "broadcast_in_dim": _broadcast_in_dim,
     "iota": _iota,
     "squeeze": lambda x, dimensions: np.squeeze(x, axis=tuple(dimensions)),
