@@ -77,6 +77,34 @@ def _steps(step: dict) -> list[str]:
                    "metrics vs before (rel.)", "statuses equal", "load"], rows)]
 
 
+def _tiles(t: dict) -> list[str]:
+    """The fused step by batch size, tiled or whole, vectorised or libm log (``benchmarks/step_variants_tiles.py``)."""
+    if not t or "sizes" not in t:
+        return []
+    forms = [f for f in ("tiled", "whole", "tiled, libm log", "whole, libm log") if any(f in r["forms"] for r in t["sizes"].values())]
+
+    def against(r: dict) -> str:
+        def one(f, v):
+            same = "bit-equal" if v["bit_equal"] else f"{v['max_rel_diff_metrics']:.1e}"
+            return f"{f}: {same}" + ("" if v["status_equal"] else " (statuses differ)")
+
+        reference = "whole, libm log" if "whole, libm log" in r["forms"] else "whole"
+        return ", ".join(one(f, v) for f, v in r["forms"].items() if f != reference)
+
+    rows = [[f"{int(n):,}", f"{r['tiles'][0]} x {r['tiles'][1]}",
+             *[_f(r["forms"][f]["cpu_ns"]) if f in r["forms"] else "-" for f in forms], against(r)]
+            for n, r in t["sizes"].items()]
+    return ["The fused step by batch size (`benchmarks/step_variants_tiles.py`: one process pinned to one core, the "
+            f"forms compiled side by side and called in turns, least of {t.get('reps', '-')}; about "
+            f"{t.get('work', 0):,} trajectory-steps a call; *tiled*: the lanes in tiles of at most "
+            f"{t.get('tile_lanes', '-')} (the default), *whole*: the batch as one tile; *libm log*: `jnp.log` in the "
+            "power-rate term (the step before); *results*: metrics and final states against *whole* (at N = 1024: "
+            f"*whole, libm log*), max. relative; load {_load(t.get('load'))} at the start, {_load(t.get('load_end'))} "
+            "at the end):",
+            table(["N", "tiles", *[f"CPU ns per traj-step, {f}" if i == 0 else f for i, f in enumerate(forms)],
+                   "results"], rows)]
+
+
 def _maps(s) -> list[str]:
     maps = s.get("maps", {})
     if not maps:
@@ -202,6 +230,7 @@ def render(scale: dict | None, devices: dict) -> str:
         parts += _gradients(scale.get("gradients"))
         parts += _gradients(scale.get("gradients_fast_loops"))
         parts += _steps(scale.get("step", {}))
+        parts += _tiles(scale.get("step_tiles", {}))
         parts += _maps(scale)
     parts += _devices(devices)
     return "\n\n".join(p.strip("\n") for p in parts)

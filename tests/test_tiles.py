@@ -103,3 +103,50 @@ def test_tiled_trajectory_equals_the_whole_batch(small_tiles, nominal):
         a, b = np.asarray(getattr(tiled.trajectory, field)), np.asarray(getattr(whole.trajectory, field))
         assert a.shape == b.shape and a.shape[:2] == (N, 11), field
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-300, err_msg=field)
+
+
+_SHARDED = r"""
+import json, sys
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+from furuta_jax import maps
+from furuta_jax._internal import xla_options
+from furuta_jax.maps import compute
+from furuta_jax.sim import tiles
+
+assert jax.device_count() == 2, jax.devices()
+xla_options.FUSION_MIN_LANES, xla_options.FUSION_MIN_WORK, tiles.TILE_LANES = 1, 0, 8
+asked, evaluator = [], compute._evaluator
+compute._evaluator = lambda devices, fused=False: asked.append(fused) or evaluator(devices, fused)
+r = maps.compute_map(maps.MapSpec(**json.loads(sys.argv[1])), "ndo_smc", progress=False)
+assert asked and all(asked), asked
+np.savez(sys.argv[2], status=r.status, itse=r.itse, final_z=r.final_z, t_event=r.t_event, n_devices=r.n_devices)
+"""
+
+
+@pytest.mark.slow
+def test_sharded_fused_map_in_tiles_matches_one_device(tmp_path):
+    # Two CPU devices, the fused route with tiles of 8: chunks of 24 points, 12 lanes a device (two
+    # tiles, 4 lanes of padding), against the one-device map in this process (the loop form).
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from furuta_jax import maps
+
+    spec = {"grid": 6, "t_final": 2.0, "controller": "ndo_smc", "chunk_size": 24,
+            "ranges": {"phi1": [-1.0, 1.0], "phi2": [-1.4, 1.4]}}
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    result = tmp_path / "sharded.npz"
+    proc = subprocess.run([sys.executable, "-c", _SHARDED, json.dumps(spec), str(result)], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    one = maps.compute_map(maps.MapSpec(**spec), "ndo_smc", progress=False)
+    assert len(set(one.status.ravel().tolist())) > 1
+    with np.load(result) as f:
+        assert int(f["n_devices"]) == 2
+        np.testing.assert_array_equal(f["status"], one.status)
+        for field in ("itse", "final_z", "t_event"):
+            np.testing.assert_allclose(f[field], getattr(one, field), rtol=1e-12, atol=1e-300, err_msg=field)

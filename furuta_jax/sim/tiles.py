@@ -6,8 +6,8 @@ reads it back: at N = 1024 float64 lanes the step's few hundred intermediates of
 fit the core's L1 and L2 caches, and the fused step cost about 1.3x its cost per trajectory-step
 at N = 256 (BENCHMARKS.md, scale section). Every lane is computed on its own (the step is
 elementwise over the lanes; the early stop waits for the tile's lanes only and freezes a finished
-lane's state), so running a batch as tiles changes no result: the tests compare the tiled and the
-untiled programs bit for bit.
+lane's state), so running a batch as tiles changes no result (bit-equal in the benchmarks' runs; the
+tests ask for equal statuses and the rest to 1e-12).
 
 Taken by the forward-only programs of large batches on a CPU (the straight-line stages of
 :mod:`furuta_jax.sim.fusion`); the loop form (small batches, gradients) runs the whole batch at once.
@@ -21,9 +21,10 @@ import jax.numpy as jnp
 __all__ = ["TILE_LANES", "tiling", "applies", "by_tiles"]
 
 TILE_LANES = 128
-"""Lanes of a tile at most (before rounding up to :data:`LANE_MULTIPLE`): the fused step at N = 1024
-cost 53 ns per trajectory-step in tiles of 128 against 71 ns untiled (CPU, one core, ad-hoc; 64: 55,
-256: 57, 512: 70; BENCHMARKS.md, scale section)."""
+"""Lanes of a tile at most (a multiple of :data:`LANE_MULTIPLE`). Chosen by measurement (one core, CPU ns per
+trajectory-step of the fused step, ad-hoc, libm's log then): at N = 1024 tiles of 64 / 128 / 256 / 512 lanes
+took 54.6 / 53.1 / 56.5 / 70.2 against 70.8 untiled (load 1.8), at N = 4096 78.6 / 79.0 / 83.7 (64 / 128 /
+256) against 98.5 (load 4.4); the table by N: BENCHMARKS.md, scale section."""
 LANE_MULTIPLE = 8
 """A tile's lanes are a multiple of this: the float64 lanes of one AVX-512 register (no scalar remainder)."""
 
