@@ -207,6 +207,47 @@ distorts the wall time most):
     by hand); in one process afterwards (N = 1024, 1000 steps, load 8) the two took 69.1 and 68.4 ns:
     the same program, the difference was that process's share of the core. The command's route is the Python route now (the same flags;
     the row *default, command* runs after the command's process set-up).
+- **The fused step in tiles of 128 trajectories, and a float64 log that vectorises (N = 1024: 64.3 -> 37.4
+  ns of CPU per trajectory-step, side by side in one process at a load of 4-5; the table *fused step by
+  batch size* below).** The lead: the fused step cost 50.3 ns at N = 256 but 62.6 ns at N = 1024 (the
+  table of the session before). A scan confirmed it (the fused route, one core, ad-hoc, load 0.6-1.2):
+  53.4 / 51.8 / 53.7 / 66.7 / 68.0 / 76.8 / 79.0 ns of CPU at N = 64 / 128 / 256 / 512 / 1024 / 2048 /
+  4096, a step between 256 and 512 lanes: each of the step's ~136 fused kernels writes its intermediates
+  as (N,)-arrays that the next kernels read back, and from 512 float64 lanes on they no longer stay in
+  the core's caches (48 KB L1, 1 MB L2 here). Two changes:
+  - *Tiles* (`furuta_jax.sim.tiles`): a batch of the straight-line stages (the fused route:
+    `simulate_batch` of a large concrete batch, the maps' chunks, sharded too) on a CPU runs as a
+    `lax.map` over tiles of at most 128 lanes (a multiple of 8, as even as they can be: 1000 lanes run as
+    8 tiles of 128, the last 24 copies of the batch's last lane, dropped), each tile's whole time loop
+    after the other's; the early stop waits for a tile's lanes only. The results were bit-equal to the whole batch
+    in every run (tests: statuses equal, the rest to 1e-12, with a batch of 21 in tiles of 8, a
+    controller batched per lane, the early stop, a saved trajectory, and a map sharded over 2 devices).
+    The tile by measurement (libm's log then, ad-hoc, CPU ns at N = 1024, load 1.8): 64 / 128 / 256 /
+    512 lanes 54.6 / 53.1 / 56.5 / 70.2 against 70.8 whole; at N = 4096 (load 4.4) 78.6 / 79.0 / 83.7
+    against 98.5. The tuner's value programs vmap batches of their 19 cases: under one tile, unchanged.
+  - *The log.* The optimized LLVM IR of the fused step (`XLA_FLAGS=--xla_dump_to=...`) still held
+    `llvm.log.v8f64`, which the backend splits into calls of libm's `log`, one per lane: four per
+    trajectory-step (the power-rate term `exp(gamma log|sigma|)` of each stage); the object file's only
+    other external call is `sin` of the disturbance table (once per chunk, not per lane). Written as
+    musl's algorithm in array operations (`furuta_jax._internal.linalg.log`, at most 1 ulp from libm
+    on 4e5 values over the whole range, tested), there is no call left: 64.3 -> 53.1 ns whole, 49.3 ->
+    37.4 ns tiled. The results move by the log's rounding: N = 1024 metrics within 1.5e-15 (200 steps);
+    the default 128 x 128 map labels and event times equal, ITSE within 2.2e-14, final states within
+    2.6e-12 relative (1.8e-12 absolute); 256 x 256 (fused and tiled) labels equal, ITSE within 2.2e-12
+    relative at one point of 65,536 and within 1e-13 at all but 5 (the test: a 0.4 s batch within
+    1e-12 of `jnp.log`'s). The step-size rule's Jacobian runs in NumPy (`_internal.host_eval`, now with
+    bitcasts and shifts): without them it was compiled again, and the default map took ~1.5 s longer.
+  End to end from an empty cache (fresh processes, load 3-5, one run each, *before*: the same code
+  with both changes switched off): `furuta-jax map --grid 256` (fused) 18.9 s -> 12.8 s (tiles off,
+  the log on: 12.2 s, the same arrays bit for bit); the default 128 x 128 map (not fused: the log
+  only) 5.4 / 7.7 s -> 5.1 / 7.3 s, alternating. `python -m benchmarks.step_variants` rerun at a load of
+  3.4-4.9 (the step table above): the fused step 46.5 ns of CPU from Python, 56.3 ns from the command;
+  the C SIMD program 63.2 ns wall in the same run (29.7 ns idle the session before): the load
+  inflates the C loop's wall time more than the package's CPU time, so that run's ratio is no
+  measure; to be rerun idle. Tried without gain: the Lawson stages' identity propagators skipped in
+  the straight form (16 products and 8 sums fewer a step, 2 kernels more; 38.6 against 38.7 ns,
+  bit-equal), not kept. Not done: the loop form (small and differentiated batches) in tiles too
+  (ad-hoc at N = 1024: 111 -> 96 ns), left whole for the gradients' schedule and memory.
 - **A million initial states (met).** `furuta-jax map --grid 1024` ran on this machine in two halves:
   stopped with SIGINT once half its batches were saved, then finished with `--resume` (the saved
   batches were reused, not recomputed): 21 min of wall time at a load of 20-26 on 2 cores, 158 s
