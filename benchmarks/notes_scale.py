@@ -207,9 +207,9 @@ distorts the wall time most):
     by hand); in one process afterwards (N = 1024, 1000 steps, load 8) the two took 69.1 and 68.4 ns:
     the same program, the difference was that process's share of the core. The command's route is the Python route now (the same flags;
     the row *default, command* runs after the command's process set-up).
-- **The fused step in tiles of 128 trajectories, and a float64 log that vectorises (met: N = 1024 64.3 ->
-  37.4 ns of CPU per trajectory-step side by side in one process at a load of 4-5, the table *fused step
-  by batch size* below; in `benchmarks.step_variants` 42.0 ns, 0.92x the C SIMD program's 45.8 ns in
+- **The fused step in tiles of 128 trajectories, and a float64 log that vectorises (met: N = 1024 68.3 ->
+  39.1 ns of CPU per trajectory-step side by side in one process at a load of 0.5-0.8, the table *fused
+  step by batch size* below, 64.3 -> 37.4 ns in a run at a load of 4-5; in `benchmarks.step_variants` 42.0 ns, 0.92x the C SIMD program's 45.8 ns in
   the same run at a load of 2).** The lead: the fused step cost 50.3 ns at N = 256 but 62.6 ns at N = 1024 (the
   table of the session before). A scan confirmed it (the fused route, one core, ad-hoc, load 0.6-1.2):
   53.4 / 51.8 / 53.7 / 66.7 / 68.0 / 76.8 / 79.0 ns of CPU at N = 64 / 128 / 256 / 512 / 1024 / 2048 /
@@ -231,8 +231,9 @@ distorts the wall time most):
     trajectory-step (the power-rate term `exp(gamma log|sigma|)` of each stage); the object file's only
     other external call is `sin` of the disturbance table (once per chunk, not per lane). Written as
     musl's algorithm in array operations (`furuta_jax._internal.linalg.log`, at most 1 ulp from libm
-    on 4e5 values over the whole range, tested), there is no call left: 64.3 -> 53.1 ns whole, 49.3 ->
-    37.4 ns tiled. The results move by the log's rounding: N = 1024 metrics within 1.5e-15 (200 steps);
+    on 4e5 values over the whole range, tested), there is no call left: 68.3 -> 56.1 ns whole, 50.7 ->
+    39.1 ns tiled (the table; at a load of 4-5: 64.3 -> 53.1 and 49.3 -> 37.4). The table's N = 128 row
+    runs one program twice (one tile): 50.7 against 40.9 ns is this machine's run-to-run noise. The results move by the log's rounding: N = 1024 metrics within 1.5e-15 (200 steps);
     the default 128 x 128 map labels and event times equal, ITSE within 2.2e-14, final states within
     2.6e-12 relative (1.8e-12 absolute); 256 x 256 (fused and tiled) labels equal, ITSE within 2.2e-12
     relative at one point of 65,536 and within 1e-13 at all but 5 (the test: a 0.4 s batch within
