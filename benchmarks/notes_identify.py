@@ -3,17 +3,18 @@
 IDENTIFY = """\
 What a Levenberg-Marquardt iteration of `identify` costs against its forward pass, and which line
 applies (the tables below are rendered from `benchmarks/results_identify.json`, one run of
-`python -m benchmarks.identify_cost` on the shared 2-core machine at a load average of 3.4-4.7: upper
-bounds; the CPU seconds of the process are the figure the other jobs inflate least, and the figures
-of a process are timed in interleaved rounds so that a change of load moves them alike). Two more
-runs, not stored (2 processes per code each), gave the same picture: at a load of 4.5-5.4 the
-gradient 4.01x, 4.16x before, 3.08x, 3.09x after (the forward pass 0.82 -> 0.39 ms, the gradient
-3.29 -> 1.21 ms); at 7.6-8.2, with the other jobs on both cores, 4.07x, 3.71x before, 3.18x, 3.14x after.
+`python -m benchmarks.identify_cost` on the idle 2-core machine, load average 0.7-1.3,
+2 processes per code; the CPU seconds of the process are the figure other jobs inflate least, and the
+figures of a process are timed in interleaved rounds so that a change of load moves them alike). The
+runs of the same two codes on the loaded machine gave the same picture: at a load of 3.4-4.7 the
+gradient 4.08x before, 3.28x after (2.8x-3.7x in each process against 3.9x-4.4x); at 4.5-5.4 4.01x,
+4.16x before, 3.08x, 3.09x after (the forward pass 0.82 -> 0.39 ms, the gradient 3.29 -> 1.21 ms); at
+7.6-8.2, with other jobs on both cores, 4.07x, 3.71x before, 3.18x, 3.14x after.
 
 - **Which measure the 4x line applies to.** The line is reverse mode's cheap-gradient bound: the
   gradient of one scalar in any number of unknowns for a few times the scalar's cost. In the
   identifier it applies to the gradient of the cost 0.5 |r|^2 in all 89 unknowns (first row of the
-  targets: **4.08x -> 3.28x**, and 2.8x-3.7x in each process against 3.9x-4.4x before; from 12.5x at
+  targets: **3.99x -> 3.09x** idle, 3.03x-3.09x in each process against 3.99x-4.12x before; from 12.5x at
   12ba8d3, two steps back). The iteration itself takes no gradient: it needs the Jacobian of 20,001
   residuals in 89 unknowns, by reverse mode one backward pass per residual, by forward mode one
   tangent per column. Forward mode it is, and as each segment depends on the plant and on its own 4
