@@ -209,8 +209,8 @@ distorts the wall time most):
     the row *default, command* runs after the command's process set-up).
 - **The fused step in tiles of 128 trajectories, and a float64 log that vectorises (met: N = 1024 68.3 ->
   39.1 ns of CPU per trajectory-step side by side in one process at a load of 0.5-0.8, the table *fused
-  step by batch size* below, 64.3 -> 37.4 ns in a run at a load of 4-5; in `benchmarks.step_variants` 42.0 ns, 0.92x the C SIMD program's 45.8 ns in
-  the same run at a load of 2).** The lead: the fused step cost 50.3 ns at N = 256 but 62.6 ns at N = 1024 (the
+  step by batch size* below, 64.3 -> 37.4 ns in a run at a load of 4-5; measured again on the idle machine with `benchmarks.step_variants`: 43.8 ns from
+  Python, 43.2 ns from the command, 1.42x / 1.40x the C SIMD program's 30.9 ns in the same run).** The lead: the fused step cost 50.3 ns at N = 256 but 62.6 ns at N = 1024 (the
   table of the session before). A scan confirmed it (the fused route, one core, ad-hoc, load 0.6-1.2):
   53.4 / 51.8 / 53.7 / 66.7 / 68.0 / 76.8 / 79.0 ns of CPU at N = 64 / 128 / 256 / 512 / 1024 / 2048 /
   4096, a step between 256 and 512 lanes: each of the step's ~136 fused kernels writes its intermediates
@@ -242,8 +242,8 @@ distorts the wall time most):
   End to end from an empty cache (fresh processes, load 3-5, one run each, *before*: the same code
   with both changes switched off): `furuta-jax map --grid 256` (fused) 18.9 s -> 12.8 s (tiles off,
   the log on: 12.2 s, the same arrays bit for bit); the default 128 x 128 map (not fused: the log
-  only) 5.4 / 7.7 s -> 5.1 / 7.3 s, alternating. `python -m benchmarks.step_variants`, two runs (the
-  step table above is the second, load 2.0-2.4): the fused step at N = 1024 **42.0 ns of CPU and of wall
+  only) 5.4 / 7.7 s -> 5.1 / 7.3 s, alternating. `python -m benchmarks.step_variants`, two runs on the
+  loaded machine before the idle one the step table above holds (load 2.0-2.4): the fused step at N = 1024 **42.0 ns of CPU and of wall
   from Python, 41.9 ns from the command, the C SIMD program 45.8 ns wall in the same run: 0.92x** (the
   C program ran at 29.7 ns in the session before: against that, 1.41x); N = 64 / 256 39.9 / 47.8 ns;
   metrics within 2.9e-15 of *before*, statuses equal. The first run, at a load of 3.4-4.9: 46.5 / 56.3

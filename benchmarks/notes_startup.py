@@ -112,11 +112,14 @@ side in the same process or in alternating rounds).
 - **End to end, before and after** (a cold `furuta-jax map --grid 32`, this code and main `9af54d4`
   alternating, 8 rounds each time): with every change of this series (load 4.2-4.7) 3.16 s (median
   4.34 s; CPU 2.85 s, median 4.08 s) against 3.65 s (5.61 s; 3.53 s, 5.35 s); with the quick form
-  alone (load 3.2-3.7) 2.45 s (3.72 s; 3.29 s, 3.84 s) against 2.49 s (4.92 s; 3.39 s, 5.35 s). The
-  table above is a run at load 3.2-5.2 while other jobs ran (4 rounds): cold 3.39 s against 3.38 s
-  before, medians 3.75 s against 4.22 s, the C SIMD program 4.65 s (2.78 s in the idle run before:
-  every figure of the table 1.2-2x its idle value); a run minutes earlier at load 4.4-8 gave 3.65 s
-  against 4.46 s before and 5.09 s for C SIMD. Upper bounds both, to be measured again idle.
+  alone (load 3.2-3.7) 2.45 s (3.72 s; 3.29 s, 3.84 s) against 2.49 s (4.92 s; 3.39 s, 5.35 s). Loaded
+  runs of the benchmark (load 3.2-5.2, 4 rounds): cold 3.39 s against 3.38 s before, medians 3.75 s
+  against 4.22 s, the C SIMD program 4.65 s; at load 4.4-8: 3.65 s against 4.46 s before and 5.09 s
+  for C SIMD. **The table above, measured again on the idle machine** (load 1.1-1.7, 3 rounds, with
+  the merged step changes too): cold 1.49 s (median 2.02 s) against 1.67 s (2.54 s) before and 1.90 s
+  for the C SIMD brute force, **0.78x: met**; warm 1.06 s against 1.09 s. This machine ran every
+  figure faster that hour than in the idle run of the day before (the C program 1.90 s against 2.78
+  s), so compare within one table only.
 - **Remote paths** (`furuta_jax._internal.startup.skip_remote_paths`): JAX imports `etils.epath`
   where it is installed (flax and orbax bring it; the test extra does), about 75 modules; the
   command, whose cache is a local folder, marks it absent before JAX is imported, and JAX uses
