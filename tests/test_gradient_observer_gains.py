@@ -15,6 +15,7 @@ import pytest
 import furuta_jax as fj
 from furuta_jax._internal.linalg import parts
 from furuta_jax._internal.remat import KEPT, STAGE_POLICY, kept
+from furuta_jax.controllers import safe_power
 
 LOOSE = fj.StatusCriteria(settle_phi1=10.0, settle_phi2=1.5, settle_rate=100.0)
 Z0 = np.array([[0.1, 0.0, 0.2, 0.0], [-0.4, 0.3, 0.1, -0.2], [0.8, 0.0, -0.3, 0.5]])
@@ -61,6 +62,45 @@ def test_kept_values_are_unchanged_and_named():
     f = jax.checkpoint(lambda v: jnp.sum(kept(jnp.sin(v)) * v**2), policy=STAGE_POLICY)
     np.testing.assert_allclose(np.asarray(jax.grad(f)(x)), np.asarray(jnp.cos(x) * x**2 + 2 * x * jnp.sin(x)),
                                rtol=1e-15, atol=1e-16)
+
+
+def _count(jaxpr, name: str) -> int:
+    """Equations of primitive ``name`` in a jaxpr and the jaxprs nested in it."""
+    total = 0
+    for eqn in jaxpr.eqns:
+        total += eqn.primitive.name == name
+        for param in eqn.params.values():
+            for sub in param if isinstance(param, (tuple, list)) else (param,):
+                inner = getattr(sub, "jaxpr", sub)
+                if hasattr(inner, "eqns"):
+                    total += _count(inner, name)
+    return total
+
+
+@pytest.mark.parametrize("name, primitive", [("power", "exp"), ("sincos", "round")])
+def test_the_stage_re_run_reads_the_kept_values(name, primitive):
+    # The gradient of a checkpointed stage computes the kept values once (forward), not again in
+    # the re-run: their derivatives read the named values themselves.
+    from furuta_jax._internal.linalg import sincos
+
+    x = jnp.linspace(-1.0, 1.0, 5)
+    fn = {"power": lambda v: safe_power(v, 0.7), "sincos": lambda v: jnp.prod(jnp.stack(sincos(v)), 0)}[name]
+    stage = jax.checkpoint(lambda v: jnp.sum(fn(v) * v), policy=STAGE_POLICY)
+    assert _count(jax.make_jaxpr(stage)(x).jaxpr, primitive) == 1
+    assert _count(jax.make_jaxpr(jax.grad(stage))(x).jaxpr, primitive) == 1
+
+
+def test_power_derivatives_are_the_analytic_ones():
+    x = jnp.asarray([-2.0, -0.3, 0.0, 0.5, 3.0])
+    g = 0.7
+    dx = jax.vmap(jax.grad(safe_power), in_axes=(0, None))(x, g)
+    dg = jax.vmap(jax.grad(safe_power, argnums=1), in_axes=(0, None))(x, g)
+    ax = np.abs(np.asarray(x))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        want_dx = np.where(ax > 0, g * np.sign(x) * ax ** (g - 1), 0.0)
+        want_dg = np.where(ax > 0, ax**g * np.log(np.where(ax > 0, ax, 1.0)), 0.0)
+    np.testing.assert_allclose(np.asarray(dx), want_dx, rtol=4e-16 * 8, atol=0)
+    np.testing.assert_allclose(np.asarray(dg), want_dg, rtol=4e-16 * 8, atol=1e-300)
 
 
 @pytest.mark.slow

@@ -92,8 +92,13 @@ def _make_sincos():
 
     @sincos.defjvp
     def _jvp(primals, tangents):
+        from furuta_jax._internal.remat import kept
+
+        # Named where the derivative reads them: a stage's re-run in reverse mode keeps them
+        # (furuta_jax._internal.remat; names on the outputs alone leave the derivative reading
+        # unnamed copies, so the re-run computed them again).
         (x,), (dx,) = primals, tangents
-        s, c = sincos(x)
+        s, c = kept(*sincos(x))
         return (s, c), (c * dx, -s * dx)
 
     return sincos
@@ -101,7 +106,8 @@ def _make_sincos():
 
 sincos = _make_sincos()
 sincos.__doc__ = """(sin x, cos x), vectorisable; float64 by the fdlibm algorithm (see above),
-other dtypes by ``jnp.sin``/``jnp.cos``. Derivatives are exact (cos, -sin)."""
+other dtypes by ``jnp.sin``/``jnp.cos``. Derivatives are exact (cos, -sin); under a checkpoint with
+:data:`~furuta_jax._internal.remat.STAGE_POLICY` the values are kept, not recomputed."""
 
 
 

@@ -6,6 +6,11 @@ stage's values are costly to recompute and cheap to keep (one lane-wide array ea
 and cosine of the pendulum angle (a polynomial kernel each), the log and the power of the
 sliding-mode law's |sigma|^gamma. They are named here and kept by :data:`STAGE_POLICY`; the
 rest of the stage (plain arithmetic) is recomputed inside the kernels of its backward pass.
+A name keeps a value only where the derivative reads that named value: ``kept(jnp.exp(a))``
+names a copy while exp's own derivative reads exp's output, which the re-run then computes
+again. So the names sit inside the custom derivatives of sin/cos
+(:data:`furuta_jax._internal.linalg.sincos`) and of the power
+(:func:`furuta_jax.controllers.base.safe_power`), which are written from the named values.
 The names do nothing outside a checkpoint: the forward pass is the same program.
 """
 

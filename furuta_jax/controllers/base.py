@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import abc
 
+import jax
 import jax.numpy as jnp
 
 from furuta_jax._internal import linalg
@@ -36,17 +37,31 @@ def sat(x: jnp.ndarray) -> jnp.ndarray:
     return jnp.clip(x, -1.0, 1.0)
 
 
+@jax.custom_jvp
+def _power(x, gamma):
+    """x^gamma for x > 0 as exp(gamma log x): XLA on CPU vectorises exp but calls libm's pow and
+    float64 log one element at a time (the largest costs of a batched step); the log is
+    linalg.log, written to vectorise."""
+    return jnp.exp(gamma * linalg.log(x))
+
+
+@_power.defjvp
+def _power_jvp(primals, tangents):
+    # The derivative is written from the value y and the log, both named kept
+    # (furuta_jax._internal.remat): a stage's re-run in reverse mode reads them. Differentiated
+    # through, exp's derivative reads exp's own output, not the named copy, so the re-run
+    # computed the exp again.
+    (x, gamma), (dx, dgamma) = primals, tangents
+    log = kept(linalg.log(x))
+    y = kept(jnp.exp(gamma * log))
+    return y, y * (dgamma * log + gamma * (dx / x))
+
+
 def safe_power(x: jnp.ndarray, gamma: jnp.ndarray) -> jnp.ndarray:
     """|x|^gamma with finite derivatives in x and gamma at x = 0 (value 0 there)."""
     ax = jnp.abs(x)
     nonzero = ax > 0
-    safe = jnp.where(nonzero, ax, 1.0)
-    # exp(gamma log|x|) rather than |x|**gamma: XLA on CPU vectorises exp but calls libm's
-    # pow and float64 log one element at a time (the largest costs of a batched step); the
-    # log is linalg.log, written to vectorise. Reverse mode keeps both
-    # (furuta_jax._internal.remat): the stage's re-run skips them.
-    log = kept(linalg.log(safe))
-    return jnp.where(nonzero, kept(jnp.exp(gamma * log)), 0.0)
+    return jnp.where(nonzero, _power(jnp.where(nonzero, ax, 1.0), gamma), 0.0)
 
 
 class Controller(abc.ABC):

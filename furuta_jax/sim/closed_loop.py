@@ -25,7 +25,6 @@ import numpy as np
 from furuta_jax._internal import host_eval
 from furuta_jax._internal.linalg import sincos
 from furuta_jax._internal.pytree import is_concrete
-from furuta_jax._internal.remat import kept
 from furuta_jax.rig.actuator import Actuator
 from furuta_jax.rig.backlash import Backlash
 from furuta_jax.disturbances import Disturbance
@@ -126,7 +125,7 @@ def rhs(controller, params, t, d: tuple, xs: tuple, actuator: Actuator | None = 
     xc = stack(xs[4 : 4 + n], z.dtype)
     u_cmd, u, tau = torques(controller, xs, t, actuator, backlash, params, w_measured)
     plant = params if backlash is None else backlash.arm_params(params)  # the arm without the gear's motor side
-    sc = kept(*sincos(xs[2]))  # reverse mode keeps them (furuta_jax._internal.remat)
+    sc = sincos(xs[2])  # reverse mode keeps them (furuta_jax._internal.linalg.sincos)
     if friction is not None and friction.active:
         f1, f2 = friction.torques(xs[1], xs[3])
         f = unstack(_dynamics(plant, z, tau - f1, *sc, -f2), 4)
