@@ -106,7 +106,8 @@ def _stage_inputs(t, dt, d):
 # does not read them, so they are accumulated but left out of the stage inputs.
 def _stage_loop(rhs, x: tuple, n_dynamic: int, update, straight: bool = False):
     """Run the 4 stages; ``update(s, k, acc) -> (acc, next stage input)`` (``s``: a Python int in
-    the straight-line form, ``straight``, a traced one in the loop)."""
+    the straight-line form, ``straight``, a traced one in the loop). Returns (acc, the first stage's
+    u, the least margin, what the last stage's update gave as the next input)."""
     zero = filled_like(x[0], 0.0, x[0].dtype)
     init = (x[:n_dynamic], tuple(zero for _ in x), zero, filled_like(x[0], jnp.inf, x[0].dtype))
 
@@ -127,10 +128,10 @@ def _stage_loop(rhs, x: tuple, n_dynamic: int, update, straight: bool = False):
         stage = jax.checkpoint(body, static_argnums=(0,), policy=STAGE_POLICY)  # s stays a Python int
         for s in range(4):
             carry = stage(s, carry)
-        _, acc, u, margin = carry
+        y, acc, u, margin = carry
     else:
-        _, acc, u, margin = jax.lax.fori_loop(0, 4, jax.checkpoint(body, policy=STAGE_POLICY), init)
-    return acc, u, margin
+        y, acc, u, margin = jax.lax.fori_loop(0, 4, jax.checkpoint(body, policy=STAGE_POLICY), init)
+    return acc, u, margin, y
 
 
 def _small_matvec(M, v: tuple, blocks=None) -> tuple:

@@ -82,7 +82,6 @@ class LawsonRK4(Solver):
         L = controller.linear_part()
         eye = jnp.eye(n, dtype=dtype)
         P = jnp.stack([half, eye, half, eye])  # applied to k_s in the input of stage s + 1
-        Q = jnp.stack([full, half, half, eye])  # applied to k_s in the final combination
         ts, ds = _stage_inputs(t, dt, d)
         a = jnp.asarray([dt / 2, dt / 2, dt, 0.0], dtype)
         b = jnp.asarray(_RK4_B, dtype)
@@ -97,12 +96,21 @@ class LawsonRK4(Solver):
             linear = _small_matvec(L, y[4:nc], blocks)
             return xdot[:4] + tuple(p - q for p, q in zip(xdot[4:nc], linear)) + xdot[nc:], u, m
 
+        # The final combination F k1 + 2 H k2 + 2 H k3 + k4 of the controller block is formed as
+        # H (H k1 + 2 k2 + 2 k3) + k4 (F = H H): H k1 is the product the next stage's input takes
+        # anyway, and one product by H after the loop replaces one per stage. Reverse mode sums
+        # each propagator entry's cotangent over the lanes at every product (a reduction kernel
+        # each): 7 products by a propagator a step instead of 10. The last update hands k4 out as its
+        # "next input" (the loop's last input is not used).
         def update(s, k, acc):
-            qk = apply(Q[s], k)
-            acc = tuple(jnp.where(s == 0, q, aa + b[s] * q) for aa, q in zip(acc, qk))
             pk = apply(P[s], k[:nd])
-            y = tuple(jnp.where(s == 2, f, h) + a[s] * p for f, h, p in zip(fx, hx, pk))
+            acc = tuple(jnp.where(s == 0, p, jnp.where(s == 3, aa, aa + b[s] * kk)) if 4 <= i < nc
+                        else jnp.where(s == 0, kk, aa + b[s] * kk)
+                        for i, (aa, kk, p) in enumerate(zip(acc, k, pk + k[nd:])))
+            y = tuple(jnp.where(s == 3, kk, jnp.where(s == 2, f, h) + a[s] * p) for f, h, p, kk in zip(fx, hx, pk, k))
             return acc, y
 
-        acc, u, margin = _stage_loop(stage, x, nd, update, self.stages == "straight")
+        acc, u, margin, k4 = _stage_loop(stage, x, nd, update, self.stages == "straight")
+        combined = _small_matvec(half, acc[4:nc], blocks)
+        acc = acc[:4] + tuple(h + kk for h, kk in zip(combined, k4[4:nc])) + acc[nc:]
         return tuple(f + dt / 6 * aa for f, aa in zip(fx, acc)), u, margin

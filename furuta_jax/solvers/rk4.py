@@ -44,5 +44,5 @@ class RK4(Solver):
             acc = tuple(jnp.where(s == 0, kk, aa + b[s] * kk) for aa, kk in zip(acc, k))
             return acc, tuple(xx + a[s] * kk for xx, kk in zip(x[:nd], k[:nd]))
 
-        acc, u, margin = _stage_loop(stage, x, nd, update, self.stages == "straight")
+        acc, u, margin, _ = _stage_loop(stage, x, nd, update, self.stages == "straight")
         return tuple(xx + dt / 6 * aa for xx, aa in zip(x, acc)), u, margin
