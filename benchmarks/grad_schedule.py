@@ -56,8 +56,14 @@ def measure(n: int, t_final: float, variants, reps: int) -> list[dict]:
         W.block(fwd(theta))
         value, grad = W.block(vg(theta))
         temp = vg.lower(theta).compile().memory_analysis().temp_size_in_bytes
-        tf, cf = _times(lambda: W.block(fwd(theta)), reps)
-        tg, cg = _times(lambda: W.block(vg(theta)), reps)
+        # Alternated, the least of each: this machine's speed drifts over seconds (shared), which
+        # all of one and then all of the other turned into the ratio.
+        tf = cf = tg = cg = float("inf")
+        for _ in range(reps):
+            w, c = _times(lambda: W.block(fwd(theta)), 1)
+            tf, cf = min(tf, w), min(cf, c)
+            w, c = _times(lambda: W.block(vg(theta)), 1)
+            tg, cg = min(tg, w), min(cg, c)
         block = cfg.block_steps() if hasattr(cfg, "block_steps") else cfg.chunk
         rows.append({"checkpoint": ck, "chunk": chunk, "block": block, "fwd": tf, "vg": tg, "ratio": tg / tf,
                      "fwd_cpu": cf, "vg_cpu": cg, "cpu_ratio": cg / cf,

@@ -7,6 +7,28 @@ averages of 20 to 30 during these runs, so wall times are inflated several times
 figure is an upper bound; CPU seconds of the process are given next to them where the load
 distorts the wall time most):
 
+- **Gradients: the kept values read by their derivatives, one propagator product a step in place of
+  one per stage (64 x 20 s from Python: 3.60x of CPU in the table below, 0.124 / 0.446 s, peak RSS
+  490 MB; the same command's four runs this hour 3.82x / 3.27x / 4.27x / 3.60x at load 1.0-1.1,
+  the machine's speed drifting by up to 2x within a run, so no single figure is firm: the 4x target
+  met in three of four, the 3.7x aim not shown).** (1) The stage's re-run in the backward pass
+  computed sin, cos and the law's exp again although they were named kept: exp's derivative (and
+  the custom derivative of `sincos`) reads the primitive's own output, while the name sat on a
+  copy. The names now sit inside the custom derivatives of `linalg.sincos` and of the power
+  (`controllers.base.safe_power`, a `jax.custom_jvp`: d/dx = gamma y / x, d/dgamma = y log x, from
+  the named y and log), so the re-run reads them (tested on the jaxprs); the forward program is the
+  same HLO text. (2) Lawson RK4 forms the controller block's F k1 + 2 H k2 + 2 H k3 + k4 as
+  H (H k1 + 2 k2 + 2 k3) + k4: H k1 is the next stage input's product already and one product by H
+  after the stage loop replaces the product by Q[s] in every stage (7 propagator products a step
+  instead of 10: fewer cotangent reductions over the lanes). Results move by rounding (64 x 20 s:
+  metrics within 5.5e-16 relative, final states 2.9e-14, labels equal; the gradient within 2e-13).
+  Measured ad-hoc in one process per pair, the two codes compiled side by side and timed
+  alternately (least of 12, CPU s, load 0.8-1.0): (1) `value_and_grad` 0.580 -> 0.501 and 0.509 ->
+  0.490, forward 0.120 / 0.123 and 0.124 / 0.129 (one program: noise); (2) 0.541 -> 0.469, forward
+  0.121 -> 0.119. `benchmarks/grad_schedule.py` now alternates the forward and gradient calls (the
+  least of each): timed one after the other, a drift of the machine's speed went into the ratio.
+  Tried: chunks of 10 / 20 / 25 / 100 steps against the default 50 in one process, alternated
+  (3.89x / 3.88x / 3.99x / 3.83x against 3.85x: no change to the rule).
 - **Gradients: components read with one split, the stage's costly values kept (4x target met: on the
   idle machine 3.61x of CPU from Python, where `import furuta_jax` now sets the loop options, and 3.65x
   with the command's; 4.2x-4.6x -> 3.6x-3.8x of CPU, 3.8x-4.1x wall at loads of 4-10 while it was
