@@ -8,10 +8,12 @@ figure is an upper bound; CPU seconds of the process are given next to them wher
 distorts the wall time most):
 
 - **Gradients: the kept values read by their derivatives, one propagator product a step in place of
-  one per stage (64 x 20 s from Python: 3.60x of CPU in the table below, 0.124 / 0.446 s, peak RSS
-  490 MB; the same command's four runs this hour 3.82x / 3.27x / 4.27x / 3.60x at load 1.0-1.1,
-  the machine's speed drifting by up to 2x within a run, so no single figure is firm: the 4x target
-  met in three of four, the 3.7x aim not shown).** (1) The stage's re-run in the backward pass
+  one per stage (64 x 20 s from Python, `benchmarks/grad_schedule.py`: four runs while it was built, 3.82x /
+  3.27x / 4.27x / 3.60x of CPU at load 1.0-1.1 (the 3.60x run: 0.124 / 0.446 s, peak RSS 490 MB);
+  two runs on the idle machine after the merge, 4.48x (0.131 / 0.587 s) and 4.58x (0.115 / 0.527 s,
+  load 0.8-1.0, the table below), while chunks of 25 and 100 steps in the same runs gave 3.42x-3.86x
+  and 3.81x-4.24x. The machine's speed drifted by up to 2x within a run, so no single figure is
+  firm: **the 4x target is met in some runs and not in others, so it is not met reliably**).** (1) The stage's re-run in the backward pass
   computed sin, cos and the law's exp again although they were named kept: exp's derivative (and
   the custom derivative of `sincos`) reads the primitive's own output, while the name sat on a
   copy. The names now sit inside the custom derivatives of `linalg.sincos` and of the power
