@@ -13,7 +13,7 @@ distorts the wall time most):
   two runs on the idle machine after the merge, 4.48x (0.131 / 0.587 s) and 4.58x (0.115 / 0.527 s,
   load 0.8-1.0, the table below), while chunks of 25 and 100 steps in the same runs gave 3.42x-3.86x
   and 3.81x-4.24x. The machine's speed drifted by up to 2x within a run, so no single figure is
-  firm: **the 4x target is met in some runs and not in others, so it is not met reliably**).** (1) The stage's re-run in the backward pass
+  firm: the 4x target is met in some runs and not in others, so it is not met reliably).** (1) The stage's re-run in the backward pass
   computed sin, cos and the law's exp again although they were named kept: exp's derivative (and
   the custom derivative of `sincos`) reads the primitive's own output, while the name sat on a
   copy. The names now sit inside the custom derivatives of `linalg.sincos` and of the power
