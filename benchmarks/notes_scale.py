@@ -234,7 +234,9 @@ distorts the wall time most):
 - **The fused step in tiles of 128 trajectories, and a float64 log that vectorises (met: N = 1024 68.3 ->
   39.1 ns of CPU per trajectory-step side by side in one process at a load of 0.5-0.8, the table *fused
   step by batch size* below, 64.3 -> 37.4 ns in a run at a load of 4-5; measured again on the idle machine with `benchmarks.step_variants`: 43.8 ns from
-  Python, 43.2 ns from the command, 1.42x / 1.40x the C SIMD program's 30.9 ns in the same run).** The lead: the fused step cost 50.3 ns at N = 256 but 62.6 ns at N = 1024 (the
+  Python, 43.2 ns from the command, 1.42x / 1.40x the C SIMD program's 30.9 ns in the same run; once
+  more after Lawson RK4's controller block lost a product a stage (the gradient bullet above): 43.0 /
+  41.8 ns against 35.1 ns, 1.23x / 1.19x, the step table).** The lead: the fused step cost 50.3 ns at N = 256 but 62.6 ns at N = 1024 (the
   table of the session before). A scan confirmed it (the fused route, one core, ad-hoc, load 0.6-1.2):
   53.4 / 51.8 / 53.7 / 66.7 / 68.0 / 76.8 / 79.0 ns of CPU at N = 64 / 128 / 256 / 512 / 1024 / 2048 /
   4096, a step between 256 and 512 lanes: each of the step's ~136 fused kernels writes its intermediates
