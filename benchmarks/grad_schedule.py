@@ -125,12 +125,9 @@ def main(argv=None) -> int:
     if args.no_write:
         print(json.dumps(result, indent=1))
         return 0
-    from benchmarks.report import SCALE_RESULTS, write
+    from benchmarks.report import store_scale
 
-    data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
-    data["gradients_fast_loops" if args.fast_loops else "gradients"] = result
-    SCALE_RESULTS.write_text(json.dumps(data, indent=1) + "\n")
-    write()
+    store_scale("gradients_fast_loops" if args.fast_loops else "gradients", result)
     return 0
 
 

@@ -81,6 +81,17 @@ def write(report: Path = REPORT, suite: Path = SUITE_RESULTS, latency: Path = LA
     return text
 
 
+def store_scale(key: str, result: dict) -> None:
+    """Put ``result`` under ``key`` of :data:`SCALE_RESULTS` (written atomically, the other keys kept)
+    and render BENCHMARKS.md again."""
+    data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
+    data[key] = result
+    tmp = SCALE_RESULTS.with_suffix(".tmp")
+    tmp.write_text(json.dumps(data, indent=1) + "\n")
+    tmp.replace(SCALE_RESULTS)
+    write()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="compare instead of writing: exit 1 if BENCHMARKS.md differs")

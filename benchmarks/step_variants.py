@@ -195,14 +195,9 @@ def main(argv=None) -> int:
     out = measure(opts.steps, opts.reps)
     print(json.dumps(out, indent=1))
     if not opts.no_write:
-        from benchmarks.report import SCALE_RESULTS, write
+        from benchmarks.report import store_scale
 
-        data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
-        data["step"] = out
-        tmp = SCALE_RESULTS.with_suffix(".tmp")
-        tmp.write_text(json.dumps(data, indent=1) + "\n")
-        tmp.replace(SCALE_RESULTS)
-        write()
+        store_scale("step", out)
     return 0
 
 

@@ -32,7 +32,6 @@ REFERENCE = "whole, libm log"
 
 
 def _compile(n: int, form: str, steps: int):
-    import jax
     import jax.numpy as jnp
 
     import furuta_jax as fj
@@ -99,14 +98,9 @@ def main(argv=None) -> int:
     out = measure(opts.reps)
     print(json.dumps(out, indent=1))
     if not opts.no_write:
-        from benchmarks.report import SCALE_RESULTS, write
+        from benchmarks.report import store_scale
 
-        data = json.loads(SCALE_RESULTS.read_text()) if SCALE_RESULTS.exists() else {}
-        data["step_tiles"] = out
-        tmp = SCALE_RESULTS.with_suffix(".tmp")
-        tmp.write_text(json.dumps(data, indent=1) + "\n")
-        tmp.replace(SCALE_RESULTS)
-        write()
+        store_scale("step_tiles", out)
     return 0
 
 
