@@ -24,7 +24,7 @@ import sys
 __all__ = ["MULTI_OUTPUT_OPTION", "SMALL_LOOP_OPTION", "SMALL_LOOP_BYTES", "LOOP_OPTIONS", "FLAGS", "FUSION_MIN_LANES",
            "FUSION_MIN_WORK", "QUICK_COMPILE_MAX_WORK",
            "multi_output_fusion", "fast_loops_enabled", "enable_fast_loops", "enable_on_import", "fusion_options", "fusion_pays",
-           "quick_compile_pays", "quick_compile_options", "probe_emitter_option"]
+           "quick_compile_pays", "quick_compile_options", "probe_emitter_option", "join_probe"]
 
 MULTI_OUTPUT_OPTION = "xla_cpu_use_multi_output_fusion"
 """The XLA:CPU backend option (of ``--xla_backend_extra_options``) that fuses a value's producer
@@ -229,12 +229,18 @@ def probe_emitter_option() -> None:
         thread.start()
 
 
+def join_probe() -> None:
+    """Wait for :func:`probe_emitter_option`'s thread, if one was started (before the interpreter
+    leaves: its teardown would race the compiler)."""
+    for thread in _PROBE:
+        thread.join()
+
+
 def _emitter_option_known() -> bool:
     """Whether this XLA accepts :data:`QUICK_EMITTER_OPTION` (:func:`probe_emitter_option`'s answer,
     waited for; found here if no probe was started), once per process."""
-    if _PROBE:
-        _PROBE[0].join()
-    elif not _EMITTER:
+    join_probe()
+    if not _EMITTER:
         _probe()
     return _EMITTER[0]
 
@@ -249,19 +255,25 @@ def quick_compile_options() -> dict | None:
     return {**fused, QUICK_EMITTER_OPTION: False} if _emitter_option_known() else fused
 
 
-def fusion_pays(lanes: int, steps: int, platform: str | None = None, lanes_per_device: int | None = None) -> bool:
-    """True where a forward-only program of ``lanes`` trajectories of ``steps`` steps runs faster fused
-    (XLA:CPU, at least :data:`FUSION_MIN_LANES` lanes on each device, ``lanes_per_device`` (default
-    ``lanes``), and :data:`FUSION_MIN_WORK` trajectory-steps in all, ``FURUTA_JAX_FUSION`` not ``0``)
-    and fusion can be set per program. ``platform``: the devices' platform (default: JAX's default backend)."""
-    per_device = lanes if lanes_per_device is None else lanes_per_device
-    if per_device < FUSION_MIN_LANES or lanes * steps < FUSION_MIN_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
+def _fusion_per_program(platform: str | None) -> bool:
+    """Whether a program on ``platform`` (default: JAX's default backend) can be compiled with fusion
+    set per program: XLA:CPU, ``FURUTA_JAX_FUSION`` not ``0``, and the options hook installed."""
+    if os.environ.get("FURUTA_JAX_FUSION", "") == "0":
         return False
     if platform is None:
         import jax
 
         platform = jax.default_backend()
     return platform == "cpu" and fusion_options() is not None
+
+
+def fusion_pays(lanes: int, steps: int, platform: str | None = None, lanes_per_device: int | None = None) -> bool:
+    """True where a forward-only program of ``lanes`` trajectories of ``steps`` steps runs faster fused
+    (XLA:CPU, at least :data:`FUSION_MIN_LANES` lanes on each device, ``lanes_per_device`` (default
+    ``lanes``), and :data:`FUSION_MIN_WORK` trajectory-steps in all, ``FURUTA_JAX_FUSION`` not ``0``)
+    and fusion can be set per program. ``platform``: the devices' platform (default: JAX's default backend)."""
+    per_device = lanes if lanes_per_device is None else lanes_per_device
+    return per_device >= FUSION_MIN_LANES and lanes * steps >= FUSION_MIN_WORK and _fusion_per_program(platform)
 
 
 def quick_compile_pays(lanes: int, steps: int, platform: str | None = None) -> bool:
@@ -271,10 +283,4 @@ def quick_compile_pays(lanes: int, steps: int, platform: str | None = None) -> b
     not ``0``: it then compiles in the form that compiles fastest (the maps' small programs,
     :func:`furuta_jax.maps.compute.program_form`, :func:`quick_compile_options`), not the one that
     runs fastest."""
-    if lanes * steps > QUICK_COMPILE_MAX_WORK or os.environ.get("FURUTA_JAX_FUSION", "") == "0":
-        return False
-    if platform is None:
-        import jax
-
-        platform = jax.default_backend()
-    return platform == "cpu" and fusion_options() is not None
+    return lanes * steps <= QUICK_COMPILE_MAX_WORK and _fusion_per_program(platform)

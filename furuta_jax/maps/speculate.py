@@ -131,5 +131,6 @@ def in_flight() -> bool:
 @atexit.register
 def _join() -> None:
     # Never leave the interpreter while a thread is inside XLA (its teardown would race the compiler).
-    for thread in _THREADS + xla_options._PROBE:
+    for thread in _THREADS:
         thread.join()
+    xla_options.join_probe()
